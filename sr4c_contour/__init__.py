@@ -1,0 +1,1 @@
+"""Contouring control of the SR4C arm along NURBS paths (Wang et al., Symmetry 2022)."""

@@ -1,0 +1,1 @@
+"""Bag replay, tables and plots; starts no node."""

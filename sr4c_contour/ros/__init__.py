@@ -1,0 +1,1 @@
+"""ROS glue without math: QoS profiles, message conversions, parameter declaration."""

@@ -1,0 +1,26 @@
+"""The core must never import rclpy or ROS message packages."""
+
+import pathlib
+import subprocess
+import sys
+
+CORE = pathlib.Path(__file__).resolve().parents[1] / 'sr4c_contour' / 'core'
+
+
+def test_core_modules_do_not_import_ros():
+    """Import every core module in a fresh interpreter and check sys.modules."""
+    modules = sorted('sr4c_contour.core.' + p.stem for p in CORE.glob('*.py')
+                     if p.stem != '__init__')
+    assert modules, 'no core modules found'
+    code = (
+        'import importlib, sys\n'
+        f'for name in {modules!r}:\n'
+        '    importlib.import_module(name)\n'
+        "bad = sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.')\n"
+        "             or m.split('.')[0].endswith('_msgs'))\n"
+        'print(bad)\n'
+        'sys.exit(1 if bad else 0)\n'
+    )
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            cwd=CORE.parents[1], timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
