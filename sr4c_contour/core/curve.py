@@ -24,7 +24,7 @@ class ParametricCurve(Protocol):
 
     @property
     def is_closed(self) -> bool:
-        """True when r(u_start) == r(u_end): projection then wraps around."""
+        """Tell whether r(u_start) == r(u_end): projection then wraps around."""
 
     def derivatives(self, u: 'float | np.ndarray', max_order: int = 2) -> np.ndarray:
         """
