@@ -1,0 +1,65 @@
+# The paper's experiment (Wang et al., Symmetry 2022, Section 4), with every choice the paper
+# leaves open stated here. Keys and units: README, "Scenario files"; `experiment --list-keys`.
+name: paper_experiment
+description: >
+  NURBS lemniscate (Eqs. 34-36, rational reading of Eq. 36) against the five-order polynomial
+  comparison paths through the same 316 via points, all tracked by the local-task-frame
+  cross-coupled controller (Eqs. 24-33), on an ideal and a realistic simulated SR4C arm;
+  baseline controllers on the NURBS path for comparison.
+defaults:
+  path:
+    parametrisation: rational   # Eq. 36 as printed is imaginary on half the points
+    n_points: 316
+    degree: 3
+    x_mm: 420.0
+    center_z_mm: 715.0
+    a_mm: 100.0
+    via_points: control_points  # the quintics pass through the NURBS control points
+  time_law:
+    type: linear                # the paper's u = t / T (not stated; the simplest reading)
+    duration_s: 10.0            # not in the paper: ~52 mm/s mean feed on the ~524 mm path
+    settle_s: 0.1
+  tool:
+    pitch_deg: 45.0             # tool pitched 45 deg about world y: cond(J) stays small
+  rates:
+    control_hz: 1000
+    plant_hz: 5000
+  controller:
+    type: local_frame_ccc
+    model_mass_scale: 1.0
+    contour_bandwidth_hz: 20.0
+    tangent_bandwidth_hz: 10.0
+    damping_ratio: 1.0
+    contour_integral_gain_per_s: 0.0
+    orientation_bandwidth_hz: 10.0
+    velocity_filter_hz: 200.0
+  plant:
+    preset: realistic
+    seed: 1
+  metrics:
+    settle_window_s: 0.0
+runs:
+  - name: nurbs_realistic
+    path: {type: nurbs}
+  - name: quintic_rest_to_rest_realistic
+    path: {type: quintic_rest_to_rest}
+  - name: quintic_spline_realistic
+    path: {type: quintic_spline}
+  - name: nurbs_ideal
+    path: {type: nurbs}
+    plant: {preset: ideal}
+  - name: quintic_rest_to_rest_ideal
+    path: {type: quintic_rest_to_rest}
+    plant: {preset: ideal}
+  - name: nurbs_realistic_model_error
+    path: {type: nurbs}
+    controller: {model_mass_scale: 1.2}
+  - name: nurbs_realistic_cartesian_ct
+    path: {type: nurbs}
+    controller: {type: cartesian_ct}
+  - name: nurbs_realistic_classic_ccc
+    path: {type: nurbs}
+    controller: {type: classic_ccc}
+  - name: nurbs_realistic_joint_pd
+    path: {type: nurbs}
+    controller: {type: joint_pd}
