@@ -16,7 +16,7 @@ import pytest
 
 from sr4c_contour.core.robot_model import RobotModel, RobotModelError
 from sr4c_contour.core.robot_tables import (
-    DH_TABLE, dh_forward_kinematics, GRAVITY_M_S2, INERTIA_TABLE, joint_limits)
+    dh_forward_kinematics, DH_TABLE, GRAVITY_M_S2, INERTIA_TABLE, joint_limits)
 from sr4c_contour.core.urdf import generate_urdf, URDF_PATH
 
 
