@@ -1,0 +1,440 @@
+"""
+Numpy <-> ROS message helpers for the topic contract, with strict validation of what comes in.
+
+Everything here is SI (m, rad, s, N m). Incoming messages are checked for the contract's names,
+lengths and finite values; a violation raises :class:`MessageError` naming the field, the joint
+and what was expected. Times are exact integers of nanoseconds; float seconds are offered for
+convenience and are exact only while a float holds every nanosecond (|t| < 2**52 ns, about 52
+days: fine for simulation time starting at 0, lossy by ~0.2 us for wall-clock epoch times).
+"""
+
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Optional, Sequence, Union
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from nav_msgs.msg import Path
+import numpy as np
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from sr4c_contour.ros.topics import BASE_FRAME, SETPOINT_NAMES
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+NS_PER_S = 1_000_000_000
+_MAX_TIME_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1  # builtin_interfaces/Time.sec is int32
+
+Stamp = Union[Time, int]
+"""A stamp argument: a builtin_interfaces/Time or an integer number of nanoseconds."""
+
+
+class MessageError(ValueError):
+    """A message, or an array meant for one, that does not satisfy the topic contract."""
+
+
+# ---------------------------------------------------------------------------------------------
+# time
+# ---------------------------------------------------------------------------------------------
+
+def time_from_ns(ns: int) -> Time:
+    """
+    Convert integer nanoseconds to builtin_interfaces/Time, exactly.
+
+    :param ns: nanoseconds since the clock's epoch, 0 <= ns < 2**31 s.
+    :return: the Time message.
+    :raises MessageError: if ns is not an integer or out of range.
+    """
+    if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)):
+        raise MessageError(f'time in ns must be an integer, got {ns!r} ({type(ns).__name__})')
+    ns = int(ns)
+    if not 0 <= ns <= _MAX_TIME_NS:
+        raise MessageError(f'time {ns} ns is outside builtin_interfaces/Time, expected '
+                           f'0 <= ns <= {_MAX_TIME_NS}')
+    sec, nanosec = divmod(ns, NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def ns_from_time(stamp: Time) -> int:
+    """
+    Convert builtin_interfaces/Time (or anything with sec and nanosec) to integer nanoseconds.
+
+    :param stamp: the Time; also accepts the equivalent classes of rosbags and mcap_ros2.
+    :return: nanoseconds.
+    :raises MessageError: if nanosec is not in [0, 1e9).
+    """
+    sec, nanosec = int(stamp.sec), int(stamp.nanosec)
+    if not 0 <= nanosec < NS_PER_S:
+        raise MessageError(f'Time.nanosec = {nanosec} is not in [0, {NS_PER_S})')
+    return sec * NS_PER_S + nanosec
+
+
+def ns_from_sec(seconds: float) -> int:
+    """
+    Round float seconds to the nearest integer nanosecond, without intermediate float error.
+
+    :param seconds: finite time in seconds.
+    :return: nanoseconds (ties round to even).
+    :raises MessageError: if seconds is not finite.
+    """
+    if not np.isfinite(seconds):
+        raise MessageError(f'time {seconds!r} s is not finite')
+    return round(Fraction(float(seconds)) * NS_PER_S)
+
+
+def sec_from_ns(ns: int) -> float:
+    """
+    Convert integer nanoseconds to the nearest float number of seconds (correctly rounded).
+
+    :param ns: nanoseconds.
+    :return: seconds.
+    """
+    return float(Fraction(int(ns), NS_PER_S))
+
+
+def time_from_sec(seconds: float) -> Time:
+    """
+    Convert float seconds to builtin_interfaces/Time, rounding to the nearest nanosecond.
+
+    :param seconds: time in seconds, 0 <= seconds < 2**31.
+    :return: the Time message.
+    :raises MessageError: if seconds is not finite or out of range.
+    """
+    return time_from_ns(ns_from_sec(seconds))
+
+
+def sec_from_time(stamp: Time) -> float:
+    """
+    Convert builtin_interfaces/Time to float seconds (correctly rounded).
+
+    :param stamp: the Time.
+    :return: seconds.
+    :raises MessageError: if nanosec is out of range.
+    """
+    return sec_from_ns(ns_from_time(stamp))
+
+
+def duration_from_ns(ns: int) -> Duration:
+    """
+    Convert integer nanoseconds to builtin_interfaces/Duration (sec may be negative).
+
+    :param ns: signed nanoseconds.
+    :return: the Duration message, nanosec in [0, 1e9).
+    :raises MessageError: if sec does not fit int32.
+    """
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    if not -2**31 <= sec < 2**31:
+        raise MessageError(f'duration {ns} ns does not fit builtin_interfaces/Duration')
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def _stamp(stamp: Stamp) -> Time:
+    if isinstance(stamp, Time):
+        return stamp
+    return time_from_ns(stamp)
+
+
+def clock_msg(stamp: Stamp) -> Clock:
+    """
+    Build a rosgraph_msgs/Clock.
+
+    :param stamp: the simulation time, Time or integer ns.
+    :return: the Clock message.
+    :raises MessageError: if the stamp is invalid.
+    """
+    return Clock(clock=_stamp(stamp))
+
+
+# ---------------------------------------------------------------------------------------------
+# arrays
+# ---------------------------------------------------------------------------------------------
+
+def _finite_vector(what: str, values, length: Optional[int] = None,
+                   labels: Optional[Sequence[str]] = None) -> np.ndarray:
+    """Return values as a float64 1-D array after checking its length and finiteness."""
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise MessageError(f'{what} is not numeric: {error}') from None
+    if array.ndim != 1:
+        raise MessageError(f'{what} must be 1-D, got shape {array.shape}')
+    if length is not None and array.shape[0] != length:
+        raise MessageError(f'{what} has {array.shape[0]} values, expected {length}')
+    bad = np.flatnonzero(~np.isfinite(array))
+    if bad.size:
+        i = int(bad[0])
+        label = labels[i] if labels is not None and i < len(labels) else f'index {i}'
+        raise MessageError(f'{what} is not finite at {label}: {array[i]!r}')
+    return array
+
+
+def _check_names(what: str, names: Sequence[str]) -> tuple[str, ...]:
+    names = tuple(str(n) for n in names)
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise MessageError(f'{what} has the duplicate name {name!r}')
+        seen.add(name)
+    return names
+
+
+# ---------------------------------------------------------------------------------------------
+# sensor_msgs/JointState
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class JointStateArrays:
+    """
+    The content of a JointState, ordered as the expected names.
+
+    :param stamp_ns: header.stamp in ns.
+    :param q: positions (rad), or None when the message has none.
+    :param v: velocities (rad/s), or None when the message has none.
+    :param effort: efforts (N m), or None when the message has none.
+    """
+
+    stamp_ns: int
+    q: Optional[np.ndarray]
+    v: Optional[np.ndarray]
+    effort: Optional[np.ndarray]
+
+
+_JOINT_FIELDS = ('position', 'velocity', 'effort')
+
+
+def joint_state_msg(names: Sequence[str], q=None, v=None, effort=None, *, stamp: Stamp,
+                    frame_id: str = '') -> JointState:
+    """
+    Build a sensor_msgs/JointState; fields given as None stay empty.
+
+    :param names: joint names, unique.
+    :param q: positions (rad), one per name, or None.
+    :param v: velocities (rad/s), one per name, or None.
+    :param effort: efforts (N m), one per name, or None.
+    :param stamp: header.stamp, Time or integer ns.
+    :param frame_id: header.frame_id.
+    :return: the message.
+    :raises MessageError: on duplicate names, a wrong length, or a non-finite value.
+    """
+    names = _check_names('joint names', names)
+    msg = JointState()
+    msg.header.stamp = _stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    for field, values in zip(_JOINT_FIELDS, (q, v, effort)):
+        if values is not None:
+            array = _finite_vector(field, values, len(names), names)
+            setattr(msg, field, array.tolist())
+    return msg
+
+
+def arrays_from_joint_state(msg: JointState, expected_names: Sequence[str], *,
+                            require: Sequence[str] = ('position',)) -> JointStateArrays:
+    """
+    Validate a JointState against the expected joints and return its arrays in that order.
+
+    The message may list the joints in any order; each non-empty field must have one value per
+    name. Fields named in ``require`` must be present.
+
+    :param msg: the message (or a rosbags / mcap_ros2 equivalent).
+    :param expected_names: the joints wanted, in the order of the returned arrays.
+    :param require: which of 'position', 'velocity', 'effort' must be non-empty.
+    :return: the arrays and the stamp.
+    :raises MessageError: for duplicate, unknown or missing names, a field of the wrong
+        length, a missing required field, or a NaN/inf value.
+    """
+    expected = _check_names('expected joint names', expected_names)
+    names = _check_names('JointState.name', msg.name)
+    unknown = [n for n in names if n not in expected]
+    if unknown:
+        raise MessageError(f'JointState has unknown joint names {unknown}, expected '
+                           f'{list(expected)}')
+    missing = [n for n in expected if n not in names]
+    if missing:
+        raise MessageError(f'JointState lacks joints {missing}, expected {list(expected)}')
+    for field in require:
+        if field not in _JOINT_FIELDS:
+            raise MessageError(f'cannot require field {field!r}, expected one of '
+                               f'{_JOINT_FIELDS}')
+    order = [names.index(n) for n in expected]
+    out = {}
+    for field in _JOINT_FIELDS:
+        values = getattr(msg, field)
+        if len(values) == 0 and field not in require:
+            out[field] = None
+            continue
+        array = _finite_vector(f'JointState.{field}', values, len(names), names)
+        out[field] = array[order]
+    return JointStateArrays(stamp_ns=ns_from_time(msg.header.stamp), q=out['position'],
+                            v=out['velocity'], effort=out['effort'])
+
+
+# ---------------------------------------------------------------------------------------------
+# trajectory_msgs/JointTrajectory setpoint
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SetpointArrays:
+    """
+    A task-space setpoint: desired TCP position and path parameter with their derivatives.
+
+    :param stamp_ns: sim time the setpoint is for, ns.
+    :param p: desired TCP position in base_link (m), shape (3,).
+    :param v: its velocity (m/s), shape (3,).
+    :param a: its acceleration (m/s^2), shape (3,).
+    :param u: path parameter.
+    :param du: du/dt (1/s).
+    :param ddu: d2u/dt2 (1/s^2).
+    """
+
+    stamp_ns: int
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    u: float
+    du: float
+    ddu: float
+
+
+def _setpoint_row(what: str, xyz, scalar: float) -> list[float]:
+    """Return [x, y, z, scalar] after checking there are 3 + 1 finite values."""
+    xyz = _finite_vector(f'setpoint {what}', xyz, 3, SETPOINT_NAMES[:3])
+    return _finite_vector(f'setpoint {what}', [*xyz, scalar], 4, SETPOINT_NAMES).tolist()
+
+
+def setpoint_msg(p, v, a, u: float, du: float, ddu: float, *, stamp: Stamp,
+                 frame_id: str = BASE_FRAME) -> JointTrajectory:
+    """
+    Build the one-point JointTrajectory of the ``setpoint`` topic.
+
+    :param p: desired TCP position (m), 3 values.
+    :param v: desired TCP velocity (m/s), 3 values.
+    :param a: desired TCP acceleration (m/s^2), 3 values.
+    :param u: path parameter.
+    :param du: du/dt (1/s).
+    :param ddu: d2u/dt2 (1/s^2).
+    :param stamp: sim time the setpoint is for, Time or integer ns.
+    :param frame_id: frame of p, v, a.
+    :return: the message; joint_names tcp_x, tcp_y, tcp_z, path_u; time_from_start 0.
+    :raises MessageError: on a wrong length or a non-finite value.
+    """
+    point = JointTrajectoryPoint()
+    point.positions = _setpoint_row('position', p, u)
+    point.velocities = _setpoint_row('velocity', v, du)
+    point.accelerations = _setpoint_row('acceleration', a, ddu)
+    point.time_from_start = Duration(sec=0, nanosec=0)
+    msg = JointTrajectory()
+    msg.header.stamp = _stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(SETPOINT_NAMES)
+    msg.points = [point]
+    return msg
+
+
+def setpoint_from_msg(msg: JointTrajectory, *,
+                      expected_frame: Optional[str] = BASE_FRAME) -> SetpointArrays:
+    """
+    Validate a ``setpoint`` message and return its arrays.
+
+    :param msg: the JointTrajectory (or a rosbags / mcap_ros2 equivalent).
+    :param expected_frame: required header.frame_id, or None to accept any.
+    :return: the setpoint.
+    :raises MessageError: for a wrong number of points, wrong joint names, wrong lengths,
+        a wrong frame, or non-finite values.
+    """
+    if expected_frame is not None and msg.header.frame_id != expected_frame:
+        raise MessageError(f'setpoint frame_id is {msg.header.frame_id!r}, expected '
+                           f'{expected_frame!r}')
+    if tuple(msg.joint_names) != SETPOINT_NAMES:
+        raise MessageError(f'setpoint joint_names are {list(msg.joint_names)}, expected '
+                           f'{list(SETPOINT_NAMES)}')
+    if len(msg.points) != 1:
+        raise MessageError(f'setpoint has {len(msg.points)} points, expected exactly 1')
+    point = msg.points[0]
+    pos = _finite_vector('setpoint positions', point.positions, 4, SETPOINT_NAMES)
+    vel = _finite_vector('setpoint velocities', point.velocities, 4, SETPOINT_NAMES)
+    acc = _finite_vector('setpoint accelerations', point.accelerations, 4, SETPOINT_NAMES)
+    return SetpointArrays(stamp_ns=ns_from_time(msg.header.stamp), p=pos[:3], v=vel[:3],
+                          a=acc[:3], u=float(pos[3]), du=float(vel[3]), ddu=float(acc[3]))
+
+
+# ---------------------------------------------------------------------------------------------
+# geometry_msgs/Vector3Stamped, nav_msgs/Path
+# ---------------------------------------------------------------------------------------------
+
+def vector3_stamped(vector, *, stamp: Stamp, frame_id: str) -> Vector3Stamped:
+    """
+    Build a geometry_msgs/Vector3Stamped.
+
+    :param vector: 3 values (for the error topics: m).
+    :param stamp: header.stamp, Time or integer ns.
+    :param frame_id: frame of the vector, e.g. 'base_link' or 'local_task_frame'.
+    :return: the message.
+    :raises MessageError: on a wrong length or a non-finite value.
+    """
+    x, y, z = _finite_vector('vector', vector, 3, ('x', 'y', 'z')).tolist()
+    msg = Vector3Stamped()
+    msg.header.stamp = _stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = x, y, z
+    return msg
+
+
+def vector3_from_msg(msg: Vector3Stamped, *,
+                     expected_frame: Optional[str] = None) -> tuple[int, np.ndarray]:
+    """
+    Validate a Vector3Stamped and return its stamp and vector.
+
+    :param msg: the message (or a rosbags / mcap_ros2 equivalent).
+    :param expected_frame: required header.frame_id, or None to accept any.
+    :return: (stamp in ns, array of shape (3,)).
+    :raises MessageError: for a wrong frame or a non-finite component.
+    """
+    if expected_frame is not None and msg.header.frame_id != expected_frame:
+        raise MessageError(f'Vector3Stamped frame_id is {msg.header.frame_id!r}, expected '
+                           f'{expected_frame!r}')
+    vector = _finite_vector('Vector3Stamped.vector',
+                            (msg.vector.x, msg.vector.y, msg.vector.z), 3, ('x', 'y', 'z'))
+    return ns_from_time(msg.header.stamp), vector
+
+
+def path_msg(points, *, stamp: Stamp, frame_id: str = BASE_FRAME) -> Path:
+    """
+    Build a nav_msgs/Path from sampled positions, orientations identity.
+
+    :param points: array of shape (N, 3) in metres, N >= 1.
+    :param stamp: stamp of the path and of every pose.
+    :param frame_id: frame of the points.
+    :return: the message.
+    :raises MessageError: if points is not (N, 3) or has a non-finite value.
+    """
+    array = np.asarray(points, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3 or array.shape[0] == 0:
+        raise MessageError(f'path points must have shape (N, 3) with N >= 1, got {array.shape}')
+    bad = np.argwhere(~np.isfinite(array))
+    if bad.size:
+        raise MessageError(f'path point {int(bad[0][0])} is not finite: {array[bad[0][0]]}')
+    time = _stamp(stamp)
+    msg = Path()
+    msg.header.stamp = time
+    msg.header.frame_id = frame_id
+    poses = []
+    for x, y, z in array.tolist():
+        pose = PoseStamped()
+        pose.header.stamp = time
+        pose.header.frame_id = frame_id
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
+        pose.pose.orientation.w = 1.0
+        poses.append(pose)
+    msg.poses = poses
+    return msg
+
+
+def points_from_path(msg: Path) -> np.ndarray:
+    """
+    Return the positions of a nav_msgs/Path.
+
+    :param msg: the message (or a rosbags / mcap_ros2 equivalent).
+    :return: array of shape (N, 3) in the path's frame.
+    """
+    return np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+                     for p in msg.poses], dtype=np.float64).reshape(-1, 3)

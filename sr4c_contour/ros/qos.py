@@ -1,0 +1,75 @@
+"""
+The QoS profiles of sr4c_contour, defined once; node code never spells a depth itself.
+
+All profiles are RELIABLE: the graph runs in lockstep (the simulator waits for the command that
+answers each state), so a dropped sample is not a stale value to be skipped but a stalled step.
+
+- ``STATE_QOS``: state streams (``/clock``, ``joint_states``, ``setpoint``, errors). Reliable,
+  keep-last, volatile. In lockstep at most one or two samples are in flight; the depth of
+  ``STATE_DEPTH`` samples only covers bursts when a subscriber's executor is stalled for tens of
+  control periods (50 ms at 1 kHz), while bounding the memory of a subscriber that has died.
+  Volatile because a late joiner must not act on states from before it started.
+- ``COMMAND_QOS``: command streams (``joint_effort_command``). Reliable, keep-last small: only
+  the newest command matters and an old queued one would be applied to the wrong state.
+- ``LATCHED_QOS``: static data (``path``, ``path_definition``, ``experiment_config``,
+  ``trajectory_done``). Reliable, transient_local, depth 1 on both ends, so a subscriber that
+  starts after the publisher still receives the last sample. A transient_local subscription is
+  incompatible with a volatile publisher, so publishers of these topics must use it too.
+- ``DIAGNOSTICS_QOS``: diagnostic_msgs at about 1 Hz: reliable, keep-last, volatile.
+- ``RECORD_QOS`` / ``RECORD_LATCHED_QOS``: the logger's subscriptions. Deep keep-last
+  (``RECORD_DEPTH`` samples, about 10 s of every stream at 1 kHz) so that a slow disk write or
+  a stalled logger executor never overwrites a received sample before it is written. The
+  publisher's own depth still bounds what DDS retransmits, which is why the state depth is not 1.
+
+``PROFILES`` maps the names used in :data:`sr4c_contour.ros.topics.TOPICS` to the profiles.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+STATE_DEPTH = 50
+COMMAND_DEPTH = 5
+LATCHED_DEPTH = 1
+DIAGNOSTICS_DEPTH = 10
+RECORD_DEPTH = 10000
+
+
+def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+STATE_QOS = _reliable(STATE_DEPTH, DurabilityPolicy.VOLATILE)
+COMMAND_QOS = _reliable(COMMAND_DEPTH, DurabilityPolicy.VOLATILE)
+LATCHED_QOS = _reliable(LATCHED_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS_QOS = _reliable(DIAGNOSTICS_DEPTH, DurabilityPolicy.VOLATILE)
+RECORD_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.VOLATILE)
+RECORD_LATCHED_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
+
+PROFILES: dict[str, QoSProfile] = {
+    'STATE_QOS': STATE_QOS,
+    'COMMAND_QOS': COMMAND_QOS,
+    'LATCHED_QOS': LATCHED_QOS,
+    'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS,
+    'RECORD_QOS': RECORD_QOS,
+    'RECORD_LATCHED_QOS': RECORD_LATCHED_QOS,
+}
+
+
+class UnknownQosError(ValueError):
+    """A QoS profile name that is not defined here."""
+
+
+def profile(name: str) -> QoSProfile:
+    """
+    Return the profile registered under a name.
+
+    :param name: e.g. 'STATE_QOS', as used in the topic table.
+    :return: the profile (shared: do not modify it).
+    :raises UnknownQosError: if no profile has that name.
+    """
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise UnknownQosError(
+            f'QoS profile {name!r} is not defined; expected one of {", ".join(PROFILES)}'
+        ) from None

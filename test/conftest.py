@@ -1,0 +1,110 @@
+"""
+Session-wide ROS environment and fixtures shared by every test directory.
+
+At import (before any test creates a context) this sets:
+
+- ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` always: discovery must never leave the machine;
+- ``ROS_DOMAIN_ID``, unless the environment already has one (``scripts/run_tests.sh`` sets it):
+  derived from the pid, in 5..95, so parallel sessions on one machine do not cross-talk;
+- ``ROS_LOG_DIR``, unless already set: a fresh temporary directory, so rcl logs stay out of
+  ``~/.ros``.
+
+Fixtures:
+
+- ``ros_context``: a private, initialised ``rclpy.context.Context`` (shut down afterwards);
+  create nodes with ``context=ros_context`` and executors with ``context=ros_context``.
+- ``spin_until``: the :func:`spin_until` helper, for spinning an executor until a predicate
+  holds (discovery, message arrival) instead of sleeping.
+- ``ros_domain_id``: the domain id of this session (an int), to put explicitly into the
+  environment of processes a graph test starts, and ``ros_subprocess_env`` building that
+  environment.
+"""
+
+import os
+import pathlib
+import tempfile
+import time
+from typing import Callable, Optional
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor
+
+REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 91 + 5))
+if not os.environ.get('ROS_LOG_DIR'):
+    os.environ['ROS_LOG_DIR'] = tempfile.mkdtemp(prefix='sr4c_rlog_')
+
+
+def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float, *,
+               step_s: float = 0.02) -> bool:
+    """
+    Spin an executor until a predicate holds or a timeout expires.
+
+    :param executor: the executor to spin (its nodes' callbacks run in this thread).
+    :param predicate: checked before every spin; spinning stops as soon as it is true.
+    :param timeout_s: wall-clock limit (s).
+    :param step_s: longest single wait of the executor (s); the check latency.
+    :return: the final value of the predicate (False on timeout), so tests can
+        ``assert spin_until(...)`` and add their own message.
+    """
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0:
+            return bool(predicate())
+        executor.spin_once(timeout_sec=min(step_s, remaining))
+    return True
+
+
+@pytest.fixture(name='spin_until')
+def spin_until_fixture() -> Callable[..., bool]:
+    """Provide :func:`spin_until` (see its docstring)."""
+    return spin_until
+
+
+@pytest.fixture
+def ros_context():
+    """Yield a private initialised rclpy context; shut it down after the test."""
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()
+
+
+@pytest.fixture(scope='session')
+def ros_domain_id() -> int:
+    """Return the ROS_DOMAIN_ID of this test session."""
+    return int(os.environ['ROS_DOMAIN_ID'])
+
+
+def subprocess_env(domain_id: int, pythonpath: Optional[list[str]] = None) -> dict[str, str]:
+    """
+    Build the environment for a ROS process started by a test.
+
+    :param domain_id: ROS_DOMAIN_ID to set explicitly (not inherited by accident).
+    :param pythonpath: entries to put in front of PYTHONPATH; None for the repository root.
+    :return: a copy of os.environ with the ROS variables set.
+    """
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    entries = [str(REPO_ROOT)] if pythonpath is None else list(pythonpath)
+    if env.get('PYTHONPATH'):
+        entries.append(env['PYTHONPATH'])
+    env['PYTHONPATH'] = os.pathsep.join(entries)
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    return env
+
+
+@pytest.fixture(name='ros_subprocess_env')
+def ros_subprocess_env_fixture(ros_domain_id) -> Callable[..., dict[str, str]]:
+    """Provide ``make_env(pythonpath=None)`` building a subprocess environment (see above)."""
+    def make_env(pythonpath: Optional[list[str]] = None) -> dict[str, str]:
+        return subprocess_env(ros_domain_id, pythonpath)
+    return make_env

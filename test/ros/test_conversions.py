@@ -1,0 +1,284 @@
+"""Message <-> numpy conversions, time conversions, and the topic/QoS tables they rely on."""
+
+import math
+import random
+
+from builtin_interfaces.msg import Time
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import (
+    arrays_from_joint_state, clock_msg, duration_from_ns, joint_state_msg, MessageError,
+    ns_from_sec, ns_from_time, path_msg, points_from_path, sec_from_ns, sec_from_time,
+    setpoint_from_msg, setpoint_msg, time_from_ns, time_from_sec, vector3_from_msg,
+    vector3_stamped)
+from sr4c_contour.ros.topics import JOINT_NAMES
+
+Q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6])
+
+
+def _raw_joint_state(names, position=(), velocity=(), effort=()) -> JointState:
+    """Build a JointState directly, bypassing joint_state_msg's own checks."""
+    msg = JointState()
+    msg.header.stamp = Time(sec=3, nanosec=7)
+    msg.name = list(names)
+    msg.position = [float(x) for x in position]
+    msg.velocity = [float(x) for x in velocity]
+    msg.effort = [float(x) for x in effort]
+    return msg
+
+
+# ---------------------------------------------------------------------------------------------
+# JointState
+# ---------------------------------------------------------------------------------------------
+
+def test_joint_state_round_trip_reorders_by_name():
+    """A message listing the joints in another order comes back in the expected order."""
+    reversed_names = list(reversed(JOINT_NAMES))
+    msg = joint_state_msg(reversed_names, Q[::-1], effort=10 * Q[::-1], stamp=3_000_000_007)
+    assert msg.velocity.tolist() == []
+    arrays = arrays_from_joint_state(msg, JOINT_NAMES)
+    assert arrays.stamp_ns == 3_000_000_007
+    # exact: the values only pass through float64 lists
+    np.testing.assert_array_equal(arrays.q, Q)
+    np.testing.assert_array_equal(arrays.effort, 10 * Q)
+    assert arrays.v is None
+
+
+@pytest.mark.parametrize('field, bad, where', [
+    ('position', math.nan, 'joint_3'),
+    ('position', math.inf, 'joint_3'),
+    ('effort', -math.inf, 'joint_3'),
+    ('velocity', math.nan, 'joint_3'),
+])
+def test_non_finite_values_are_rejected(field, bad, where):
+    """Reject NaN and +-inf in any field with a MessageError naming the field and joint."""
+    values = {f: list(Q) for f in ('position', 'velocity', 'effort')}
+    values[field][2] = bad
+    msg = _raw_joint_state(JOINT_NAMES, **values)
+    with pytest.raises(MessageError, match=rf'{field} is not finite at {where}'):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+
+
+def test_non_finite_values_are_rejected_when_building():
+    """joint_state_msg refuses NaN before it reaches the wire."""
+    q = Q.copy()
+    q[5] = math.nan
+    with pytest.raises(MessageError, match='position is not finite at joint_6'):
+        joint_state_msg(JOINT_NAMES, q, stamp=0)
+
+
+def test_wrong_length_is_rejected():
+    """A field with a value count other than the number of names is refused."""
+    msg = _raw_joint_state(JOINT_NAMES, position=Q[:5])
+    with pytest.raises(MessageError, match=r'JointState.position has 5 values, expected 6'):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+    with pytest.raises(MessageError, match=r'effort has 7 values, expected 6'):
+        joint_state_msg(JOINT_NAMES, Q, effort=np.zeros(7), stamp=0)
+
+
+def test_required_field_missing_is_rejected():
+    """An empty field that the caller requires is a length error, not None."""
+    msg = _raw_joint_state(JOINT_NAMES, position=Q)
+    with pytest.raises(MessageError, match=r'JointState.effort has 0 values, expected 6'):
+        arrays_from_joint_state(msg, JOINT_NAMES, require=('effort',))
+
+
+def test_unknown_name_is_rejected():
+    """A joint the receiver does not know is named in the error."""
+    names = list(JOINT_NAMES[:5]) + ['joint_7']
+    msg = _raw_joint_state(names, position=Q)
+    with pytest.raises(MessageError, match=r"unknown joint names \['joint_7'\]"):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+
+
+def test_missing_name_is_rejected():
+    """A message with fewer joints than expected names the missing one."""
+    msg = _raw_joint_state(JOINT_NAMES[:5], position=Q[:5])
+    with pytest.raises(MessageError, match=r"lacks joints \['joint_6'\]"):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+
+
+def test_duplicate_name_is_rejected():
+    """A name listed twice is refused in a message and when building one."""
+    names = list(JOINT_NAMES[:5]) + ['joint_2']
+    msg = _raw_joint_state(names, position=Q)
+    with pytest.raises(MessageError, match=r"JointState.name has the duplicate name 'joint_2'"):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+    with pytest.raises(MessageError, match=r"duplicate name 'joint_2'"):
+        joint_state_msg(names, Q, stamp=0)
+
+
+def test_message_error_is_a_value_error():
+    """Callers that catch ValueError for bad input also catch MessageError."""
+    assert issubclass(MessageError, ValueError)
+
+
+# ---------------------------------------------------------------------------------------------
+# setpoint, vectors, path
+# ---------------------------------------------------------------------------------------------
+
+def test_setpoint_round_trip():
+    """Every value of the one-point trajectory comes back in its place."""
+    p, v, a = np.array([0.42, 0.01, 0.715]), np.array([0.1, -0.2, 0.0]), np.array([1., 2., 3.])
+    msg = setpoint_msg(p, v, a, 0.25, 0.05, -0.01, stamp=12_000_000)
+    assert msg.joint_names == ['tcp_x', 'tcp_y', 'tcp_z', 'path_u']
+    assert msg.header.frame_id == 'base_link' and len(msg.points) == 1
+    sp = setpoint_from_msg(msg)
+    assert sp.stamp_ns == 12_000_000
+    np.testing.assert_array_equal(sp.p, p)
+    np.testing.assert_array_equal(sp.v, v)
+    np.testing.assert_array_equal(sp.a, a)
+    assert (sp.u, sp.du, sp.ddu) == (0.25, 0.05, -0.01)
+
+
+def test_setpoint_errors():
+    """Wrong point count, names, frame, or a non-finite u are each refused by name."""
+    good = setpoint_msg([0, 0, 0], [0, 0, 0], [0, 0, 0], 0.0, 0.0, 0.0, stamp=0)
+    two = setpoint_msg([0, 0, 0], [0, 0, 0], [0, 0, 0], 0.0, 0.0, 0.0, stamp=0)
+    two.points = [good.points[0], good.points[0]]
+    with pytest.raises(MessageError, match='has 2 points, expected exactly 1'):
+        setpoint_from_msg(two)
+    renamed = setpoint_msg([0, 0, 0], [0, 0, 0], [0, 0, 0], 0.0, 0.0, 0.0, stamp=0)
+    renamed.joint_names = ['x', 'y', 'z', 'u']
+    with pytest.raises(MessageError, match='joint_names'):
+        setpoint_from_msg(renamed)
+    with pytest.raises(MessageError, match="frame_id is 'world'"):
+        setpoint_from_msg(setpoint_msg([0, 0, 0], [0, 0, 0], [0, 0, 0], 0.0, 0.0, 0.0,
+                                       stamp=0, frame_id='world'))
+    with pytest.raises(MessageError, match='setpoint position is not finite at path_u'):
+        setpoint_msg([0, 0, 0], [0, 0, 0], [0, 0, 0], math.nan, 0.0, 0.0, stamp=0)
+    with pytest.raises(MessageError, match='setpoint velocity has 2 values, expected 3'):
+        setpoint_msg([0, 0, 0], [0, 0], [0, 0, 0], 0.0, 0.0, 0.0, stamp=0)
+
+
+def test_vector3_round_trip_and_errors():
+    """Vector3Stamped keeps x, y, z, stamp and frame; NaN is refused."""
+    msg = vector3_stamped([1e-6, -2e-6, 3e-6], stamp=5, frame_id='local_task_frame')
+    stamp, vec = vector3_from_msg(msg, expected_frame='local_task_frame')
+    assert stamp == 5
+    np.testing.assert_array_equal(vec, [1e-6, -2e-6, 3e-6])
+    with pytest.raises(MessageError, match="frame_id is 'local_task_frame'"):
+        vector3_from_msg(msg, expected_frame='base_link')
+    with pytest.raises(MessageError, match='not finite at y'):
+        vector3_stamped([0.0, math.inf, 0.0], stamp=0, frame_id='base_link')
+
+
+def test_path_round_trip_and_errors():
+    """Path poses carry the points with identity orientation; bad shapes are refused."""
+    points = np.column_stack([np.linspace(0, 1, 7), np.zeros(7), np.full(7, 0.715)])
+    msg = path_msg(points, stamp=0)
+    assert msg.header.frame_id == 'base_link' and len(msg.poses) == 7
+    assert all(p.pose.orientation.w == 1.0 for p in msg.poses)
+    np.testing.assert_array_equal(points_from_path(msg), points)
+    with pytest.raises(MessageError, match=r'shape \(N, 3\)'):
+        path_msg(points[:, :2], stamp=0)
+    bad = points.copy()
+    bad[4, 1] = math.nan
+    with pytest.raises(MessageError, match='path point 4 is not finite'):
+        path_msg(bad, stamp=0)
+
+
+# ---------------------------------------------------------------------------------------------
+# time
+# ---------------------------------------------------------------------------------------------
+
+EDGE_NS = [0, 1, 999_999_999, 1_000_000_000, 1_000_000_001, 1_700_000_000_123_456_789,
+           (2**31 - 1) * 1_000_000_000 + 999_999_999]
+
+
+def test_ns_time_round_trip_is_exact():
+    """Integer ns -> Time -> ns is the identity (pure integer arithmetic)."""
+    rng = random.Random(1)
+    values = EDGE_NS + [rng.randrange(0, 2**31 * 1_000_000_000) for _ in range(2000)]
+    for ns in values:
+        stamp = time_from_ns(ns)
+        assert 0 <= stamp.nanosec < 1_000_000_000
+        assert ns_from_time(stamp) == ns
+        assert ns_from_time(clock_msg(ns).clock) == ns
+
+
+def test_float_seconds_round_trip_is_exact_below_2_pow_52_ns():
+    """
+    Ns -> float s -> ns is exact while a float can tell neighbouring ns apart.
+
+    Below 2**52 ns the float spacing of t/1e9 s is under 1 ns, so correct rounding both ways
+    must return the same integer: any error in either direction would show as a mismatch.
+    """
+    rng = random.Random(2)
+    values = [0, 1, 999_999_999, 2**52 - 1] + [rng.randrange(0, 2**52) for _ in range(5000)]
+    for ns in values:
+        assert ns_from_sec(sec_from_ns(ns)) == ns
+        assert ns_from_time(time_from_sec(sec_from_time(time_from_ns(ns)))) == ns
+
+
+def test_float_seconds_are_lossy_for_epoch_times():
+    """The documented limit is real: wall-clock epoch ns do not survive a float."""
+    ns = 1_700_000_000_123_456_789
+    assert ns_from_sec(sec_from_ns(ns)) != ns
+    # float spacing at 1.7e9 s is 2**-22 s: the error is at most half of it (119.2 ns) + 0.5 ns
+    assert abs(ns_from_sec(sec_from_ns(ns)) - ns) <= 120
+
+
+def test_float_seconds_round_to_nearest_ns():
+    """0.1 s is 0.1000000000000000055... as a float: the nearest ns is 100000000."""
+    assert ns_from_sec(0.1) == 100_000_000
+    assert ns_from_sec(1e-9) == 1
+    assert ns_from_sec(0.4e-9) == 0
+    assert time_from_sec(2.5) == Time(sec=2, nanosec=500_000_000)
+
+
+@pytest.mark.parametrize('bad', [-1, 2**31 * 1_000_000_000, 1.5, True])
+def test_time_from_ns_rejects_out_of_range_and_non_integers(bad):
+    """Negative, too large, float or bool ns cannot become a Time."""
+    with pytest.raises(MessageError):
+        time_from_ns(bad)
+
+
+def test_time_rejects_nanosec_overflow_and_nan():
+    """A Time with nanosec >= 1e9, and NaN seconds, are refused."""
+    with pytest.raises(MessageError, match='nanosec = 1000000000'):
+        ns_from_time(Time(sec=0, nanosec=1_000_000_000))
+    with pytest.raises(MessageError, match='not finite'):
+        ns_from_sec(math.nan)
+
+
+def test_duration_keeps_sign():
+    """Negative durations normalise to nanosec in [0, 1e9) with a negative sec."""
+    d = duration_from_ns(-1)
+    assert (d.sec, d.nanosec) == (-1, 999_999_999)
+
+
+# ---------------------------------------------------------------------------------------------
+# contract tables
+# ---------------------------------------------------------------------------------------------
+
+def test_topic_table_is_documented_and_resolvable():
+    """Every topic is in the module docstring, has a QoS profile and an importable type."""
+    doc = topics.__doc__
+    for spec in topics.TOPICS:
+        assert f'``{spec.name}`` -- {spec.msgtype}' in doc, spec.name
+        assert f'QoS {spec.qos}' in doc, spec.name
+        qos.profile(spec.qos)
+        assert topics.message_class(spec.msgtype).__name__ == spec.msgtype.split('/')[-1]
+    assert len(set(topics.TOPIC_NAMES)) == len(topics.TOPICS)
+    assert {s.name for s in topics.TOPICS if s.latched} == {
+        'path', 'path_definition', 'experiment_config', 'trajectory_done'}
+    assert topics.markdown_table().count('\n') == len(topics.TOPICS) + 2
+    with pytest.raises(topics.UnknownTopicError, match="'odom' is not in"):
+        topics.topic_spec('odom')
+
+
+def test_qos_profiles_match_their_documented_policies():
+    """Reliable everywhere; only the latched profiles are transient_local."""
+    for name, profile in qos.PROFILES.items():
+        assert profile.reliability == ReliabilityPolicy.RELIABLE, name
+        assert profile.history == HistoryPolicy.KEEP_LAST, name
+        latched = name in ('LATCHED_QOS', 'RECORD_LATCHED_QOS')
+        expected = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+        assert profile.durability == expected, name
+    assert qos.LATCHED_QOS.depth == 1
+    assert qos.RECORD_QOS.depth >= 10000 and qos.RECORD_LATCHED_QOS.depth >= 10000
+    assert qos.COMMAND_QOS.depth < qos.STATE_QOS.depth
