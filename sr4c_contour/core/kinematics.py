@@ -460,6 +460,7 @@ def check_path_feasibility(model: RobotModel, positions_m: np.ndarray, rotation:
         limit = upper[joint] if upper_side else lower[joint]
         side = 'upper' if upper_side else 'lower'
         margin = margins[index, joint]
+        worst_flat = int(np.argmin(margins))
         if margin < 0.0:
             why = (f'joint {joint + 1} beyond its {side} limit by {math.degrees(-margin):.4g} '
                    f'deg')
@@ -471,7 +472,9 @@ def check_path_feasibility(model: RobotModel, positions_m: np.ndarray, rotation:
             f'path infeasible at {_where(index, positions_m[index], parameters, parameter_name)}'
             f': {why} (q{joint + 1} = {math.degrees(q_path[index, joint]):.4g} deg, limit '
             f'{math.degrees(limit):.4g} deg); {bad.size} of {count} samples violate the '
-            f'limits minus margin',
+            f'limits minus margin, the worst at index {worst_flat // 6} (joint '
+            f'{worst_flat % 6 + 1}, {math.degrees(margins.flat[worst_flat]):.4g} deg from its '
+            f'limit)',
             index=index, parameter=None if parameters is None else parameters[index],
             point_m=positions_m[index], reason='joint_limit', offending_indices=bad)
 
