@@ -32,10 +32,12 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import BPoly, BSpline, make_interp_spline, PPoly
+from scipy.interpolate import BSpline, make_interp_spline, PPoly
 
 from sr4c_contour.core.arc_length import ArcLengthMap
 from sr4c_contour.core.curve import ParametricCurve
+from sr4c_contour.core.nurbs import NurbsCurve
+from sr4c_contour.core.path_file import clamped_uniform_knots
 
 PARAMETRISATIONS: tuple[str, ...] = ('rational', 'paper_literal', 'paper_lobes')
 PATH_NAMES: tuple[str, ...] = ('nurbs', 'quintic_rest_to_rest', 'quintic_spline')
@@ -245,16 +247,13 @@ def lemniscate_control_points(spec: 'LemniscateSpec | None' = None) -> np.ndarra
                             spec.center_z_m + radius * np.sin(theta)))
 
 
-def lemniscate_nurbs(spec: 'LemniscateSpec | None' = None) -> ParametricCurve:
+def lemniscate_nurbs(spec: 'LemniscateSpec | None' = None) -> NurbsCurve:
     """
     Return the paper's commanded NURBS: clamped uniform knots, unit weights.
 
     :param spec: lemniscate parameters; default LemniscateSpec().
     :return: a NurbsCurve on u in [0, 1].
     """
-    # Imported here: nurbs/path_file are siblings that may in turn use this module's specs.
-    from sr4c_contour.core.nurbs import NurbsCurve
-    from sr4c_contour.core.path_file import clamped_uniform_knots
     spec = _default_spec(spec)
     return NurbsCurve(spec.degree, clamped_uniform_knots(spec.n_points, spec.degree),
                       lemniscate_control_points(spec))
@@ -342,10 +341,14 @@ class RestToRestQuinticPath(_PiecewisePolynomialPath):
         :raises PathError: for a bad shape, fewer than 2 or non-finite points.
         """
         points = _check_via_points(via_points, 2, 'RestToRestQuinticPath')
-        zeros = np.zeros(3)
-        conditions = [np.stack((p, zeros, zeros)) for p in points]
-        bernstein = BPoly.from_derivatives(np.linspace(0.0, 1.0, points.shape[0]), conditions)
-        super().__init__(points, PPoly.from_bernstein_basis(bernstein))
+        h = 1.0 / (points.shape[0] - 1)
+        dp = np.diff(points, axis=0)
+        zeros = np.zeros_like(dp)
+        # Power basis in (u - u_i), highest power first: 6 dp/h^5, -15 dp/h^4, 10 dp/h^3, 0, 0.
+        coefficients = np.stack((6.0 * dp / h ** 5, -15.0 * dp / h ** 4, 10.0 * dp / h ** 3,
+                                 zeros, zeros, points[:-1]))
+        breakpoints = np.linspace(0.0, 1.0, points.shape[0])
+        super().__init__(points, PPoly(coefficients, breakpoints))
 
 
 class QuinticSplinePath(_PiecewisePolynomialPath):
