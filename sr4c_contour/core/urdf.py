@@ -23,7 +23,29 @@ from sr4c_contour.core.robot_tables import (
 
 BASE_LINK = 'base_link'
 TCP_FRAME = 'tcp'
-URDF_PATH = pathlib.Path(__file__).resolve().parents[2] / 'config' / 'sr4c.urdf'
+
+
+def default_urdf_path(module_file: 'str | pathlib.Path' = __file__) -> pathlib.Path:
+    """
+    Locate config/sr4c.urdf for a source checkout or an installed package.
+
+    In the source tree the file is ``<repo>/config/sr4c.urdf``. setup.py installs it to
+    ``<prefix>/share/sr4c_contour/config/sr4c.urdf`` while this module goes to
+    ``<prefix>/lib/pythonX.Y/site-packages/sr4c_contour/core/``, where the source-tree path does
+    not exist.
+
+    :param module_file: path of this module (a parameter so the layouts can be tested).
+    :return: the first existing candidate, else the source-tree path.
+    """
+    here = pathlib.Path(module_file).resolve()
+    source = here.parents[2] / 'config' / 'sr4c.urdf'
+    candidates = [source]
+    if len(here.parents) > 5:
+        candidates.append(here.parents[5] / 'share' / 'sr4c_contour' / 'config' / 'sr4c.urdf')
+    return next((path for path in candidates if path.is_file()), source)
+
+
+URDF_PATH = default_urdf_path()
 LINK_RADIUS_M = 0.025
 
 
