@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sr4c_contour.core.robot_tables import DH_TABLE, INERTIA_TABLE, JOINT_NAMES
-from sr4c_contour.core.urdf import generate_urdf, main, TCP_FRAME, URDF_PATH
+from sr4c_contour.core.urdf import default_urdf_path, generate_urdf, main, TCP_FRAME, URDF_PATH
 
 # Located from the test file, independently of the generator's URDF_PATH.
 COMMITTED_URDF = pathlib.Path(__file__).resolve().parents[2] / 'config' / 'sr4c.urdf'
@@ -43,6 +43,20 @@ def test_committed_urdf_is_in_sync_with_the_generator():
 def test_generator_path_points_at_the_committed_file():
     """URDF_PATH (the default for RobotModel.from_urdf_file) is the committed file."""
     assert URDF_PATH.resolve() == COMMITTED_URDF
+
+
+def test_default_path_in_an_installed_layout(tmp_path):
+    """Installed by setup.py, the module finds <prefix>/share/sr4c_contour/config/sr4c.urdf."""
+    module = tmp_path / 'lib' / 'python3.11' / 'site-packages' / 'sr4c_contour' / 'core'
+    module.mkdir(parents=True)
+    share = tmp_path / 'share' / 'sr4c_contour' / 'config'
+    share.mkdir(parents=True)
+    (share / 'sr4c.urdf').write_text(generate_urdf())
+    assert default_urdf_path(module / 'urdf.py') == share / 'sr4c.urdf'
+    # With neither file present it falls back to the source-tree location.
+    (share / 'sr4c.urdf').unlink()
+    expected = tmp_path / 'lib' / 'python3.11' / 'site-packages' / 'config' / 'sr4c.urdf'
+    assert default_urdf_path(module / 'urdf.py') == expected
 
 
 def test_main_writes_the_generated_document(tmp_path, capsys):
