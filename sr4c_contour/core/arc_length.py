@@ -11,6 +11,7 @@ points the curve has. The safeguard (bisection inside the table interval) keeps 
 defined where the parametric speed vanishes, e.g. at the via points of a rest-to-rest quintic.
 """
 
+from bisect import bisect_right
 import math
 
 import numpy as np
@@ -108,7 +109,9 @@ class ArcLengthMap:
         self._s_grid = s_grid
         self._min_speed = float(min(speed_gauss.min(), speed_grid.min()))
         self._spline = CubicHermiteSpline(grid, s_grid, speed_grid)
-        self._dspline = self._spline.derivative()
+        self._u_list = grid.tolist()
+        self._s_list = s_grid.tolist()
+        self._coeff_list = self._spline.c.T.tolist()
 
     @property
     def curve(self) -> ParametricCurve:
@@ -159,13 +162,15 @@ class ArcLengthMap:
         u = np.clip(np.asarray(u, dtype=float), self._u_grid[0], self._u_grid[-1])
         return self._spline(u)
 
-    def u_of_s(self, s: 'float | np.ndarray') -> np.ndarray:
+    def u_of_s(self, s: 'float | np.ndarray') -> 'float | np.ndarray':
         """
         Return the parameter at arc length s, the inverse of :meth:`s_of_u`.
 
         :param s: arc length(s) in metres, clipped to [0, length_m].
-        :return: parameter value(s), shape np.shape(s).
+        :return: parameter value(s): a float for a scalar s, else an array of shape np.shape(s).
         """
+        if np.ndim(s) == 0:
+            return self._u_of_scalar_s(min(max(float(s), 0.0), self._length_m))
         s = np.clip(np.asarray(s, dtype=float), 0.0, self._length_m)
         n_intervals = self._u_grid.size - 1
         j = np.clip(np.searchsorted(self._s_grid, s, side='right') - 1, 0, n_intervals - 1)
@@ -190,6 +195,27 @@ class ArcLengthMap:
             ok = (slope > 0.0) & (newton > lo) & (newton < hi)
             d = np.where(np.abs(f) <= _INVERSE_TOL_M, d, np.where(ok, newton, 0.5 * (lo + hi)))
         return self._u_grid[j] + d
+
+    def _u_of_scalar_s(self, s: float) -> float:
+        # The same safeguarded Newton iteration as the vectorised path, on Python floats: a
+        # setpoint stream asks for one value at a time and numpy's per-call overhead dominates.
+        j = min(max(bisect_right(self._s_list, s) - 1, 0), len(self._s_list) - 2)
+        c0, c1, c2, c3 = self._coeff_list[j]
+        s_lo, rise = self._s_list[j], self._s_list[j + 1] - self._s_list[j]
+        lo, hi = 0.0, self._u_list[j + 1] - self._u_list[j]
+        d = hi * (s - s_lo) / rise if rise > 0.0 else 0.0
+        for _ in range(_MAX_INVERSE_ITERATIONS):
+            f = ((c0 * d + c1) * d + c2) * d + c3 - s
+            if abs(f) <= _INVERSE_TOL_M:
+                break
+            if f < 0.0:
+                lo = d
+            else:
+                hi = d
+            slope = (3.0 * c0 * d + 2.0 * c1) * d + c2
+            newton = d - f / slope if slope > 0.0 else lo
+            d = newton if lo < newton < hi else 0.5 * (lo + hi)
+        return self._u_list[j] + d
 
     def du_ds(self, u: 'float | np.ndarray') -> np.ndarray:
         """

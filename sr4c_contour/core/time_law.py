@@ -223,23 +223,22 @@ class ConstantFeedTimeLaw:
         return self._arc
 
     def _ramp_up(self, tau: np.ndarray) -> tuple[np.ndarray, ...]:
+        # Phases of the start ramp: jerk +J until t1, constant accel until t2, jerk -J after.
         j, a_p = self._jerk_max, self._peak_accel
         t1 = self._t_jerk_s
         t2 = t1 + self._t_accel_s
         v1, s1 = 0.5 * j * t1 ** 2, j * t1 ** 3 / 6.0
         v2 = v1 + a_p * self._t_accel_s
         s2 = s1 + v1 * self._t_accel_s + 0.5 * a_p * self._t_accel_s ** 2
-        d2 = tau - t1
-        d3 = tau - t2
-        phase = [tau < t1, tau < t2]
-        s = np.select(phase, [j * tau ** 3 / 6.0, s1 + v1 * d2 + 0.5 * a_p * d2 ** 2],
-                      s2 + v2 * d3 + 0.5 * a_p * d3 ** 2 - j * d3 ** 3 / 6.0)
-        v = np.select(phase, [0.5 * j * tau ** 2, v1 + a_p * d2],
-                      v2 + a_p * d3 - 0.5 * j * d3 ** 2)
-        acc = np.select(phase, [j * tau, np.full_like(tau, a_p)], a_p - j * d3)
-        jerk = np.select(phase, [np.full_like(tau, j), np.zeros_like(tau)],
-                         np.full_like(tau, -j))
-        return s, v, acc, jerk
+        first, second = tau < t1, tau < t2
+        d = np.where(first, tau, np.where(second, tau - t1, tau - t2))
+        s_0 = np.where(first, 0.0, np.where(second, s1, s2))
+        v_0 = np.where(first, 0.0, np.where(second, v1, v2))
+        a_0 = np.where(first, 0.0, a_p)
+        jerk = np.where(first, j, np.where(second, 0.0, -j))
+        s = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
+        v = v_0 + d * (a_0 + 0.5 * d * jerk)
+        return s, v, a_0 + d * jerk, jerk
 
     def arc_length_sample(self, t: 'float | np.ndarray') -> ArcLengthSample:
         """
@@ -250,19 +249,19 @@ class ConstantFeedTimeLaw:
         """
         t = np.asarray(t, dtype=float)
         tc = np.clip(t, 0.0, self._duration_s)
-        up = self._ramp_up(np.minimum(tc, self._ramp_s))
-        down = self._ramp_up(np.minimum(self._duration_s - tc, self._ramp_s))
-        in_up = tc <= self._ramp_s
-        in_down = tc >= self._duration_s - self._ramp_s
-        cruise_s = up[0] + self._peak_m_s * (tc - self._ramp_s)
-        s = np.where(in_up, up[0], np.where(in_down, self._length_m - down[0], cruise_s))
-        v = np.where(in_up, up[1], np.where(in_down, down[1], self._peak_m_s))
-        acc = np.where(in_up, up[2], np.where(in_down, -down[2], 0.0))
-        jerk = np.where(in_up, up[3], np.where(in_down, down[3], 0.0))
-        outside = (t < 0.0) | (t > self._duration_s)
-        zero = np.zeros_like(t)
-        return ArcLengthSample(np.clip(s, 0.0, self._length_m), np.where(outside, zero, v),
-                               np.where(outside, zero, acc), np.where(outside, zero, jerk))
+        # The stop ramp is the start ramp run backwards from T: s = L - s_up(T - t).
+        in_down = tc > self._duration_s - self._ramp_s
+        in_up = ~in_down & (tc < self._ramp_s)
+        tau = np.where(in_down, self._duration_s - tc, np.minimum(tc, self._ramp_s))
+        s_r, v_r, a_r, j_r = self._ramp_up(tau)
+        cruise_s = s_r + self._peak_m_s * (tc - self._ramp_s)
+        s = np.where(in_down, self._length_m - s_r, np.where(in_up, s_r, cruise_s))
+        v = np.where(in_down | in_up, v_r, self._peak_m_s)
+        acc = np.where(in_down, -a_r, np.where(in_up, a_r, 0.0))
+        jerk = np.where(in_down | in_up, j_r, 0.0)
+        inside = (t >= 0.0) & (t <= self._duration_s)
+        return ArcLengthSample(np.clip(s, 0.0, self._length_m), np.where(inside, v, 0.0),
+                               np.where(inside, acc, 0.0), np.where(inside, jerk, 0.0))
 
     def evaluate(self, t: 'float | np.ndarray') -> TimeLawSample:
         """

@@ -94,6 +94,17 @@ def test_inverse_does_not_evaluate_the_curve_and_is_vectorised():
     assert arc.u_of_s(-1.0) == 0.0 and arc.u_of_s(10.0) == 1.0
 
 
+def test_scalar_inverse_agrees_with_vectorised_inverse():
+    """The pure-Python scalar path of u_of_s gives the vectorised result, also at stops."""
+    for arc in (ArcLengthMap(_SlowHelix()),
+                ArcLengthMap(RestToRestQuinticPath(lemniscate_control_points()))):
+        s = np.concatenate((np.linspace(-0.01, arc.length_m + 0.01, 1001), arc.s_grid_m[::7]))
+        vectorised = arc.u_of_s(s)
+        scalars = np.array([arc.u_of_s(float(x)) for x in s])
+        assert isinstance(arc.u_of_s(0.1), float)
+        np.testing.assert_allclose(scalars, vectorised, rtol=0.0, atol=1e-15)
+
+
 def test_exact_lemniscate_length_against_quad():
     """The exact lemniscate is about 524 mm long; quad of the analytic speed agrees to 1e-12."""
     curve = exact_lemniscate()
