@@ -24,6 +24,14 @@ every via point). The rules implemented here keep the frame defined and continuo
   the via points of a rest-to-rest quintic; r'' is the direction of departure from rest, and is
   turned to agree with the previous tangent if there is one). If all vanish the previous tangent
   is kept; without a previous frame :class:`DegenerateTangentError` is raised.
+  "Vanishes" is relative: evaluating r' or r'' at a rest point leaves rounding noise of order
+  eps |r'''| l^2 or eps |r'''| l (l the parameter length of the polynomial piece), far above any
+  fixed absolute threshold when the parameter is normalised (at u = 1 of the paper's
+  rest-to-rest path |r''| ~ 4e-11 while |r'''| ~ 4e6). So r' counts as zero when
+  |r'| <= tol (|r''| l + |r'''| l^2) and r'' when |r''| <= tol |r'''| l, with
+  l = ``parameter_scale_u`` (default 1: the package's paths run on u in [0, 1]) and
+  tol = ``zero_derivative_tol`` (default 1e-12: 270 times that noise even when l is the piece
+  length, 1e5 times with l = 1 on that path).
 - Planar paths (``plane_normal`` given): b is the plane normal with its fixed sign, made
   orthogonal to t, and n = b x t. This frame never flips and is defined at zero curvature.
 - General paths: the Frenet binormal b = r' x r'' / |r' x r''| while the curvature is above a
@@ -35,7 +43,10 @@ every via point). The rules implemented here keep the frame defined and continuo
 The curvature stored in the frame is signed: kappa = (r' x r'') . b / |r'|^3, which is the
 component of the curvature vector along n, so the centre of curvature is D + n / kappa for
 either sign. Its magnitude is |r' x r''| / |r'|^3 whenever b is the (possibly flipped) Frenet
-binormal or the plane normal of a planar path; it is 0 when the tangent came from a fallback.
+binormal or the plane normal of a planar path. It is 0 when the tangent came from a fallback,
+and when r' x r'' is at rounding level (sine of the angle between r' and r'' below 1e-10): on
+a straight segment close to a rest point, noise / |r'|^3 would otherwise be a sizeable fake
+curvature.
 """
 
 from dataclasses import dataclass, field
@@ -53,6 +64,7 @@ SOURCE_ARBITRARY = 'arbitrary'
 
 DEFAULT_CURVATURE_FLOOR_PER_M = 1e-6
 DEFAULT_ZERO_DERIVATIVE_TOL = 1e-12
+DEFAULT_PARAMETER_SCALE_U = 1.0
 DEFAULT_PLANE_TOLERANCE_RAD = 1e-4
 DEFAULT_PLANARITY_TOLERANCE_M = 1e-9
 
@@ -109,7 +121,8 @@ class LocalFrame:
     :param normal: unit normal n = b x t (3,).
     :param binormal: unit binormal b (3,).
     :param curvature_per_m: signed curvature, component of the curvature vector along n
-        (centre of curvature D + n / kappa); 0 when the tangent came from a fallback.
+        (centre of curvature D + n / kappa); 0 when the tangent came from a fallback or
+        r' x r'' is at rounding level.
     :param source: where b came from: 'frenet', 'plane', 'previous' or 'arbitrary'.
     :param tangent_order: derivative order the tangent came from (1 regular, 2 or 3 fallback,
         0 when the previous tangent was kept).
@@ -168,17 +181,19 @@ def _unit_or_none(vec: np.ndarray, tol: float) -> Optional[np.ndarray]:
     return vec / norm
 
 
-def _tangent(d1, d2, d3, previous: Optional[LocalFrame], tol: float):
+def _tangent(d1, d2, d3, previous: Optional[LocalFrame], tol: float, scale: float):
     """
     Choose the unit tangent and the derivative order it came from.
 
     :return: (tangent, order); order 0 means the previous tangent was kept.
     :raises DegenerateTangentError: if every derivative vanishes and there is no previous frame.
     """
-    t = _unit_or_none(d1, tol)
+    n2 = float(np.linalg.norm(d2))
+    n3 = 0.0 if d3 is None else float(np.linalg.norm(d3))
+    t = _unit_or_none(d1, tol * (n2 * scale + n3 * scale * scale))
     if t is not None:
         return t, 1
-    t = _unit_or_none(d2, tol)
+    t = _unit_or_none(d2, tol * n3 * scale)
     if t is not None:
         # Near a rest point r' ~ r'' (u - u0): r'' is the direction of departure but points
         # backwards when arriving at rest; the previous tangent, if any, disambiguates.
@@ -186,15 +201,16 @@ def _tangent(d1, d2, d3, previous: Optional[LocalFrame], tol: float):
             t = -t
         return t, 2
     if d3 is not None:
-        t = _unit_or_none(d3, tol)
+        t = _unit_or_none(d3, 0.0)
         if t is not None:
             # r ~ r''' (u - u0)^3 / 6 is monotone: r''' is the direction of motion on both sides.
             return t, 3
     if previous is not None:
         return np.array(previous.tangent), 0
     raise DegenerateTangentError(
-        f"r' = {d1}, r'' = {d2} and r''' = {d3} all have norm <= {tol}: the tangent is "
-        'undefined and there is no previous frame to keep it from')
+        f"r' = {d1}, r'' = {d2} and r''' = {d3} all vanish (zero_derivative_tol = {tol}, "
+        f'parameter_scale_u = {scale}): the tangent is undefined and there is no previous '
+        'frame to keep it from')
 
 
 def _orthogonal_unit(vec: np.ndarray, t: np.ndarray) -> Optional[np.ndarray]:
@@ -212,6 +228,7 @@ def _arbitrary_binormal(t: np.ndarray) -> np.ndarray:
 def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalFrame] = None,
                 curvature_floor_per_m: float = DEFAULT_CURVATURE_FLOOR_PER_M,
                 zero_derivative_tol: float = DEFAULT_ZERO_DERIVATIVE_TOL,
+                parameter_scale_u: float = DEFAULT_PARAMETER_SCALE_U,
                 plane_tolerance_rad: float = DEFAULT_PLANE_TOLERANCE_RAD) -> LocalFrame:
     """
     Build the local task frame from the parametric derivatives at the desired point D.
@@ -226,8 +243,10 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
         or None for the Frenet rules.
     :param previous: the frame at the previous sample, for continuity; None at the start.
     :param curvature_floor_per_m: below this curvature (1/m) the Frenet binormal is not used.
-    :param zero_derivative_tol: a derivative with norm <= this counts as zero (in the units of
-        that derivative).
+    :param zero_derivative_tol: relative tolerance (dimensionless) below which r' or r''
+        counts as zero compared with the higher derivatives (see the module docstring).
+    :param parameter_scale_u: characteristic parameter length l (units of u) used to compare
+        derivatives of different orders, e.g. the parameter length of one polynomial piece.
     :param plane_tolerance_rad: largest angle between the tangent and the plane accepted.
     :return: the frame.
     :raises LocalFrameError: on malformed input (shape, non-finite values, negative tolerances).
@@ -239,13 +258,18 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
     d3 = None if d3 is None else _vector3(d3, "r''' (d3)")
     for name, value in (('curvature_floor_per_m', curvature_floor_per_m),
                         ('zero_derivative_tol', zero_derivative_tol),
+                        ('parameter_scale_u', parameter_scale_u),
                         ('plane_tolerance_rad', plane_tolerance_rad)):
         if not (np.isfinite(value) and value >= 0.0):
             raise LocalFrameError(f'{name} must be finite and >= 0, got {value}')
 
-    t, order = _tangent(d1, d2, d3, previous, zero_derivative_tol)
-    cross = np.cross(d1, d2) if order == 1 else np.zeros(3)
+    t, order = _tangent(d1, d2, d3, previous, zero_derivative_tol, parameter_scale_u)
     speed = float(np.linalg.norm(d1))
+    cross = np.cross(d1, d2)
+    cross_norm = float(np.linalg.norm(cross))
+    # r' x r'' carries rounding ~1e-16 |r'| |r''|: below the guard its direction and size are
+    # noise (straight segments, the inflection, near rest points): no usable curvature there.
+    curved = order == 1 and cross_norm > _MIN_SINE_R1_R2 * speed * float(np.linalg.norm(d2))
 
     if plane_normal is not None:
         pn = _vector3(plane_normal, 'plane_normal')
@@ -263,15 +287,11 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
         source = SOURCE_PLANE
     else:
         b = None
-        if order == 1:
-            cross_norm = float(np.linalg.norm(cross))
-            kappa = cross_norm / speed ** 3
-            d2_norm = float(np.linalg.norm(d2))
-            if kappa >= curvature_floor_per_m and cross_norm > _MIN_SINE_R1_R2 * speed * d2_norm:
-                b = cross / cross_norm
-                source = SOURCE_FRENET
-                if previous is not None and float(b @ previous.binormal) < 0.0:
-                    b = -b
+        if curved and cross_norm / speed ** 3 >= curvature_floor_per_m:
+            b = cross / cross_norm
+            source = SOURCE_FRENET
+            if previous is not None and float(b @ previous.binormal) < 0.0:
+                b = -b
         if b is None and previous is not None:
             b = _orthogonal_unit(previous.binormal, t)
             source = SOURCE_PREVIOUS
@@ -288,7 +308,7 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
     # b = t x n to the last bit.
     n /= np.linalg.norm(n)
     b = np.cross(t, n)
-    curvature = float(cross @ b) / speed ** 3 if order == 1 else 0.0
+    curvature = float(cross @ b) / speed ** 3 if curved else 0.0
     return LocalFrame(tangent=t, normal=n, binormal=b, curvature_per_m=curvature, source=source,
                       tangent_order=order)
 
@@ -300,12 +320,14 @@ class LocalFrameTracker:
     :param plane_normal: plane normal for planar paths (see :func:`plane_normal_of`), or None.
     :param curvature_floor_per_m: see :func:`local_frame`.
     :param zero_derivative_tol: see :func:`local_frame`.
+    :param parameter_scale_u: see :func:`local_frame`.
     :param plane_tolerance_rad: see :func:`local_frame`.
     """
 
     def __init__(self, plane_normal=None, *,
                  curvature_floor_per_m: float = DEFAULT_CURVATURE_FLOOR_PER_M,
                  zero_derivative_tol: float = DEFAULT_ZERO_DERIVATIVE_TOL,
+                 parameter_scale_u: float = DEFAULT_PARAMETER_SCALE_U,
                  plane_tolerance_rad: float = DEFAULT_PLANE_TOLERANCE_RAD):
         """Store the options; the first update starts without a previous frame."""
         if plane_normal is not None:
@@ -317,6 +339,8 @@ class LocalFrameTracker:
         self._plane_normal = plane_normal
         self._options = dict(curvature_floor_per_m=curvature_floor_per_m,
                              zero_derivative_tol=zero_derivative_tol,
+                             parameter_scale_u=parameter_scale_u,
+
                              plane_tolerance_rad=plane_tolerance_rad)
         self._frame: Optional[LocalFrame] = None
 

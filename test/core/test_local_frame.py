@@ -16,6 +16,7 @@ from sr4c_contour.core.local_frame import (
     DegenerateTangentError, local_frame, LocalFrame, LocalFrameError, LocalFrameTracker,
     plane_normal_of, PlaneNormalError, SOURCE_ARBITRARY, SOURCE_FRENET, SOURCE_PLANE,
     SOURCE_PREVIOUS)
+from sr4c_contour.core.paths import lemniscate_nurbs, RestToRestQuinticPath, via_points
 
 EPS = np.finfo(float).eps
 # Orthonormality of a frame built from a few cross products and one normalisation: each entry
@@ -116,7 +117,11 @@ class RestToRestQuintic:
 def frames_along(curve, us, **tracker_kwargs):
     """Run a LocalFrameTracker along the parameters us; return the list of frames."""
     tracker = LocalFrameTracker(**tracker_kwargs)
-    return [tracker.update_from_curve(curve, u) for u in us]
+    if isinstance(curve, RestToRestQuintic):
+        return [tracker.update_from_curve(curve, u) for u in us]
+    # One vectorised evaluation instead of one per sample (same values, faster test).
+    derivs = curve.derivatives(np.asarray(us), 3)
+    return [tracker.update(derivs[1, i], derivs[2, i], derivs[3, i]) for i in range(len(us))]
 
 
 def assert_orthonormal_right_handed(frames):
@@ -218,7 +223,9 @@ def test_naive_frenet_normal_flips_at_inflection():
     curve = Lemniscate()
     us = lemniscate_samples()
     kept = frames_along(curve, us)
-    naive = [local_frame(*curve.derivatives(u, 3)[1:]) for u in us]
+    derivs = curve.derivatives(us, 3)
+    naive = [local_frame(derivs[1, i], derivs[2, i], derivs[3, i]) for i in range(len(us))]
+
     naive_n = np.array([f.normal for f in naive])
     naive_jumps = np.linalg.norm(np.diff(naive_n, axis=0), axis=1)
     kept_jumps = np.linalg.norm(np.diff(np.array([f.normal for f in kept]), axis=0), axis=1)
@@ -321,14 +328,26 @@ def test_rest_to_rest_quintic_tangent_is_segment_direction():
         assert frame.curvature_per_m == 0.0
         assert_orthonormal_right_handed(frame)
     # The fallback is the limit of the regular tangent: no jump on approaching the via.
-    for u in (1e-6 * T, T - 1e-6 * T):
+    # Here |r'| ~ 1.5e-4 |delta| is far above the relative threshold 1e-12 (|r''| + |r'''|).
+    for u in (1e-3 * T, T - 1e-3 * T):
         frame = local_frame(*path.derivatives(u, 3)[1:])
         assert frame.tangent_order == 1
         np.testing.assert_allclose(frame.tangent, delta1 / np.linalg.norm(delta1), atol=1e-12)
-    # Along the path with a tracker: the frame is defined everywhere; the binormal of a
-    # straight segment is kept from the previous sample (no Frenet binormal on a line).
-    frames = frames_along(path, np.linspace(0.0, 2 * T, 41))
+    # Along the path with a tracker: the frame is defined everywhere and the tangent is the
+    # segment direction on every sample of the segment, also just before the via, where |r'|
+    # ~ 1e-12 |r'''| falls under the threshold and r'' (pointing backwards on arrival) is used
+    # after being turned to agree with the previous tangent. The binormal of a straight
+    # segment is kept from the previous sample (no Frenet binormal on a line).
+    us = np.concatenate((np.linspace(0.0, T, 21)[:-1], [T * (1 - 1e-7)],
+                         np.linspace(T, 2 * T, 21)))
+    frames = frames_along(path, us)
     assert_orthonormal_right_handed(frames)
+    arriving = frames[20]
+    assert arriving.tangent_order == 2
+    for u, frame in zip(us, frames):
+        delta = delta1 if u <= T else delta2
+        np.testing.assert_allclose(frame.tangent, delta / np.linalg.norm(delta), atol=1e-12)
+        assert frame.curvature_per_m == 0.0
     assert frames[0].source == SOURCE_ARBITRARY
     assert all(f.source == SOURCE_PREVIOUS for f in frames[1:])
 
@@ -347,10 +366,15 @@ def test_second_derivative_fallback_and_kept_tangent():
     assert kept.tangent_order == 0
     np.testing.assert_allclose(kept.tangent, frame.tangent, atol=0)
     np.testing.assert_allclose(kept.binormal, frame.binormal, atol=1e-16)
-    with pytest.raises(DegenerateTangentError, match='all have norm'):
+    with pytest.raises(DegenerateTangentError, match='all vanish'):
         local_frame(np.zeros(3), np.zeros(3), np.zeros(3))
     with pytest.raises(DegenerateTangentError, match='no previous frame'):
-        LocalFrameTracker().update(np.zeros(3), 1e-13 * np.ones(3))
+        LocalFrameTracker().update(np.zeros(3), np.zeros(3))
+    # "Zero" is relative to the higher derivatives: tiny r' next to a large r''' is dropped.
+    small = local_frame([1e-9, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1e4, 0.0])
+    assert small.tangent_order == 3
+    regular = local_frame([1e-9, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1e2, 0.0])
+    assert regular.tangent_order == 1
 
 
 def test_binormal_sign_continuity_and_kept_binormal():
@@ -459,3 +483,58 @@ def test_plane_normal_of_detects_planar_paths():
     assert plane_normal_of(points[:2]) is None
     with pytest.raises(LocalFrameError, match=r'\(N, 3\)'):
         plane_normal_of(np.zeros((4, 2)))
+
+
+def test_frame_on_paper_nurbs_lemniscate_is_continuous_and_matches_finite_differences():
+    """
+    The commanded NURBS (316 control points): plane detection, continuity, curvature.
+
+    Oracle for the curvature: central differences of NURBS positions only (no derivative
+    code), kappa = |r' x r''| / |r'|^3 with r' ~ (r+ - r-) / 2h, r'' ~ (r+ - 2r + r-) / h^2.
+    """
+    curve = lemniscate_nurbs()
+    normal = plane_normal_of(curve.control_points)
+    np.testing.assert_allclose(normal, [1.0, 0.0, 0.0], atol=1e-15)
+    us = np.linspace(0.0, 1.0, 4001)
+    derivs = curve.derivatives(us, 3)
+    for kwargs in ({'plane_normal': normal}, {}):
+        tracker = LocalFrameTracker(**kwargs)
+        frames = [tracker.update(derivs[1, i], derivs[2, i], derivs[3, i])
+                  for i in range(len(us))]
+        assert_orthonormal_right_handed(frames)
+        normals = np.array([f.normal for f in frames])
+        # kappa_max ~ 34 /m, |r'| <= 1.9 m per unit u, du = 2.5e-4: |dn| <= 0.016; a flip: 2.
+        assert np.linalg.norm(np.diff(normals, axis=0), axis=1).max() < 0.02
+        binormals = np.array([f.binormal for f in frames])
+        np.testing.assert_allclose(np.abs(binormals[:, 0]), 1.0, atol=1e-14)
+        assert np.all(np.sign(binormals[:, 0]) == np.sign(binormals[0, 0]))
+    kappa = np.array([f.curvature_per_m for f in frames])
+    # The curvature changes sign twice per loop (two inflections near the crossing).
+    assert np.count_nonzero(np.diff(np.sign(kappa)) != 0) == 2
+    h = 1e-5
+    check = us[5:-5:50]
+    r0, rp, rm = (curve.derivatives(check + dh, 0)[0] for dh in (0.0, h, -h))
+    d1_fd, d2_fd = (rp - rm) / (2 * h), (rp - 2 * r0 + rm) / h ** 2
+    speed_fd = np.linalg.norm(d1_fd, axis=1)
+    kappa_fd = np.linalg.norm(np.cross(d1_fd, d2_fd), axis=1) / speed_fd ** 3
+    # Truncation ~h^2 |r''''| / 12 relative to |r''| ~ 1e-6; rounding of the second difference
+    # eps |r| / h^2 ~ 2e-6 m against |r''| >= ~1 m: 1e-4 relative plus 1e-3 /m absolute
+    # (where kappa -> 0 near the inflections) bound both.
+    np.testing.assert_allclose(np.abs(kappa[5:-5:50]), kappa_fd, rtol=1e-4, atol=1e-3)
+
+
+def test_rest_to_rest_quintic_path_of_the_package_at_its_via_points():
+    """The package's rest-to-rest path: r' = r'' = 0 at every via, tangent = segment direction."""
+    path = RestToRestQuinticPath(via_points('control_points'))
+    vias, us = path.via_points, path.breakpoints
+    for i in (0, 1, 100, 157, len(us) - 2, len(us) - 1):
+        d = path.derivatives(us[i], 3)
+        frame = local_frame(d[1], d[2], d[3])
+        # At a breakpoint the piece to the right is evaluated; at u = 1 the last piece, whose
+        # r'' there is rounding noise (~4e-11 against |r'''| ~ 4e6): it must not be taken as a
+        # direction (that is what the relative zero test is for).
+        j = min(i, len(us) - 2)
+        delta = vias[j + 1] - vias[j]
+        np.testing.assert_allclose(frame.tangent, delta / np.linalg.norm(delta), atol=1e-9)
+        assert frame.tangent_order == 3
+        assert frame.curvature_per_m == 0.0
