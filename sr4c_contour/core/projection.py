@@ -232,7 +232,11 @@ def _sample_minima(problem: _Problem, lo: float, hi: float,
         grid = problem.u_start + problem.period * np.arange(samples) / samples
     else:
         grid = np.linspace(lo, hi, samples)
-    u = np.array([problem.wrap(s) for s in grid]) if problem.closed else grid
+    if problem.closed:
+        u = problem.u_start + np.mod(grid - problem.u_start, problem.period)
+        u[u >= problem.u_end] = problem.u_start
+    else:
+        u = grid
     e = problem.curve.derivatives(u, 0)[0] - problem.point
     g = np.einsum('ij,ij->i', e, e)
     if cyclic:
@@ -396,9 +400,10 @@ class FootPointTracker:
     """
     Foot point of a moving point, continued along the current branch of the curve.
 
-    Each ``update`` warm-starts Newton at the previous parameter (or at ``u_hint``, e.g. the
-    commanded parameter of the time law) and searches only a window of half-width ``window``
-    around it. Why a window and not a global search: where the curve crosses itself (the
+    Each ``update`` warm-starts Newton at the previous parameter plus the previous increment
+    (a linear prediction, off with ``predict=False``), or at ``u_hint`` (e.g. the commanded
+    parameter of the time law), and searches only a window of half-width ``window`` around that
+    start. Why a window and not a global search: where the curve crosses itself (the
     lemniscate's centre) or comes back close to itself, the nearest point of the *other*
     branch can be closer than the point we are tracking on the current one; a global projection
     then jumps between branches and the contour error and its Frenet frame jump with it. The
@@ -420,7 +425,7 @@ class FootPointTracker:
     def __init__(self, curve: ParametricCurve, u_initial: float,
                  window: 'float | None' = None, *, reseed_distance_m: float = math.inf,
                  max_window_shifts: int = 8, tolerance: float = 1e-12,
-                 max_iterations: int = 20) -> None:
+                 max_iterations: int = 20, predict: bool = True) -> None:
         """
         Start tracking at ``u_initial``.
 
@@ -433,6 +438,9 @@ class FootPointTracker:
         :param max_window_shifts: re-centrings allowed when the minimum is on the window edge.
         :param tolerance: Newton tolerance relative to u_end - u_start.
         :param max_iterations: Newton iterations before the windowed fallback.
+        :param predict: start from u + (u - u_previous) instead of u: for a point moving
+            smoothly the start error becomes second order, which saves Newton iterations when
+            the point advances over several knot spans per call.
         :raises ProjectionError: on a non-finite u_initial, a non-positive window or bound, or
             a negative shift count.
         """
@@ -452,7 +460,9 @@ class FootPointTracker:
         self._max_window_shifts = max_window_shifts
         self._tolerance = tolerance
         self._max_iterations = max_iterations
+        self._predict = bool(predict)
         self._u = 0.0
+        self._du = 0.0
         self.reset(u_initial)
 
     @property
@@ -467,7 +477,7 @@ class FootPointTracker:
 
     def reset(self, u: float) -> None:
         """
-        Restart the branch continuation at parameter u.
+        Restart the branch continuation at parameter u (and forget the last increment).
 
         :param u: new parameter (wrapped on closed curves, clipped on open ones).
         :raises ProjectionError: on a non-finite u.
@@ -482,6 +492,7 @@ class FootPointTracker:
         else:
             problem_u = min(max(problem_u, start), end)
         self._u = problem_u
+        self._du = 0.0
 
     def update(self, point_m, u_hint: 'float | None' = None) -> FootPoint:
         """
@@ -492,7 +503,12 @@ class FootPointTracker:
         :return: the foot point (also stored as the next warm start).
         :raises ProjectionError: on a bad point or hint.
         """
-        centre = self._u if u_hint is None else u_hint
+        if u_hint is not None:
+            centre = u_hint
+        else:
+            centre = self._u + self._du if self._predict else self._u
+            if not self._curve.is_closed:
+                centre = min(max(centre, float(self._curve.u_start)), float(self._curve.u_end))
         iterations = 0
         for _ in range(self._max_window_shifts + 1):
             foot = project_point(self._curve, point_m, centre, search_window=self._window,
@@ -510,5 +526,11 @@ class FootPointTracker:
         if iterations != foot.iterations:
             foot = FootPoint(foot.u, foot.point_m, foot.distance_m, iterations,
                              foot.converged_by)
+        du = foot.u - self._u
+        if self._curve.is_closed:
+            period = float(self._curve.u_end) - float(self._curve.u_start)
+            du -= period * round(du / period)
+        # A jump (re-seed, or a hint far away) is no velocity to extrapolate.
+        self._du = du if abs(du) <= self._window and foot.converged_by != 'reseed' else 0.0
         self._u = foot.u
         return foot

@@ -246,15 +246,32 @@ def test_tracker_stays_on_its_branch_at_the_crossing(figure_eight, max_iteration
 
 
 def test_tracker_evaluates_only_scalars():
-    """A tracker update makes a few scalar evaluations only: cost independent of n."""
-    curve = CountingCurve(lemniscate(3160))
-    tracker = FootPointTracker(curve, 0.3)
-    points, _ = offset_points(curve.curve, np.arange(0.3, 0.35, 1e-4), 1e-5)
-    for p in points:
-        curve.shapes.clear()
-        tracker.update(p)
-        assert all(shape == () for shape in curve.shapes)
-        assert len(curve.shapes) <= 5
+    """
+    A tracker update makes a few scalar evaluations only: cost independent of n.
+
+    The point advances unevenly (0.5e-4 .. 1.5e-4 per call, ~3 knot spans of 3160) with 10 um
+    off the curve. Newton from the previous foot point needs 3 evaluations (start, one step,
+    the converged check: quadratic convergence from ~1e-4 reaches 1e-12 in two steps); the
+    linear prediction starts closer, so on average it needs fewer. A bound of 4 leaves one
+    evaluation of margin for a backtracking step.
+    """
+    means = {}
+    for predict in (True, False):
+        curve = CountingCurve(lemniscate(3160))
+        tracker = FootPointTracker(curve, 0.3, predict=predict)
+        k = np.arange(500)
+        u = 0.3 + 1e-4 * k + 2e-3 * np.sin(k / 40.0)
+        points, _ = offset_points(curve.curve, u, 1e-5)
+        counts = []
+        for uk, p in zip(u, points):
+            curve.shapes.clear()
+            result = tracker.update(p)
+            assert abs(result.u - uk) < 1e-9
+            assert all(shape == () for shape in curve.shapes)
+            counts.append(len(curve.shapes))
+        assert max(counts) <= 4
+        means[predict] = np.mean(counts)
+    assert means[True] < means[False]
 
 
 @pytest.mark.parametrize('max_iterations, guess', [(0, 0.3), (1, 0.55), (0, None)])
