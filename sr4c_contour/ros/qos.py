@@ -9,6 +9,10 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
   ``STATE_DEPTH`` samples only covers bursts when a subscriber's executor is stalled for tens of
   control periods (50 ms at 1 kHz), while bounding the memory of a subscriber that has died.
   Volatile because a late joiner must not act on states from before it started.
+  Reliable keep-last does not block the writer: a publisher that bursts more than
+  ``STATE_DEPTH`` samples faster than DDS delivers them loses the oldest ones (measured: a
+  Python burst of 100 joint_states delivered only 50). Lockstep never bursts; a test or tool
+  that does must use a deeper profile such as ``RECORD_QOS``.
 - ``COMMAND_QOS``: command streams (``joint_effort_command``). Reliable, keep-last small: only
   the newest command matters and an old queued one would be applied to the wrong state.
 - ``LATCHED_QOS``: static data (``path``, ``path_definition``, ``experiment_config``,

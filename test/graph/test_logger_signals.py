@@ -139,7 +139,9 @@ def test_signal_closes_bag_with_every_acknowledged_message(signum, tmp_path, ros
     try:
         path_pub = probe.create_publisher(String, topics.PATH_DEFINITION, qos.LATCHED_QOS)
         path_pub.publish(String(data=PATH_YAML))  # before the logger starts
-        js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
+        # a burst of N > STATE_DEPTH can overwrite unacknowledged samples in the writer's
+        # keep-last history (see qos.py); this test is about the logger, so publish deep
+        js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
         counters = {}
 
         def on_diagnostics(msg: DiagnosticArray) -> None:

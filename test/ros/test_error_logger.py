@@ -99,9 +99,10 @@ def test_records_exactly_the_sent_messages_with_both_readers(
                 topics.PATH_DEFINITION, topics.TRAJECTORY_DONE]
     logger = make_logger(bag, recorded)
     executor.add_node(logger)
-    js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
-    sp_pub = probe.create_publisher(JointTrajectory, topics.SETPOINT, qos.STATE_QOS)
-    err_pub = probe.create_publisher(Vector3Stamped, topics.TRACKING_ERROR, qos.STATE_QOS)
+    # deep publishers: a burst deeper than STATE_DEPTH may lose samples at the writer (qos.py)
+    js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
+    sp_pub = probe.create_publisher(JointTrajectory, topics.SETPOINT, qos.RECORD_QOS)
+    err_pub = probe.create_publisher(Vector3Stamped, topics.TRACKING_ERROR, qos.RECORD_QOS)
     done_pub = probe.create_publisher(Bool, topics.TRAJECTORY_DONE, qos.LATCHED_QOS)
     wait_matched(spin_until, executor, [path_pub, js_pub, sp_pub, err_pub, done_pub])
 
