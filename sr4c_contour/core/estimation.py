@@ -10,8 +10,11 @@ one rather than a second-order tracking observer (alpha-beta filter): the tracki
 velocity output is itself a second-order low-pass of the true velocity,
 ``k2 / (s^2 + k1 s + k2)``, whose DC delay ``k1 / k2`` (``2 / omega_n`` when critically
 damped) is twice that of a first-order filter with ``omega_c = omega_n``; it is lag-free only
-in position, which the controllers take from the encoders anyway. The first-order filter has
-one parameter, no overshoot, a closed-form response and a bounded noise gain on quantisation.
+in position, which the controllers take from the encoders anyway. The observer does roll off
+noise faster (-40 rather than -20 dB/decade on the velocity), the better trade where encoder
+noise dominates; with the 17-bit motor encoders of the realistic plant the velocity noise is
+only ~1e-3 rad/s at 1 kHz, so delay matters more. The first-order filter has one parameter,
+no overshoot, a closed-form response and a bounded noise gain on quantisation.
 
 Group delay (low frequency): ``dt / 2`` from the backward difference plus ``a dt / (1 - a)``
 from the low-pass. With ``x = 2 pi f_c dt``, ``a / (1 - a) = 1/x - 1/2 + x/12 - ...``, so the
