@@ -30,7 +30,7 @@ setup(
             'controller = sr4c_contour.nodes.controller:main',
             'error_logger = sr4c_contour.nodes.error_logger:main',
             'analyze = sr4c_contour.analysis.cli:main',
-            'experiment = sr4c_contour.core.experiment_cli:main',
+            'experiment = sr4c_contour.analysis.experiment_cli:main',
             'generate_urdf = sr4c_contour.core.urdf:main',
         ],
     },

@@ -16,11 +16,22 @@ defaults:
     a_mm: 100.0
     via_points: control_points  # the quintics pass through the NURBS control points
   time_law:
-    type: linear                # the paper's u = t / T (not stated; the simplest reading)
-    duration_s: 10.0            # not in the paper: ~52 mm/s mean feed on the ~524 mm path
+    # Not in the paper. Constant feed along arc length with jerk-limited start and stop: the
+    # paper's u = t / T starts with a velocity step (the NURBS parametric speed at the ends is
+    # 3.7x the median) whose transient dominates every maximum; see the *_linear_law runs.
+    type: constant_feed
+    feed_mm_s: 50.0
+    accel_mm_s2: 500.0
+    jerk_mm_s3: 10000.0
+    duration_s: 10.5            # linear law only: the same mean feed, ~50 mm/s on ~524 mm
     settle_s: 0.1
   tool:
     pitch_deg: 45.0             # tool pitched 45 deg about world y: cond(J) stays small
+  robot:
+    # Not in Table 2: reflected rotor inertia of 50:1 drives with small servo motors
+    # (rotor 1e-6..4e-6 kg m^2 x 2500). Without it the wrist links (1e-4 kg m^2) have almost
+    # no inertia and friction alone sets a millimetre contour error (README, "Results").
+    armature_kg_m2: [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]
   rates:
     control_hz: 1000
     plant_hz: 5000
@@ -43,6 +54,7 @@ runs:
     path: {type: nurbs}
   - name: quintic_rest_to_rest_realistic
     path: {type: quintic_rest_to_rest}
+    time_law: {type: linear}    # stops at every via point: no arc-length law exists
   - name: quintic_spline_realistic
     path: {type: quintic_spline}
   - name: nurbs_ideal
@@ -50,6 +62,14 @@ runs:
     plant: {preset: ideal}
   - name: quintic_rest_to_rest_ideal
     path: {type: quintic_rest_to_rest}
+    time_law: {type: linear}
+    plant: {preset: ideal}
+  - name: quintic_spline_ideal
+    path: {type: quintic_spline}
+    plant: {preset: ideal}
+  - name: nurbs_ideal_linear_law
+    path: {type: nurbs}
+    time_law: {type: linear}
     plant: {preset: ideal}
   - name: nurbs_realistic_model_error
     path: {type: nurbs}

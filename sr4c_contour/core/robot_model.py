@@ -48,15 +48,19 @@ class RobotModel:
     """The SR4C arm as a Pinocchio model with a ``tcp`` frame."""
 
     def __init__(self, urdf_xml: str | None = None, *, mass_scale: float = 1.0,
-                 inertia_scale: float | None = None) -> None:
+                 inertia_scale: float | None = None,
+                 armature_kg_m2: 'np.ndarray | None' = None) -> None:
         """
         Build the model from URDF text (default: generated from the paper's tables).
 
         :param urdf_xml: URDF document; ``None`` uses :func:`generate_urdf`.
         :param mass_scale: factor on every link mass (model error seen by a controller).
         :param inertia_scale: factor on every rotational inertia; defaults to ``mass_scale``.
-        :raises RobotModelError: when the URDF does not describe a 6-joint arm with a tcp frame
-            or a scale is not positive.
+        :param armature_kg_m2: reflected rotor inertia of each drive on the joint side
+            (gear ratio squared times rotor inertia), added to the diagonal of M by Pinocchio's
+            CRBA, ABA and RNEA alike; default zeros (the paper's Table 2 has no drives).
+        :raises RobotModelError: when the URDF does not describe a 6-joint arm with a tcp frame,
+            a scale is not positive or an armature is negative.
         """
         inertia_scale = mass_scale if inertia_scale is None else inertia_scale
         for name, value in (('mass_scale', mass_scale), ('inertia_scale', inertia_scale)):
@@ -77,6 +81,12 @@ class RobotModel:
                 inertia = self.model.inertias[index]
                 self.model.inertias[index] = pin.Inertia(
                     inertia.mass * mass_scale, inertia.lever, inertia.inertia * inertia_scale)
+        armature = np.zeros(6) if armature_kg_m2 is None else np.asarray(armature_kg_m2, float)
+        if armature.shape != (6,) or not np.all(np.isfinite(armature)) or np.any(armature < 0):
+            raise RobotModelError(
+                f'armature_kg_m2 must be 6 finite values >= 0, got {np.asarray(armature_kg_m2)}')
+        self.model.armature = armature.copy()
+        self.armature_kg_m2 = armature.copy()
         self.model.gravity.linear = np.array([0.0, 0.0, -9.81])
         self.data = self.model.createData()
         self.tcp_frame_id = self.model.getFrameId(TCP_FRAME)
@@ -101,13 +111,17 @@ class RobotModel:
 
     def scaled(self, mass_scale: float, inertia_scale: float | None = None) -> 'RobotModel':
         """
-        Return an independent copy of the nominal model with scaled masses and inertias.
+        Return an independent copy of the nominal model with scaled link masses and inertias.
+
+        The drives' armature is kept as it is (it is a property of the motors, not of the
+        links whose parameters the scale misestimates).
 
         :param mass_scale: factor on every link mass.
         :param inertia_scale: factor on rotational inertias (default: mass_scale).
         :return: a new model with its own data.
         """
-        return RobotModel(mass_scale=mass_scale, inertia_scale=inertia_scale)
+        return RobotModel(mass_scale=mass_scale, inertia_scale=inertia_scale,
+                          armature_kg_m2=self.armature_kg_m2)
 
     def check_configuration(self, q: np.ndarray, name: str = 'q') -> np.ndarray:
         """
@@ -225,4 +239,5 @@ class RobotModel:
         :return: boolean (6,) array.
         """
         q = np.asarray(q, dtype=float)
-        return (q >= self.lower_limits_rad + margin_rad) & (q <= self.upper_limits_rad - margin_rad)
+        lower, upper = self.lower_limits_rad + margin_rad, self.upper_limits_rad - margin_rad
+        return (q >= lower) & (q <= upper)

@@ -165,6 +165,10 @@ RUN_SETTINGS: tuple[Setting, ...] = (
        maximum=90.0),
     _s('tool.ik_seed_rad', [0.0, 0.0, 0.0, 0.0, 0.6, 0.0], 'Seed of the inverse kinematics of '
        'the path start (q = 0 is singular)', 'rad', length=6, minimum=-7.0, maximum=7.0),
+    # robot
+    _s('robot.armature_kg_m2', [0.0] * 6, 'Reflected rotor inertia of each drive on the joint '
+       'side (gear ratio^2 x rotor inertia); not in Table 2, known to plant and controller alike',
+       'kg m^2', length=6, minimum=0.0, maximum=10.0),
     # rates
     _s('rates.control_hz', 1000, 'Control rate (one setpoint, one measurement, one torque '
        'command per period)', 'Hz', minimum=10, maximum=20000),

@@ -311,3 +311,19 @@ def test_within_limits_uses_table_1_and_the_margin(model):
     np.testing.assert_array_equal(inside, [True, True, True, True, True, True])
     inside = model.within_limits(np.zeros(6), margin_rad=math.radians(31.0))
     np.testing.assert_array_equal(inside, [True, True, True, True, False, True])
+
+
+def test_armature_adds_to_the_mass_matrix_diagonal_consistently():
+    """Armature appears on the diagonal of M, and RNEA inverts ABA with it."""
+    armature = np.array([0.01, 0.02, 0.006, 0.0025, 0.002, 0.001])
+    plain, driven = RobotModel(), RobotModel(armature_kg_m2=armature)
+    q = np.array([0.1, -0.3, 0.4, 0.2, 0.9, -0.5])
+    v = np.array([0.2, -0.1, 0.3, 0.5, -0.4, 0.6])
+    difference = driven.dynamics(q, v).mass_matrix - plain.dynamics(q, v).mass_matrix
+    np.testing.assert_allclose(difference, np.diag(armature), atol=1e-15)
+    tau = np.array([1.0, 2.0, -1.0, 0.1, -0.05, 0.02])
+    a = driven.forward_dynamics(q, v, tau)
+    np.testing.assert_allclose(driven.inverse_dynamics(q, v, a), tau, atol=1e-12)
+    np.testing.assert_allclose(driven.scaled(1.2).armature_kg_m2, armature)
+    with pytest.raises(RobotModelError, match='armature_kg_m2 must be 6 finite values'):
+        RobotModel(armature_kg_m2=[-1.0, 0, 0, 0, 0, 0])

@@ -1,0 +1,89 @@
+"""
+Write the results of a set of runs: tables (text, JSON), records (npz) and figures (PNG).
+
+Used by both the offline ``experiment`` command and the bag ``analyze`` command, so both
+produce the same files from the same kind of input (:class:`RunRecord` time series).
+"""
+
+from dataclasses import dataclass
+import pathlib
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from sr4c_contour.analysis.plots import (
+    plot_contour_comparison, plot_paths, plot_tracking_errors)
+from sr4c_contour.analysis.report import format_comparison, write_json
+from sr4c_contour.core.metrics import compute_error_table, ErrorTable, RunRecord
+
+PATH_SAMPLES = 4000
+
+
+@dataclass(frozen=True)
+class ResultFiles:
+    """What :func:`write_results` wrote."""
+
+    tables_txt: pathlib.Path
+    results_json: pathlib.Path
+    records: tuple[pathlib.Path, ...]
+    figures: tuple[pathlib.Path, ...]
+
+
+def sample_curve(curve, count: int = PATH_SAMPLES) -> np.ndarray:
+    """
+    Sample a curve at equally spaced parameters.
+
+    :param curve: a ParametricCurve.
+    :param count: number of samples.
+    :return: (count, 3) positions in m.
+    """
+    return curve.derivatives(np.linspace(curve.u_start, curve.u_end, count), 0)[0]
+
+
+def error_tables(records: Sequence[RunRecord]) -> dict[str, ErrorTable]:
+    """
+    Compute the Table 3/4 shaped error table of every record, skipping its settle window.
+
+    :param records: the runs; ``metadata['config']['metrics']['settle_window_s']`` is used.
+    :return: tables by run label.
+    """
+    tables = {}
+    for record in records:
+        settle = record.metadata.get('config', {}).get('metrics', {}).get('settle_window_s', 0.0)
+        tables[record.label] = compute_error_table(record, t_from_s=record.t_s[0] + settle)
+    return tables
+
+
+def write_results(records: Sequence[RunRecord], out_dir: 'str | pathlib.Path',
+                  commanded_samples: Mapping[str, np.ndarray],
+                  exact_samples: np.ndarray | None, metadata: Mapping[str, Any]
+                  ) -> tuple[str, ResultFiles]:
+    """
+    Write tables, JSON, records and figures for a set of runs.
+
+    :param records: the runs.
+    :param out_dir: output directory (created).
+    :param commanded_samples: samples of each run's commanded path, by run label.
+    :param exact_samples: samples of the exact lemniscate, or None.
+    :param metadata: scenario information stored in the JSON.
+    :return: (the printed comparison text, the files written).
+    """
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tables = error_tables(records)
+    text = format_comparison(tables)
+    tables_txt = out / 'tables.txt'
+    tables_txt.write_text(text + '\n')
+    results_json = write_json(out / 'results.json', tables, metadata)
+    saved = tuple(record.to_npz(out / f'{record.label}.npz') for record in records)
+    figures = []
+    by_path: dict[str, list[RunRecord]] = {}
+    for record in records:
+        by_path.setdefault(record.path_name, []).append(record)
+        figures.append(plot_tracking_errors(record, out / f'tracking_error_{record.label}.png'))
+    exact = exact_samples if exact_samples is not None else next(iter(commanded_samples.values()))
+    for path_name, group in by_path.items():
+        figures.append(plot_paths(group, commanded_samples[group[0].label], exact,
+                                  out / f'path_{path_name}.png'))
+    figures.append(plot_contour_comparison(records, out / 'contour_error_comparison.png'))
+    return text, ResultFiles(tables_txt, results_json, saved, tuple(figures))
