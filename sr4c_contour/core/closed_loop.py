@@ -166,6 +166,23 @@ class RunSetup:
         return (self.n_steps - 1) * self.config.control_period_s
 
 
+def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
+                       ) -> tuple[ParametricCurve, np.ndarray, np.ndarray | None]:
+    """
+    Return what the controller needs of the path: the curve, tool orientation, plane normal.
+
+    :param config: the run (tool.pitch_deg).
+    :param definition: the path definition.
+    :return: (commanded path, desired tool rotation, unit plane normal or None if not planar).
+    """
+    curve = path_from_definition(definition)
+    rotation = tool_orientation(math.radians(config['tool.pitch_deg']))
+    # plane_normal_of fixes the sign (largest component positive), so every path of a
+    # scenario gets the same binormal.
+    normal = plane_normal_of(definition_points(definition))
+    return curve, rotation, normal
+
+
 def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) -> RunSetup:
     """
     Build the path, time law, start configuration and check the whole path before any motion.
@@ -178,14 +195,9 @@ def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) 
         comes too close to a singularity (the message says where and why).
     """
     definition = path_definition(config) if definition is None else definition
-    curve = path_from_definition(definition)
+    curve, rotation, normal = reference_geometry(config, definition)
     exact = None if config['path.type'] == 'file' else exact_lemniscate(lemniscate_spec(config))
     law = build_time_law(config, curve)
-    rotation = tool_orientation(math.radians(config['tool.pitch_deg']))
-    normal = plane_normal_of(definition_points(definition))
-    if normal is not None:
-        # Fix the sign so that the binormal is the same for every path of a scenario.
-        normal = normal if normal[int(np.argmax(np.abs(normal)))] > 0 else -normal
     model = RobotModel()
     times = np.linspace(0.0, law.duration_s, FEASIBILITY_SAMPLES)
     u = law.evaluate(times).u
@@ -427,9 +439,11 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     """
     setup = build_setup(config) if setup is None else setup
     generator = SetpointGenerator(setup.commanded_path, setup.time_law)
-    stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
-                            setup.plane_normal, setup.q0)
     plant = make_plant(config, setup.q0)
+    q_measured = plant.measure()
+    # The controller starts from its first measurement, as the controller node does.
+    stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
+                            setup.plane_normal, q_measured)
     evaluator = ContourEvaluator(setup)
     n, period = setup.n_steps, config.control_period_s
     t = np.arange(n) * period
@@ -438,7 +452,8 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))
     report_every = max(1, n // 50)
     for k in range(n):
-        q_measured = plant.measure()
+        if k:
+            q_measured = plant.measure()
         sample = generator.sample(t[k])
         output = stack.step(q_measured, sample)
         x = evaluator.tcp_position(plant.q)
