@@ -33,6 +33,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, Paramete
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
@@ -47,6 +48,8 @@ NODE_NAME = 'error_logger'
 DEFAULT_BAG_PREFIX = 'sr4c_bag_'
 DRAIN_TIMEOUT_S = 2.0
 """How long, after SIGINT/SIGTERM, the logger keeps taking samples DDS already delivered (s)."""
+TAKE_BATCH_MAX = 500
+"""Most further samples one callback takes from its own subscription (see _on_message)."""
 
 
 class BagPathError(ValueError):
@@ -176,6 +179,8 @@ class ErrorLogger(Node):
 
         self._topics: list[str] = []
         self._connections = []
+        self._subs = []
+        self._batch_take = True
         self._counts: list[int] = []
         self._lost = 0
         self._after_close = 0
@@ -183,6 +188,7 @@ class ErrorLogger(Node):
         for index, spec in enumerate(specs):
             sub = self._subscribe(index, spec)
             topic = sub.topic_name
+            self._subs.append(sub)
             self._topics.append(topic)
             self._counts.append(0)
             self._connections.append(self._writer.add_connection(
@@ -226,6 +232,37 @@ class ErrorLogger(Node):
         return self._writer is not None
 
     def _on_message(self, index: int, data: bytes) -> None:
+        self._write(index, data)
+        if self._batch_take:
+            self._take_backlog(index)
+
+    def _take_backlog(self, index: int) -> None:
+        """
+        Take samples already queued on the same subscription, up to TAKE_BATCH_MAX.
+
+        rclpy's executor takes one sample per subscription per wait cycle and rebuilds the
+        wait set each time (~100 us per sample, measured), which caps a Python recorder at a
+        few thousand samples/s; taking the backlog here, with the same call the executor uses,
+        costs ~30 us per sample. Per-topic order is unchanged. If that call is not available
+        (another rclpy), fall back to one sample per cycle.
+        """
+        sub = self._subs[index]
+        for _ in range(TAKE_BATCH_MAX):
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:
+                return
+            except (AttributeError, TypeError) as error:
+                self._batch_take = False
+                self.get_logger().warn(f'cannot take queued samples directly ({error}); '
+                                       'recording one sample per executor cycle')
+                return
+            if taken is None:
+                return
+            self._write(index, taken[0])
+
+    def _write(self, index: int, data: bytes) -> None:
         if self._writer is None:
             self._after_close += 1
             return

@@ -24,6 +24,9 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
   (``RECORD_DEPTH`` samples, about 10 s of every stream at 1 kHz) so that a slow disk write or
   a stalled logger executor never overwrites a received sample before it is written. The
   publisher's own depth still bounds what DDS retransmits, which is why the state depth is not 1.
+  Fast DDS caps a reader's history at its default resource limit (max_samples 5000; measured:
+  a burst of 8000 into a reader that was not taking left exactly 5000), so the effective
+  depth is 5000 samples per topic: still seconds of backlog at the graph's rates.
 
 ``PROFILES`` maps the names used in :data:`sr4c_contour.ros.topics.TOPICS` to the profiles.
 """
