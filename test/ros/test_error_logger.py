@@ -170,6 +170,28 @@ def test_records_exactly_the_sent_messages_with_both_readers(
         assert offered['reliability'] == 'reliable'
 
 
+def test_backlog_burst_is_recorded_completely_and_in_order(
+        tmp_path, executor, probe, make_logger, spin_until):
+    """
+    A burst queued while the logger is not spinning is recorded whole, in order.
+
+    3000 samples is well above one executor cycle per sample and below the 5000-sample
+    reader cap of Fast DDS (qos.py), so every sample must arrive.
+    """
+    n = 3000
+    logger = make_logger(tmp_path / 'bag', [topics.TRUE_JOINT_STATES])
+    executor.add_node(logger)
+    pub = probe.create_publisher(JointState, topics.TRUE_JOINT_STATES, qos.RECORD_QOS)
+    wait_matched(spin_until, executor, [pub])
+    for k in range(n):
+        pub.publish(joint_state_msg(JOINT_NAMES, np.full(6, float(k)), stamp=k))
+    assert spin_until(executor, lambda: logger.message_counts['/sim/true_joint_states'] == n,
+                      DELIVERY_TIMEOUT_S), logger.message_counts
+    logger.on_shutdown()
+    _, q = joint_state_series(read_bag(tmp_path / 'bag')['/sim/true_joint_states'])
+    np.testing.assert_array_equal(q[:, 0], np.arange(n))
+
+
 def test_sim_time_bag_stamps_are_receive_times_made_strictly_increasing(
         tmp_path, executor, probe, make_logger, spin_until):
     """Under a constant sim time each further message is stamped 1 ns later."""
