@@ -302,7 +302,7 @@ def controller_gains(config: RunConfig, model: RobotModel, q0: np.ndarray) -> di
                     orientation_bandwidth_hz=orientation)
     if kind == 'joint_pd':
         return dict(joint_bandwidth_hz=config['controller.joint_bandwidth_hz'],
-                    damping_ratio=zeta)
+                    damping_ratio=zeta, gain_configuration_rad=np.asarray(q0, dtype=float))
     raise ScenarioError(f'unknown controller.type {kind!r}')
 
 
