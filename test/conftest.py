@@ -39,6 +39,12 @@ if not os.environ.get('ROS_LOG_DIR'):
     os.environ['ROS_LOG_DIR'] = tempfile.mkdtemp(prefix='sr4c_rlog_')
 
 
+def pytest_configure(config) -> None:
+    """Register the ament linter marks (ament_lint's pytest plugin is not installed here)."""
+    for mark in ('linter', 'flake8', 'pep257'):
+        config.addinivalue_line('markers', f'{mark}: ament {mark} check')
+
+
 def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float, *,
                step_s: float = 0.02) -> bool:
     """

@@ -144,4 +144,3 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
             rclpy.try_shutdown()
             request.restore()
     return EXIT_OK
-
