@@ -34,7 +34,7 @@ def test_nested_and_flat_forms_agree_and_round_trip():
 
 @pytest.mark.parametrize('run, match', [
     ({'controller': {'contour_bandwith_hz': 20}}, r"unknown key 'controller.contour_bandwith_hz'"
-                                                  r".*did you mean controller.contour_bandwidth"),
+                                                  r'.*did you mean controller.contour_bandwidth'),
     ({'path': {'x': 420}}, r"unknown key 'path.x'.*allowed: .*path.x_mm"),
     ({'rates': {'control_hz': -5}}, r"'rates.control_hz' = -5 .* out of range"),
     ({'rates': {'control_hz': 1000, 'plant_hz': 4500}}, r'integer multiple'),
