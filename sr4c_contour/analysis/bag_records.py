@@ -1,0 +1,380 @@
+"""
+Turn a bag recorded by error_logger into the :class:`RunRecord` the offline experiment makes.
+
+The bag alone defines the run: ``experiment_config`` (YAML, see :func:`experiment_config_yaml`)
+gives the run configuration and ``path_definition`` the exact commanded curve, from which
+:func:`sr4c_contour.core.closed_loop.build_setup` rebuilds the time law, the exact lemniscate
+and the number of steps. Each control step k is then assembled from the messages stamped
+t_k = k / rates.control_hz, in the same way :func:`~sr4c_contour.core.closed_loop.run_closed_loop`
+fills its arrays:
+
+- ``x_actual`` = forward kinematics of ``sim/true_joint_states`` (the simulator's truth, not the
+  controller's measurement or estimate);
+- ``x_desired`` and ``u`` from ``setpoint``;
+- the true contour errors, to the commanded path and to the exact lemniscate, recomputed here
+  with the same :class:`~sr4c_contour.core.closed_loop.ContourEvaluator` (foot-point trackers
+  fed with every recorded truth sample in step order, as offline); the controller's own
+  estimate is never trusted for them;
+- ``contour_estimate`` = hypot(eps_b, eps_n) of ``contour_error_local`` and ``eps_local``;
+- ``tau`` from ``joint_effort_command``.
+
+A step is *complete* when all four per-step topics have it. Steps that one topic has and another
+lacks are counted and reported per topic (:attr:`BagRun.missing_steps`), never dropped
+silently; the record holds the complete steps only. A bag that ends before the last step of the
+run (robot_sim killed, or the run stopped) is analysed up to its last complete step and says
+so in :attr:`BagRun.notes`.
+"""
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+import math
+from pathlib import Path
+from typing import Any, Mapping, Optional, Sequence
+
+import numpy as np
+
+from sr4c_contour.analysis.bag_reader import BagPath, read_bag
+from sr4c_contour.core.closed_loop import (
+    build_setup, ContourEvaluator, path_from_definition, RunSetup)
+from sr4c_contour.core.metrics import RunRecord
+from sr4c_contour.core.scenario import make_run_config, RunConfig, ScenarioError
+from sr4c_contour.ros.conversions import (
+    arrays_from_joint_state, MessageError, setpoint_from_msg, vector3_from_msg)
+from sr4c_contour.ros.topics import (
+    CONTOUR_ERROR_LOCAL, DIAGNOSTICS, EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_NAMES,
+    LOCAL_TASK_FRAME, PATH_DEFINITION, SETPOINT, TRUE_JOINT_STATES)
+import yaml
+
+NS_PER_S = 1_000_000_000
+STEP_TOPICS: tuple[str, ...] = (TRUE_JOINT_STATES, SETPOINT, CONTOUR_ERROR_LOCAL,
+                                JOINT_EFFORT_COMMAND)
+"""The per-step topics a complete step needs, in the contract's (unresolved) names."""
+MAX_LISTED_STEPS = 8
+"""How many step indices a note lists before it abbreviates."""
+
+
+class BagRecordError(ValueError):
+    """A bag that lacks what a run record needs, or holds it in a form that is not expected."""
+
+
+@dataclass(frozen=True)
+class BagRun:
+    """
+    What :func:`record_from_bag` found in a bag besides the record.
+
+    :param bag_dir: the bag directory.
+    :param config: the run configuration from ``experiment_config``.
+    :param setup: the run setup rebuilt from the config and the recorded path definition.
+    :param n_steps_expected: steps the run has (``setup.n_steps``).
+    :param steps: indices of the complete steps, which the record holds, ascending.
+    :param missing_steps: per-step topic (resolved name) -> indices of the steps in
+        [0, last step any per-step topic has] that this topic lacks; empty tuples for a
+        complete recording.
+    :param duplicate_messages: per-step topic -> number of repeated stamps (robot_sim
+        re-publishes step 0 while it waits for the graph to start; those repeats are
+        identical, and the first one is used).
+    :param conflicting_steps: per-step topic -> indices of steps whose repeated messages differ.
+    :param off_grid_messages: per-step topic -> number of messages whose stamp is not a control
+        instant k / control_hz (ignored).
+    :param truncated: True when the last complete step is before the run's last step.
+    :param diagnostics: last status of every diagnostics source in the bag, by status name:
+        ``{'level': int, 'message': str, 'values': {key: value}}``.
+    :param notes: human-readable remarks (truncation, missing steps, conflicts).
+    """
+
+    bag_dir: Path
+    config: RunConfig
+    setup: RunSetup
+    n_steps_expected: int
+    steps: tuple[int, ...]
+    missing_steps: Mapping[str, tuple[int, ...]]
+    duplicate_messages: Mapping[str, int]
+    conflicting_steps: Mapping[str, tuple[int, ...]]
+    off_grid_messages: Mapping[str, int]
+    truncated: bool
+    diagnostics: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    @property
+    def last_step(self) -> int:
+        """Return the index of the last complete step."""
+        return self.steps[-1]
+
+    @property
+    def complete(self) -> bool:
+        """Tell whether every step of the run is in the bag on every per-step topic."""
+        return len(self.steps) == self.n_steps_expected
+
+    @property
+    def graph_diagnostics(self) -> dict[str, Mapping[str, Any]]:
+        """Return the last diagnostics of robot_sim (status names containing 'robot_sim')."""
+        return {name: status for name, status in self.diagnostics.items()
+                if 'robot_sim' in name}
+
+
+def experiment_config_yaml(config: RunConfig) -> str:
+    """
+    Return the ``experiment_config`` message text for a run: its name and nested settings.
+
+    :param config: the run.
+    :return: YAML ``{name: <run name>, config: {<nested run settings>}}``.
+    """
+    return yaml.safe_dump({'name': config.name, 'config': config.nested()}, sort_keys=False)
+
+
+def parse_experiment_config(text: str) -> RunConfig:
+    """
+    Rebuild the run configuration from an ``experiment_config`` message.
+
+    :param text: YAML with the run name under ``name`` (or ``run``) and the nested (or dotted)
+        run settings under ``config``.
+    :return: the validated configuration.
+    :raises BagRecordError: if the text is not such a mapping or a setting is invalid.
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise BagRecordError(f'experiment_config is not valid YAML: {error}') from None
+    if not isinstance(data, Mapping):
+        raise BagRecordError(f'experiment_config must be a mapping with name and config, got '
+                             f'{type(data).__name__}: {str(text)[:80]!r}')
+    name = data.get('name', data.get('run'))
+    settings = data.get('config')
+    if not isinstance(name, str) or not name or not isinstance(settings, Mapping):
+        raise BagRecordError(
+            "experiment_config must hold a run name under 'name' and the run settings under "
+            f"'config'; got keys {sorted(str(k) for k in data)}")
+    try:
+        return make_run_config(name, settings, where=f'experiment_config of run {name!r}')
+    except ScenarioError as error:
+        raise BagRecordError(str(error)) from None
+
+
+def _resolve(namespace: str, name: str) -> str:
+    return name if name.startswith('/') else namespace.rstrip('/') + '/' + name
+
+
+def _step_of(stamp_ns: int, control_hz: int) -> Optional[int]:
+    """Return k when the stamp is the control instant k / control_hz (to 1 ns), else None."""
+    k = round(Fraction(stamp_ns * control_hz, NS_PER_S))
+    return k if k >= 0 and abs(stamp_ns - Fraction(k * NS_PER_S, control_hz)) <= 1 else None
+
+
+def _format_steps(steps: Sequence[int]) -> str:
+    shown = ', '.join(str(k) for k in steps[:MAX_LISTED_STEPS])
+    return shown + (f', ... ({len(steps)} in all)' if len(steps) > MAX_LISTED_STEPS else '')
+
+
+def _latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
+    messages = data.get(topic)
+    if not messages:
+        state = 'is not in the bag' if messages is None else 'has no message'
+        raise BagRecordError(
+            f'bag {str(bag)!r}: topic {topic} {state}; a run record needs experiment_config '
+            'and path_definition (latched, published by the trajectory node or the launcher '
+            'before the run); topics in the bag: ' + (', '.join(sorted(data)) or 'none'))
+    return str(messages[-1][1].data)
+
+
+class _StepTable:
+    """Per-topic messages by step index: first message kept, repeats counted and compared."""
+
+    def __init__(self, topic: str, control_hz: int) -> None:
+        self.topic = topic
+        self.control_hz = control_hz
+        self.values: dict[int, tuple] = {}
+        self.duplicates = 0
+        self.conflicts: set[int] = set()
+        self.off_grid = 0
+
+    def add(self, stamp_ns: int, value: tuple) -> None:
+        k = _step_of(stamp_ns, self.control_hz)
+        if k is None:
+            self.off_grid += 1
+            return
+        if k in self.values:
+            self.duplicates += 1
+            if any(not np.array_equal(a, b) for a, b in zip(self.values[k], value)):
+                self.conflicts.add(k)
+            return
+        self.values[k] = value
+
+
+def _convert(table: _StepTable, messages: list, convert) -> None:
+    for t_bag, msg in messages:
+        try:
+            stamp, value = convert(msg)
+        except MessageError as error:
+            raise BagRecordError(f'{table.topic} at bag time {t_bag} ns: {error}') from None
+        table.add(stamp, value)
+
+
+def _truth(msg) -> tuple[int, tuple]:
+    arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('position',))
+    return arrays.stamp_ns, (arrays.q,)
+
+
+def _setpoint(msg) -> tuple[int, tuple]:
+    sample = setpoint_from_msg(msg)
+    return sample.stamp_ns, (sample.p, np.float64(sample.u))
+
+
+def _contour(msg) -> tuple[int, tuple]:
+    stamp, eps = vector3_from_msg(msg, expected_frame=LOCAL_TASK_FRAME)
+    return stamp, (eps,)
+
+
+def _command(msg) -> tuple[int, tuple]:
+    arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('effort',))
+    return arrays.stamp_ns, (arrays.effort,)
+
+
+_CONVERTERS = {TRUE_JOINT_STATES: _truth, SETPOINT: _setpoint,
+               CONTOUR_ERROR_LOCAL: _contour, JOINT_EFFORT_COMMAND: _command}
+
+
+def last_diagnostics(messages: list) -> dict[str, dict[str, Any]]:
+    """
+    Return the last status of every diagnostics source.
+
+    :param messages: [(t_ns, DiagnosticArray), ...] from either bag reader.
+    :return: status name -> {'level': int, 'message': str, 'values': {key: value}}.
+    """
+    statuses: dict[str, dict[str, Any]] = {}
+    for _, array in messages:
+        for status in array.status:
+            level = status.level
+            level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
+            statuses[str(status.name)] = {
+                'level': level, 'message': str(status.message),
+                'values': {str(kv.key): str(kv.value) for kv in status.values}}
+    return statuses
+
+
+def _saturated_steps(diagnostics: Mapping[str, Mapping[str, Any]]) -> Optional[int]:
+    """Return robot_sim's count of torque-saturated steps if its diagnostics report one."""
+    for name, status in diagnostics.items():
+        if 'robot_sim' not in name:
+            continue
+        for key, value in status['values'].items():
+            if key in ('saturated_steps', 'saturated'):
+                try:
+                    return int(value)
+                except ValueError:
+                    return None
+    return None
+
+
+def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecord, BagRun]:
+    """
+    Read a bag of one run and rebuild its record the way the offline experiment records it.
+
+    :param bag_dir: the bag directory (rosbag2, as error_logger writes it).
+    :param namespace: namespace the graph ran in (topic names resolve under it).
+    :return: (the record of the complete steps, what else the bag said).
+    :raises BagError: for a missing or unfinished bag directory.
+    :raises BagRecordError: without experiment_config or path_definition, with an invalid
+        configuration or path definition, malformed messages, or fewer than two complete steps.
+    """
+    bag = Path(bag_dir)
+    names = {topic: _resolve(namespace, topic) for topic in
+             (EXPERIMENT_CONFIG, PATH_DEFINITION, DIAGNOSTICS, *STEP_TOPICS)}
+    data = read_bag(bag, names.values())
+    config = parse_experiment_config(_latched_text(data, names[EXPERIMENT_CONFIG], bag))
+    definition_text = _latched_text(data, names[PATH_DEFINITION], bag)
+    try:
+        definition = yaml.safe_load(definition_text)
+        path_from_definition(definition)
+    except (yaml.YAMLError, ValueError) as error:
+        raise BagRecordError(f'bag {str(bag)!r}: path_definition is not a valid path '
+                             f'definition: {error}') from None
+    setup = build_setup(config, definition)
+    control_hz = config['rates.control_hz']
+
+    tables = {}
+    for topic in STEP_TOPICS:
+        table = _StepTable(names[topic], control_hz)
+        _convert(table, data.get(names[topic], []), _CONVERTERS[topic])
+        tables[topic] = table
+
+    seen = set().union(*(t.values for t in tables.values()))
+    seen = {k for k in seen if k < setup.n_steps}
+    beyond = {topic: sum(1 for k in t.values if k >= setup.n_steps)
+              for topic, t in tables.items()}
+    complete = sorted(set.intersection(*(set(t.values) for t in tables.values()))
+                      & set(range(setup.n_steps)))
+    if len(complete) < 2:
+        counts = ', '.join(f'{names[t]}: {len(tables[t].values)}' for t in STEP_TOPICS)
+        raise BagRecordError(f'bag {str(bag)!r} has {len(complete)} complete control steps '
+                             f'(steps per topic: {counts}); a record needs at least 2')
+    last_seen = max(seen)
+    missing = {names[t]: tuple(sorted(set(range(last_seen + 1)) - set(tables[t].values)))
+               for t in STEP_TOPICS}
+
+    notes = []
+    last = complete[-1]
+    period = config.control_period_s
+    truncated = last < setup.n_steps - 1
+    if truncated:
+        notes.append(f'truncated: the last complete step is {last} of {setup.n_steps - 1} '
+                     f'(t = {last * period:.6g} s of {setup.end_time_s:.6g} s); analysed up '
+                     'to it')
+    for topic, steps in missing.items():
+        if steps:
+            notes.append(f'{len(steps)} steps missing in {topic}: {_format_steps(steps)}')
+    conflicts = {names[t]: tuple(sorted(tables[t].conflicts)) for t in STEP_TOPICS}
+    for topic, steps in conflicts.items():
+        if steps:
+            notes.append(f'{topic} has differing repeated messages for steps '
+                         f'{_format_steps(steps)} (the first was used)')
+    for topic in STEP_TOPICS:
+        if tables[topic].off_grid:
+            notes.append(f'{tables[topic].off_grid} {names[topic]} messages are stamped off '
+                         f'the control grid (k / {control_hz} Hz) and were ignored')
+        if beyond[topic]:
+            notes.append(f'{beyond[topic]} {names[topic]} messages are stamped after the last '
+                         f'step of the run and were ignored')
+
+    # As run_closed_loop: the foot-point trackers see every truth sample in step order.
+    evaluator = ContourEvaluator(setup)
+    truth = tables[TRUE_JOINT_STATES].values
+    x_by_step, errors_by_step = {}, {}
+    for k in sorted(k for k in truth if k < setup.n_steps):
+        x = evaluator.tcp_position(truth[k][0])
+        x_by_step[k] = x
+        errors_by_step[k] = evaluator.errors(x)
+
+    setpoints = tables[SETPOINT].values
+    contour = tables[CONTOUR_ERROR_LOCAL].values
+    commands = tables[JOINT_EFFORT_COMMAND].values
+    steps = np.asarray(complete)
+    eps = np.array([contour[k][0] for k in complete])
+    errors = np.array([errors_by_step[k] for k in complete])
+    diagnostics = last_diagnostics(data.get(names[DIAGNOSTICS], []))
+    run = BagRun(
+        bag_dir=bag, config=config, setup=setup, n_steps_expected=setup.n_steps,
+        steps=tuple(complete), missing_steps=missing,
+        duplicate_messages={names[t]: tables[t].duplicates for t in STEP_TOPICS},
+        conflicting_steps=conflicts,
+        off_grid_messages={names[t]: tables[t].off_grid for t in STEP_TOPICS},
+        truncated=truncated, diagnostics=diagnostics, notes=tuple(notes))
+    metadata = {
+        'config': config.nested(), 'saturated_steps': _saturated_steps(diagnostics),
+        'max_condition_number': setup.feasibility.max_condition_number,
+        'source': {'bag': str(bag), 'steps_expected': setup.n_steps,
+                   'steps_complete': len(complete), 'truncated': truncated,
+                   'missing_steps': {t: len(s) for t, s in missing.items()},
+                   'notes': list(notes)}}
+    record = RunRecord(
+        label=config.name, path_name=config['path.type'],
+        controller_name=config['controller.type'], plant_name=config['plant.preset'],
+        # k * period as run_closed_loop computes it; the stamp was checked to be that instant
+        t_s=steps * period, x_desired_m=np.array([setpoints[k][0] for k in complete]),
+        x_actual_m=np.array([x_by_step[k] for k in complete]),
+        u_desired=np.array([float(setpoints[k][1]) for k in complete]),
+        contour_error_commanded_m=errors[:, 0],
+        contour_error_exact_m=None if setup.exact_path is None else errors[:, 1],
+        contour_estimate_m=np.array([math.hypot(e[0], e[1]) for e in eps]),
+        eps_local_m=eps, tau_nm=np.array([commands[k][0] for k in complete]),
+        metadata=metadata)
+    return record, run

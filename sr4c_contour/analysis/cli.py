@@ -1,0 +1,142 @@
+"""
+``analyze``: read bags of node-graph runs and write the same results as the offline experiment.
+
+``analyze BAG_DIR [BAG_DIR ...] [--out DIR]`` rebuilds each run's record from its bag
+(:func:`sr4c_contour.analysis.bag_records.record_from_bag`: truth from ``sim/true_joint_states``,
+contour errors recomputed), prints the Table 3/4 shaped comparison and writes tables, JSON,
+records and figures with :func:`sr4c_contour.analysis.results.write_results`, exactly as
+``experiment`` does for the in-process runs. robot_sim's last diagnostics found in a bag
+(timeouts, rejected commands, real-time factor, ...) are printed and stored in
+``graph_diagnostics.json`` and ``results.json``. A directory that holds bag directories (such as
+``run_graph.sh``'s ``OUT/bags``) stands for all of them.
+
+Exit codes: 0 on success, 2 for bad input (a missing or unfinished bag, a bag without
+``experiment_config`` or ``path_definition``, two bags of the same run).
+"""
+
+import argparse
+import json
+import pathlib
+import sys
+from typing import Sequence
+
+from sr4c_contour.analysis.bag_reader import BagError
+from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
+from sr4c_contour.analysis.results import sample_curve, write_results
+from sr4c_contour.core.metrics import RunRecord
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+DEFAULT_OUT = 'results/analysis'
+
+
+class AnalyzeInputError(ValueError):
+    """Command-line input that cannot be analysed as a set of runs."""
+
+
+def expand_bag_dirs(paths: Sequence[str]) -> list[pathlib.Path]:
+    """
+    Return the bag directories named on the command line, expanding directories of bags.
+
+    :param paths: bag directories, or directories whose subdirectories are bags.
+    :return: the bag directories, in the given order (subdirectories sorted by name).
+    """
+    bags = []
+    for text in paths:
+        path = pathlib.Path(text)
+        children = sorted(p for p in path.iterdir() if (p / 'metadata.yaml').is_file()) \
+            if path.is_dir() and not (path / 'metadata.yaml').exists() else []
+        bags.extend(children or [path])
+    return bags
+
+
+def read_runs(bags: Sequence[pathlib.Path], namespace: str = '/'
+              ) -> list[tuple[RunRecord, BagRun]]:
+    """
+    Rebuild the record of every bag.
+
+    :param bags: bag directories.
+    :param namespace: namespace the graph ran in.
+    :return: (record, bag information) per bag.
+    :raises AnalyzeInputError: when two bags hold the same run (labels must be unique).
+    :raises BagError: for a missing or unfinished bag.
+    :raises BagRecordError: for a bag that lacks what a record needs.
+    """
+    runs, seen = [], {}
+    for bag in bags:
+        record, info = record_from_bag(bag, namespace=namespace)
+        if record.label in seen:
+            raise AnalyzeInputError(f'bags {str(seen[record.label])!r} and {str(bag)!r} both '
+                                    f'hold run {record.label!r}; give one bag per run')
+        seen[record.label] = bag
+        runs.append((record, info))
+    return runs
+
+
+def format_bag_summary(record: RunRecord, info: BagRun) -> str:
+    """
+    Describe what a bag held: steps, truncation, missing steps and robot_sim's diagnostics.
+
+    :param record: the record built from the bag.
+    :param info: what else the bag said.
+    :return: a few lines of text.
+    """
+    state = 'complete' if info.complete else ('TRUNCATED' if info.truncated else 'INCOMPLETE')
+    lines = [f'{record.label}: {info.bag_dir} -- {len(info.steps)} of {info.n_steps_expected} '
+             f'steps ({state}), t = {record.t_s[0]:.6g}..{record.t_s[-1]:.6g} s']
+    lines += [f'  note: {note}' for note in info.notes]
+    diagnostics = info.graph_diagnostics
+    if not diagnostics:
+        lines.append('  robot_sim diagnostics: none in the bag')
+    for name, status in diagnostics.items():
+        values = ', '.join(f'{k}={v}' for k, v in status['values'].items())
+        lines.append(f'  {name} [level {status["level"]}] {status["message"]}'
+                     + (f': {values}' if values else ''))
+    return '\n'.join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """
+    Analyse bags of node-graph runs.
+
+    :param argv: command-line arguments without the program name.
+    :return: process exit code (2 for bad input).
+    """
+    parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bags', nargs='+', metavar='BAG_DIR',
+                        help='bag directories written by error_logger (or directories of them)')
+    parser.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: '
+                        f'{DEFAULT_OUT})')
+    parser.add_argument('--namespace', default='/', help='namespace the graph ran in')
+    args = parser.parse_args(argv)
+    try:
+        runs = read_runs(expand_bag_dirs(args.bags), args.namespace)
+        records = [record for record, _ in runs]
+        commanded = {record.label: sample_curve(info.setup.commanded_path)
+                     for record, info in runs}
+        exact = next((sample_curve(info.setup.exact_path) for _, info in runs
+                      if info.setup.exact_path is not None), None)
+        diagnostics = {record.label: info.graph_diagnostics for record, info in runs}
+        metadata = {
+            'source': 'bags', 'bags': {r.label: str(i.bag_dir) for r, i in runs},
+            'runs': {r.label: i.config.nested() for r, i in runs},
+            'bag_notes': {r.label: list(i.notes) for r, i in runs},
+            'graph_diagnostics': diagnostics}
+        text, files = write_results(records, args.out, commanded, exact, metadata)
+    except (BagError, ValueError, OSError) as error:
+        print(f'analyze: {error}', file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = pathlib.Path(args.out)
+    diagnostics_json = out / 'graph_diagnostics.json'
+    diagnostics_json.write_text(json.dumps(diagnostics, indent=2) + '\n')
+    for record, info in runs:
+        print(format_bag_summary(record, info))
+    print()
+    print(text)
+    print(f'\nwrote {files.tables_txt}, {files.results_json}, {diagnostics_json}, '
+          f'{len(files.records)} records and {len(files.figures)} figures to {out}')
+    return EXIT_OK
+
+
+if __name__ == '__main__':
+    sys.exit(main())

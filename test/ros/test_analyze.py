@@ -1,0 +1,334 @@
+"""
+Bag analysis without the node graph: an offline run published into a real error_logger.
+
+A short offline run (linear time law, 0.2 s, ideal plant) is recorded with the true joint
+positions of every step; a probe node publishes it as the contract messages (latched
+experiment_config and path_definition, then setpoint, sim/true_joint_states,
+contour_error_local and joint_effort_command stamped t_k) into an in-process error_logger.
+record_from_bag must rebuild the offline record from the bag alone.
+"""
+
+import json
+import pathlib
+
+from geometry_msgs.msg import Vector3Stamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from sr4c_contour.analysis import cli
+from sr4c_contour.analysis.bag_reader import BagError
+from sr4c_contour.analysis.bag_records import (
+    BagRecordError, experiment_config_yaml, parse_experiment_config, record_from_bag)
+from sr4c_contour.analysis.results import sample_curve, write_results
+from sr4c_contour.core import closed_loop
+from sr4c_contour.core.closed_loop import (
+    build_setup, path_definition, run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.scenario import make_run_config
+from sr4c_contour.nodes.error_logger import ErrorLogger
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import joint_state_msg, setpoint_msg, vector3_stamped
+from sr4c_contour.ros.topics import JOINT_NAMES, LOCAL_TASK_FRAME
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+import yaml
+
+DISCOVERY_TIMEOUT_S = 10.0  # TOOLCHAIN.md: matching usually takes 50 ms, sometimes 2-3 s
+DELIVERY_TIMEOUT_S = 10.0
+# Every float goes through CDR as the same 8 bytes and record_from_bag recomputes FK and the
+# foot points with the same code in the same order as run_closed_loop, so the records agree
+# exactly; 1e-12 m (1 pm) only leaves room for a different summation order in a library.
+TOLERANCE_M = 1e-12
+ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]  # as config/paper_experiment.yaml
+RECORDED = [topics.EXPERIMENT_CONFIG, topics.PATH_DEFINITION, topics.SETPOINT,
+            topics.TRUE_JOINT_STATES, topics.CONTOUR_ERROR_LOCAL, topics.JOINT_EFFORT_COMMAND,
+            topics.TRACKING_ERROR, topics.DIAGNOSTICS]
+
+
+class RecordingPlant:
+    """Delegate to a SimulatedPlant and keep the true q of every control step before it."""
+
+    def __init__(self, plant) -> None:
+        """Wrap the plant."""
+        self._plant = plant
+        self.q_steps = []
+
+    def __getattr__(self, name):
+        """Forward everything else to the plant."""
+        return getattr(self._plant, name)
+
+    def step(self, tau_nm, duration_s) -> None:
+        """Remember q at t_k (what ContourEvaluator sees), then step the plant."""
+        self.q_steps.append(self._plant.q)
+        self._plant.step(tau_nm, duration_s)
+
+
+@pytest.fixture(scope='module')
+def offline():
+    """Run the short offline experiment once; return config, record, setup, true q per step."""
+    # a 5 mm lemniscate: 0.2 s for the whole 100 mm one is beyond the arm (blow-up)
+    config = make_run_config('short_ideal', {
+        'path': {'a_mm': 5.0}, 'robot': {'armature_kg_m2': ARMATURE},
+        'time_law': {'type': 'linear', 'duration_s': 0.2}, 'plant': {'preset': 'ideal'}})
+    setup = build_setup(config)
+    plants = []
+    original = closed_loop.make_plant
+
+    def make_recording_plant(run, q0):
+        plants.append(RecordingPlant(original(run, q0)))
+        return plants[-1]
+
+    closed_loop.make_plant = make_recording_plant
+    try:
+        record = run_closed_loop(config, setup=setup)
+    finally:
+        closed_loop.make_plant = original
+    q_steps = np.array(plants[0].q_steps)
+    assert q_steps.shape == (setup.n_steps, 6)
+    return config, record, setup, q_steps
+
+
+@pytest.fixture
+def executor(ros_context):
+    """Yield a single-threaded executor on the private context."""
+    ex = SingleThreadedExecutor(context=ros_context)
+    try:
+        yield ex
+    finally:
+        ex.shutdown()
+
+
+class Graph:
+    """A probe publishing the contract topics into an in-process error_logger."""
+
+    def __init__(self, context, executor, spin_until, bag: pathlib.Path) -> None:
+        """Create the probe, publish the latched topics, start the logger, wait for matching."""
+        self.executor, self.spin_until = executor, spin_until
+        self.probe = rclpy.create_node('analyze_probe', context=context)
+        executor.add_node(self.probe)
+        self.latched = {
+            name: self.probe.create_publisher(String, name, qos.LATCHED_QOS)
+            for name in (topics.EXPERIMENT_CONFIG, topics.PATH_DEFINITION)}
+        # a whole run is published as a burst: deep publishers (qos.py, STATE_DEPTH note)
+        self.setpoint = self.probe.create_publisher(JointTrajectory, topics.SETPOINT,
+                                                    qos.RECORD_QOS)
+        self.truth = self.probe.create_publisher(JointState, topics.TRUE_JOINT_STATES,
+                                                 qos.RECORD_QOS)
+        self.contour = self.probe.create_publisher(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,
+                                                   qos.RECORD_QOS)
+        self.command = self.probe.create_publisher(JointState, topics.JOINT_EFFORT_COMMAND,
+                                                   qos.RECORD_QOS)
+        self.bag = bag
+        self.logger = None
+        self.sent = 0
+
+    def start_logger(self, context) -> None:
+        """Start the logger (after the latched samples, as in the graph) and wait for it."""
+        self.logger = ErrorLogger(context=context, parameter_overrides=[
+            Parameter('bag_path', value=str(self.bag)), Parameter('topics', value=RECORDED)])
+        self.executor.add_node(self.logger)
+        publishers = [*self.latched.values(), self.setpoint, self.truth, self.contour,
+                      self.command]
+        assert self.spin_until(self.executor, lambda: all(
+            p.get_subscription_count() >= 1 for p in publishers), DISCOVERY_TIMEOUT_S)
+
+    def publish(self, publisher, msg) -> None:
+        """Publish one per-step message and count it."""
+        publisher.publish(msg)
+        self.sent += 1
+
+    def close(self) -> None:
+        """Wait until the logger has every message, close the bag, destroy the nodes."""
+        def received():
+            counts = self.logger.message_counts
+            return sum(counts.values()) - counts.get('/diagnostics', 0) >= self.sent
+        try:
+            assert self.spin_until(self.executor, received, DELIVERY_TIMEOUT_S), \
+                self.logger.message_counts
+            self.logger.on_shutdown()
+        finally:
+            self.logger.destroy_node()
+            self.probe.destroy_node()
+
+
+@pytest.fixture
+def graph(ros_context, executor, spin_until, tmp_path):
+    """Provide ``make(name)`` returning a Graph recording into tmp_path / name."""
+    made = []
+
+    def make(name: str = 'bag') -> Graph:
+        made.append(Graph(ros_context, executor, spin_until, tmp_path / name))
+        return made[-1]
+
+    yield make
+    for g in made:
+        if g.logger is not None and g.logger.is_open:
+            g.logger.destroy_node()
+
+
+def publish_run(g: Graph, offline, steps, *, skip=(), latched=True) -> None:
+    """
+    Publish the offline run's steps as the graph would.
+
+    :param g: the graph.
+    :param offline: the offline fixture.
+    :param steps: step indices to publish.
+    :param skip: (topic, k) pairs not to publish.
+    :param latched: publish experiment_config and path_definition.
+    """
+    config, record, setup, q_steps = offline
+    if latched:
+        g.latched[topics.EXPERIMENT_CONFIG].publish(String(data=experiment_config_yaml(config)))
+        g.latched[topics.PATH_DEFINITION].publish(
+            String(data=yaml.safe_dump(path_definition(config))))
+    generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+    for k in steps:
+        stamp = k * 1_000_000  # t_k in ns at 1 kHz
+        sample = generator.sample(record.t_s[k])
+        np.testing.assert_array_equal(sample.position_m, record.x_desired_m[k])
+        messages = {
+            topics.TRUE_JOINT_STATES: (g.truth, joint_state_msg(
+                JOINT_NAMES, q_steps[k], stamp=stamp)),
+            topics.SETPOINT: (g.setpoint, setpoint_msg(
+                sample.position_m, sample.velocity_m_s, sample.acceleration_m_s2, sample.u,
+                sample.du_dt, sample.d2u_dt2, stamp=stamp)),
+            topics.CONTOUR_ERROR_LOCAL: (g.contour, vector3_stamped(
+                record.eps_local_m[k], stamp=stamp, frame_id=LOCAL_TASK_FRAME)),
+            topics.JOINT_EFFORT_COMMAND: (g.command, joint_state_msg(
+                JOINT_NAMES, effort=record.tau_nm[k], stamp=stamp)),
+        }
+        for topic, (publisher, msg) in messages.items():
+            if (topic, k) not in skip:
+                g.publish(publisher, msg)
+
+
+def max_diff(a, b) -> float:
+    """Return max |a - b| over all entries."""
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))))
+
+
+def test_bag_of_the_offline_run_reproduces_its_record(offline, graph, ros_context, tmp_path):
+    """Contour and tracking errors from the bag equal the offline ones to 1e-12 m."""
+    config, record, setup, _ = offline
+    g = graph()
+    publish_run(g, offline, [], latched=True)
+    g.start_logger(ros_context)
+    # robot_sim re-publishes step 0 while the graph starts: a repeated, identical step
+    publish_run(g, offline, [0, *range(setup.n_steps)], latched=False)
+    g.close()
+
+    rebuilt, info = record_from_bag(g.bag)
+    assert info.complete and not info.truncated and info.notes == ()
+    assert info.steps == tuple(range(setup.n_steps))
+    assert all(not steps for steps in info.missing_steps.values())
+    assert info.duplicate_messages['/sim/true_joint_states'] == 1
+    assert all(not steps for steps in info.conflicting_steps.values())
+    assert rebuilt.label == 'short_ideal' and rebuilt.path_name == 'nurbs'
+    np.testing.assert_array_equal(rebuilt.t_s, record.t_s)
+    assert max_diff(rebuilt.tracking_error_m, record.tracking_error_m) <= TOLERANCE_M
+    assert max_diff(rebuilt.x_actual_m, record.x_actual_m) <= TOLERANCE_M
+    assert max_diff(rebuilt.contour_error_commanded_m,
+                    record.contour_error_commanded_m) <= TOLERANCE_M
+    assert max_diff(rebuilt.contour_error_exact_m, record.contour_error_exact_m) <= TOLERANCE_M
+    assert max_diff(rebuilt.contour_estimate_m, record.contour_estimate_m) <= TOLERANCE_M
+    np.testing.assert_array_equal(rebuilt.u_desired, record.u_desired)
+    np.testing.assert_array_equal(rebuilt.eps_local_m, record.eps_local_m)
+    np.testing.assert_array_equal(rebuilt.tau_nm, record.tau_nm)
+    assert rebuilt.metadata['config'] == record.metadata['config']
+    assert rebuilt.metadata['max_condition_number'] == record.metadata['max_condition_number']
+    # the errors are not trivially zero: the run has a contour error of some um
+    assert 1e-6 < np.max(record.contour_error_commanded_m) < 1e-2
+
+    # analyze writes the same tables as the offline experiment for the same record
+    out = tmp_path / 'analysis'
+    assert cli.main([str(g.bag), '--out', str(out)]) == 0
+    offline_out = tmp_path / 'offline'
+    write_results([record], offline_out, {record.label: sample_curve(setup.commanded_path)},
+                  sample_curve(setup.exact_path), {})
+    assert (out / 'tables.txt').read_text() == (offline_out / 'tables.txt').read_text()
+    for name in ('results.json', 'short_ideal.npz', 'graph_diagnostics.json',
+                 'tracking_error_short_ideal.png', 'path_nurbs.png',
+                 'contour_error_comparison.png'):
+        assert (out / name).is_file(), name
+    results = json.loads((out / 'results.json').read_text())
+    assert 'short_ideal' in json.dumps(results)
+
+
+def test_truncated_bag_is_analysed_up_to_its_last_complete_step(offline, graph, ros_context):
+    """A bag cut at step 120 (plus a truth sample of 121) gives 120 complete steps and notes."""
+    config, record, setup, _ = offline
+    g = graph()
+    publish_run(g, offline, [], latched=True)
+    g.start_logger(ros_context)
+    # step 50 lost its command; the run stops after robot_sim published the states of 121
+    skip = {(topics.JOINT_EFFORT_COMMAND, 50), (topics.SETPOINT, 121),
+            (topics.CONTOUR_ERROR_LOCAL, 121), (topics.JOINT_EFFORT_COMMAND, 121)}
+    publish_run(g, offline, range(122), skip=skip, latched=False)
+    g.close()
+
+    rebuilt, info = record_from_bag(g.bag)
+    assert info.truncated and not info.complete
+    assert info.last_step == 120
+    assert info.steps == tuple(k for k in range(121) if k != 50)
+    assert info.missing_steps['/joint_effort_command'] == (50, 121)
+    assert info.missing_steps['/setpoint'] == (121,)
+    assert info.missing_steps['/sim/true_joint_states'] == ()
+    notes = '\n'.join(info.notes)
+    assert 'truncated: the last complete step is 120 of 300' in notes
+    assert '2 steps missing in /joint_effort_command: 50, 121' in notes
+    keep = np.array(info.steps)
+    np.testing.assert_array_equal(rebuilt.t_s, record.t_s[keep])
+    assert max_diff(rebuilt.contour_error_commanded_m,
+                    record.contour_error_commanded_m[keep]) <= TOLERANCE_M
+    assert max_diff(rebuilt.tracking_error_m, record.tracking_error_m[keep]) <= TOLERANCE_M
+    assert rebuilt.metadata['source']['truncated'] is True
+
+
+@pytest.mark.parametrize('published, missing', [
+    ((), 'experiment_config'),
+    ((topics.EXPERIMENT_CONFIG,), 'path_definition'),
+])
+def test_bag_without_config_or_path_is_a_clear_error(offline, graph, ros_context, tmp_path,
+                                                     capsys, published, missing):
+    """record_from_bag names the missing latched topic; analyze exits 2 with that message."""
+    config = offline[0]
+    g = graph()
+    if topics.EXPERIMENT_CONFIG in published:
+        g.latched[topics.EXPERIMENT_CONFIG].publish(String(data=experiment_config_yaml(config)))
+        g.sent += 1
+    g.start_logger(ros_context)
+    publish_run(g, offline, range(3), latched=False)
+    g.close()
+    with pytest.raises(BagRecordError, match=f'topic /{missing} has no message'):
+        record_from_bag(g.bag)
+    assert cli.main([str(g.bag), '--out', str(tmp_path / 'out')]) == 2
+    assert f'/{missing} has no message' in capsys.readouterr().err
+
+
+def test_analyze_rejects_missing_bags_and_duplicate_runs(tmp_path, capsys):
+    """A bag directory that does not exist, or a directory without metadata: exit code 2."""
+    assert cli.main([str(tmp_path / 'nothing')]) == 2
+    assert 'does not exist' in capsys.readouterr().err
+    (tmp_path / 'unfinished').mkdir()
+    (tmp_path / 'unfinished' / 'x.mcap').write_bytes(b'')
+    assert cli.main([str(tmp_path / 'unfinished')]) == 2
+    assert 'no metadata.yaml' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main([])
+
+
+def test_experiment_config_round_trip_and_errors():
+    """The experiment_config text gives back the run; malformed text names what is expected."""
+    config = make_run_config('r', {'plant': {'preset': 'realistic'}, 'rates': {'control_hz': 500}})
+    again = parse_experiment_config(experiment_config_yaml(config))
+    assert again.name == 'r' and dict(again.values) == dict(config.values)
+    with pytest.raises(BagRecordError, match="run name under 'name'"):
+        parse_experiment_config('config: {}\n')
+    with pytest.raises(BagRecordError, match='must be a mapping'):
+        parse_experiment_config('[1, 2]')
+    with pytest.raises(BagRecordError, match="unknown key 'plant.presets'"):
+        parse_experiment_config('name: r\nconfig: {plant: {presets: ideal}}\n')
+    with pytest.raises(BagError):
+        record_from_bag('/nonexistent/bag')
