@@ -1,0 +1,349 @@
+"""
+trajectory: publish the commanded path once and one setpoint per simulation step, on /clock.
+
+Start-up. The node declares every run setting (so ``experiment_config`` describes the whole
+run, not only the keys it uses) and builds the run with
+:func:`sr4c_contour.core.closed_loop.build_setup`, which checks the whole path (workspace,
+joint limits, singularities) before anything moves: an infeasible path or an invalid setting
+makes the constructor raise, and ``main()`` exits with code 2 and the reason. It then publishes,
+latched: ``path`` (the commanded path sampled for RViz), ``path_definition`` (YAML of the path
+definition, from which the controller and the analysis rebuild the curve bit for bit),
+``experiment_config`` (YAML: ``name`` and the nested run settings, i.e. one run entry of a
+scenario file) and ``trajectory_done`` = false.
+
+Per step. The node subscribes to ``/clock`` itself (the contract's STATE_QOS: reliable, so it
+sees every tick; the node clock's own best-effort subscription may skip ticks) and answers each
+new clock stamp with one ``setpoint`` stamped with it. The stamp is mapped to its control step
+k (integer nanoseconds, :func:`~sr4c_contour.core.closed_loop.step_index`) and the setpoint is
+sampled at ``t_k = k * period`` (:func:`~sr4c_contour.core.closed_loop.step_time_s`), the same
+float the offline loop computes as ``np.arange(n) * period``; ``ns * 1e-9`` would differ from
+it in the last bit for some k. A stamp off the control grid is sampled at its own time.
+
+A clock message that repeats the last stamp (robot_sim re-publishes step 0 while it waits for
+the graph at start-up) is answered with the same setpoint message again, not recomputed: a
+setpoint lost to a subscriber that was not matched yet would otherwise stall the lockstep.
+Every distinct stamp is computed and published exactly once. After the setpoint of the last
+step (``RunSetup.n_steps - 1``) the node publishes ``trajectory_done`` = true; later ticks still
+get setpoints (held at the end of the path).
+
+The run settings cannot change while the node runs (the path and experiment_config are
+published once): every change is refused with the reason.
+"""
+
+from dataclasses import replace
+import math
+from typing import Any, Mapping
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Path
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+from rclpy.clock import Clock as RclpyClock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sr4c_contour.core.closed_loop import (
+    build_setup, NS_PER_S, PathDefinitionError, RunSetup, SetpointGenerator, step_index,
+    step_time_s)
+from sr4c_contour.core.scenario import RUN_SCHEMA, RunConfig
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import path_msg
+from sr4c_contour.ros.node_main import run_node
+from sr4c_contour.ros.parameters import declare_run_parameters
+from std_msgs.msg import Bool, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+import yaml
+
+NODE_NAME = 'trajectory'
+DEFAULT_PATH_SAMPLES = 1000
+DEFAULT_DIAGNOSTICS_PERIOD_S = 1.0
+WARN_THROTTLE_S = 1.0
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)  # same float constructor
+
+
+class DefinitionRoundTripError(ValueError):
+    """The YAML of a path definition does not read back to exactly the same values."""
+
+
+def sim_time_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """
+    Return Node keyword arguments with ``use_sim_time`` true unless the caller sets it.
+
+    The graph's nodes follow robot_sim's /clock; constructor overrides take precedence over
+    command-line parameters in rclpy, so only an explicit ``parameter_overrides`` entry (tests)
+    can turn it off.
+
+    :param kwargs: the keyword arguments given to the node.
+    :return: a copy with ``Parameter('use_sim_time', True)`` in front of the overrides.
+    """
+    overrides = [Parameter('use_sim_time', value=True)]
+    overrides += list(kwargs.get('parameter_overrides') or ())
+    return {**kwargs, 'parameter_overrides': overrides}
+
+
+def path_definition_yaml(definition: Mapping[str, Any]) -> str:
+    """
+    Write a path definition as YAML and check that it reads back to exactly the same values.
+
+    PyYAML writes floats with ``repr`` (shortest round-tripping form, '.0' inserted before an
+    exponent so the reader still sees a float), so the check is an equality, not a tolerance.
+
+    :param definition: the mapping of :func:`sr4c_contour.core.closed_loop.path_definition`.
+    :return: the YAML text.
+    :raises DefinitionRoundTripError: if the text does not read back equal (e.g. a type that
+        YAML cannot represent exactly).
+    """
+    try:
+        text = yaml.safe_dump(dict(definition), sort_keys=False)
+    except yaml.YAMLError as error:
+        raise DefinitionRoundTripError(f'path definition cannot be written as YAML: '
+                                       f'{error}') from error
+    if parse_path_definition(text) != dict(definition):
+        raise DefinitionRoundTripError('the YAML of the path definition does not read back to '
+                                       'the same values; refusing to publish an inexact path')
+    return text
+
+
+def parse_path_definition(text: str) -> dict[str, Any]:
+    """
+    Read the YAML of a ``path_definition`` message.
+
+    :param text: the message data.
+    :return: the definition mapping (for :func:`~sr4c_contour.core.closed_loop.
+        reference_geometry`).
+    :raises PathDefinitionError: if the text is not YAML or not a mapping with a 'type'.
+    """
+    try:
+        definition = yaml.load(text, Loader=_YAML_LOADER)
+    except yaml.YAMLError as error:
+        raise PathDefinitionError(f'path_definition is not valid YAML: {error}') from error
+    if not isinstance(definition, dict) or 'type' not in definition:
+        raise PathDefinitionError(f"path_definition must be a YAML mapping with a 'type', got "
+                                  f'{type(definition).__name__}')
+    return definition
+
+
+def experiment_config_yaml(config: RunConfig) -> str:
+    """
+    Write a run as YAML: its name and nested settings, i.e. one run entry of a scenario file.
+
+    :param config: the run.
+    :return: the YAML text.
+    """
+    return yaml.safe_dump({'name': config.name, **config.nested()}, sort_keys=False)
+
+
+def diagnostics_msg(node: Node, role: str, level: bytes, message: str,
+                    values: Mapping[str, Any]) -> DiagnosticArray:
+    """
+    Build a one-status diagnostic_msgs/DiagnosticArray stamped with the node clock.
+
+    :param node: the publishing node (name and clock).
+    :param role: what the status is about, appended to the node name.
+    :param level: DiagnosticStatus.OK, WARN or ERROR.
+    :param message: summary.
+    :param values: counters and other values (written with str()).
+    :return: the message.
+    """
+    status = DiagnosticStatus()
+    status.level = level
+    status.name = f'{node.get_fully_qualified_name()}: {role}'
+    status.hardware_id = 'sr4c_contour'
+    status.message = message
+    status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
+    msg = DiagnosticArray()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.status = [status]
+    return msg
+
+
+class TrajectoryNode(Node):
+    """The setpoint generator: latched path data at start-up, one setpoint per /clock tick."""
+
+    def __init__(self, **kwargs) -> None:
+        """
+        Declare parameters, build and check the run, publish the latched topics, subscribe.
+
+        :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
+        :raises ScenarioError: for an invalid run setting.
+        :raises PathInfeasibleError: when the path cannot be executed (the reason says where).
+        :raises ValueError: for other invalid input (path file, path definition).
+        """
+        super().__init__(NODE_NAME, **sim_time_kwargs(kwargs))
+        try:
+            self._setup()
+        except Exception:
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
+        run_name = self.declare_parameter('run_name', '', ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING, read_only=True,
+            description="name of the run in experiment_config; '' = the node's name")).value
+        samples = self.declare_parameter('path_samples', DEFAULT_PATH_SAMPLES, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER, read_only=True,
+            description='number of points of the path topic (equally spaced in u) [1]',
+            integer_range=[IntegerRange(from_value=2, to_value=100000, step=0)])).value
+        period_s = self.declare_parameter(
+            'diagnostics_period_s', DEFAULT_DIAGNOSTICS_PERIOD_S, ParameterDescriptor(
+                type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+                description='period of the diagnostics message [s of wall (steady) time]',
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
+        ).value
+        config = declare_run_parameters(self)
+        if run_name:
+            config = replace(config, name=run_name)
+        setup = build_setup(config)
+        self._config = config
+        self._setup_data = setup
+        self._generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+        self._control_hz = int(config['rates.control_hz'])
+        self._period_s = config.control_period_s
+        self._last_k = setup.n_steps - 1
+        self._end_time_s = setup.end_time_s
+        definition_text = path_definition_yaml(setup.definition)
+        config_text = experiment_config_yaml(config)
+
+        self._last_ns = -1
+        self._published = 0
+        self._repeated = 0
+        self._off_grid = 0
+        self._nonfinite = 0
+        self._done = False
+        self._setpoint = self._empty_setpoint()
+
+        latched = qos.LATCHED_QOS
+        self._path_pub = self.create_publisher(Path, topics.PATH, latched)
+        self._definition_pub = self.create_publisher(String, topics.PATH_DEFINITION, latched)
+        self._config_pub = self.create_publisher(String, topics.EXPERIMENT_CONFIG, latched)
+        self._done_pub = self.create_publisher(Bool, topics.TRAJECTORY_DONE, latched)
+        self._setpoint_pub = self.create_publisher(JointTrajectory, topics.SETPOINT,
+                                                   qos.STATE_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                      qos.DIAGNOSTICS_QOS)
+        curve = setup.commanded_path
+        points = curve.derivatives(np.linspace(curve.u_start, curve.u_end, samples), 0)[0]
+        self._path_pub.publish(path_msg(points, stamp=self.get_clock().now().to_msg()))
+        self._definition_pub.publish(String(data=definition_text))
+        self._config_pub.publish(String(data=config_text))
+        self._done_pub.publish(Bool(data=False))
+
+        self.add_on_set_parameters_callback(self._refuse_run_changes)
+        self._clock_sub = self.create_subscription(Clock, topics.CLOCK, self._on_clock,
+                                                   qos.STATE_QOS)
+        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        self._diagnostics_timer = self.create_timer(period_s, self._publish_diagnostics,
+                                                    clock=steady)
+        law = config['time_law.type']
+        self.get_logger().info(
+            f'run {config.name!r}: path {config["path.type"]} '
+            f'({setup.definition["type"]}, {len(definition_text)} bytes of YAML), time law '
+            f'{law} ({setup.time_law.duration_s:.6g} s + settle '
+            f'{config["time_law.settle_s"]} s), {setup.n_steps} steps at {self._control_hz} Hz '
+            f'(last t = {self._end_time_s:.6g} s), tool pitch {config["tool.pitch_deg"]} deg, '
+            f'path checked: max cond(J) {setup.feasibility.max_condition_number:.3g}; '
+            f'answering {self._clock_sub.topic_name} with {self._setpoint_pub.topic_name}')
+
+    @staticmethod
+    def _empty_setpoint() -> JointTrajectory:
+        msg = JointTrajectory()
+        msg.header.frame_id = topics.BASE_FRAME
+        msg.joint_names = list(topics.SETPOINT_NAMES)
+        msg.points = [JointTrajectoryPoint()]
+        return msg
+
+    @property
+    def config(self) -> RunConfig:
+        """Return the run this node publishes."""
+        return self._config
+
+    @property
+    def setup(self) -> RunSetup:
+        """Return the checked run: path, time law, number of steps."""
+        return self._setup_data
+
+    @property
+    def generator(self) -> SetpointGenerator:
+        """Return the setpoint generator that answers the clock."""
+        return self._generator
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Return the counts: setpoints published, repeated, off-grid stamps, non-finite."""
+        return {'setpoints_published': self._published, 'setpoints_repeated': self._repeated,
+                'off_grid_stamps': self._off_grid, 'nonfinite_setpoints': self._nonfinite}
+
+    @property
+    def done(self) -> bool:
+        """Tell whether the setpoint of the last step was published."""
+        return self._done
+
+    def _on_clock(self, msg: Clock) -> None:
+        stamp = msg.clock
+        ns = stamp.sec * NS_PER_S + stamp.nanosec
+        if ns == self._last_ns:
+            self._setpoint_pub.publish(self._setpoint)
+            self._repeated += 1
+            return
+        k = step_index(ns, self._control_hz)
+        if k is None:
+            t_s = ns / NS_PER_S
+            self._off_grid += 1
+        else:
+            t_s = step_time_s(k, self._period_s)
+        sample = self._generator.sample(t_s)
+        p, v, a = sample.position_m.tolist(), sample.velocity_m_s.tolist(), \
+            sample.acceleration_m_s2.tolist()
+        p.append(sample.u)
+        v.append(sample.du_dt)
+        a.append(sample.d2u_dt2)
+        if not all(map(math.isfinite, p + v + a)):
+            self._nonfinite += 1
+            self.get_logger().error(f'setpoint at t = {t_s} s is not finite ({p}, {v}, {a}); '
+                                    'not published', throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        point = self._setpoint.points[0]
+        point.positions, point.velocities, point.accelerations = p, v, a
+        self._setpoint.header.stamp = stamp
+        self._setpoint_pub.publish(self._setpoint)
+        self._last_ns = ns
+        self._published += 1
+        if not self._done and (t_s >= self._end_time_s if k is None else k >= self._last_k):
+            self._done = True
+            self._done_pub.publish(Bool(data=True))
+            self.get_logger().info(f'trajectory done: setpoint of the last step published '
+                                   f'(t = {t_s:.6g} s, {self._published} setpoints)')
+
+    def _refuse_run_changes(self, parameters: list[Parameter]) -> SetParametersResult:
+        keys = [p.name for p in parameters if p.name in RUN_SCHEMA]
+        if not keys:
+            return SetParametersResult(successful=True)
+        reason = (f'{", ".join(keys)}: the trajectory node fixes the run settings at start-up '
+                  '(path, time law and experiment_config are published once); change gains '
+                  'on the controller')
+        self.get_logger().warning(f'parameter change refused: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _publish_diagnostics(self) -> None:
+        counters = self.counters
+        level = DiagnosticStatus.WARN if self._nonfinite else DiagnosticStatus.OK
+        state = 'done' if self._done else ('running' if self._published else 'waiting for clock')
+        values = {**counters, 'trajectory_done': self._done, 'n_steps': self._last_k + 1,
+                  'last_stamp_ns': self._last_ns}
+        self._diagnostics_pub.publish(diagnostics_msg(
+            self, 'setpoints', level, f'{state}: {self._published} setpoints', values))
+
+
+def main(args=None) -> int:
+    """
+    Run the trajectory node until SIGINT or SIGTERM.
+
+    :param args: command line arguments; None for sys.argv.
+    :return: exit code (0, or 2 for a refused configuration such as an infeasible path).
+    """
+    return run_node(TrajectoryNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
