@@ -26,7 +26,6 @@ so in :attr:`BagRun.notes`.
 """
 
 from dataclasses import dataclass, field
-from fractions import Fraction
 import math
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
@@ -35,7 +34,7 @@ import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.core.closed_loop import (
-    build_setup, ContourEvaluator, path_from_definition, RunSetup)
+    build_setup, ContourEvaluator, path_from_definition, RunSetup, step_index, step_time_s)
 from sr4c_contour.core.metrics import RunRecord
 from sr4c_contour.core.scenario import make_run_config, RunConfig, ScenarioError
 from sr4c_contour.ros.conversions import (
@@ -45,7 +44,6 @@ from sr4c_contour.ros.topics import (
     LOCAL_TASK_FRAME, PATH_DEFINITION, SETPOINT, TRUE_JOINT_STATES)
 import yaml
 
-NS_PER_S = 1_000_000_000
 STEP_TOPICS: tuple[str, ...] = (TRUE_JOINT_STATES, SETPOINT, CONTOUR_ERROR_LOCAL,
                                 JOINT_EFFORT_COMMAND)
 """The per-step topics a complete step needs, in the contract's (unresolved) names."""
@@ -154,12 +152,6 @@ def _resolve(namespace: str, name: str) -> str:
     return name if name.startswith('/') else namespace.rstrip('/') + '/' + name
 
 
-def _step_of(stamp_ns: int, control_hz: int) -> Optional[int]:
-    """Return k when the stamp is the control instant k / control_hz (to 1 ns), else None."""
-    k = round(Fraction(stamp_ns * control_hz, NS_PER_S))
-    return k if k >= 0 and abs(stamp_ns - Fraction(k * NS_PER_S, control_hz)) <= 1 else None
-
-
 def _format_steps(steps: Sequence[int]) -> str:
     shown = ', '.join(str(k) for k in steps[:MAX_LISTED_STEPS])
     return shown + (f', ... ({len(steps)} in all)' if len(steps) > MAX_LISTED_STEPS else '')
@@ -188,7 +180,7 @@ class _StepTable:
         self.off_grid = 0
 
     def add(self, stamp_ns: int, value: tuple) -> None:
-        k = _step_of(stamp_ns, self.control_hz)
+        k = step_index(stamp_ns, self.control_hz)
         if k is None:
             self.off_grid += 1
             return
@@ -347,7 +339,6 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     setpoints = tables[SETPOINT].values
     contour = tables[CONTOUR_ERROR_LOCAL].values
     commands = tables[JOINT_EFFORT_COMMAND].values
-    steps = np.asarray(complete)
     eps = np.array([contour[k][0] for k in complete])
     errors = np.array([errors_by_step[k] for k in complete])
     diagnostics = last_diagnostics(data.get(names[DIAGNOSTICS], []))
@@ -368,8 +359,8 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     record = RunRecord(
         label=config.name, path_name=config['path.type'],
         controller_name=config['controller.type'], plant_name=config['plant.preset'],
-        # k * period as run_closed_loop computes it; the stamp was checked to be that instant
-        t_s=steps * period, x_desired_m=np.array([setpoints[k][0] for k in complete]),
+        # t_k as run_closed_loop computes it; the stamp was checked to be that instant
+        t_s=np.array([step_time_s(k, period) for k in complete]), x_desired_m=np.array([setpoints[k][0] for k in complete]),
         x_actual_m=np.array([x_by_step[k] for k in complete]),
         u_desired=np.array([float(setpoints[k][1]) for k in complete]),
         contour_error_commanded_m=errors[:, 0],

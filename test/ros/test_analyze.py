@@ -122,7 +122,7 @@ class Graph:
                                                    qos.RECORD_QOS)
         self.bag = bag
         self.logger = None
-        self.sent = 0
+        self.sent: dict[str, int] = {}
 
     def start_logger(self, context) -> None:
         """Start the logger (after the latched samples, as in the graph) and wait for it."""
@@ -135,15 +135,15 @@ class Graph:
             p.get_subscription_count() >= 1 for p in publishers), DISCOVERY_TIMEOUT_S)
 
     def publish(self, publisher, msg) -> None:
-        """Publish one per-step message and count it."""
+        """Publish one message and count it under its topic."""
         publisher.publish(msg)
-        self.sent += 1
+        self.sent[publisher.topic_name] = self.sent.get(publisher.topic_name, 0) + 1
 
     def close(self) -> None:
         """Wait until the logger has every message, close the bag, destroy the nodes."""
         def received():
             counts = self.logger.message_counts
-            return sum(counts.values()) - counts.get('/diagnostics', 0) >= self.sent
+            return all(counts[topic] >= n for topic, n in self.sent.items())
         try:
             assert self.spin_until(self.executor, received, DELIVERY_TIMEOUT_S), \
                 self.logger.message_counts
@@ -180,9 +180,10 @@ def publish_run(g: Graph, offline, steps, *, skip=(), latched=True) -> None:
     """
     config, record, setup, q_steps = offline
     if latched:
-        g.latched[topics.EXPERIMENT_CONFIG].publish(String(data=experiment_config_yaml(config)))
-        g.latched[topics.PATH_DEFINITION].publish(
-            String(data=yaml.safe_dump(path_definition(config))))
+        g.publish(g.latched[topics.EXPERIMENT_CONFIG],
+                  String(data=experiment_config_yaml(config)))
+        g.publish(g.latched[topics.PATH_DEFINITION],
+                  String(data=yaml.safe_dump(path_definition(config))))
     generator = SetpointGenerator(setup.commanded_path, setup.time_law)
     for k in steps:
         stamp = k * 1_000_000  # t_k in ns at 1 kHz
@@ -296,8 +297,8 @@ def test_bag_without_config_or_path_is_a_clear_error(offline, graph, ros_context
     config = offline[0]
     g = graph()
     if topics.EXPERIMENT_CONFIG in published:
-        g.latched[topics.EXPERIMENT_CONFIG].publish(String(data=experiment_config_yaml(config)))
-        g.sent += 1
+        g.publish(g.latched[topics.EXPERIMENT_CONFIG],
+                  String(data=experiment_config_yaml(config)))
     g.start_logger(ros_context)
     publish_run(g, offline, range(3), latched=False)
     g.close()
