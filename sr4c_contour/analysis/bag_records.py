@@ -112,20 +112,20 @@ class BagRun:
 
 def experiment_config_yaml(config: RunConfig) -> str:
     """
-    Return the ``experiment_config`` message text for a run: its name and nested settings.
+    Return the ``experiment_config`` message text for a run, as the trajectory node writes it.
 
     :param config: the run.
-    :return: YAML ``{name: <run name>, config: {<nested run settings>}}``.
+    :return: YAML of one run entry of a scenario file: ``name`` and the nested run settings.
     """
-    return yaml.safe_dump({'name': config.name, 'config': config.nested()}, sort_keys=False)
+    return yaml.safe_dump({'name': config.name, **config.nested()}, sort_keys=False)
 
 
 def parse_experiment_config(text: str) -> RunConfig:
     """
     Rebuild the run configuration from an ``experiment_config`` message.
 
-    :param text: YAML with the run name under ``name`` (or ``run``) and the nested (or dotted)
-        run settings under ``config``.
+    :param text: YAML of one run entry of a scenario file (``name`` and the nested or dotted
+        run settings); the settings may also sit under a ``config`` key.
     :return: the validated configuration.
     :raises BagRecordError: if the text is not such a mapping or a setting is invalid.
     """
@@ -134,14 +134,15 @@ def parse_experiment_config(text: str) -> RunConfig:
     except yaml.YAMLError as error:
         raise BagRecordError(f'experiment_config is not valid YAML: {error}') from None
     if not isinstance(data, Mapping):
-        raise BagRecordError(f'experiment_config must be a mapping with name and config, got '
-                             f'{type(data).__name__}: {str(text)[:80]!r}')
-    name = data.get('name', data.get('run'))
-    settings = data.get('config')
-    if not isinstance(name, str) or not name or not isinstance(settings, Mapping):
-        raise BagRecordError(
-            "experiment_config must hold a run name under 'name' and the run settings under "
-            f"'config'; got keys {sorted(str(k) for k in data)}")
+        raise BagRecordError(f'experiment_config must be a mapping with a run name and its '
+                             f'settings, got {type(data).__name__}: {str(text)[:80]!r}')
+    name = data.get('name')
+    if not isinstance(name, str) or not name:
+        raise BagRecordError("experiment_config must hold the run name under 'name'; got keys "
+                             f'{sorted(str(k) for k in data)}')
+    settings = {k: v for k, v in data.items() if k != 'name'}
+    if set(settings) == {'config'} and isinstance(settings['config'], Mapping):
+        settings = settings['config']
     try:
         return make_run_config(name, settings, where=f'experiment_config of run {name!r}')
     except ScenarioError as error:
@@ -360,7 +361,8 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
         label=config.name, path_name=config['path.type'],
         controller_name=config['controller.type'], plant_name=config['plant.preset'],
         # t_k as run_closed_loop computes it; the stamp was checked to be that instant
-        t_s=np.array([step_time_s(k, period) for k in complete]), x_desired_m=np.array([setpoints[k][0] for k in complete]),
+        t_s=np.array([step_time_s(k, period) for k in complete]),
+        x_desired_m=np.array([setpoints[k][0] for k in complete]),
         x_actual_m=np.array([x_by_step[k] for k in complete]),
         u_desired=np.array([float(setpoints[k][1]) for k in complete]),
         contour_error_commanded_m=errors[:, 0],

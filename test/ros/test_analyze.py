@@ -27,6 +27,7 @@ from sr4c_contour.core import closed_loop
 from sr4c_contour.core.closed_loop import (
     build_setup, path_definition, run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.scenario import make_run_config
+from sr4c_contour.nodes import trajectory
 from sr4c_contour.nodes.error_logger import ErrorLogger
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, setpoint_msg, vector3_stamped
@@ -323,10 +324,14 @@ def test_analyze_rejects_missing_bags_and_duplicate_runs(tmp_path, capsys):
 def test_experiment_config_round_trip_and_errors():
     """The experiment_config text gives back the run; malformed text names what is expected."""
     config = make_run_config('r', {'plant': {'preset': 'realistic'}, 'rates': {'control_hz': 500}})
-    again = parse_experiment_config(experiment_config_yaml(config))
+    text = experiment_config_yaml(config)
+    assert text == trajectory.experiment_config_yaml(config)  # the node's format
+    again = parse_experiment_config(text)
     assert again.name == 'r' and dict(again.values) == dict(config.values)
+    nested = parse_experiment_config(yaml.safe_dump({'name': 'r', 'config': config.nested()}))
+    assert dict(nested.values) == dict(config.values)
     with pytest.raises(BagRecordError, match="run name under 'name'"):
-        parse_experiment_config('config: {}\n')
+        parse_experiment_config('plant: {preset: ideal}\n')
     with pytest.raises(BagRecordError, match='must be a mapping'):
         parse_experiment_config('[1, 2]')
     with pytest.raises(BagRecordError, match="unknown key 'plant.presets'"):
