@@ -13,7 +13,8 @@ from typing import Any, Mapping, Optional, Union
 
 from sr4c_contour.core.metrics import (
     ErrorRow, ErrorTable, json_default, PAPER_NOTE, PAPER_ROW_CONTOUR, paper_table_for,
-    PAPER_TABLES, PaperTable, ROW_CONTOUR_COMMANDED, ROW_NAMES)
+    PAPER_TABLES, PaperTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
+    ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z)
 
 RESULTS_SCHEMA = 'sr4c_contour.results/1'
 _NAME_WIDTH = 34
@@ -190,21 +191,40 @@ def format_comparison(tables: Mapping[str, ErrorTable], paper: bool = True,
                 lines.append(_line(row.name, cells))
         blocks.append('\n'.join(lines))
     if len(tables) > 1:
-        labels = list(tables)
-        header = _line('Error value (our runs)',
-                       [c for label in labels for c in (f'{label} max', f'{label} rms')])
-        lines = ['== side by side (um) ==', header, '-' * len(header)]
-        for name in ROW_NAMES:
-            cells = []
-            for label in labels:
-                row = next((r for r in tables[label].rows if r.name == name), None)
-                cells += [_fmt(None if row is None else row.max_um),
-                          _fmt(None if row is None else row.rms_um)]
-            lines.append(_line(name, cells))
-        blocks.append('\n'.join(lines))
+        blocks.append(_side_by_side(tables))
     if paper:
         blocks.append(PAPER_NOTE)
     return '\n\n'.join(blocks) + '\n'
+
+
+_SHORT_ROW_NAMES = {ROW_TRACKING_Y: 'track Y', ROW_TRACKING_Z: 'track Z',
+                    ROW_CONTOUR_COMMANDED: 'contour cmd', ROW_CONTOUR_EXACT: 'contour exact',
+                    ROW_CONTOUR_ESTIMATE: 'Eq.7 est', ROW_ESTIMATE_ERROR: 'est error'}
+
+
+def _side_by_side(tables: Mapping[str, ErrorTable]) -> str:
+    """
+    Lay out one line per run with the max and RMS of every row, in um.
+
+    :param tables: label -> our table.
+    :return: the block of text.
+    """
+    width = max(len('run'), *(len(label) for label in tables)) + 2
+    width_cell = 11
+    names = [n for n in ROW_NAMES if any(n in t.row_names for t in tables.values())]
+    top = ''.ljust(width) + ''.join(_SHORT_ROW_NAMES.get(n, n).center(2 * width_cell)
+                                    for n in names)
+    sub = 'run'.ljust(width) + ''.join(f'{"max":>{width_cell}}{"rms":>{width_cell}}'
+                                       for _ in names)
+    lines = ['== side by side (um) ==', top.rstrip(), sub, '-' * len(sub)]
+    for label, table in tables.items():
+        cells = []
+        for name in names:
+            row = next((r for r in table.rows if r.name == name), None)
+            cells += [_fmt(None if row is None else row.max_um),
+                      _fmt(None if row is None else row.rms_um)]
+        lines.append(label.ljust(width) + ''.join(c.rjust(width_cell) for c in cells))
+    return '\n'.join(lines)
 
 
 def _jsonable(value: Any) -> Any:
