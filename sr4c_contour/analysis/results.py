@@ -17,6 +17,14 @@ from sr4c_contour.analysis.report import format_comparison, write_json
 from sr4c_contour.core.metrics import compute_error_table, ErrorTable, RunRecord
 
 PATH_SAMPLES = 4000
+PAPER_CONTROLLER = 'local_frame_ccc'
+
+
+def _group(records: Sequence[RunRecord], key) -> dict[str, list[RunRecord]]:
+    groups: dict[str, list[RunRecord]] = {}
+    for record in records:
+        groups.setdefault(key(record), []).append(record)
+    return groups
 
 
 @dataclass(frozen=True)
@@ -76,14 +84,20 @@ def write_results(records: Sequence[RunRecord], out_dir: 'str | pathlib.Path',
     tables_txt.write_text(text + '\n')
     results_json = write_json(out / 'results.json', tables, metadata)
     saved = tuple(record.to_npz(out / f'{record.label}.npz') for record in records)
-    figures = []
-    by_path: dict[str, list[RunRecord]] = {}
-    for record in records:
-        by_path.setdefault(record.path_name, []).append(record)
-        figures.append(plot_tracking_errors(record, out / f'tracking_error_{record.label}.png'))
+    figures = [plot_tracking_errors(r, out / f'tracking_error_{r.label}.png') for r in records]
+    # Fig. 9/10 per path and Fig. 13 per plant, each with the paper's controller where present
+    # (the controller baselines get a figure of their own), so that every figure stays legible.
+    paper_controller = [r for r in records if r.controller_name == PAPER_CONTROLLER] or records
     exact = exact_samples if exact_samples is not None else next(iter(commanded_samples.values()))
-    for path_name, group in by_path.items():
+    for path_name, group in _group(paper_controller, lambda r: r.path_name).items():
         figures.append(plot_paths(group, commanded_samples[group[0].label], exact,
                                   out / f'path_{path_name}.png'))
-    figures.append(plot_contour_comparison(records, out / 'contour_error_comparison.png'))
+    for plant_name, group in _group(paper_controller, lambda r: r.plant_name).items():
+        figures.append(plot_contour_comparison(group, out / f'contour_error_{plant_name}.png'))
+    baselines = [r for r in records if r.controller_name != PAPER_CONTROLLER]
+    if baselines:
+        compared = {(b.path_name, b.plant_name) for b in baselines}
+        same_path = [r for r in paper_controller if (r.path_name, r.plant_name) in compared]
+        figures.append(plot_contour_comparison(same_path + baselines,
+                                               out / 'contour_error_controllers.png'))
     return text, ResultFiles(tables_txt, results_json, saved, tuple(figures))
