@@ -1,0 +1,376 @@
+"""
+controller: answer each joint state with a torque command, in lockstep with robot_sim.
+
+The node wraps :class:`sr4c_contour.core.closed_loop.ControllerStack` (velocity estimate, local
+frame, control law), the object the offline experiment steps, and feeds it exactly what the
+offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
+
+Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
+(:func:`~sr4c_contour.core.closed_loop.reference_geometry`); ``setpoint`` and ``joint_states``
+arrive once per step. The stack is created on the first valid, fresh joint state after the
+path definition arrived, with q0 = that measurement (the offline loop starts from its first
+measurement too). A changed path definition after that is refused (the stack's frame and
+integral belong to the first one).
+
+Pairing (doc/node_graph.md). The node holds the latest joint state and the latest setpoint by
+stamp. When both have the same stamp and that stamp was not answered yet, it steps the stack
+once and publishes ``joint_effort_command`` (stamped like the joint state it answers, effort
+only), ``tracking_error`` (e = X - X_d, base_link) and ``contour_error_local`` (eps_b, eps_n,
+eps_t in local_task_frame). A joint state repeating the answered stamp (robot_sim re-publishes
+step 0 at start-up, or a command was lost) is answered with the cached command, without
+stepping the stack again; a repeated setpoint is ignored. Older stamps are ignored.
+
+Safety. No torque before a path definition, a setpoint and a joint state. A joint state whose
+stamp is more than ``stale_state_s`` behind the node's sim clock is not answered (counted,
+throttled warning). A malformed joint state or setpoint (NaN/inf, wrong length, unknown,
+missing or duplicate names: :class:`~sr4c_contour.ros.conversions.MessageError`) is rejected
+and counted. A controller error or a non-finite torque sends no command (robot_sim then times
+out into its safe state) and is logged. Gains (``controller.*`` keys that are not read-only)
+can change at run time: the schema validates them and the controller rebuilds its gains; a
+refused change returns the reason and the old value stays. The effect is visible from the next
+command on. Counters go out on ``diagnostics`` about once a second (wall time).
+
+Cost. The step is the stack (~0.3 ms for the local-frame controller); the node adds the two
+input conversions (~35 us) and fills pre-built output messages (publishing serialises them at
+once, so reusing the objects is safe); nothing is logged per step.
+"""
+
+import math
+from typing import Optional
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult)
+from rclpy.clock import Clock as RclpyClock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from sr4c_contour.core.closed_loop import (
+    ControllerStack, reference_geometry, SetpointSample, stamp_time_s)
+from sr4c_contour.core.scenario import RUN_SCHEMA, RunConfig
+from sr4c_contour.nodes.trajectory import diagnostics_msg, parse_path_definition, sim_time_kwargs
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import (
+    arrays_from_joint_state, MessageError, ns_from_sec, setpoint_from_msg, SetpointArrays)
+from sr4c_contour.ros.node_main import run_node
+from sr4c_contour.ros.parameters import declare_run_parameters, gain_update_callback
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+NODE_NAME = 'controller'
+CONTROLLER_GROUPS = ('controller', 'robot', 'rates', 'tool')
+"""Run-setting groups the controller declares (ControllerStack and reference_geometry)."""
+CONTROLLER_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in CONTROLLER_GROUPS)
+DEFAULT_STALE_STATE_S = 0.05
+DEFAULT_DIAGNOSTICS_PERIOD_S = 1.0
+WARN_THROTTLE_S = 1.0
+COUNTERS = (
+    'commands_sent',            # stack stepped, command published
+    'duplicates_answered',      # cached command re-sent for a repeated joint-state stamp
+    'stale_states',             # joint state older than stale_state_s on the sim clock
+    'skipped_no_path',          # fresh joint state before any path definition
+    'skipped_no_setpoint',      # joint state superseded before a setpoint of its stamp came
+    'old_inputs',               # joint state or setpoint older than the one held / answered
+    'rejected_joint_states',    # MessageError
+    'rejected_setpoints',       # MessageError
+    'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
+    'controller_errors',        # the stack raised, or returned a non-finite torque
+)
+_BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
+                 'rejected_path_definitions', 'controller_errors')
+
+
+class ControllerNode(Node):
+    """Lockstep torque controller around ControllerStack (see the module docstring)."""
+
+    def __init__(self, **kwargs) -> None:
+        """
+        Declare parameters, create publishers and subscriptions; the stack comes later.
+
+        :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
+        :raises ScenarioError: for an invalid run setting.
+        """
+        super().__init__(NODE_NAME, **sim_time_kwargs(kwargs))
+        try:
+            self._setup()
+        except Exception:
+            self.destroy_node()
+            raise
+
+    def _setup(self) -> None:
+        stale_s = self.declare_parameter(
+            'stale_state_s', DEFAULT_STALE_STATE_S, ParameterDescriptor(
+                type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+                description='a joint state whose stamp is older than this behind the node '
+                            'clock is not answered [s of sim time]',
+                floating_point_range=[FloatingPointRange(from_value=1e-6, to_value=3600.0)])
+        ).value
+        period_s = self.declare_parameter(
+            'diagnostics_period_s', DEFAULT_DIAGNOSTICS_PERIOD_S, ParameterDescriptor(
+                type=ParameterType.PARAMETER_DOUBLE, read_only=True,
+                description='period of the diagnostics message [s of wall (steady) time]',
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
+        ).value
+        self._config = declare_run_parameters(self, CONTROLLER_KEYS)
+        self._stale_state_s = stale_s
+        self._stale_ns = ns_from_sec(stale_s)
+        self._control_hz = int(self._config['rates.control_hz'])
+
+        self._geometry = None
+        self._definition_text: Optional[str] = None
+        self._stack: Optional[ControllerStack] = None
+        self._state: Optional[tuple[int, np.ndarray, object]] = None  # (ns, q, header.stamp)
+        self._setpoint: Optional[SetpointArrays] = None
+        self._answered_ns = -1
+        self._counts = dict.fromkeys(COUNTERS, 0)
+
+        self._command = JointState()
+        self._command.name = list(topics.JOINT_NAMES)
+        self._tracking = Vector3Stamped()
+        self._tracking.header.frame_id = topics.BASE_FRAME
+        self._contour = Vector3Stamped()
+        self._contour.header.frame_id = topics.LOCAL_TASK_FRAME
+
+        self._command_pub = self.create_publisher(JointState, topics.JOINT_EFFORT_COMMAND,
+                                                  qos.COMMAND_QOS)
+        self._tracking_pub = self.create_publisher(Vector3Stamped, topics.TRACKING_ERROR,
+                                                   qos.STATE_QOS)
+        self._contour_pub = self.create_publisher(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,
+                                                  qos.STATE_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                      qos.DIAGNOSTICS_QOS)
+
+        gains = gain_update_callback(self, lambda: self._config, self._apply_config)
+        self.add_on_set_parameters_callback(
+            lambda parameters: self._on_set_parameters(gains, parameters))
+
+        self._definition_sub = self.create_subscription(
+            String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
+        self._setpoint_sub = self.create_subscription(
+            JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.STATE_QOS)
+        self._state_sub = self.create_subscription(
+            JointState, topics.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
+        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        self._diagnostics_timer = self.create_timer(period_s, self._publish_diagnostics,
+                                                    clock=steady)
+        settings = ', '.join(f'{key}={self._config[key]}' for key in CONTROLLER_KEYS)
+        self.get_logger().info(
+            f'controller {self._config["controller.type"]} at {self._control_hz} Hz, '
+            f'stale_state_s={stale_s} (sim time), use_sim_time='
+            f'{self.get_parameter("use_sim_time").value}; settings: {settings}; waiting for '
+            f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
+            f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name}')
+
+    # ------------------------------------------------------------------------- inspection
+
+    @property
+    def config(self) -> RunConfig:
+        """Return the run settings in use (with the current gains)."""
+        return self._config
+
+    @property
+    def stack(self) -> Optional[ControllerStack]:
+        """Return the controller stack, or None before the first joint state after the path."""
+        return self._stack
+
+    @property
+    def has_path(self) -> bool:
+        """Tell whether a valid path definition arrived."""
+        return self._geometry is not None
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Return a copy of the counts named in COUNTERS."""
+        return dict(self._counts)
+
+    @property
+    def answered_stamp_ns(self) -> int:
+        """Return the stamp of the last joint state answered by a computed command (-1: none)."""
+        return self._answered_ns
+
+    # ------------------------------------------------------------------------- parameters
+
+    def _on_set_parameters(self, gains, parameters: list[Parameter]) -> SetParametersResult:
+        try:
+            return gains(parameters)
+        except ValueError as error:  # the controller refused gains that the schema accepts
+            self.get_logger().warning(f'parameter change refused: {error}')
+            return SetParametersResult(successful=False, reason=str(error))
+
+    def _apply_config(self, config: RunConfig) -> None:
+        # The stack rebuilds its gains first (it may refuse them), then the config changes.
+        if self._stack is not None:
+            self._stack.update_gains(config)
+        self._config = config
+
+    # ------------------------------------------------------------------------- inputs
+
+    def _on_path_definition(self, msg: String) -> None:
+        text = msg.data
+        if text == self._definition_text:
+            return
+        if self._stack is not None:
+            self._counts['rejected_path_definitions'] += 1
+            self.get_logger().error('path_definition changed while controlling: ignored (the '
+                                    'controller keeps the first path; restart it for a new one)')
+            return
+        try:
+            geometry = reference_geometry(self._config, parse_path_definition(text))
+        except ValueError as error:
+            self._counts['rejected_path_definitions'] += 1
+            self.get_logger().error(f'path_definition rejected: {error}')
+            return
+        self._geometry, self._definition_text = geometry, text
+        curve, _, normal = geometry
+        plane = 'not planar' if normal is None else f'plane normal {np.round(normal, 9).tolist()}'
+        self.get_logger().info(f'path definition received: {type(curve).__name__}, u in '
+                               f'[{curve.u_start}, {curve.u_end}], {plane}')
+
+    def _on_setpoint(self, msg: JointTrajectory) -> None:
+        try:
+            setpoint = setpoint_from_msg(msg)
+        except MessageError as error:
+            self._counts['rejected_setpoints'] += 1
+            self.get_logger().warning(f'setpoint rejected: {error}',
+                                      throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        ns = setpoint.stamp_ns
+        if ns == self._answered_ns:
+            return
+        held = self._setpoint
+        if ns < self._answered_ns or (held is not None and ns < held.stamp_ns):
+            self._counts['old_inputs'] += 1
+            return
+        self._setpoint = setpoint
+        state = self._state
+        if state is not None and state[0] == ns and not self._is_stale(ns):
+            self._step()
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            arrays = arrays_from_joint_state(msg, topics.JOINT_NAMES)
+        except MessageError as error:
+            self._counts['rejected_joint_states'] += 1
+            self.get_logger().warning(f'joint_states rejected: {error}',
+                                      throttle_duration_sec=WARN_THROTTLE_S)
+            return
+        ns = arrays.stamp_ns
+        if ns == self._answered_ns:
+            self._command_pub.publish(self._command)
+            self._counts['duplicates_answered'] += 1
+            return
+        held = self._state
+        if ns < self._answered_ns or (held is not None and ns < held[0]):
+            self._counts['old_inputs'] += 1
+            return
+        if self._is_stale(ns):
+            return
+        if self._geometry is None:
+            self._counts['skipped_no_path'] += 1
+            return
+        if held is not None and held[0] != ns:
+            self._counts['skipped_no_setpoint'] += 1
+        if self._stack is None:
+            self._create_stack(arrays.q, ns)
+        self._state = (ns, arrays.q, msg.header.stamp)
+        setpoint = self._setpoint
+        if setpoint is not None and setpoint.stamp_ns == ns:
+            self._step()
+
+    def _is_stale(self, ns: int) -> bool:
+        """Tell (and count, and drop a held state) when stamp ns is too old for a command."""
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns - ns <= self._stale_ns:
+            return False
+        self._counts['stale_states'] += 1
+        if self._state is not None and self._state[0] == ns:
+            self._state = None
+        self.get_logger().warning(
+            f'joint state stamped {ns * 1e-9:.6f} s is {(now_ns - ns) * 1e-9:.6f} s behind the '
+            f'clock (> stale_state_s = {self._stale_state_s} s): not commanding',
+            throttle_duration_sec=WARN_THROTTLE_S)
+        return True
+
+    def _create_stack(self, q0: np.ndarray, ns: int) -> None:
+        curve, rotation, normal = self._geometry
+        self._stack = ControllerStack(self._config, curve, rotation, normal, q0)
+        self.get_logger().info(f'controller stack created at t = {ns * 1e-9:.6f} s from the '
+                               f'first joint state, q0 = {np.round(q0, 6).tolist()} rad')
+
+    # ------------------------------------------------------------------------- step
+
+    def _step(self) -> None:
+        """Step the stack on the held joint state and setpoint (same stamp, not answered)."""
+        ns, q, stamp = self._state
+        setpoint = self._setpoint
+        sample = SetpointSample(stamp_time_s(ns, self._control_hz), setpoint.u, setpoint.du,
+                                setpoint.ddu, setpoint.p, setpoint.v, setpoint.a)
+        try:
+            output = self._stack.step(q, sample)
+        except ValueError as error:
+            self._fail(ns, f'the controller raised: {error}')
+            return
+        tau = output.tau_nm.tolist()
+        if not all(map(math.isfinite, tau)):
+            self._fail(ns, f'non-finite torque {tau}')
+            return
+        command = self._command
+        command.header.stamp = stamp
+        command.effort = tau
+        self._command_pub.publish(command)
+        self._answered_ns = ns
+        self._state = None
+        self._setpoint = None
+        self._counts['commands_sent'] += 1
+        tracking, contour = self._tracking, self._contour
+        tracking.header.stamp = stamp
+        vector = tracking.vector
+        vector.x, vector.y, vector.z = output.tracking_error_m.tolist()
+        self._tracking_pub.publish(tracking)
+        contour.header.stamp = stamp
+        vector = contour.vector
+        vector.x, vector.y, vector.z = output.contour_components_m.tolist()
+        self._contour_pub.publish(contour)
+
+    def _fail(self, ns: int, reason: str) -> None:
+        self._counts['controller_errors'] += 1
+        self._state = None
+        self.get_logger().error(f'no command for t = {ns * 1e-9:.6f} s: {reason}',
+                                throttle_duration_sec=WARN_THROTTLE_S)
+
+    # ------------------------------------------------------------------------- diagnostics
+
+    def _state_text(self) -> str:
+        if self._geometry is None:
+            return 'waiting for path_definition'
+        if self._stack is None:
+            return 'waiting for joint_states'
+        if self._answered_ns < 0:
+            return 'waiting for a setpoint matching a joint state'
+        return f'commanding (last answered t = {self._answered_ns * 1e-9:.6f} s)'
+
+    def _publish_diagnostics(self) -> None:
+        counts = self._counts
+        bad = any(counts[key] for key in _BAD_COUNTERS)
+        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        values = {**counts, 'answered_stamp_ns': self._answered_ns,
+                  'controller_type': self._config['controller.type']}
+        self._diagnostics_pub.publish(diagnostics_msg(
+            self, 'controller', level,
+            f'{self._state_text()}: {counts["commands_sent"]} commands', values))
+
+
+def main(args=None) -> int:
+    """
+    Run the controller node until SIGINT or SIGTERM.
+
+    :param args: command line arguments; None for sys.argv.
+    :return: exit code (0, or 2 for a refused configuration).
+    """
+    return run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

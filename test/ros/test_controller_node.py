@@ -1,0 +1,426 @@
+"""
+In-process tests of the controller node: a probe node plays robot_sim (and the trajectory).
+
+The oracle is the offline code path: a ControllerStack (or run_closed_loop) fed the same
+measurements and setpoints. Messages carry float64 values exactly, so the commands must be
+equal bit for bit, not merely close.
+"""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from sr4c_contour.core.closed_loop import (
+    build_setup, ControllerStack, make_plant, path_definition, reference_geometry,
+    run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.scenario import make_run_config
+from sr4c_contour.nodes.controller import ControllerNode
+from sr4c_contour.nodes.trajectory import path_definition_yaml, TrajectoryNode
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import clock_msg, joint_state_msg, ns_from_time, setpoint_msg
+from sr4c_contour.ros.topics import JOINT_NAMES
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+DISCOVERY_TIMEOUT_S = 10.0  # TOOLCHAIN.md: matching usually takes 50 ms, sometimes 2-3 s
+DELIVERY_TIMEOUT_S = 10.0
+# A small lemniscate (a = 3 mm) at 50 mm/s with the jerk-limited law: 371 steps at 1 kHz, no
+# torque saturation (a clipped torque would hide differences), the realistic plant's noise.
+SHORT_RUN = {'path.a_mm': 3.0, 'time_law.type': 'constant_feed', 'time_law.feed_mm_s': 50.0,
+             'time_law.accel_mm_s2': 2000.0, 'time_law.jerk_mm_s3': 1e5,
+             'time_law.settle_s': 0.01}
+PERIOD_NS = 1_000_000  # rates.control_hz = 1000 (the default)
+GAIN = 'controller.contour_bandwidth_hz'
+
+
+@pytest.fixture
+def executor(ros_context):
+    """Yield a single-threaded executor on the private context."""
+    ex = SingleThreadedExecutor(context=ros_context)
+    try:
+        yield ex
+    finally:
+        ex.shutdown()
+
+
+@pytest.fixture
+def make_node(ros_context, executor):
+    """Provide ``make(cls, **parameters)`` creating nodes added to the executor."""
+    created = []
+
+    def make(cls, **parameters):
+        overrides = [Parameter(key, value=value) for key, value in parameters.items()]
+        node = cls(context=ros_context, parameter_overrides=overrides)
+        created.append(node)
+        executor.add_node(node)
+        return node
+
+    try:
+        yield make
+    finally:
+        for node in created:
+            executor.remove_node(node)
+            node.destroy_node()
+
+
+@pytest.fixture
+def offline():
+    """Return the offline run: config (realistic plant: noisy, quantised q), setup, generator."""
+    config = make_run_config('offline', {**SHORT_RUN, 'plant.preset': 'realistic'})
+    setup = build_setup(config)
+    return config, setup, SetpointGenerator(setup.commanded_path, setup.time_law)
+
+
+class Probe:
+    """The controller's environment: publishes its inputs and records its outputs."""
+
+    def __init__(self, ros_context, executor, spin_until) -> None:
+        """Create the probe node with every publisher and subscription the tests use."""
+        self.node = rclpy.create_node('probe', context=ros_context)
+        executor.add_node(self.node)
+        self.executor, self.spin_until = executor, spin_until
+        node = self.node
+        self.clock_pub = node.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
+        self.state_pub = node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
+        self.setpoint_pub = node.create_publisher(JointTrajectory, topics.SETPOINT,
+                                                  qos.STATE_QOS)
+        self.definition_pub = node.create_publisher(String, topics.PATH_DEFINITION,
+                                                    qos.LATCHED_QOS)
+        self.commands, self.tracking, self.contour, self.diagnostics = [], [], [], []
+        self.subs = [
+            node.create_subscription(JointState, topics.JOINT_EFFORT_COMMAND,
+                                     self.commands.append, qos.COMMAND_QOS),
+            node.create_subscription(Vector3Stamped, topics.TRACKING_ERROR,
+                                     self.tracking.append, qos.STATE_QOS),
+            node.create_subscription(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,
+                                     self.contour.append, qos.STATE_QOS),
+            node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                     self.diagnostics.append, qos.DIAGNOSTICS_QOS)]
+
+    def wait_matched(self, setpoint_publisher: bool = True) -> None:
+        """Wait until the controller matched every topic (clock: its time source)."""
+        pubs = [self.clock_pub, self.state_pub, self.definition_pub]
+        pubs += [self.setpoint_pub] if setpoint_publisher else []
+        assert self.spin_until(self.executor, lambda: (
+            all(p.get_subscription_count() >= 1 for p in pubs)
+            and all(s.get_publisher_count() >= 1 for s in self.subs)), DISCOVERY_TIMEOUT_S)
+
+    def spin(self, predicate, what: str) -> None:
+        """Spin until a predicate holds; fail naming what did not happen."""
+        assert self.spin_until(self.executor, predicate, DELIVERY_TIMEOUT_S), what
+
+    def send_path(self, definition) -> None:
+        """Publish a path definition (latched)."""
+        self.definition_pub.publish(String(data=path_definition_yaml(definition)))
+
+    def clock(self, ns: int) -> None:
+        """Publish /clock."""
+        self.clock_pub.publish(clock_msg(ns))
+
+    def state(self, ns: int, q) -> None:
+        """Publish a measured joint state."""
+        self.state_pub.publish(joint_state_msg(JOINT_NAMES, q=q, stamp=ns))
+
+    def setpoint(self, ns: int, sample) -> None:
+        """Publish a setpoint from a SetpointSample."""
+        self.setpoint_pub.publish(setpoint_msg(
+            sample.position_m, sample.velocity_m_s, sample.acceleration_m_s2, sample.u,
+            sample.du_dt, sample.d2u_dt2, stamp=ns))
+
+    def command(self, index: int) -> JointState:
+        """Wait for the command number ``index`` (0-based) and return it."""
+        self.spin(lambda: len(self.commands) > index, f'no command number {index}')
+        return self.commands[index]
+
+    def step(self, k: int, q, sample, setpoint_first: bool = True) -> JointState:
+        """Publish clock, setpoint and state of step k (in either order); return the command."""
+        index = len(self.commands)
+        self.clock(k * PERIOD_NS)
+        if setpoint_first:
+            self.setpoint(k * PERIOD_NS, sample)
+        self.state(k * PERIOD_NS, q)
+        if not setpoint_first:
+            self.setpoint(k * PERIOD_NS, sample)
+        return self.command(index)
+
+
+@pytest.fixture
+def probe(ros_context, executor, spin_until):
+    """Yield the Probe; destroy its node afterwards."""
+    harness = Probe(ros_context, executor, spin_until)
+    try:
+        yield harness
+    finally:
+        harness.node.destroy_node()
+
+
+def effort(msg: JointState) -> list[float]:
+    """Return the efforts of a command, checking names and empty position/velocity."""
+    assert list(msg.name) == list(JOINT_NAMES)
+    assert len(msg.position) == 0 and len(msg.velocity) == 0
+    return list(msg.effort)
+
+
+def vector(msg: Vector3Stamped) -> list[float]:
+    """Return x, y, z of a Vector3Stamped."""
+    return [msg.vector.x, msg.vector.y, msg.vector.z]
+
+
+def offline_stack(config, setup, q0) -> ControllerStack:
+    """Build the oracle stack from the path definition mapping (no YAML, no ROS)."""
+    return ControllerStack(config, *reference_geometry(config, path_definition(config)), q0)
+
+
+def bad_state(ns: int, names=JOINT_NAMES, q=None) -> JointState:
+    """Build a JointState without validation (to send malformed ones)."""
+    msg = JointState()
+    msg.header.stamp = clock_msg(ns).clock
+    msg.name = list(names)
+    msg.position = [0.1] * len(names) if q is None else list(q)
+    return msg
+
+
+# --------------------------------------------------------------------------- lockstep
+
+
+def test_lockstep_commands_equal_offline_stack(make_node, probe, offline):
+    """N lockstep steps on a noisy plant: command and errors equal the offline stack's."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.send_path(path_definition(config))
+    plant = make_plant(config, setup.q0)
+    t = np.arange(setup.n_steps) * config.control_period_s
+    q = plant.measure()
+    stack = offline_stack(config, setup, q)
+    for k in range(40):
+        if k:
+            q = plant.measure()
+        sample = generator.sample(t[k])
+        msg = probe.step(k, q, sample, setpoint_first=k % 2 == 0)  # both pairing orders
+        expected = stack.step(q, sample)
+        assert ns_from_time(msg.header.stamp) == k * PERIOD_NS
+        assert effort(msg) == expected.tau_nm.tolist(), f'torque differs at step {k}'
+        probe.spin(lambda: len(probe.contour) > k, 'no contour error')
+        assert vector(probe.tracking[k]) == expected.tracking_error_m.tolist()
+        assert vector(probe.contour[k]) == expected.contour_components_m.tolist()
+        assert probe.tracking[k].header.frame_id == topics.BASE_FRAME
+        assert probe.contour[k].header.frame_id == topics.LOCAL_TASK_FRAME
+        plant.step(expected.tau_nm, config.control_period_s)
+    assert np.array_equal(controller.stack.q0, stack.q0)  # q0 = the first measurement
+    assert controller.counters['commands_sent'] == 40
+    assert controller.counters['skipped_no_setpoint'] == 0
+
+
+def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
+    """Trajectory + controller driven by a probe plant give run_closed_loop's torques."""
+    config, setup, _ = offline
+    record = run_closed_loop(config, setup=setup)
+    make_node(TrajectoryNode, **SHORT_RUN)
+    controller = make_node(ControllerNode)
+    probe.wait_matched(setpoint_publisher=False)
+    plant = make_plant(config, setup.q0)
+    for k in range(setup.n_steps):
+        q = plant.measure()
+        probe.clock(k * PERIOD_NS)  # robot_sim: clock first, then the state
+        probe.state(k * PERIOD_NS, q)
+        msg = probe.command(k)
+        assert ns_from_time(msg.header.stamp) == k * PERIOD_NS
+        assert effort(msg) == record.tau_nm[k].tolist(), f'torque differs at step {k}'
+        plant.step(np.array(effort(msg)), config.control_period_s)
+    probe.spin(lambda: len(probe.contour) == setup.n_steps, 'contour errors missing')
+    assert np.array_equal([vector(m) for m in probe.contour], record.eps_local_m)
+    assert controller.counters['commands_sent'] == setup.n_steps
+
+
+# --------------------------------------------------------------------------- safety
+
+
+def test_no_command_before_path_setpoint_and_state(make_node, probe, offline):
+    """Without the path, or without a matching setpoint, nothing is commanded."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    sample = generator.sample(0.0)
+    probe.setpoint(0, sample)
+    probe.state(0, setup.q0)
+    probe.spin(lambda: controller.counters['skipped_no_path'] == 1, 'state before path')
+    assert controller.stack is None
+    probe.send_path(path_definition(config))
+    probe.spin(lambda: controller.has_path, 'path definition not taken')
+    # Step 1: the state alone creates the stack but is not answered without its setpoint.
+    probe.state(PERIOD_NS, setup.q0)
+    probe.spin(lambda: controller.stack is not None, 'stack not created')
+    probe.setpoint(2 * PERIOD_NS, generator.sample(0.002))  # another stamp: no pair
+    probe.state(3 * PERIOD_NS, setup.q0)                    # a newer state, still unmatched
+    probe.spin(lambda: controller.counters['skipped_no_setpoint'] == 1, 'state 1 superseded')
+    # The first complete pair is the first command: nothing else was sent before it.
+    msg = probe.step(4, setup.q0, generator.sample(0.004))
+    assert ns_from_time(msg.header.stamp) == 4 * PERIOD_NS
+    assert len(probe.commands) == 1
+    assert controller.counters['commands_sent'] == 1
+
+
+def test_stale_joint_state_is_not_answered(make_node, probe, offline):
+    """A state more than stale_state_s behind the sim clock gets no command and is counted."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode, stale_state_s=0.05)
+    probe.wait_matched()
+    probe.send_path(path_definition(config))
+    now = 1_000_000_000
+    probe.clock(now)
+    probe.spin(lambda: controller.get_clock().now().nanoseconds == now, 'clock not followed')
+    old = now - 51 * PERIOD_NS  # 51 ms behind > 50 ms
+    probe.setpoint(old, generator.sample(0.0))
+    probe.state(old, setup.q0)
+    probe.spin(lambda: controller.counters['stale_states'] == 1, 'stale state not counted')
+    assert controller.stack is None  # a stale state does not start the controller either
+    within = now - 50 * PERIOD_NS  # exactly at the bound: still fresh
+    msg = probe.step(within // PERIOD_NS, setup.q0, generator.sample(0.0))
+    assert ns_from_time(msg.header.stamp) == within
+    assert len(probe.commands) == 1
+    assert controller.counters['stale_states'] == 1
+
+
+def test_malformed_inputs_are_rejected(make_node, probe, offline):
+    """NaN, wrong-size, unknown-name joint states and a NaN setpoint are rejected, counted."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.send_path(path_definition(config))
+    sample = generator.sample(0.0)
+    nan_q = setup.q0.tolist()
+    nan_q[3] = math.nan
+    probe.state_pub.publish(bad_state(0, q=nan_q))
+    probe.state_pub.publish(bad_state(0, q=setup.q0.tolist()[:5], names=JOINT_NAMES))
+    probe.state_pub.publish(bad_state(0, names=JOINT_NAMES[:5] + ('joint_7',)))
+    bad_setpoint = setpoint_msg(sample.position_m, sample.velocity_m_s,
+                                sample.acceleration_m_s2, sample.u, sample.du_dt,
+                                sample.d2u_dt2, stamp=0)
+    bad_setpoint.points[0].velocities[1] = math.inf
+    probe.setpoint_pub.publish(bad_setpoint)
+    probe.spin(lambda: controller.counters['rejected_joint_states'] == 3
+               and controller.counters['rejected_setpoints'] == 1, 'rejections not counted')
+    assert controller.stack is None
+    # The rejected inputs did not touch the controller: the first command is the offline one.
+    msg = probe.step(0, setup.q0, sample)
+    assert effort(msg) == offline_stack(config, setup, setup.q0).step(
+        setup.q0, sample).tau_nm.tolist()
+    assert len(probe.commands) == 1
+
+
+def test_invalid_or_changed_path_definition_is_rejected(make_node, probe, offline):
+    """Bad YAML is rejected; a different path after the stack started is refused."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.definition_pub.publish(String(data='type: [unclosed'))
+    probe.spin(lambda: controller.counters['rejected_path_definitions'] == 1, 'bad YAML')
+    probe.send_path(path_definition(config))
+    probe.step(0, setup.q0, generator.sample(0.0))
+    other = path_definition(make_run_config('other', {'path.a_mm': 90.0}))
+    probe.send_path(other)
+    probe.spin(lambda: controller.counters['rejected_path_definitions'] == 2, 'changed path')
+
+
+# --------------------------------------------------------------------------- pairing
+
+
+def test_duplicate_stamp_answered_from_cache(make_node, probe, offline):
+    """A repeated state re-sends the cached command without stepping the controller again."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.send_path(path_definition(config))
+    stack = offline_stack(config, setup, setup.q0)
+    t = np.arange(3) * config.control_period_s
+    first = probe.step(0, setup.q0, generator.sample(t[0]))
+    expected = stack.step(setup.q0, generator.sample(t[0])).tau_nm.tolist()
+    probe.setpoint(0, generator.sample(t[0]))  # a repeated setpoint is not answered
+    probe.state(0, setup.q0)                   # a repeated state is, from the cache
+    again = probe.command(1)
+    assert effort(first) == effort(again) == expected
+    assert ns_from_time(again.header.stamp) == 0
+    assert controller.counters['duplicates_answered'] == 1
+    assert controller.counters['commands_sent'] == 1
+    # The stack was stepped once for step 0: step 1 still equals the offline stack's.
+    q1 = setup.q0 + 1e-4
+    msg = probe.step(1, q1, generator.sample(t[1]))
+    assert effort(msg) == stack.step(q1, generator.sample(t[1])).tau_nm.tolist()
+    assert len(probe.commands) == 3
+
+
+# --------------------------------------------------------------------------- gains
+
+
+def test_gain_change_at_run_time(make_node, probe, offline):
+    """An in-range gain applies from the next command; an out-of-range one is refused."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.send_path(path_definition(config))
+    changed = offline_stack(config, setup, setup.q0)
+    unchanged = offline_stack(config, setup, setup.q0)
+    t = np.arange(10) * config.control_period_s
+    # A slowly drifting measurement so that the contour error, and the gain's effect, is
+    # not zero.
+    qs = [setup.q0 + 2e-4 * k for k in range(10)]
+    for k in range(5):
+        msg = probe.step(k, qs[k], generator.sample(t[k]))
+        assert effort(msg) == changed.step(qs[k], generator.sample(t[k])).tau_nm.tolist()
+        unchanged.step(qs[k], generator.sample(t[k]))
+
+    result, = controller.set_parameters([Parameter(GAIN, value=35.0)])
+    assert result.successful, result.reason
+    changed.update_gains(config.with_values(controller__contour_bandwidth_hz=35.0))
+    assert controller.config[GAIN] == 35.0
+
+    refused, = controller.set_parameters([Parameter(GAIN, value=500.0)])  # range [0.1, 200]
+    assert not refused.successful
+    assert GAIN in refused.reason and '500' in refused.reason
+    assert controller.get_parameter(GAIN).value == 35.0
+    assert controller.config[GAIN] == 35.0
+
+    for k in range(5, 10):
+        msg = probe.step(k, qs[k], generator.sample(t[k]))
+        new = changed.step(qs[k], generator.sample(t[k])).tau_nm.tolist()
+        old = unchanged.step(qs[k], generator.sample(t[k])).tau_nm.tolist()
+        assert effort(msg) == new, f'step {k} does not use the new gain'
+        assert new != old, 'the gain change has no effect: the test cannot see it'
+
+
+def test_read_only_setting_cannot_change(make_node):
+    """Structural settings (the controller type) are read-only while running."""
+    controller = make_node(ControllerNode)
+    result, = controller.set_parameters([Parameter('controller.type', value='joint_pd')])
+    assert not result.successful
+    assert controller.config['controller.type'] == 'local_frame_ccc'
+
+
+def test_diagnostics_report_counters(make_node, probe, offline):
+    """Diagnostics carry the counters (period shortened for the test)."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode, diagnostics_period_s=0.05)
+    probe.wait_matched()
+    probe.send_path(path_definition(config))
+    probe.state_pub.publish(bad_state(0, q=[math.nan] * 6))
+    probe.step(0, setup.q0, generator.sample(0.0))
+
+    def latest():
+        if not probe.diagnostics:
+            return {}
+        return {kv.key: kv.value for kv in probe.diagnostics[-1].status[0].values}
+
+    probe.spin(lambda: latest().get('commands_sent') == '1', 'no diagnostics with the count')
+    values = latest()
+    assert values['rejected_joint_states'] == '1'
+    assert values['controller_type'] == 'local_frame_ccc'
+    assert probe.diagnostics[-1].status[0].level == b'\x01'  # WARN: a rejected input
+    assert controller.counters['commands_sent'] == 1
