@@ -18,6 +18,7 @@ node publishes and the logger stores), so a bag alone defines the path and the o
 bit-for-bit the same curve as the nodes.
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Any, Callable, Mapping
@@ -268,7 +269,6 @@ def stamp_time_s(t_ns: int, control_hz: int) -> float:
     return step_time_s(k, 1.0 / control_hz)
 
 
-
 @dataclass(frozen=True)
 class SetpointSample:
     """The setpoint of one control step, as the trajectory node publishes it (SI units)."""
@@ -416,17 +416,34 @@ class ControllerStack:
 # ----------------------------------------------------------------------------- plant
 
 
+# Each plant switch of the scenario and the PlantConfig fields it sets.
+PLANT_SWITCHES = {
+    'friction': ('friction',),
+    'quantisation': ('encoder',),
+    'noise': ('noise_std_rad',),
+    'actuator_delay': ('actuator_delay_steps',),
+    'torque_limits': ('torque_limits_nm',),
+}
+
+
 def plant_config(config: RunConfig) -> PlantConfig:
     """
-    Return the plant preset of a run.
+    Return the plant preset of a run with its switches (plant.friction, ...) applied.
 
     :param config: the run.
     :return: the plant configuration.
     """
-    rate = float(config['rates.plant_hz'])
-    if config['plant.preset'] == 'ideal':
-        return ideal_plant_config(rate, config['plant.seed'])
-    return realistic_plant_config(rate, config['plant.seed'])
+    rate, seed = float(config['rates.plant_hz']), config['plant.seed']
+    preset = (ideal_plant_config if config['plant.preset'] == 'ideal'
+              else realistic_plant_config)(rate, seed)
+    realistic, ideal = realistic_plant_config(rate, seed), ideal_plant_config(rate, seed)
+    changes = {}
+    for part, fields in PLANT_SWITCHES.items():
+        switch = config[f'plant.{part}']
+        if switch != 'preset':
+            source = realistic if switch == 'on' else ideal
+            changes.update({name: getattr(source, name) for name in fields})
+    return dataclasses.replace(preset, **changes)
 
 
 def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:

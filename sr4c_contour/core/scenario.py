@@ -123,6 +123,11 @@ def _s(key: str, default: Any, description: str, unit: str = '', **kw: Any) -> S
     return Setting(key, default, description, unit, **kw)
 
 
+# Not in the paper: 50:1 drives with small servo motors (rotor inertia 1e-6..4e-6 kg m^2, times
+# 50^2). Without it the wrist links (~1e-4 kg m^2) have almost no inertia, and friction plus a
+# one-step actuator delay make the realistic loop unstable (a joint_4 blow-up was observed).
+DRIVE_ARMATURE_KG_M2 = (0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025)
+
 PATH_TYPES = ('nurbs', 'quintic_rest_to_rest', 'quintic_spline', 'file')
 CONTROLLER_TYPES = ('local_frame_ccc', 'cartesian_ct', 'classic_ccc', 'joint_pd')
 PLANT_PRESETS = ('ideal', 'realistic')
@@ -166,9 +171,10 @@ RUN_SETTINGS: tuple[Setting, ...] = (
     _s('tool.ik_seed_rad', [0.0, 0.0, 0.0, 0.0, 0.6, 0.0], 'Seed of the inverse kinematics of '
        'the path start (q = 0 is singular)', 'rad', length=6, minimum=-7.0, maximum=7.0),
     # robot
-    _s('robot.armature_kg_m2', [0.0] * 6, 'Reflected rotor inertia of each drive on the joint '
-       'side (gear ratio^2 x rotor inertia); not in Table 2, known to plant and controller alike',
-       'kg m^2', length=6, minimum=0.0, maximum=10.0),
+    _s('robot.armature_kg_m2', list(DRIVE_ARMATURE_KG_M2), 'Reflected rotor inertia of each '
+       'drive on the joint side (gear ratio^2 x rotor inertia); not in Table 2 (zeros give the '
+       "paper's bare links), known to plant and controller alike", 'kg m^2', length=6,
+       minimum=0.0, maximum=10.0),
     # rates
     _s('rates.control_hz', 1000, 'Control rate (one setpoint, one measurement, one torque '
        'command per period)', 'Hz', minimum=10, maximum=20000),
@@ -200,6 +206,14 @@ RUN_SETTINGS: tuple[Setting, ...] = (
     _s('plant.preset', 'ideal', 'Simulated plant: ideal (no non-idealities) or realistic '
        '(friction, encoder quantisation, noise, actuator delay, torque limits)',
        choices=PLANT_PRESETS),
+    *(_s(f'plant.{part}', 'preset', f'{what} of the simulated plant: as the preset says, or '
+         'switched on (with the realistic value) or off on top of it',
+         choices=('preset', 'on', 'off'))
+      for part, what in (('friction', 'Joint viscous and Coulomb friction'),
+                         ('quantisation', 'Encoder quantisation'),
+                         ('noise', 'Measurement noise'),
+                         ('actuator_delay', 'One-step actuator delay'),
+                         ('torque_limits', 'Torque saturation'))),
     _s('plant.seed', 1, 'Seed of the measurement noise', minimum=0, maximum=2**31 - 1),
     # metrics
     _s('metrics.settle_window_s', 0.0, 'Initial time excluded from the error tables', 's',
