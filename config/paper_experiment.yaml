@@ -83,3 +83,13 @@ runs:
   - name: nurbs_realistic_joint_pd
     path: {type: nurbs}
     controller: {type: joint_pd}
+  # What sets the realistic contour error: each non-ideality alone, and integral action.
+  - name: nurbs_friction_only
+    path: {type: nurbs}
+    plant: {preset: ideal, friction: 'on'}
+  - name: nurbs_realistic_without_friction
+    path: {type: nurbs}
+    plant: {friction: 'off'}
+  - name: nurbs_realistic_integral
+    path: {type: nurbs}
+    controller: {contour_integral_gain_per_s: 40.0}
