@@ -50,6 +50,7 @@ curvature.
 """
 
 from dataclasses import dataclass, field
+import math
 from typing import Optional, Sequence
 
 import numpy as np
@@ -74,6 +75,9 @@ _MIN_SINE_R1_R2 = 1e-10
 # A previous vector whose component orthogonal to the new tangent is shorter than this is
 # (nearly) parallel to the tangent and cannot be re-orthogonalised reliably.
 _MIN_ORTHOGONAL_PART = 1e-6
+
+
+Vec3 = tuple[float, float, float]
 
 
 class LocalFrameError(ValueError):
@@ -103,6 +107,24 @@ def _vector3(value, name: str) -> np.ndarray:
     if not np.all(np.isfinite(vec)):
         raise LocalFrameError(f'{name} must be finite, got {vec}')
     return vec
+
+
+def _xyz(value, name: str) -> Vec3:
+    """
+    Return ``value`` as three finite Python floats (the checks of :func:`_vector3`).
+
+    :param value: array-like of shape (3,).
+    :param name: name used in the error message.
+    :return: (x, y, z).
+    :raises LocalFrameError: if the shape is not (3,) or an entry is not finite.
+    """
+    vec = np.asarray(value, dtype=float)
+    if vec.shape != (3,):
+        raise LocalFrameError(f'{name} must have shape (3,), got shape {vec.shape}')
+    x, y, z = vec.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise LocalFrameError(f'{name} must be finite, got {vec}')
+    return x, y, z
 
 
 def _readonly(vec: np.ndarray) -> np.ndarray:
@@ -135,6 +157,8 @@ class LocalFrame:
     source: str
     tangent_order: int = 1
     _matrix: np.ndarray = field(init=False, repr=False)
+    # (t, n, b) as Python floats, for the next frame's continuity tests without numpy.
+    _vectors: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         """Freeze the vectors and build T once."""
@@ -144,6 +168,39 @@ class LocalFrame:
         object.__setattr__(self, 'curvature_per_m', float(self.curvature_per_m))
         object.__setattr__(self, '_matrix',
                            _readonly(np.vstack((self.binormal, self.normal, self.tangent))))
+        object.__setattr__(self, '_vectors', (tuple(self.tangent.tolist()),
+                                              tuple(self.normal.tolist()),
+                                              tuple(self.binormal.tolist())))
+
+    @classmethod
+    def _from_floats(cls, t: 'Vec3', n: 'Vec3', b: 'Vec3', curvature_per_m: float,
+                     source: str, tangent_order: int) -> 'LocalFrame':
+        """
+        Build a frame from unit vectors given as floats, without the copies of ``__init__``.
+
+        The three vectors are the read-only rows of the read-only T (one array, not four).
+
+        :param t: unit tangent.
+        :param n: unit normal.
+        :param b: unit binormal.
+        :param curvature_per_m: signed curvature (a float).
+        :param source: binormal source.
+        :param tangent_order: derivative order of the tangent.
+        :return: the frame.
+        """
+        frame = object.__new__(cls)
+        matrix = np.array((b, n, t))
+        matrix.setflags(write=False)
+        set_field = object.__setattr__
+        set_field(frame, 'tangent', matrix[2])
+        set_field(frame, 'normal', matrix[1])
+        set_field(frame, 'binormal', matrix[0])
+        set_field(frame, 'curvature_per_m', curvature_per_m)
+        set_field(frame, 'source', source)
+        set_field(frame, 'tangent_order', tangent_order)
+        set_field(frame, '_matrix', matrix)
+        set_field(frame, '_vectors', (t, n, b))
+        return frame
 
     @property
     def matrix(self) -> np.ndarray:
@@ -173,23 +230,40 @@ class LocalFrame:
         return np.asarray(eps, dtype=float) @ self._matrix
 
 
-def _unit_or_none(vec: np.ndarray, tol: float) -> Optional[np.ndarray]:
+# The frame is computed on Python floats: numpy costs about 1 us per operation on a 3-vector
+# and 15 us per np.cross, far more than the arithmetic (bench/README.md).
+
+
+def _norm(v: Vec3) -> float:
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def _dot(a: Vec3, b: Vec3) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a: Vec3, b: Vec3) -> Vec3:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _unit_or_none(vec: Vec3, tol: float) -> Optional[Vec3]:
     """Return vec / |vec|, or None when |vec| <= tol."""
-    norm = float(np.linalg.norm(vec))
+    norm = _norm(vec)
     if not norm > tol:
         return None
-    return vec / norm
+    return vec[0] / norm, vec[1] / norm, vec[2] / norm
 
 
-def _tangent(d1, d2, d3, previous: Optional[LocalFrame], tol: float, scale: float):
+def _tangent(d1: Vec3, d2: Vec3, d3: Optional[Vec3], n2: float,
+             previous: Optional[LocalFrame], tol: float, scale: float):
     """
     Choose the unit tangent and the derivative order it came from.
 
+    :param n2: |d2|.
     :return: (tangent, order); order 0 means the previous tangent was kept.
     :raises DegenerateTangentError: if every derivative vanishes and there is no previous frame.
     """
-    n2 = float(np.linalg.norm(d2))
-    n3 = 0.0 if d3 is None else float(np.linalg.norm(d3))
+    n3 = 0.0 if d3 is None else _norm(d3)
     t = _unit_or_none(d1, tol * (n2 * scale + n3 * scale * scale))
     if t is not None:
         return t, 1
@@ -197,8 +271,8 @@ def _tangent(d1, d2, d3, previous: Optional[LocalFrame], tol: float, scale: floa
     if t is not None:
         # Near a rest point r' ~ r'' (u - u0): r'' is the direction of departure but points
         # backwards when arriving at rest; the previous tangent, if any, disambiguates.
-        if previous is not None and float(t @ previous.tangent) < 0.0:
-            t = -t
+        if previous is not None and _dot(t, previous._vectors[0]) < 0.0:
+            t = (-t[0], -t[1], -t[2])
         return t, 2
     if d3 is not None:
         t = _unit_or_none(d3, 0.0)
@@ -206,23 +280,46 @@ def _tangent(d1, d2, d3, previous: Optional[LocalFrame], tol: float, scale: floa
             # r ~ r''' (u - u0)^3 / 6 is monotone: r''' is the direction of motion on both sides.
             return t, 3
     if previous is not None:
-        return np.array(previous.tangent), 0
+        return previous._vectors[0], 0
+    shown = [None if d is None else np.array(d) for d in (d1, d2, d3)]
     raise DegenerateTangentError(
-        f"r' = {d1}, r'' = {d2} and r''' = {d3} all vanish (zero_derivative_tol = {tol}, "
-        f'parameter_scale_u = {scale}): the tangent is undefined and there is no previous '
-        'frame to keep it from')
+        f"r' = {shown[0]}, r'' = {shown[1]} and r''' = {shown[2]} all vanish "
+        f'(zero_derivative_tol = {tol}, parameter_scale_u = {scale}): the tangent is undefined '
+        'and there is no previous frame to keep it from')
 
 
-def _orthogonal_unit(vec: np.ndarray, t: np.ndarray) -> Optional[np.ndarray]:
+def _orthogonal_unit(vec: Vec3, t: Vec3) -> Optional[Vec3]:
     """Return the unit part of ``vec`` orthogonal to the unit ``t``, or None if negligible."""
-    return _unit_or_none(vec - float(vec @ t) * t, _MIN_ORTHOGONAL_PART * np.linalg.norm(vec))
+    along = _dot(vec, t)
+    return _unit_or_none((vec[0] - along * t[0], vec[1] - along * t[1], vec[2] - along * t[2]),
+                         _MIN_ORTHOGONAL_PART * _norm(vec))
 
 
-def _arbitrary_binormal(t: np.ndarray) -> np.ndarray:
+def _arbitrary_binormal(t: Vec3) -> Vec3:
     """Pick a binormal orthogonal to t deterministically (from the axis least aligned with t)."""
-    axis = np.zeros(3)
-    axis[int(np.argmin(np.abs(t)))] = 1.0
-    return _orthogonal_unit(axis, t)
+    axis = [0.0, 0.0, 0.0]
+    axis[min(range(3), key=lambda i: abs(t[i]))] = 1.0
+    return _orthogonal_unit(tuple(axis), t)
+
+
+def _check_options(curvature_floor_per_m: float, zero_derivative_tol: float,
+                   parameter_scale_u: float, plane_tolerance_rad: float) -> None:
+    """Raise LocalFrameError unless every tolerance is finite and >= 0."""
+    for name, value in (('curvature_floor_per_m', curvature_floor_per_m),
+                        ('zero_derivative_tol', zero_derivative_tol),
+                        ('parameter_scale_u', parameter_scale_u),
+                        ('plane_tolerance_rad', plane_tolerance_rad)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise LocalFrameError(f'{name} must be finite and >= 0, got {value}')
+
+
+def _unit_plane_normal(plane_normal) -> Vec3:
+    """Validate a plane normal and return it normalised, as floats."""
+    pn = _xyz(plane_normal, 'plane_normal')
+    pn_norm = _norm(pn)
+    if not pn_norm > 0.0:
+        raise PlaneNormalError(f'plane_normal must be non-zero, got {plane_normal}')
+    return pn[0] / pn_norm, pn[1] / pn_norm, pn[2] / pn_norm
 
 
 def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalFrame] = None,
@@ -253,34 +350,50 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
     :raises DegenerateTangentError: if all derivatives vanish and there is no previous frame.
     :raises PlaneNormalError: if the plane normal is zero or not orthogonal to the tangent.
     """
-    d1 = _vector3(d1, "r' (d1)")
-    d2 = _vector3(d2, "r'' (d2)")
-    d3 = None if d3 is None else _vector3(d3, "r''' (d3)")
-    for name, value in (('curvature_floor_per_m', curvature_floor_per_m),
-                        ('zero_derivative_tol', zero_derivative_tol),
-                        ('parameter_scale_u', parameter_scale_u),
-                        ('plane_tolerance_rad', plane_tolerance_rad)):
-        if not (np.isfinite(value) and value >= 0.0):
-            raise LocalFrameError(f'{name} must be finite and >= 0, got {value}')
+    v1 = _xyz(d1, "r' (d1)")
+    v2 = _xyz(d2, "r'' (d2)")
+    v3 = None if d3 is None else _xyz(d3, "r''' (d3)")
+    _check_options(curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
+                   plane_tolerance_rad)
+    pn = None if plane_normal is None else _unit_plane_normal(plane_normal)
+    return _frame_from_floats(v1, v2, v3, pn, previous, curvature_floor_per_m,
+                              zero_derivative_tol, parameter_scale_u, plane_tolerance_rad)
 
-    t, order = _tangent(d1, d2, d3, previous, zero_derivative_tol, parameter_scale_u)
-    speed = float(np.linalg.norm(d1))
-    cross = np.cross(d1, d2)
-    cross_norm = float(np.linalg.norm(cross))
+
+def _frame_from_floats(d1: Vec3, d2: Vec3, d3: Optional[Vec3], pn: Optional[Vec3],
+                       previous: Optional[LocalFrame], curvature_floor_per_m: float,
+                       zero_derivative_tol: float, parameter_scale_u: float,
+                       plane_tolerance_rad: float) -> LocalFrame:
+    """
+    Compute :func:`local_frame` from validated floats.
+
+    :param d1: r'.
+    :param d2: r''.
+    :param d3: r''' or None.
+    :param pn: unit plane normal or None.
+    :param previous: previous frame or None.
+    :param curvature_floor_per_m: see :func:`local_frame`.
+    :param zero_derivative_tol: see :func:`local_frame`.
+    :param parameter_scale_u: see :func:`local_frame`.
+    :param plane_tolerance_rad: see :func:`local_frame`.
+    :return: the frame.
+    :raises DegenerateTangentError: if all derivatives vanish and there is no previous frame.
+    :raises PlaneNormalError: if the tangent leaves the plane.
+    """
+    n2 = _norm(d2)
+    t, order = _tangent(d1, d2, d3, n2, previous, zero_derivative_tol, parameter_scale_u)
+    speed = _norm(d1)
+    cross = _cross(d1, d2)
+    cross_norm = _norm(cross)
     # r' x r'' carries rounding ~1e-16 |r'| |r''|: below the guard its direction and size are
     # noise (straight segments, the inflection, near rest points): no usable curvature there.
-    curved = order == 1 and cross_norm > _MIN_SINE_R1_R2 * speed * float(np.linalg.norm(d2))
+    curved = order == 1 and cross_norm > _MIN_SINE_R1_R2 * speed * n2
 
-    if plane_normal is not None:
-        pn = _vector3(plane_normal, 'plane_normal')
-        pn_norm = float(np.linalg.norm(pn))
-        if not pn_norm > 0.0:
-            raise PlaneNormalError(f'plane_normal must be non-zero, got {plane_normal}')
-        pn = pn / pn_norm
-        out_of_plane = abs(float(pn @ t))
-        if out_of_plane > np.sin(plane_tolerance_rad):
+    if pn is not None:
+        out_of_plane = abs(_dot(pn, t))
+        if out_of_plane > math.sin(plane_tolerance_rad):
             raise PlaneNormalError(
-                f'tangent {t} leaves the plane with normal {pn} by '
+                f'tangent {np.array(t)} leaves the plane with normal {np.array(pn)} by '
                 f'{np.degrees(np.arcsin(min(out_of_plane, 1.0))):.6g} deg, more than '
                 f'plane_tolerance_rad = {plane_tolerance_rad}: the path is not in that plane')
         b = _orthogonal_unit(pn, t)
@@ -288,29 +401,29 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
     else:
         b = None
         if curved and cross_norm / speed ** 3 >= curvature_floor_per_m:
-            b = cross / cross_norm
+            b = (cross[0] / cross_norm, cross[1] / cross_norm, cross[2] / cross_norm)
             source = SOURCE_FRENET
-            if previous is not None and float(b @ previous.binormal) < 0.0:
-                b = -b
+            if previous is not None and _dot(b, previous._vectors[2]) < 0.0:
+                b = (-b[0], -b[1], -b[2])
         if b is None and previous is not None:
-            b = _orthogonal_unit(previous.binormal, t)
+            b = _orthogonal_unit(previous._vectors[2], t)
             source = SOURCE_PREVIOUS
             if b is None:
                 # The tangent turned onto the previous binormal (an out-of-plane corner): keep
                 # the previous normal, which is then orthogonal to t, and complete the triad.
-                b = np.cross(t, _orthogonal_unit(previous.normal, t))
+                b = _cross(t, _orthogonal_unit(previous._vectors[1], t))
         if b is None:
             b = _arbitrary_binormal(t)
             source = SOURCE_ARBITRARY
 
-    n = np.cross(b, t)
+    n = _cross(b, t)
     # b and t are unit and orthogonal to rounding; one more cross product restores |b| = 1 and
     # b = t x n to the last bit.
-    n /= np.linalg.norm(n)
-    b = np.cross(t, n)
-    curvature = float(cross @ b) / speed ** 3 if curved else 0.0
-    return LocalFrame(tangent=t, normal=n, binormal=b, curvature_per_m=curvature, source=source,
-                      tangent_order=order)
+    n_norm = _norm(n)
+    n = (n[0] / n_norm, n[1] / n_norm, n[2] / n_norm)
+    b = _cross(t, n)
+    curvature = _dot(cross, b) / speed ** 3 if curved else 0.0
+    return LocalFrame._from_floats(t, n, b, curvature, source, order)
 
 
 class LocalFrameTracker:
@@ -337,11 +450,12 @@ class LocalFrameTracker:
                 raise PlaneNormalError(f'plane_normal must be non-zero, got {plane_normal}')
             plane_normal = _readonly(pn / norm)
         self._plane_normal = plane_normal
-        self._options = dict(curvature_floor_per_m=curvature_floor_per_m,
-                             zero_derivative_tol=zero_derivative_tol,
-                             parameter_scale_u=parameter_scale_u,
-
-                             plane_tolerance_rad=plane_tolerance_rad)
+        # What local_frame would make of the stored normal on every call, computed once.
+        self._plane_floats = None if plane_normal is None else _unit_plane_normal(plane_normal)
+        self._options = (curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
+                         plane_tolerance_rad)
+        # Checked at the first update (as local_frame would), then known to be valid.
+        self._options_checked = False
         self._frame: Optional[LocalFrame] = None
 
     @property
@@ -368,8 +482,14 @@ class LocalFrameTracker:
         :return: the new frame (also kept as :attr:`frame`).
         :raises LocalFrameError: see :func:`local_frame`.
         """
-        self._frame = local_frame(d1, d2, d3, plane_normal=self._plane_normal,
-                                  previous=self._frame, **self._options)
+        v1 = _xyz(d1, "r' (d1)")
+        v2 = _xyz(d2, "r'' (d2)")
+        v3 = None if d3 is None else _xyz(d3, "r''' (d3)")
+        if not self._options_checked:
+            _check_options(*self._options)
+            self._options_checked = True
+        self._frame = _frame_from_floats(v1, v2, v3, self._plane_floats, self._frame,
+                                         *self._options)
         return self._frame
 
     def update_from_curve(self, curve: ParametricCurve, u: float) -> LocalFrame:
