@@ -66,8 +66,9 @@ REPUBLISH_PERIOD_S = 0.1
 """Wall time between re-publications of step 0 while waiting for the first command."""
 SAFE_CHUNK_S = 0.005
 """Wall time of safe-state stepping per callback before the executor runs other callbacks."""
-WATCHDOG_MAX_PERIOD_S = 0.01
-"""Longest period of the watchdog timer; also bounds how late a timeout is detected."""
+WATCHDOG_MAX_PERIOD_S = 0.05
+"""Longest period of the watchdog timer (it is at most a tenth of command_timeout_s): how late
+a timeout may be detected. Every wake-up costs the lockstep a wait-set rebuild (~0.1 ms)."""
 LATENCY_WINDOW = 10000
 """Command latencies kept for the p50/p99 in the diagnostics (the most recent ones)."""
 PUBLISH_TIMES = 1024
@@ -257,6 +258,8 @@ class RobotSim(Node):
         self._prepare_step()
         self._publish_step()
         watchdog_s = min(WATCHDOG_MAX_PERIOD_S, self.parameters.command_timeout_s / 10.0)
+        # re-publish on the watchdog tick closest to REPUBLISH_PERIOD_S, not the one after it
+        self._republish_ns = int((REPUBLISH_PERIOD_S - 0.5 * watchdog_s) * NS_PER_S)
         self._watchdog = self.create_timer(watchdog_s, self._on_watchdog, clock=self._wall)
         self._diagnostics_timer = self.create_timer(
             self.parameters.diagnostics_period_s, self.publish_diagnostics, clock=self._wall)
@@ -525,7 +528,7 @@ class RobotSim(Node):
                 self._fail(f'no valid command for step 0 within startup_timeout_s = '
                            f'{self.parameters.startup_timeout_s} s (is the controller running '
                            'on this ROS_DOMAIN_ID?)')
-            elif now - self._wait_start_ns >= REPUBLISH_PERIOD_S * NS_PER_S:
+            elif now - self._wait_start_ns >= self._republish_ns:
                 self._counters['republished_step_0'] += 1
                 self._publish_step()
             return
@@ -533,13 +536,13 @@ class RobotSim(Node):
             return
         if self._realtime:
             waited = now - self._last_command_ns
-            what = 'any valid command'
+            what = 'no valid command'
         else:
             waited = now - self._wait_start_ns
-            what = f'the command for step {self._k}'
+            what = f'no valid command for step {self._k}'
         if waited > self._timeout_ns:
-            self._enter_safe_state(f'no {what} for {waited * 1e-9:.3f} s (command_timeout_s '
-                                   f'= {self.parameters.command_timeout_s} s)')
+            self._enter_safe_state(f'{what} for {waited * 1e-9:.3f} s (command_timeout_s = '
+                                   f'{self.parameters.command_timeout_s} s)')
 
     def _on_tick(self) -> None:
         now = time.monotonic_ns()

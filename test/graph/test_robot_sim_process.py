@@ -1,0 +1,252 @@
+"""
+Multi-process: the real robot_sim executable runs a lockstep run against a probe controller.
+
+The parameter file is the one the experiment command emits for ``nurbs_ideal`` (every run
+setting), shortened to a 0.3 s linear time law. robot_sim runs in its own process group with
+ROS_DOMAIN_ID set explicitly; the probe (this process, private context) answers every
+joint_states with gravity compensation, waits for discovery by counting matched endpoints and
+reads the counters from the diagnostics. A process still running at the end is killed through
+its process group, never by name.
+"""
+
+import filecmp
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from sr4c_contour.analysis.experiment_cli import main as experiment_main
+from sr4c_contour.core.robot_model import RobotModel
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time
+from sr4c_contour.ros.topics import JOINT_NAMES
+import yaml
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
+SCENARIO = REPO / 'config' / 'paper_experiment.yaml'
+START_TIMEOUT_S = 30.0  # interpreter re-exec, imports, build_setup and discovery
+RUN_TIMEOUT_S = 60.0    # 401 lockstep steps take well under 1 s unloaded
+EXIT_TIMEOUT_S = 15.0
+DURATION_S = 0.3
+SETTLE_S = 0.1
+N_STEPS = 401  # (0.3 + 0.1) s at 1 kHz, plus step 0
+PERIOD_NS = 1_000_000
+
+
+def _installed_copy_is_current(site_packages: pathlib.Path) -> bool:
+    """Tell whether an installed sr4c_contour has the same Python sources as this checkout."""
+    source = REPO / 'sr4c_contour'
+    for path in source.rglob('*.py'):
+        installed = site_packages / 'sr4c_contour' / path.relative_to(source)
+        if not installed.is_file() or not filecmp.cmp(path, installed, shallow=False):
+            return False
+    return True
+
+
+def sim_command() -> tuple[list[str], list[str], str]:
+    """
+    Choose how to start robot_sim: the installed executable if there is a current one.
+
+    :return: (command, PYTHONPATH entries to prepend, description): the executable in this
+        repository's .colcon/install when its sources match the checkout, else
+        ``python -m sr4c_contour.nodes.robot_sim`` with the repository on PYTHONPATH.
+    """
+    exe = COLCON_INSTALL / 'lib' / 'sr4c_contour' / 'robot_sim'
+    site = COLCON_INSTALL / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
+        'site-packages'
+    if exe.is_file() and _installed_copy_is_current(site):
+        return [str(exe)], [str(site)], f'colcon install {exe}'
+    return ([sys.executable, '-m', 'sr4c_contour.nodes.robot_sim'], [str(REPO)],
+            'python -m sr4c_contour.nodes.robot_sim from the checkout')
+
+
+def write_params(tmp_path: pathlib.Path, **node_parameters) -> pathlib.Path:
+    """Emit nurbs_ideal's parameters, shorten the run, add robot_sim parameters."""
+    emitted = tmp_path / 'emitted.yaml'
+    assert experiment_main([str(SCENARIO), '--emit-ros-params', 'nurbs_ideal',
+                            str(emitted)]) == 0
+    data = yaml.safe_load(emitted.read_text())
+    parameters = data['/**']['ros__parameters']
+    parameters.update({'time_law.duration_s': DURATION_S, 'time_law.type': 'linear',
+                       'time_law.settle_s': SETTLE_S})
+    data['robot_sim'] = {'ros__parameters': {'diagnostics_period_s': 0.1, **node_parameters}}
+    path = tmp_path / 'params.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class SimProcess:
+    """robot_sim started in its own process group, output to a file."""
+
+    def __init__(self, env, params: pathlib.Path, log: pathlib.Path) -> None:
+        """Start the process; see sim_command for which executable."""
+        command, pythonpath, self.description = sim_command()
+        self.log = log
+        self._log_file = open(log, 'wb')
+        self.process = subprocess.Popen(
+            command + ['--ros-args', '--params-file', str(params)], env=env(pythonpath),
+            stdout=self._log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+
+    def output(self) -> str:
+        """Return everything the process printed so far."""
+        self._log_file.flush()
+        return f'[{self.description}]\n' + self.log.read_text(errors='replace')
+
+    def alive(self) -> bool:
+        """Tell whether the process is still running."""
+        return self.process.poll() is None
+
+    def wait(self, timeout_s: float) -> int:
+        """Wait for the exit code; fail the test with the output on a timeout."""
+        try:
+            return self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'robot_sim did not exit within {timeout_s} s:\n{self.output()}')
+
+    def close(self) -> None:
+        """Kill the process group if still running, and reap it."""
+        try:
+            if self.alive():
+                os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait(timeout=EXIT_TIMEOUT_S)
+        finally:
+            self._log_file.close()
+
+
+@pytest.fixture
+def start_sim(ros_subprocess_env, tmp_path):
+    """Provide ``start(params) -> SimProcess``; every process started is reaped afterwards."""
+    started: list[SimProcess] = []
+
+    def start(params: pathlib.Path) -> SimProcess:
+        proc = SimProcess(ros_subprocess_env, params, tmp_path / f'sim{len(started)}.log')
+        started.append(proc)
+        return proc
+
+    try:
+        yield start
+    finally:
+        for proc in started:
+            proc.close()
+
+
+class Controller:
+    """A probe controller: gravity compensation at every measured q, for the first N steps."""
+
+    def __init__(self, context, answer_steps: int) -> None:
+        """Create the node; answer the first ``answer_steps`` distinct stamps."""
+        self.node = rclpy.create_node('robot_sim_process_probe', context=context)
+        self.model = RobotModel(armature_kg_m2=[0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025])
+        self.answer_steps = answer_steps
+        self.stamps: list[int] = []
+        self.answered: set[int] = set()
+        self.diagnostics: dict[str, str] = {}
+        self.pub = self.node.create_publisher(JointState, topics.JOINT_EFFORT_COMMAND,
+                                              qos.COMMAND_QOS)
+        self.subs = [
+            self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
+                                          qos.RECORD_QOS),
+            self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                          self._on_diagnostics, qos.DIAGNOSTICS_QOS)]
+
+    def _on_state(self, msg: JointState) -> None:
+        stamp = ns_from_time(msg.header.stamp)
+        self.stamps.append(stamp)
+        if stamp in self.answered or len(self.answered) >= self.answer_steps:
+            return
+        self.answered.add(stamp)
+        tau = self.model.gravity(np.array(msg.position))
+        self.pub.publish(joint_state_msg(JOINT_NAMES, effort=tau, stamp=stamp))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.endswith('simulation'):
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
+
+    def matched(self) -> bool:
+        """Tell whether every endpoint of the probe matched robot_sim's."""
+        return (self.pub.get_subscription_count() >= 1
+                and all(sub.get_publisher_count() >= 1 for sub in self.subs))
+
+
+def _run(ros_context, spin_until, sim: SimProcess, answer_steps: int) -> Controller:
+    """Answer until robot_sim exits; return the probe with what it saw."""
+    probe = Controller(ros_context, answer_steps)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe.node)
+    try:
+        assert spin_until(executor, lambda: not sim.alive() or probe.matched(),
+                          START_TIMEOUT_S), sim.output()
+        assert sim.alive(), sim.output()
+        assert spin_until(executor, lambda: not sim.alive(), RUN_TIMEOUT_S), sim.output()
+        spin_until(executor, lambda: probe.diagnostics.get('state') in ('done', 'failed'), 2.0)
+    finally:
+        executor.shutdown()
+        probe.node.destroy_node()
+    return probe
+
+
+def test_lockstep_run_completes_with_every_step(ros_context, spin_until, start_sim, tmp_path):
+    """A full short run: exit 0, every step published once in order and answered."""
+    sim = start_sim(write_params(tmp_path))
+    probe = _run(ros_context, spin_until, sim, answer_steps=N_STEPS)
+    code = sim.wait(EXIT_TIMEOUT_S)
+    output = sim.output()
+    assert code == 0, output
+    distinct = sorted(set(probe.stamps))
+    assert distinct == [k * PERIOD_NS for k in range(N_STEPS)], output
+    # step 0 may arrive more than once: re-published while the probe was being discovered
+    assert 0 <= len(probe.stamps) - len(distinct) <= int(probe.diagnostics['republished_step_0'])
+    assert probe.diagnostics['state'] == 'done', probe.diagnostics
+    assert int(probe.diagnostics['steps']) == N_STEPS
+    for key in ('command_timeouts', 'rejected_commands', 'stale_commands', 'safe_state_steps'):
+        assert probe.diagnostics[key] == '0', (key, probe.diagnostics)
+    assert f'run complete: {N_STEPS}/{N_STEPS} steps' in output, output
+
+
+def test_controller_that_stops_answering_leads_to_the_safe_state(ros_context, spin_until,
+                                                                 start_sim, tmp_path):
+    """The probe goes silent after 100 steps: timeout, SAFE STATE to the end, still exit 0."""
+    answered = 100
+    sim = start_sim(write_params(tmp_path, command_timeout_s=0.5))
+    probe = _run(ros_context, spin_until, sim, answer_steps=answered)
+    code = sim.wait(EXIT_TIMEOUT_S)
+    output = sim.output()
+    assert code == 0, output
+    assert 'command timeout' in output and 'SAFE STATE' in output, output
+    assert probe.diagnostics['state'] == 'done', probe.diagnostics
+    assert int(probe.diagnostics['steps']) == N_STEPS
+    assert int(probe.diagnostics['command_timeouts']) == 1
+    assert int(probe.diagnostics['safe_state_steps']) == N_STEPS - answered
+    assert max(probe.stamps) == (N_STEPS - 1) * PERIOD_NS
+
+
+def test_refused_configuration_exits_2_naming_the_key(start_sim, tmp_path):
+    """rates.plant_hz that is no multiple of the control rate: exit 2, the key in the log."""
+    params = write_params(tmp_path)
+    data = yaml.safe_load(params.read_text())
+    data['/**']['ros__parameters']['rates.plant_hz'] = 5500
+    params.write_text(yaml.safe_dump(data))
+    sim = start_sim(params)
+    code = sim.wait(START_TIMEOUT_S)
+    output = sim.output()
+    assert code == 2, output
+    assert 'rates.plant_hz' in output and 'Traceback' not in output, output
+
+
+def test_no_controller_exits_1_after_the_startup_timeout(start_sim, tmp_path):
+    """Nobody answers step 0: exit 1 after startup_timeout_s, with the reason."""
+    sim = start_sim(write_params(tmp_path, startup_timeout_s=1.0))
+    code = sim.wait(START_TIMEOUT_S)
+    output = sim.output()
+    assert code == 1, output
+    assert 'no valid command for step 0' in output and 'Traceback' not in output, output
