@@ -105,9 +105,33 @@ def _array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
                                    f'got {value!r}') from error
     if array.shape != shape:
         raise ControllerInputError(f'{name} must have shape {shape}, got shape {array.shape}')
-    if not np.all(np.isfinite(array)):
+    if not _all_finite(array):
         raise ControllerInputError(f'{name} has non-finite entries: {array.tolist()}')
     return array
+
+
+def _all_finite(array: np.ndarray) -> bool:
+    """Tell whether every entry is finite (math.isfinite: 0.3 us for 9 values, numpy 2 us)."""
+    return all(map(math.isfinite, array.ravel().tolist()))
+
+
+def _rotation_defects(rotation: np.ndarray) -> tuple[float, float]:
+    """
+    Return max |R^T R - I| and det R of a 3x3 matrix, on Python floats.
+
+    :param rotation: (3, 3) finite array.
+    :return: (deviation from orthonormality, determinant).
+    """
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    columns = ((a, d, g), (b, e, h), (c, f, i))
+    deviation = 0.0
+    for j, x in enumerate(columns):
+        for k in range(j, 3):
+            y = columns[k]
+            gram = x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+            deviation = max(deviation, abs(gram - (1.0 if j == k else 0.0)))
+    determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return deviation, determinant
 
 
 def _frozen(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -198,8 +222,7 @@ class TaskReference:
                             ('angular_acceleration_rad_s2', (3,))):
             object.__setattr__(self, name, _frozen(getattr(self, name), shape,
                                                    f'reference.{name}'))
-        deviation = float(np.abs(self.rotation.T @ self.rotation - np.eye(3)).max())
-        determinant = float(np.linalg.det(self.rotation))
+        deviation, determinant = _rotation_defects(self.rotation)
         if deviation > _ROTATION_TOLERANCE or determinant <= 0.0:
             raise ControllerInputError(
                 f'reference.rotation must be a rotation matrix (R^T R = I within '
@@ -207,7 +230,8 @@ class TaskReference:
                 f'det {determinant:.6g}')
         if self.plane_normal is not None:
             normal = _frozen(self.plane_normal, (3,), 'reference.plane_normal')
-            if not np.linalg.norm(normal) > 0.0:
+            x, y, z = normal.tolist()
+            if not math.sqrt(x * x + y * y + z * z) > 0.0:
                 raise ControllerInputError('reference.plane_normal must be non-zero, got '
                                            f'{normal.tolist()}')
             object.__setattr__(self, 'plane_normal', normal)
@@ -529,6 +553,18 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+# The per-step 3-vector algebra below runs on Python floats: numpy costs 0.4-1 us per
+# operation on a (3,) array, several times the arithmetic. The operations and their order are
+# those of the array expressions they replace (written in the comments).
+
+def _fcross(a: tuple, b: tuple) -> tuple:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _fdot(a: tuple, b: tuple) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
 def frame_kinematics(path_derivatives: np.ndarray, velocity_m_s: np.ndarray,
                      acceleration_m_s2: np.ndarray) -> FrameKinematics:
     """
@@ -545,20 +581,35 @@ def frame_kinematics(path_derivatives: np.ndarray, velocity_m_s: np.ndarray,
     :param acceleration_m_s2: X_d'' (3,).
     :return: the rates.
     """
-    r1, r2, r3 = path_derivatives
-    speed = math.sqrt(float(r1 @ r1))
+    (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = np.asarray(path_derivatives,
+                                                          dtype=float).tolist()
+    speed = math.sqrt(x1 * x1 + y1 * y1 + z1 * z1)
     if speed <= _MIN_PARAMETRIC_SPEED:
         return FrameKinematics(_ZERO3, 0.0, 0.0, _ZERO3, _ZERO3, _ZERO3, _ZERO3)
-    t = r1 / speed
-    u_dot = float(velocity_m_s @ r1) / speed ** 2
-    u_ddot = float((acceleration_m_s2 - r2 * u_dot ** 2) @ r1) / speed ** 2
-    t_r2 = float(t @ r2)
-    t_u = (r2 - t_r2 * t) / speed
-    t_uu = (r3 - float(t @ r3) * t - t * float(t_u @ r2) - 2.0 * t_r2 * t_u) / speed
-    tangent_rate = t_u * u_dot
-    tangent_acceleration = t_uu * u_dot ** 2 + t_u * u_ddot
-    return FrameKinematics(t, u_dot, u_ddot, tangent_rate, tangent_acceleration,
-                           _cross(t, tangent_rate), _cross(t, tangent_acceleration))
+    vx, vy, vz = np.asarray(velocity_m_s, dtype=float).tolist()
+    ax, ay, az = np.asarray(acceleration_m_s2, dtype=float).tolist()
+    speed2 = speed ** 2
+    tx, ty, tz = x1 / speed, y1 / speed, z1 / speed
+    u_dot = (vx * x1 + vy * y1 + vz * z1) / speed2
+    # (a_d - r'' u'^2) . r'
+    u_dot2 = u_dot ** 2
+    u_ddot = ((ax - x2 * u_dot2) * x1 + (ay - y2 * u_dot2) * y1 + (az - z2 * u_dot2) * z1) \
+        / speed2
+    t_r2 = tx * x2 + ty * y2 + tz * z2
+    ux, uy, uz = (x2 - t_r2 * tx) / speed, (y2 - t_r2 * ty) / speed, (z2 - t_r2 * tz) / speed
+    # t_uu = (r3 - (t . r3) t - t (t_u . r2) - 2 (t . r2) t_u) / s, with r2 = r'', r3 = r'''
+    t_r3 = tx * x3 + ty * y3 + tz * z3
+    tu_r2 = ux * x2 + uy * y2 + uz * z2
+    twice = 2.0 * t_r2
+    uux = (x3 - t_r3 * tx - tx * tu_r2 - twice * ux) / speed
+    uuy = (y3 - t_r3 * ty - ty * tu_r2 - twice * uy) / speed
+    uuz = (z3 - t_r3 * tz - tz * tu_r2 - twice * uz) / speed
+    t = (tx, ty, tz)
+    rate = (ux * u_dot, uy * u_dot, uz * u_dot)
+    acceleration = (uux * u_dot2 + ux * u_ddot, uuy * u_dot2 + uy * u_ddot,
+                    uuz * u_dot2 + uz * u_ddot)
+    return FrameKinematics(np.array(t), u_dot, u_ddot, np.array(rate), np.array(acceleration),
+                           np.array(_fcross(t, rate)), np.array(_fcross(t, acceleration)))
 
 
 # ---------------------------------------------------------------------------- integral action
@@ -665,6 +716,7 @@ class _ModelBasedController:
         self._tracker_factory = frame_tracker_factory
         self._tracker: Any = None
         self._plane_key: Optional[tuple[float, ...]] = None
+        self._plane_values: Optional[list[float]] = None
         self._saturated = False
         self._t0 = 0.0
 
@@ -696,6 +748,7 @@ class _ModelBasedController:
         self._t0 = _scalar(t0, 't0')
         self._tracker = None
         self._plane_key = None
+        self._plane_values = None
         self._saturated = False
         return q0
 
@@ -714,10 +767,16 @@ class _ModelBasedController:
     def _frame(self, reference: TaskReference) -> LocalFrame:
         """Update the owned frame tracker, rebuilding it when the plane normal changes."""
         normal = reference.plane_normal
-        key = None if normal is None else tuple(np.round(normal / np.linalg.norm(normal), 12))
-        if self._tracker is None or key != self._plane_key:
-            self._tracker = self._tracker_factory(normal)
-            self._plane_key = key
+        values = None if normal is None else normal.tolist()
+        if self._tracker is None or values != self._plane_values:
+            # The rounded unit normal decides whether the tracker must restart; the same
+            # values give the same key, so it is only recomputed when they change.
+            key = None if normal is None else tuple(
+                np.round(normal / np.linalg.norm(normal), 12))
+            if self._tracker is None or key != self._plane_key:
+                self._tracker = self._tracker_factory(normal)
+                self._plane_key = key
+            self._plane_values = values
         r1, r2, r3 = reference.path_derivatives
         try:
             return self._tracker.update(r1, r2, r3)
@@ -727,8 +786,9 @@ class _ModelBasedController:
 
     def _limit(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
         limits = self.model.effort_limits_nm
-        clipped = np.clip(tau, -limits, limits)
-        saturated = bool(np.any(np.abs(tau) > limits))
+        # np.minimum/np.maximum: np.clip's Python wrapper costs 2 us on 6 values.
+        clipped = np.minimum(np.maximum(tau, -limits), limits)
+        saturated = bool((np.abs(tau) > limits).any())
         self._saturated = saturated
         return clipped, saturated
 
@@ -876,17 +936,29 @@ class LocalFrameCrossCoupledController(_TaskSpaceController):
         self._integrator.reset()
 
     def _linear_command(self, e, e_dot, reference, frame, rates, dt_s):
-        t = frame.tangent
-        w, w_dot = rates.angular_velocity, rates.angular_acceleration
-        e_rel = e_dot - _cross(w, e) if self.frame_rate_terms else e_dot
-        # T^T K T x = k_c x + (k_t - k_c) (t . x) t
-        feedback = -(self._kd_c * e_rel + (self._kd_t - self._kd_c) * float(t @ e_rel) * t
-                     + self._kp_c * e + (self._kp_t - self._kp_c) * float(t @ e) * t)
+        t = frame.tangent.tolist()
+        ev, edv = e.tolist(), e_dot.tolist()
         if self.frame_rate_terms:
-            feedback += _cross(w_dot, e) + 2.0 * _cross(w, e_dot) \
-                - _cross(w, _cross(w, e))
-        z = self._integrator.update(e, t, dt_s, freeze=self._saturated)
-        linear = reference.acceleration_m_s2 + feedback \
+            w = rates.angular_velocity.tolist()
+            w_x_e = _fcross(w, ev)
+            e_rel = [edv[i] - w_x_e[i] for i in range(3)]
+        else:
+            e_rel = edv
+        # T^T K T x = k_c x + (k_t - k_c) (t . x) t, i.e. the array expression
+        # -(kd_c e_rel + (kd_t - kd_c) (t . e_rel) t + kp_c e + (kp_t - kp_c) (t . e) t)
+        kd_c, kp_c = self._kd_c, self._kp_c
+        along_d = (self._kd_t - kd_c) * _fdot(t, e_rel)
+        along_p = (self._kp_t - kp_c) * _fdot(t, ev)
+        feedback = [-(kd_c * e_rel[i] + along_d * t[i] + kp_c * ev[i] + along_p * t[i])
+                    for i in range(3)]
+        if self.frame_rate_terms:
+            # + w' x e + 2 w x e' - w x (w x e)
+            a = _fcross(rates.angular_acceleration.tolist(), ev)
+            b = _fcross(w, edv)
+            c = _fcross(w, w_x_e)
+            feedback = [feedback[i] + (a[i] + 2.0 * b[i] - c[i]) for i in range(3)]
+        z = self._integrator.update(e, frame.tangent, dt_s, freeze=self._saturated)
+        linear = reference.acceleration_m_s2 + np.array(feedback) \
             - self._kp_c * self._ki * z
         return linear, z
 
