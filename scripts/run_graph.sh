@@ -1,0 +1,380 @@
+#!/usr/bin/env bash
+# Run a scenario through the real node graph, one run after the other, and analyse the bags.
+#
+#   scripts/run_graph.sh [SCENARIO] [--runs a,b] [--out DIR]
+#
+# For each run: write its parameter file (experiment --emit-ros-params), start error_logger
+# (bag OUT/bags/RUN), trajectory, robot_sim and controller, each in its own process group
+# (setsid), logs in OUT/logs/RUN/<node>.log and pids in OUT/logs/RUN/<node>.pid. Wait until
+# robot_sim exits (it exits 0 when the run is done; the wait is bounded by a timeout derived
+# from the run's duration), then stop error_logger with SIGINT (it closes the bag), then
+# trajectory and controller; a process that does not exit in time gets SIGKILL to its process
+# group. Finally run `analyze` on every bag into OUT and print its tables.
+#
+# Start order. The logger only records what it receives after its subscriptions matched, and
+# the lockstep starts as soon as the controller answers step 0. So the controller starts last:
+# robot_sim re-publishes step 0 while it waits for the first command, trajectory answers each of
+# those ticks, and the controller is started once the logger's diagnostics show it has
+# recorded /clock, sim/true_joint_states, setpoint, path_definition and experiment_config.
+#
+# Executables: `ros2 run sr4c_contour <exe>` when the ros2 command exists; otherwise
+# <prefix>/lib/sr4c_contour/<exe> of the sourced workspace (AMENT_PREFIX_PATH), of the install
+# prefix this script is installed in (share/sr4c_contour/scripts or lib/sr4c_contour), or of
+# the source tree's colcon install space (.colcon/install). This script sources nothing:
+# scripts/run_experiment.sh sets up the environment and calls it.
+#
+# Environment: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (always), ROS_DOMAIN_ID (kept if set),
+# ROS_LOG_DIR (default OUT/logs/ros); RUN_GRAPH_TIMEOUT_S overrides the per-run timeout;
+# PYTHON the interpreter of the helper snippets (default: that of the installed executables).
+# Exit status: 0 when every node of every run exited 0 and analyze succeeded; 1 when a node
+# failed or timed out (the bags are still closed and analysed); 2 for bad arguments.
+set -euo pipefail
+
+SCRIPT_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+STOP_TIMEOUT_S=15      # error_logger drains for up to 2 s, then writes the MCAP summary
+GATE_TIMEOUT_S=30      # discovery usually takes 50 ms, sometimes 2-3 s (TOOLCHAIN.md)
+STARTUP_TIMEOUT_S=60.0 # robot_sim: wall time to wait for the first command
+POLL_S=0.1
+
+usage() {
+  sed -n '2,4p' "$0" | sed 's/^# \{0,1\}//'
+}
+
+die() {
+  echo "run_graph: $*" >&2
+  exit 2
+}
+
+SCENARIO=""
+RUNS=""
+OUT="results/graph"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --runs) [ $# -ge 2 ] || die "--runs needs a comma-separated list of run names"
+            RUNS="$2"; shift 2 ;;
+    --runs=*) RUNS="${1#--runs=}"; shift ;;
+    --out) [ $# -ge 2 ] || die "--out needs a directory"
+           OUT="$2"; shift 2 ;;
+    --out=*) OUT="${1#--out=}"; shift ;;
+    -h|--help) usage; exit 0 ;;
+    -*) die "unknown option '$1' (usage: run_graph.sh [SCENARIO] [--runs a,b] [--out DIR])" ;;
+    *) [ -z "$SCENARIO" ] || die "more than one scenario given: '$SCENARIO' and '$1'"
+       SCENARIO="$1"; shift ;;
+  esac
+done
+if [ -n "$SCENARIO" ] && [ ! -f "$SCENARIO" ]; then
+  die "scenario file '$SCENARIO' does not exist"
+fi
+
+mkdir -p "$OUT"
+OUT="$(cd "$OUT" && pwd)"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $$ % 90 + 5 ))}"
+export ROS_LOG_DIR="${ROS_LOG_DIR:-$OUT/logs/ros}"
+export PYTHONUNBUFFERED=1
+mkdir -p "$ROS_LOG_DIR"
+
+# ------------------------------------------------------------------------------ executables
+
+HAVE_ROS2=0
+if command -v ros2 >/dev/null 2>&1; then
+  HAVE_ROS2=1
+fi
+
+find_exe() {  # print the path of an installed sr4c_contour executable, or fail
+  local name="$1" prefix candidate
+  local -a prefixes=()
+  if [ -n "${AMENT_PREFIX_PATH:-}" ]; then
+    IFS=':' read -r -a prefixes <<< "$AMENT_PREFIX_PATH"
+  fi
+  for prefix in "${prefixes[@]}"; do
+    candidate="$prefix/lib/sr4c_contour/$name"
+    if [ -x "$candidate" ]; then echo "$candidate"; return 0; fi
+  done
+  for candidate in "$SCRIPT_DIR/../lib/sr4c_contour/$name" \
+                   "$SCRIPT_DIR/../../../lib/sr4c_contour/$name" \
+                   "$SCRIPT_DIR/../.colcon/install/sr4c_contour/lib/sr4c_contour/$name"; do
+    if [ -x "$candidate" ]; then
+      echo "$(cd "$(dirname "$candidate")" && pwd)/$name"
+      return 0
+    fi
+  done
+  return 1
+}
+
+declare -A EXE=()
+if [ "$HAVE_ROS2" = 0 ]; then
+  for name in experiment analyze error_logger trajectory controller robot_sim; do
+    EXE[$name]="$(find_exe "$name")" || die "cannot find the sr4c_contour executable '$name':
+  no ros2 command, not in AMENT_PREFIX_PATH ('${AMENT_PREFIX_PATH:-}'), not installed next to
+  this script, no $SCRIPT_DIR/../.colcon/install; build the package (colcon build) and source
+  its install/setup.bash, or use scripts/run_experiment.sh"
+  done
+fi
+
+exe_cmd() {  # set CMD to the command line of an executable
+  if [ "$HAVE_ROS2" = 1 ]; then
+    CMD=(ros2 run sr4c_contour "$1")
+  else
+    CMD=("${EXE[$1]}")
+  fi
+}
+
+if [ -z "${PYTHON:-}" ]; then
+  PYTHON=python3
+  if [ "$HAVE_ROS2" = 0 ]; then
+    shebang="$(head -n 1 "${EXE[experiment]}")"
+    if [[ "$shebang" == '#!'*python* ]] && [ -x "${shebang#\#!}" ]; then
+      PYTHON="${shebang#\#!}"
+    fi
+  fi
+fi
+
+# ------------------------------------------------------------------------------ the runs
+
+# name, last step time and number of steps of every selected run; checks every run (keys,
+# path feasibility) before the first one starts, as the offline experiment does.
+if ! PLAN="$("$PYTHON" - "$SCENARIO" "$RUNS" <<'PY'
+import sys
+from sr4c_contour.analysis.experiment_cli import default_scenario_path
+from sr4c_contour.core.closed_loop import build_setup
+from sr4c_contour.core.scenario import load_scenario
+scenario_path, runs = sys.argv[1] or str(default_scenario_path()), sys.argv[2]
+try:
+    scenario = load_scenario(scenario_path)
+    selected = scenario.runs if not runs else tuple(
+        scenario.run(name.strip()) for name in runs.split(',') if name.strip())
+    if not selected:
+        raise ValueError(f'--runs {runs!r} names no run')
+    setups = [build_setup(run) for run in selected]
+except (ValueError, OSError) as error:
+    sys.exit(f'run_graph: {error}')
+print(scenario_path)
+for run, setup in zip(selected, setups):
+    print(run.name, f'{setup.end_time_s:.9g}', setup.n_steps)
+PY
+)"; then
+  exit 2
+fi
+SCENARIO_PATH="$(head -n 1 <<< "$PLAN")"
+mapfile -t RUN_LINES < <(tail -n +2 <<< "$PLAN")
+for line in "${RUN_LINES[@]}"; do
+  read -r name _ _ <<< "$line"
+  if [ -e "$OUT/bags/$name" ]; then
+    die "bag directory '$OUT/bags/$name' exists already: choose another --out or remove it"
+  fi
+done
+
+# ------------------------------------------------------------------------------ processes
+
+declare -A PID=()      # node -> pid of the current run
+declare -A CODE=()     # node -> exit status of the current run
+declare -a STARTED=()  # every process group this script started (pgid = pid, see start_node)
+
+alive() {  # is the process running (not exited, not a zombie)?
+  local stat
+  stat="$(ps -o stat= -p "$1" 2>/dev/null)" || return 1
+  [[ "$stat" != Z* ]]
+}
+
+start_node() {  # start_node NODE LOG ARGS...: own session and process group, pid in PID[NODE]
+  local node="$1" log="$2"
+  shift 2
+  exe_cmd "$node"
+  # Without job control a background job is not a process-group leader, so setsid does not
+  # fork: the pid is the node's and its process group id (checked below).
+  setsid "${CMD[@]}" "$@" >"$log" 2>&1 </dev/null &
+  local pid=$!
+  PID[$node]=$pid
+  STARTED+=("$pid")
+  echo "$pid" > "${log%.log}.pid"
+}
+
+signal_group() {  # signal_group SIGNAL PID: the node's process group only
+  kill "-$1" -- "-$2" 2>/dev/null || kill "-$1" "$2" 2>/dev/null || true
+}
+
+stop_nodes() {  # stop_nodes NODE...: SIGINT to each, bounded wait, SIGKILL; sets CODE[NODE]
+  local node pid waited=0
+  for node in "$@"; do
+    if alive "${PID[$node]}"; then signal_group INT "${PID[$node]}"; fi
+  done
+  for node in "$@"; do
+    pid="${PID[$node]}"
+    while alive "$pid" && [ "$waited" -lt $(( STOP_TIMEOUT_S * 10 )) ]; do
+      sleep "$POLL_S"
+      waited=$(( waited + 1 ))
+    done
+    if alive "$pid"; then
+      echo "run_graph: $node (pid $pid) did not exit ${STOP_TIMEOUT_S} s after SIGINT: SIGKILL" >&2
+      signal_group KILL "$pid"
+    fi
+    CODE[$node]=0
+    wait "$pid" 2>/dev/null || CODE[$node]=$?
+  done
+}
+
+# shellcheck disable=SC2317  # (trap handlers)
+cleanup() {  # kill whatever this script started that still runs (by process group)
+  local pid
+  for pid in "${STARTED[@]}"; do
+    if alive "$pid"; then signal_group INT "$pid"; fi
+  done
+  sleep 0.5
+  for pid in "${STARTED[@]}"; do
+    if alive "$pid"; then signal_group KILL "$pid"; fi
+  done
+}
+# shellcheck disable=SC2317
+on_signal() {
+  echo "run_graph: interrupted, stopping the nodes" >&2
+  trap - EXIT
+  cleanup
+  exit 130
+}
+trap cleanup EXIT
+trap on_signal INT TERM
+
+wait_for_recorder() {  # wait until error_logger has recorded the start-up topics
+  "$PYTHON" - "$GATE_TIMEOUT_S" "${PID[error_logger]}" "${PID[trajectory]}" \
+      "${PID[robot_sim]}" <<'PY'
+import os
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import rclpy
+from sr4c_contour.ros import qos, topics
+
+timeout_s, pids = float(sys.argv[1]), [int(p) for p in sys.argv[2:]]
+wanted = ('/clock', '/' + topics.TRUE_JOINT_STATES, '/' + topics.SETPOINT,
+          '/' + topics.PATH_DEFINITION, '/' + topics.EXPERIMENT_CONFIG)
+counts = {}
+
+
+def on_diagnostics(msg):
+    for status in msg.status:
+        if status.name.endswith(': recorder'):
+            counts.update({kv.key: kv.value for kv in status.values})
+
+
+def running(pid):
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+rclpy.init()
+node = rclpy.create_node('run_graph_gate')
+node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                         qos.DIAGNOSTICS_QOS)
+deadline = time.monotonic() + timeout_s
+ready = False
+while time.monotonic() < deadline and all(running(p) for p in pids):
+    rclpy.spin_once(node, timeout_sec=0.05)
+    if all(int(counts.get(t, '0')) >= 1 for t in wanted):
+        ready = True
+        break
+node.destroy_node()
+rclpy.try_shutdown()
+if not ready:
+    missing = [t for t in wanted if int(counts.get(t, '0')) < 1]
+    dead = [p for p in pids if not running(p)]
+    why = f'process {dead[0]} exited' if dead else f'{timeout_s} s passed'
+    sys.exit(f'run_graph: {why} before error_logger had recorded {", ".join(missing)} '
+             f'(its counts: {counts or "not reported"})')
+PY
+}
+
+FAILED=0
+BAGS=()
+for line in "${RUN_LINES[@]}"; do
+  read -r RUN END_TIME_S N_STEPS <<< "$line"
+  LOGS="$OUT/logs/$RUN"
+  PARAMS="$OUT/params/$RUN.yaml"
+  BAG="$OUT/bags/$RUN"
+  mkdir -p "$LOGS" "$OUT/params" "$OUT/bags"
+  exe_cmd experiment
+  "${CMD[@]}" "$SCENARIO_PATH" --emit-ros-params "$RUN" "$PARAMS"
+  TIMEOUT_S="${RUN_GRAPH_TIMEOUT_S:-$("$PYTHON" -c \
+    "import sys; print(int(float(sys.argv[1]) + 30 + 20 * float(sys.argv[2])))" \
+    "$STARTUP_TIMEOUT_S" "$END_TIME_S")}"
+  echo "[run_graph] run $RUN: $N_STEPS steps, $END_TIME_S s of sim time (timeout $TIMEOUT_S s);" \
+       "ROS_DOMAIN_ID=$ROS_DOMAIN_ID; logs $LOGS"
+  START_S=$SECONDS
+  PID=()
+  COMMON=(--ros-args --params-file "$PARAMS")
+  start_node error_logger "$LOGS/error_logger.log" "${COMMON[@]}" -p use_sim_time:=true \
+    -p "bag_path:=$BAG" -p diagnostics_period_s:=0.1
+  start_node trajectory "$LOGS/trajectory.log" "${COMMON[@]}" -p use_sim_time:=true \
+    -p "run_name:=$RUN"
+  start_node robot_sim "$LOGS/robot_sim.log" "${COMMON[@]}" -p use_sim_time:=false \
+    -p "startup_timeout_s:=$STARTUP_TIMEOUT_S"
+  RUN_FAILED=0
+  CONTROLLER_S=$SECONDS
+  if wait_for_recorder; then
+    CONTROLLER_S=$SECONDS
+    start_node controller "$LOGS/controller.log" "${COMMON[@]}" -p use_sim_time:=true
+  else
+    RUN_FAILED=1
+  fi
+
+  # robot_sim ends the run; the controller may die on the way (robot_sim then times out into
+  # its safe state and finishes the run); the logger and trajectory must keep running.
+  DEADLINE=$(( SECONDS + TIMEOUT_S ))
+  while [ "$RUN_FAILED" = 0 ] && alive "${PID[robot_sim]}"; do
+    for node in error_logger trajectory; do
+      if ! alive "${PID[$node]}"; then
+        echo "run_graph: $node exited during run $RUN (see $LOGS/$node.log)" >&2
+        RUN_FAILED=1
+      fi
+    done
+    if [ "$SECONDS" -ge "$DEADLINE" ]; then
+      echo "run_graph: run $RUN did not finish within $TIMEOUT_S s: stopping it" >&2
+      RUN_FAILED=1
+    fi
+    [ "$RUN_FAILED" = 1 ] || sleep "$POLL_S"
+  done
+
+  RUN_END_S=$SECONDS
+  # robot_sim first (still running only after a failure); then the logger closes the bag while
+  # trajectory and controller shut down
+  CODE=()
+  stop_nodes robot_sim
+  if [ -n "${PID[controller]:-}" ]; then
+    stop_nodes error_logger trajectory controller
+  else
+    stop_nodes error_logger trajectory
+  fi
+  for node in robot_sim error_logger trajectory controller; do
+    [ -n "${CODE[$node]:-}" ] || continue
+    if [ "${CODE[$node]}" != 0 ]; then
+      echo "run_graph: $node of run $RUN exited with status ${CODE[$node]}" \
+           "(see $LOGS/$node.log)" >&2
+      RUN_FAILED=1
+    fi
+  done
+  summary="$(grep -E 'run (complete|FAILED)|interrupted:' "$LOGS/robot_sim.log" | tail -n 1 \
+             | sed 's/^.*\]: //' || true)"
+  echo "[run_graph] run $RUN: ${summary:-no summary from robot_sim}"
+  echo "[run_graph] run $RUN: wall time $(( SECONDS - START_S )) s (start-up until the" \
+       "controller starts $(( CONTROLLER_S - START_S )) s, until robot_sim exits" \
+       "$(( RUN_END_S - START_S )) s)"
+  if [ "$RUN_FAILED" = 1 ]; then
+    FAILED=1
+    echo "[run_graph] run $RUN FAILED" >&2
+  fi
+  if [ -f "$BAG/metadata.yaml" ]; then
+    BAGS+=("$BAG")
+  fi
+done
+
+if [ "${#BAGS[@]}" -eq 0 ]; then
+  echo "run_graph: no bag was written" >&2
+  exit 1
+fi
+exe_cmd analyze
+"${CMD[@]}" "${BAGS[@]}" --out "$OUT" || FAILED=1
+exit "$FAILED"

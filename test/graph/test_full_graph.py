@@ -1,0 +1,249 @@
+"""
+Multi-process: scripts/run_graph.sh runs the real executables; the bags give the offline numbers.
+
+The package is built with colcon into a private install space (so the executables are exactly
+the checkout's code, whatever another build left in .colcon/install), the environment is set up
+as scripts/run_experiment.sh does (``source install/setup.bash``), and scripts/run_graph.sh of
+the checkout is called on a small scenario written into tmp_path. The offline reference is the
+installed ``experiment`` executable on the same scenario: the same code, in one process.
+
+Every process the script starts is in its own process group; the script kills them by process
+group on exit. The one process this file kills itself (the controller, for the safe-state test)
+is found through the pid file the script writes, never by name.
+"""
+
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from sr4c_contour.analysis.bag_reader import read_bag, read_bag_mcap
+from sr4c_contour.analysis.bag_records import record_from_bag
+from sr4c_contour.core.metrics import RunRecord
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import arrays_from_joint_state
+from sr4c_contour.ros.topics import JOINT_NAMES
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+SCRIPT = REPO / 'scripts' / 'run_graph.sh'
+BUILD_TIMEOUT_S = 120.0
+GRAPH_TIMEOUT_S = 240.0   # two runs: start-up of four interpreters each, on a loaded machine
+KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
+# The graph and the offline loop run the same code on the same float64 inputs (CDR carries
+# the 8 bytes unchanged, stamps map to the same t_k), so the series agree bit for bit; 1 pm
+# only allows for a library that sums in another order. It is not to be loosened.
+TOLERANCE_M = 1e-12
+SERIES = ('x_desired_m', 'x_actual_m', 'u_desired', 'contour_error_commanded_m',
+          'contour_error_exact_m', 'contour_estimate_m', 'eps_local_m')
+
+COMMON = """
+defaults:
+  path: {a_mm: 5.0}           # 0.4 s for the 100 mm lemniscate is beyond the arm
+  robot: {armature_kg_m2: [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]}
+  time_law: {type: linear, duration_s: %(duration)s, settle_s: %(settle)s}
+"""
+SCENARIO = 'name: graph_small' + COMMON % {'duration': 0.4, 'settle': 0.1} + """
+runs:
+  - name: graph_ideal
+    plant: {preset: ideal}
+  - name: graph_realistic
+    plant: {preset: realistic}
+"""
+# long enough that the controller dies mid-run and the brake has >= 20 time constants after
+# robot_sim's 1 s (wall) command timeout
+KILL_SCENARIO = 'name: graph_kill' + COMMON % {'duration': 0.8, 'settle': 0.8} + """
+runs:
+  - name: graph_kill
+    plant: {preset: ideal}
+"""
+
+
+@pytest.fixture(scope='module')
+def install(tmp_path_factory) -> pathlib.Path:
+    """Build the checkout with colcon into a private install space; return its setup.bash."""
+    base = tmp_path_factory.mktemp('colcon')
+    command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
+               '--base-paths', str(REPO), '--build-base', str(base / 'build'),
+               '--install-base', str(base / 'install'),
+               '--event-handlers', 'console_cohesion-', 'summary-']
+    done = subprocess.run(command, cwd=base, capture_output=True, text=True,
+                          timeout=BUILD_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stdout + done.stderr
+    setup = base / 'install' / 'setup.bash'
+    assert setup.is_file()
+    return setup
+
+
+def graph_env(ros_subprocess_env) -> dict:
+    """Return the environment of the script: session domain, the venv's python on PATH."""
+    env = ros_subprocess_env([])  # nothing from the checkout: the install space provides it
+    env['PATH'] = os.pathsep.join([str(pathlib.Path(sys.executable).parent), env['PATH']])
+    env.pop('AMENT_PREFIX_PATH', None)
+    return env
+
+
+def sourced(setup: pathlib.Path, *command: str) -> list[str]:
+    """Return a command run in bash after sourcing the install space (as run_experiment.sh)."""
+    return ['bash', '-c', 'source "$1" && exec "${@:2}"', 'bash', str(setup), *command]
+
+
+def start(command: list[str], env: dict, log: pathlib.Path) -> subprocess.Popen:
+    """Start a command in its own process group, output to a file."""
+    with open(log, 'wb') as stream:
+        return subprocess.Popen(command, env=env, stdout=stream, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+def finish(process: subprocess.Popen, timeout_s: float, log: pathlib.Path) -> str:
+    """Wait for a process (SIGTERM, then SIGKILL its group on timeout); return its output."""
+    try:
+        process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGTERM)  # the script's trap stops its nodes
+        try:
+            process.wait(timeout=20.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+        pytest.fail(f'{process.args} did not finish within {timeout_s} s:\n'
+                    + log.read_text(errors='replace'))
+    return log.read_text(errors='replace')
+
+
+def node_logs(out: pathlib.Path, run: str) -> str:
+    """Return every node log of a run, for assertion messages."""
+    return '\n'.join(f'--- {p.name}\n' + p.read_text(errors='replace')[-3000:]
+                     for p in sorted((out / 'logs' / run).glob('*.log')))
+
+
+def test_graph_reproduces_the_offline_experiment(install, tmp_path, ros_subprocess_env):
+    """Two runs (ideal, realistic) through the graph: exit 0, valid bags, offline numbers."""
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(SCENARIO)
+    env = graph_env(ros_subprocess_env)
+    out, offline = tmp_path / 'graph', tmp_path / 'offline'
+    started = time.monotonic()
+    log = tmp_path / 'run_graph.log'
+    process = start(sourced(install, str(SCRIPT), str(scenario), '--out', str(out)), env, log)
+    # the offline reference with the same installed code, while the graph runs
+    reference = subprocess.run(
+        sourced(install, str(install.parent / 'sr4c_contour' / 'lib' / 'sr4c_contour' /
+                             'experiment'), str(scenario), '--out', str(offline), '--quiet'),
+        env=env, capture_output=True, text=True, timeout=GRAPH_TIMEOUT_S)
+    output = finish(process, GRAPH_TIMEOUT_S, log)
+    wall_s = time.monotonic() - started
+    assert reference.returncode == 0, reference.stdout + reference.stderr
+    assert process.returncode == 0, output + node_logs(out, 'graph_ideal') + \
+        node_logs(out, 'graph_realistic')
+    assert 'Contour error (commanded path)' in output  # analyze printed its tables
+
+    diagnostics = json.loads((out / 'graph_diagnostics.json').read_text())
+    factors = {}
+    for run in ('graph_ideal', 'graph_realistic'):
+        bag = out / 'bags' / run
+        counts = []
+        for reader in (read_bag, read_bag_mcap):
+            data = reader(bag)
+            counts.append({t: len(m) for t, m in data.items()})
+            truth = [arrays_from_joint_state(m, JOINT_NAMES) for _, m in
+                     data['/sim/true_joint_states']]
+            assert truth[-1].stamp_ns == 500_000_000, reader.__name__  # the last step, 0.5 s
+        assert counts[0] == counts[1]
+
+        graph = RunRecord.from_npz(out / f'{run}.npz')
+        reference_record = RunRecord.from_npz(offline / f'{run}.npz')
+        np.testing.assert_array_equal(graph.t_s, reference_record.t_s)
+        for name in SERIES:
+            diff = np.max(np.abs(getattr(graph, name) - getattr(reference_record, name)))
+            assert diff <= TOLERANCE_M, f'{run}: {name} differs by {diff}'
+        tracking = np.max(np.abs(graph.tracking_error_m - reference_record.tracking_error_m))
+        assert tracking <= TOLERANCE_M, f'{run}: tracking error differs by {tracking}'
+        assert np.max(np.abs(graph.tau_nm - reference_record.tau_nm)) <= 1e-9  # N m
+        assert np.max(reference_record.contour_error_commanded_m) > 1e-6  # not trivially 0
+
+        [(name, status)] = diagnostics[run].items()
+        values = status['values']
+        assert values['state'] == 'done' and values['steps'] == '501', values
+        assert values['command_timeouts'] == '0' and values['rejected_commands'] == '0'
+        factors[run] = float(values['real_time_factor'])
+    tables = (out / 'tables.txt').read_text()
+    assert tables == (offline / 'tables.txt').read_text()
+    print(f'\n[graph] {wall_s:.1f} s wall for two runs; lockstep real-time factors {factors}')
+
+
+def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(
+        install, tmp_path, ros_subprocess_env, ros_context, spin_until):
+    """SIGKILL the controller mid-run: robot_sim times out into the safe state, the arm stops."""
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(KILL_SCENARIO)
+    env = graph_env(ros_subprocess_env)
+    out = tmp_path / 'graph'
+    log = tmp_path / 'run_graph.log'
+    pid_file = out / 'logs' / 'graph_kill' / 'controller.pid'
+    probe = rclpy.create_node('kill_probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    now = [0]
+    probe.create_subscription(Clock, topics.CLOCK,
+                              lambda m: now.__setitem__(0, m.clock.sec * 10**9 + m.clock.nanosec),
+                              qos.STATE_QOS)
+    process = start(sourced(install, str(SCRIPT), str(scenario), '--out', str(out)), env, log)
+    try:
+        reached = spin_until(executor, lambda: process.poll() is not None or (
+            pid_file.is_file() and now[0] >= KILL_AT_SIM_S * 1e9), GRAPH_TIMEOUT_S)
+        assert reached and process.poll() is None, log.read_text() + node_logs(out, 'graph_kill')
+        controller_pid = int(pid_file.read_text())
+        os.killpg(controller_pid, signal.SIGKILL)  # the controller's own process group
+        killed_at_ns = now[0]
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+    output = finish(process, GRAPH_TIMEOUT_S, log)
+    logs = node_logs(out, 'graph_kill')
+    assert process.returncode == 1, output + logs  # a node failed: the controller
+    assert 'controller of run graph_kill exited with status 137' in output, output
+    sim_log = (out / 'logs' / 'graph_kill' / 'robot_sim.log').read_text()
+    assert 'entering the SAFE STATE' in sim_log and 'run complete: 1601/1601 steps' in sim_log, \
+        sim_log
+
+    bag = out / 'bags' / 'graph_kill'
+    for reader in (read_bag, read_bag_mcap):
+        data = reader(bag)
+        truth = [arrays_from_joint_state(m, JOINT_NAMES, require=('position', 'velocity'))
+                 for _, m in data['/sim/true_joint_states']]
+        stamps = np.array([a.stamp_ns for a in truth])
+        assert stamps[-1] == 1_600_000_000, reader.__name__  # robot_sim finished the run
+        v = np.array([a.v for a in truth])
+        q = np.array([a.q for a in truth])
+        last = stamps >= 1_500_000_000  # the last 0.1 s of sim time
+        # brake time constant 0.05 s: >= 20 of them since the safe state began, so the
+        # velocity is below e^-20 of its start value (< 1 rad/s) up to the integrator's noise
+        assert np.max(np.abs(v[last])) < 1e-6, np.max(np.abs(v[last]))
+        assert np.max(np.abs(q[last] - q[-1])) < 1e-7
+        moving = stamps <= killed_at_ns
+        assert np.max(np.abs(v[moving])) > 1e-3  # it did move before
+
+    record, info = record_from_bag(bag)
+    assert info.truncated and info.last_step < 1600
+    assert info.missing_steps['/joint_effort_command'], info.notes
+    # robot_sim steps the safe state at full speed, a burst that can outrun the keep-last
+    # STATE_QOS writer history (qos.py), so the logger may lose truth samples there: allowed
+    # only after the kill and only as many as DDS reported lost to the logger
+    [logger] = [s for n, s in info.diagnostics.items() if n.endswith(': recorder')]
+    lost_truth = info.missing_steps['/sim/true_joint_states']
+    assert len(lost_truth) <= int(logger['values']['messages_lost']), (lost_truth, logger)
+    assert all(k > info.last_step for k in lost_truth), lost_truth
+    assert 'truncated' in '\n'.join(info.notes)
+    [(name, status)] = info.graph_diagnostics.items()
+    values = status['values']
+    assert values['command_timeouts'] == '1', values
+    assert int(values['safe_state_steps']) > 1600 - info.last_step - 2, values
+    assert 'TRUNCATED' in output  # analyze said so
