@@ -201,8 +201,8 @@ class RobotSim(Node):
         self._force_wall_clock()
         self.config = declare_run_parameters(self, RUN_KEYS)
         self.parameters = self._declare_node_parameters()
-        self.setup = build_setup(self.config)
         self._check_brake(self.parameters.brake_time_constant_s)
+        self.setup = build_setup(self.config)
 
         self.plant = make_plant(self.config, self.setup.q0)
         self._brake_model = RobotModel(armature_kg_m2=self.config['robot.armature_kg_m2'])

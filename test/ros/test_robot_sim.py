@@ -382,6 +382,17 @@ def test_invalid_configuration_is_refused_at_construction(ros_context, overrides
     assert isinstance(info.value, ValueError)
 
 
+def test_use_sim_time_is_switched_off(ros_context):
+    """robot_sim publishes /clock: a use_sim_time: true from a shared file is overridden."""
+    sim = RobotSim(context=ros_context,
+                   parameter_overrides=short_run(use_sim_time=True))
+    try:
+        assert sim.get_parameter('use_sim_time').value is False
+        assert not sim.get_clock().ros_time_is_active
+    finally:
+        sim.destroy_node()
+
+
 # ----------------------------------------------------------------------------- real time
 
 
