@@ -326,6 +326,28 @@ def task_reference(sample: SetpointSample, curve: ParametricCurve, rotation: np.
                          path_derivatives=d[1:4], plane_normal=plane_normal)
 
 
+def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
+                            rotation: np.ndarray, plane_normal: np.ndarray | None
+                            ) -> TaskReference:
+    """
+    Do what :func:`task_reference` does for a setpoint this process made itself.
+
+    Same values bit for bit; only the checks of shapes and of the rotation and normal (already
+    passed at the first step) are left out (``TaskReference._trusted``).
+
+    :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+    :param curve: the commanded path.
+    :param rotation: desired tool orientation, accepted by :class:`TaskReference` before.
+    :param plane_normal: path plane normal (accepted before), or None.
+    :return: the reference.
+    """
+    d = curve.derivatives(sample.u, 3)
+    return TaskReference._trusted(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
+                                  velocity_m_s=sample.velocity_m_s,
+                                  acceleration_m_s2=sample.acceleration_m_s2, rotation=rotation,
+                                  path_derivatives=d[1:4], plane_normal=plane_normal)
+
+
 # ----------------------------------------------------------------------------- controller
 
 
@@ -409,6 +431,24 @@ class ControllerStack:
         """
         v_estimate = self.estimator.update(q_measured)
         reference = task_reference(sample, self.curve, self.rotation, self.plane_normal)
+        return self.controller.compute(q_measured, v_estimate, reference,
+                                       self.config.control_period_s)
+
+    def _step_trusted(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+        """
+        Do :meth:`step` for a setpoint this process made itself, after one :meth:`step`.
+
+        The in-process loop's shortcut (:func:`_trusted_task_reference`): the same output bit
+        for bit, without re-checking the run's rotation and normal and the setpoint's shapes
+        every step. The node, whose setpoints arrive in messages, uses :meth:`step`.
+
+        :param q_measured: measured joint positions (6,), rad.
+        :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+        :return: the controller output.
+        """
+        v_estimate = self.estimator.update(q_measured)
+        reference = _trusted_task_reference(sample, self.curve, self.rotation,
+                                            self.plane_normal)
         return self.controller.compute(q_measured, v_estimate, reference,
                                        self.config.control_period_s)
 
@@ -527,7 +567,8 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
         if k:
             q_measured = plant.measure()
         sample = generator.sample(t[k])
-        output = stack.step(q_measured, sample)
+        # The first step checks everything (rotation, normal); later ones only what changes.
+        output = stack._step_trusted(q_measured, sample) if k else stack.step(q_measured, sample)
         x = evaluator.tcp_position(plant.q)
         x_desired[k], x_actual[k], u_desired[k] = sample.position_m, x, sample.u
         commanded[k], exact[k] = evaluator.errors(x)

@@ -236,6 +236,60 @@ class TaskReference:
                                            f'{normal.tolist()}')
             object.__setattr__(self, 'plane_normal', normal)
 
+    @classmethod
+    def _trusted(cls, *, t_s: float, path_u: float, position_m: np.ndarray,
+                 velocity_m_s: np.ndarray, acceleration_m_s2: np.ndarray, rotation: np.ndarray,
+                 path_derivatives: np.ndarray,
+                 plane_normal: Optional[np.ndarray] = None) -> 'TaskReference':
+        """
+        Build a reference from values its caller computed itself, with a cheaper check.
+
+        Private to the in-process closed loop
+        (:func:`sr4c_contour.core.closed_loop.run_closed_loop`): its setpoints come from the
+        package's own curve and time law, so the shapes are right by construction, and the
+        rotation and plane normal are the run's, checked by the public constructor at the
+        first step. Only finiteness is checked, by one sum (finite only if every term is);
+        when that fails the public constructor runs and raises its usual error. Everything
+        else (read-only copies, zero angular terms) is as with the public constructor; it
+        saves ~14 us per step. Anything received from outside goes through the public one.
+
+        :param t_s: as for the public constructor.
+        :param path_u: as for the public constructor.
+        :param position_m: (3,) float array.
+        :param velocity_m_s: (3,) float array.
+        :param acceleration_m_s2: (3,) float array.
+        :param rotation: (3, 3) rotation matrix already accepted once.
+        :param path_derivatives: (3, 3) float array.
+        :param plane_normal: (3,) non-zero float array already accepted once, or None.
+        :return: the reference.
+        :raises ControllerInputError: as the public constructor, on a non-finite value.
+        """
+        arrays = [position_m, velocity_m_s, acceleration_m_s2, rotation, path_derivatives]
+        if plane_normal is not None:
+            arrays.append(plane_normal)
+        total = float(t_s) + float(path_u)
+        for array in arrays:
+            total += sum(array.ravel().tolist())
+        if not math.isfinite(total):
+            return cls(t_s=t_s, path_u=path_u, position_m=position_m, velocity_m_s=velocity_m_s,
+                       acceleration_m_s2=acceleration_m_s2, rotation=rotation,
+                       path_derivatives=path_derivatives, plane_normal=plane_normal)
+        reference = object.__new__(cls)
+        set_field = object.__setattr__
+        set_field(reference, 't_s', float(t_s))
+        set_field(reference, 'path_u', float(path_u))
+        for name, value in (('position_m', position_m), ('velocity_m_s', velocity_m_s),
+                            ('acceleration_m_s2', acceleration_m_s2), ('rotation', rotation),
+                            ('path_derivatives', path_derivatives),
+                            ('plane_normal', plane_normal)):
+            if value is not None:
+                value = np.array(value, dtype=float)
+                value.setflags(write=False)
+            set_field(reference, name, value)
+        set_field(reference, 'angular_velocity_rad_s', _ZERO3)
+        set_field(reference, 'angular_acceleration_rad_s2', _ZERO3)
+        return reference
+
 
 @dataclass(frozen=True, eq=False)
 class ControlOutput:
