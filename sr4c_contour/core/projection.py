@@ -62,7 +62,7 @@ class FootPoint:
     converged_by: str
 
 
-@dataclass
+@dataclass(slots=True)
 class _Iterate:
     """Newton state on the unwrapped parameter s."""
 
@@ -77,19 +77,22 @@ class _Iterate:
 class _Problem:
     """One projection problem: the curve, the point, the parameter geometry."""
 
-    def __init__(self, curve: ParametricCurve, point: np.ndarray) -> None:
+    def __init__(self, curve: ParametricCurve, point: np.ndarray,
+                 domain: 'tuple[float, float, bool] | None' = None) -> None:
         """
         Cache the curve's domain and the point.
 
         :param curve: the curve.
         :param point: (3,) point in metres.
+        :param domain: (u_start, u_end, is_closed) of the curve if the caller has them (a
+            tracker reads them once); default: read from the curve.
         """
         self.curve = curve
         self.point = point
-        self.u_start = float(curve.u_start)
-        self.u_end = float(curve.u_end)
+        if domain is None:
+            domain = _domain(curve)
+        self.u_start, self.u_end, self.closed = domain
         self.period = self.u_end - self.u_start
-        self.closed = bool(curve.is_closed)
         self.point_xyz = point.tolist()
         self.scale_m = math.hypot(*self.point_xyz)
 
@@ -146,6 +149,16 @@ class _Problem:
         """
         slack = 8.0 * _EPS * (self.scale_m + r_norm)
         return math.sqrt(g_new) <= math.sqrt(g_old) + slack
+
+
+def _domain(curve: ParametricCurve) -> 'tuple[float, float, bool]':
+    """
+    Return what a projection needs of a curve's parameter domain.
+
+    :param curve: the curve.
+    :return: (u_start, u_end, is_closed).
+    """
+    return float(curve.u_start), float(curve.u_end), bool(curve.is_closed)
 
 
 def _newton(problem: _Problem, s0: float, lo: float, hi: float, tol_u: float,
@@ -336,26 +349,63 @@ def project_point(curve: ParametricCurve, point_m, u_guess: 'float | None' = Non
         window without a guess, a non-positive window, tolerance or sample count, or a negative
         iteration count.
     """
-    point = np.asarray(point_m, dtype=float)
-    if point.shape != (3,) or not np.isfinite(point).all():
-        raise ProjectionError(f'point_m must be 3 finite coordinates, got {point_m!r}')
-    if u_guess is not None and not math.isfinite(u_guess):
-        raise ProjectionError(f'u_guess must be finite, got {u_guess!r}')
+    point = _checked_point(point_m)
+    _check_guess(u_guess)
     if search_window is not None:
         if u_guess is None:
             raise ProjectionError('search_window needs a u_guess to centre the window on')
         if not (math.isfinite(search_window) and search_window > 0.0):
             raise ProjectionError(f'search_window must be finite and > 0, got {search_window!r}')
+    _check_iteration_options(tolerance, max_iterations)
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
+                                or samples < 3):
+        raise ProjectionError(f'samples must be an integer >= 3, got {samples!r}')
+    return _project(_Problem(curve, point), u_guess, search_window, tolerance, max_iterations,
+                    samples)
+
+
+def _checked_point(point_m) -> np.ndarray:
+    """
+    Return the point as a float array, or raise.
+
+    :param point_m: 3 coordinates in metres.
+    :return: (3,) float array.
+    :raises ProjectionError: if it is not 3 finite numbers.
+    """
+    point = np.asarray(point_m, dtype=float)
+    if point.shape != (3,) or not all(map(math.isfinite, point.tolist())):
+        raise ProjectionError(f'point_m must be 3 finite coordinates, got {point_m!r}')
+    return point
+
+
+def _check_guess(u_guess: 'float | None') -> None:
+    """Raise ProjectionError for a non-finite guess."""
+    if u_guess is not None and not math.isfinite(u_guess):
+        raise ProjectionError(f'u_guess must be finite, got {u_guess!r}')
+
+
+def _check_iteration_options(tolerance: float, max_iterations: int) -> None:
+    """Raise ProjectionError for a non-positive tolerance or a bad iteration count."""
     if not (math.isfinite(tolerance) and tolerance > 0.0):
         raise ProjectionError(f'tolerance must be finite and > 0, got {tolerance!r}')
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) \
             or max_iterations < 0:
         raise ProjectionError(f'max_iterations must be an integer >= 0, got {max_iterations!r}')
-    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int)
-                                or samples < 3):
-        raise ProjectionError(f'samples must be an integer >= 3, got {samples!r}')
 
-    problem = _Problem(curve, point)
+
+def _project(problem: _Problem, u_guess: 'float | None', search_window: 'float | None',
+             tolerance: float, max_iterations: int, samples: 'int | None') -> FootPoint:
+    """
+    Do :func:`project_point` on arguments that were checked.
+
+    :param problem: the curve and the point.
+    :param u_guess: start parameter, or None for a global search.
+    :param search_window: half-width of the search window, or None.
+    :param tolerance: relative Newton tolerance.
+    :param max_iterations: Newton iterations before the fallback.
+    :param samples: samples of the fallback / global search, or None for the default.
+    :return: the foot point.
+    """
     tol_u = tolerance * problem.period
     start, lo, hi, full = _window(problem, u_guess, search_window)
     if samples is None:
@@ -455,6 +505,10 @@ class FootPointTracker:
             raise ProjectionError(
                 f'max_window_shifts must be an integer >= 0, got {max_window_shifts!r}')
         self._curve = curve
+        self._domain = _domain(curve)
+        # tolerance and max_iterations are checked where project_point would check them, at
+        # the first update, and then known to be valid.
+        self._options_checked = False
         self._window = float(window)
         self._reseed_distance_m = float(reseed_distance_m)
         self._max_window_shifts = max_window_shifts
@@ -503,16 +557,23 @@ class FootPointTracker:
         :return: the foot point (also stored as the next warm start).
         :raises ProjectionError: on a bad point or hint.
         """
+        u_start, u_end, closed = self._domain
         if u_hint is not None:
             centre = u_hint
         else:
             centre = self._u + self._du if self._predict else self._u
-            if not self._curve.is_closed:
-                centre = min(max(centre, float(self._curve.u_start)), float(self._curve.u_end))
+            if not closed:
+                centre = min(max(centre, u_start), u_end)
+        # The checks project_point makes, once per update instead of once per window.
+        problem = _Problem(self._curve, _checked_point(point_m), self._domain)
+        _check_guess(centre)
+        if not self._options_checked:
+            _check_iteration_options(self._tolerance, self._max_iterations)
+            self._options_checked = True
         iterations = 0
         for _ in range(self._max_window_shifts + 1):
-            foot = project_point(self._curve, point_m, centre, search_window=self._window,
-                                 tolerance=self._tolerance, max_iterations=self._max_iterations)
+            foot = _project(problem, centre, self._window, self._tolerance,
+                            self._max_iterations, None)
             iterations += foot.iterations
             if foot.converged_by != 'window_edge':
                 break
@@ -527,8 +588,8 @@ class FootPointTracker:
             foot = FootPoint(foot.u, foot.point_m, foot.distance_m, iterations,
                              foot.converged_by)
         du = foot.u - self._u
-        if self._curve.is_closed:
-            period = float(self._curve.u_end) - float(self._curve.u_start)
+        if closed:
+            period = u_end - u_start
             du -= period * round(du / period)
         # A jump (re-seed, or a hint far away) is no velocity to extrapolate.
         self._du = du if abs(du) <= self._window and foot.converged_by != 'reseed' else 0.0
