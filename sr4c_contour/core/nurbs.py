@@ -15,6 +15,12 @@ from the same scipy splines, computed once at construction). Its cost does not g
 number of control points. ``BSpline.__call__`` is not used there because its span search is
 linear from the first span: on a scalar u that costs O(n) (measured 4 us at 316 and 23 us at
 31600 control points near u = 1, scipy 1.17).
+
+The scalar path runs on Python floats (numpy costs ~1 us per call on arrays this small), with
+the cubic, the paper's degree, written out as Horner polynomials (~3 us for a point and two
+derivatives). It remembers its last result: a control step asks for the same u three times
+(time law, setpoint, reference geometry), and every row of the result is computed the same
+whatever the order asked for, so a repeat returns a copy of the same numbers.
 """
 
 from bisect import bisect_right
@@ -174,6 +180,10 @@ class NurbsCurve:
             self._taylor[spans, j] = derivatives[j](mid[spans]) / math.factorial(j)
         self._falling = [[float(math.perm(j, k)) for j in range(p + 1)]
                          for k in range(MAX_DERIVATIVE_ORDER + 1)]
+        # One row of (p + 1) * 4 coefficients per span, for the written-out cubic.
+        self._taylor_rows = self._taylor.reshape(n, -1)
+        # (u, max_order, result) of the last scalar evaluation; replaced whole, never mutated.
+        self._memo: 'tuple[float, int, np.ndarray] | None' = None
 
         clamped = (np.all(knot_array[:p + 1] == knot_array[0])
                    and np.all(knot_array[n:] == knot_array[-1]))
@@ -322,6 +332,45 @@ class NurbsCurve:
         result = _quotient_rule(homogeneous[..., :3], homogeneous[..., 3:], max_order)
         return result.reshape((max_order + 1,) + u.shape + (3,))
 
+    def _span(self, u: float) -> 'tuple[int, float]':
+        """
+        Find the knot span of a parameter and its offset from the span midpoint.
+
+        :param u: finite parameter (clipped to the domain here).
+        :return: (span index, u - midpoint).
+        """
+        u = min(max(u, self._u_start), self._u_end)
+        span = min(bisect_right(self._knot_list, u) - 1, self._last_span)
+        return span, u - self._mid[span]
+
+    def _homogeneous_rows(self, u: float, max_order: int) -> 'list[list[float]]':
+        """
+        Evaluate the homogeneous curve (w P, w) and its derivatives from one span only.
+
+        :param u: finite parameter.
+        :param max_order: highest derivative order.
+        :return: max_order + 1 rows of 4 floats.
+        """
+        p = self._degree
+        span, dx = self._span(u)
+        taylor = self._taylor[span].tolist()
+        rows = []
+        for k in range(max_order + 1):
+            x = y = z = w = 0.0
+            if k <= p:
+                falling = self._falling[k]
+                power = 1.0
+                for j in range(k, p + 1):
+                    f = falling[j] * power
+                    coefficient = taylor[j]
+                    x += f * coefficient[0]
+                    y += f * coefficient[1]
+                    z += f * coefficient[2]
+                    w += f * coefficient[3]
+                    power *= dx
+            rows.append([x, y, z, w])
+        return rows
+
     def _scalar_homogeneous(self, u: float, max_order: int) -> np.ndarray:
         """
         Evaluate the homogeneous curve (w P, w) and its derivatives from one span only.
@@ -330,34 +379,35 @@ class NurbsCurve:
         :param max_order: highest derivative order.
         :return: array of shape (max_order + 1, 4).
         """
-        p = self._degree
-        u = min(max(u, self._u_start), self._u_end)
-        span = min(bisect_right(self._knot_list, u) - 1, self._last_span)
-        dx = u - self._mid[span]
-        powers = [1.0] * (p + 1)
-        for j in range(1, p + 1):
-            powers[j] = powers[j - 1] * dx
-        rows = []
-        for k in range(max_order + 1):
-            if k > p:
-                rows.append([0.0] * (p + 1))
-                continue
-            falling = self._falling[k]
-            rows.append([0.0] * k + [falling[j] * powers[j - k] for j in range(k, p + 1)])
-        return np.array(rows) @ self._taylor[span]
+        return np.array(self._homogeneous_rows(u, max_order))
 
     def _scalar_derivatives(self, u: float, max_order: int) -> np.ndarray:
         """
         Evaluate one parameter from its knot span only (cost independent of n).
 
-        Plain Python floats for the tiny quotient rule: numpy costs ~1 us per call on (3, 4)
-        arrays, which would dominate.
+        :param u: finite parameter.
+        :param max_order: highest derivative order.
+        :return: array of shape (max_order + 1, 3) (a new array).
+        """
+        memo = self._memo
+        if memo is not None and memo[0] == u and memo[1] >= max_order:
+            return memo[2][:max_order + 1].copy()
+        if self._degree == 3:
+            result = self._cubic_derivatives(u, max_order)
+        else:
+            result = self._general_derivatives(u, max_order)
+        self._memo = (u, max_order, result)
+        return result.copy()
+
+    def _general_derivatives(self, u: float, max_order: int) -> np.ndarray:
+        """
+        Evaluate one parameter for any degree: homogeneous rows, then the quotient rule.
 
         :param u: finite parameter.
         :param max_order: highest derivative order.
         :return: array of shape (max_order + 1, 3).
         """
-        a = self._scalar_homogeneous(u, max_order).tolist()
+        a = self._homogeneous_rows(u, max_order)
         inv_w = 1.0 / a[0][3]
         c = []
         for k in range(max_order + 1):
@@ -371,6 +421,49 @@ class NurbsCurve:
                 z -= f * ck[2]
             c.append((x * inv_w, y * inv_w, z * inv_w))
         return np.array(c)
+
+    def _cubic_derivatives(self, u: float, max_order: int) -> np.ndarray:
+        """
+        Evaluate one parameter of a cubic: Horner polynomials and the quotient rule, unrolled.
+
+        With t_j = A^(j)(mid) / j! and d = u - mid: A = t0 + d (t1 + d (t2 + d t3)),
+        A^(1) = t1 + d (2 t2 + 3 d t3), A^(2) = 2 t2 + 6 d t3, A^(3) = 6 t3, for each of the
+        four homogeneous coordinates; then C^(k) = (A^(k) - sum_i binom(k, i) w^(i) C^(k-i)) / w.
+
+        :param u: finite parameter.
+        :param max_order: highest derivative order (0..3).
+        :return: array of shape (max_order + 1, 3).
+        """
+        span, d = self._span(u)
+        (a0, b0, c0, w0, a1, b1, c1, w1,
+         a2, b2, c2, w2, a3, b3, c3, w3) = self._taylor_rows[span].tolist()
+        inv_w = 1.0 / (w0 + d * (w1 + d * (w2 + d * w3)))
+        x0 = (a0 + d * (a1 + d * (a2 + d * a3))) * inv_w
+        y0 = (b0 + d * (b1 + d * (b2 + d * b3))) * inv_w
+        z0 = (c0 + d * (c1 + d * (c2 + d * c3))) * inv_w
+        if max_order == 0:
+            return np.array(((x0, y0, z0),))
+        three_d = 3.0 * d
+        dw1 = w1 + d * (2.0 * w2 + three_d * w3)
+        x1 = (a1 + d * (2.0 * a2 + three_d * a3) - dw1 * x0) * inv_w
+        y1 = (b1 + d * (2.0 * b2 + three_d * b3) - dw1 * y0) * inv_w
+        z1 = (c1 + d * (2.0 * c2 + three_d * c3) - dw1 * z0) * inv_w
+        if max_order == 1:
+            return np.array(((x0, y0, z0), (x1, y1, z1)))
+        six_d = 6.0 * d
+        dw2 = 2.0 * w2 + six_d * w3
+        f1 = 2.0 * dw1
+        x2 = (2.0 * a2 + six_d * a3 - f1 * x1 - dw2 * x0) * inv_w
+        y2 = (2.0 * b2 + six_d * b3 - f1 * y1 - dw2 * y0) * inv_w
+        z2 = (2.0 * c2 + six_d * c3 - f1 * z1 - dw2 * z0) * inv_w
+        if max_order == 2:
+            return np.array(((x0, y0, z0), (x1, y1, z1), (x2, y2, z2)))
+        dw3 = 6.0 * w3
+        f1, f2 = 3.0 * dw1, 3.0 * dw2
+        x3 = (6.0 * a3 - f1 * x2 - f2 * x1 - dw3 * x0) * inv_w
+        y3 = (6.0 * b3 - f1 * y2 - f2 * y1 - dw3 * y0) * inv_w
+        z3 = (6.0 * c3 - f1 * z2 - f2 * z1 - dw3 * z0) * inv_w
+        return np.array(((x0, y0, z0), (x1, y1, z1), (x2, y2, z2), (x3, y3, z3)))
 
 
 def _derivative_spline(spline: BSpline) -> BSpline:
