@@ -316,6 +316,53 @@ def _next_regions(v: np.ndarray, impulse: np.ndarray, impulse_limit: np.ndarray,
     return new
 
 
+# The active-set iteration on Python lists: the same element-wise operations as
+# _solve_regions and _next_regions (so the same numbers), without ~20 numpy calls on 6 values
+# per substep. The numpy versions remain for the fallback's polish.
+
+def _solve_regions_list(system: np.ndarray, rhs: list, impulse_limit: list, smoothing: float,
+                        regions: list, coulomb: list) -> tuple[np.ndarray, list]:
+    """Do _solve_regions with the vectors as lists; return (v, friction impulse as a list)."""
+    shifted = [b - p * r for b, p, r in zip(rhs, impulse_limit, regions)]
+    inner = [i for i, (c, r) in enumerate(zip(coulomb, regions)) if c and r == 0]
+    impulse = [p * r for p, r in zip(impulse_limit, regions)]
+    if not inner:
+        return _spd_solve(system, np.array(shifted)), impulse
+    if smoothing > 0.0:
+        v, impulse = _solve_regions(system, np.array(rhs), np.array(impulse_limit), smoothing,
+                                    np.array(regions), np.array(coulomb))
+        return v, impulse.tolist()
+    # Stuck joints: v_i = 0 as an identity row and column, the rest solves the reduced system.
+    # (Basic slices per stuck joint: the same matrix as boolean indexing, at a third the cost.)
+    matrix = system.copy()
+    for i in inner:
+        matrix[i] = 0.0
+        matrix[:, i] = 0.0
+        shifted[i] = 0.0
+    for i in inner:
+        matrix[i, i] = 1.0
+    v = _spd_solve(matrix, np.array(shifted))
+    stuck = (np.array([rhs[i] for i in inner]) - system[inner] @ v).tolist()
+    for i, value in zip(inner, stuck):
+        impulse[i] = value
+    return v, impulse
+
+
+def _next_regions_list(v: list, impulse: list, impulse_limit: list, smoothing: float,
+                       regions: list, coulomb: list) -> list:
+    """Do _next_regions with the vectors as lists."""
+    new = list(regions)
+    ramp_end = smoothing * (1.0 - 1e-9) - 1e-15
+    for i, region in enumerate(regions):
+        if region == 0:
+            if coulomb[i] and abs(impulse[i]) > impulse_limit[i] * (1.0 + 1e-9):
+                new[i] = 1 if impulse[i] > 0.0 else -1
+        elif region * v[i] < ramp_end:
+            # A sliding joint whose velocity falls short of the ramp (or reverses) re-enters it.
+            new[i] = 0
+    return new
+
+
 def _coordinate_descent(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.ndarray,
                         smoothing: float, v: np.ndarray, sweeps: int) -> np.ndarray:
     """Minimise the convex step objective one joint at a time (guaranteed to converge)."""
@@ -365,20 +412,24 @@ def solve_friction_step(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.n
     :param max_iterations: active-set iterations before the fallback.
     :return: (velocity, regions, converged by active sets without fallback).
     """
-    coulomb = impulse_limit > 0.0
-    if not coulomb.any():
+    limits = impulse_limit.tolist()
+    coulomb_list = [p > 0.0 for p in limits]
+    if not any(coulomb_list):
         return _spd_solve(system, rhs), np.zeros(rhs.size, dtype=int), True
-    regions = np.zeros(rhs.size, dtype=int) if regions is None else regions.copy()
-    regions[~coulomb] = 0
+    start = [0] * rhs.size if regions is None else regions.tolist()
+    region_list = [r if c else 0 for r, c in zip(start, coulomb_list)]
+    rhs_list = rhs.tolist()
     v = np.zeros(rhs.size)
     for _ in range(max_iterations):
-        v, impulse = _solve_regions(system, rhs, impulse_limit, smoothing_velocity_rad_s,
-                                    regions, coulomb)
-        new = _next_regions(v, impulse, impulse_limit, smoothing_velocity_rad_s, regions,
-                            coulomb)
-        if np.array_equal(new, regions):
-            return v, regions, True
-        regions = new
+        v, impulse = _solve_regions_list(system, rhs_list, limits, smoothing_velocity_rad_s,
+                                         region_list, coulomb_list)
+        new = _next_regions_list(v.tolist(), impulse, limits, smoothing_velocity_rad_s,
+                                 region_list, coulomb_list)
+        if new == region_list:
+            return v, np.array(region_list, dtype=int), True
+        region_list = new
+    coulomb = impulse_limit > 0.0
+    regions = np.array(region_list, dtype=int)
     v = _coordinate_descent(system, rhs, impulse_limit, smoothing_velocity_rad_s, v, 10000)
     ramp = max(smoothing_velocity_rad_s, 1e-12 * (1.0 + np.abs(v).max()))
     regions = np.where(coulomb & (np.abs(v) > ramp), np.sign(v), 0).astype(int)
@@ -476,6 +527,9 @@ class SimulatedPlant:
         self._hard_lower = model.lower_limits_rad - config.joint_limit_margin_rad
         self._hard_upper = model.upper_limits_rad + config.joint_limit_margin_rad
         self._max_speed = config.blowup_speed_factor * model.velocity_limits_rad_s
+        # The same bounds as (lower, upper) float pairs for the per-substep test.
+        self._q_bounds = tuple(zip(self._hard_lower.tolist(), self._hard_upper.tolist()))
+        self._speed_bounds = tuple(self._max_speed.tolist())
         q0 = _state_vector('q0', q0)
         v0 = np.zeros(6) if v0 is None else _state_vector('v0', v0)
         if not math.isfinite(t0):
@@ -613,8 +667,10 @@ class SimulatedPlant:
         q_next = pin.integrate(model, q, v_next * dt)
         t_next = self._t0 + (self._substeps + 1) * dt
         # One combined test per substep (NaN fails every comparison); diagnose only on failure.
-        if not ((q_next >= self._hard_lower).all() and (q_next <= self._hard_upper).all()
-                and (np.abs(v_next) <= self._max_speed).all()):
+        # On floats: seven numpy calls on 6 values cost ~4 us, this ~1.5 us.
+        inside = all(low <= x <= high for x, (low, high) in zip(q_next.tolist(), self._q_bounds))
+        if not (inside and all(abs(x) <= bound
+                               for x, bound in zip(v_next.tolist(), self._speed_bounds))):
             self._check_state(q_next, v_next, t_next, PlantError)
         self._q, self._v = q_next, v_next
         self._substeps += 1
