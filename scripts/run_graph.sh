@@ -16,6 +16,9 @@
 # robot_sim re-publishes step 0 while it waits for the first command, trajectory answers each of
 # those ticks, and the controller is started once the logger's diagnostics show it has
 # recorded /clock, sim/true_joint_states, setpoint, path_definition and experiment_config.
+# Whether the logger has matched the controller cannot be seen from outside the nodes; a run
+# whose bag lacks steps although every node exited 0 is repeated (up to MAX_ATTEMPTS times;
+# lockstep runs are deterministic, so the numbers are the same).
 #
 # Executables: `ros2 run sr4c_contour <exe>` when the ros2 command exists; otherwise
 # <prefix>/lib/sr4c_contour/<exe> of the sourced workspace (AMENT_PREFIX_PATH), of the install
@@ -35,6 +38,7 @@ STOP_TIMEOUT_S=15      # error_logger drains for up to 2 s, then writes the MCAP
 GATE_TIMEOUT_S=30      # discovery usually takes 50 ms, sometimes 2-3 s (TOOLCHAIN.md)
 STARTUP_TIMEOUT_S=60.0 # robot_sim: wall time to wait for the first command
 POLL_S=0.1
+MAX_ATTEMPTS=3       # a run whose bag missed steps at the start is repeated (see below)
 
 usage() {
   sed -n '2,4p' "$0" | sed 's/^# \{0,1\}//'
@@ -132,9 +136,10 @@ fi
 
 # ------------------------------------------------------------------------------ the runs
 
-# name, last step time and number of steps of every selected run; checks every run (keys,
+# name, last step time, number of steps, control rate and timeout of every selected run; checks
+# every run (keys,
 # path feasibility) before the first one starts, as the offline experiment does.
-if ! PLAN="$("$PYTHON" - "$SCENARIO" "$RUNS" <<'PY'
+if ! PLAN="$("$PYTHON" - "$SCENARIO" "$RUNS" "$STARTUP_TIMEOUT_S" <<'PY'
 import sys
 from sr4c_contour.analysis.experiment_cli import default_scenario_path
 from sr4c_contour.core.closed_loop import build_setup
@@ -150,8 +155,12 @@ try:
 except (ValueError, OSError) as error:
     sys.exit(f'run_graph: {error}')
 print(scenario_path)
+startup_s = float(sys.argv[3])
 for run, setup in zip(selected, setups):
-    print(run.name, f'{setup.end_time_s:.9g}', setup.n_steps)
+    # lockstep at a real-time factor >= 0.05, plus start-up and shutdown
+    timeout_s = int(startup_s + 30 + 20 * setup.end_time_s)
+    print(run.name, f'{setup.end_time_s:.9g}', setup.n_steps, run['rates.control_hz'],
+          timeout_s)
 PY
 )"; then
   exit 2
@@ -159,7 +168,7 @@ fi
 SCENARIO_PATH="$(head -n 1 <<< "$PLAN")"
 mapfile -t RUN_LINES < <(tail -n +2 <<< "$PLAN")
 for line in "${RUN_LINES[@]}"; do
-  read -r name _ _ <<< "$line"
+  read -r name _ <<< "$line"
   if [ -e "$OUT/bags/$name" ]; then
     die "bag directory '$OUT/bags/$name' exists already: choose another --out or remove it"
   fi
@@ -169,7 +178,8 @@ done
 
 declare -A PID=()      # node -> pid of the current run
 declare -A CODE=()     # node -> exit status of the current run
-declare -a STARTED=()  # every process group this script started (pgid = pid, see start_node)
+declare -a STARTED=()  # every process group this script started (pgid = pid: see start_node)
+GATE_PID=""            # the helper waiting for the recorder (in this script's process group)
 
 alive() {  # is the process running (not exited, not a zombie)?
   local stat
@@ -182,8 +192,10 @@ start_node() {  # start_node NODE LOG ARGS...: own session and process group, pi
   shift 2
   exe_cmd "$node"
   # Without job control a background job is not a process-group leader, so setsid does not
-  # fork: the pid is the node's and its process group id (checked below).
-  setsid "${CMD[@]}" "$@" >"$log" 2>&1 </dev/null &
+  # fork: the pid is the node's and its process group id. Bash starts background jobs with
+  # SIGINT ignored, which would survive exec; env restores the default, so a node that is still
+  # starting up when it is stopped ends at once instead of ignoring SIGINT.
+  setsid env --default-signal=INT "${CMD[@]}" "$@" >"$log" 2>&1 </dev/null &
   local pid=$!
   PID[$node]=$pid
   STARTED+=("$pid")
@@ -215,35 +227,48 @@ stop_nodes() {  # stop_nodes NODE...: SIGINT to each, bounded wait, SIGKILL; set
 }
 
 # shellcheck disable=SC2317  # (trap handlers)
-cleanup() {  # kill whatever this script started that still runs (by process group)
-  local pid
+cleanup() {  # stop whatever this script started that still runs (by process group)
+  local pid waited=0 running=1
+  if [ -n "$GATE_PID" ] && alive "$GATE_PID"; then kill -TERM "$GATE_PID" 2>/dev/null || true; fi
   for pid in "${STARTED[@]}"; do
     if alive "$pid"; then signal_group INT "$pid"; fi
   done
-  sleep 0.5
+  while [ "$running" = 1 ] && [ "$waited" -lt $(( STOP_TIMEOUT_S * 10 )) ]; do
+    running=0
+    for pid in "${STARTED[@]}"; do
+      if alive "$pid"; then running=1; fi
+    done
+    if [ "$running" = 1 ]; then sleep "$POLL_S"; waited=$(( waited + 1 )); fi
+  done
   for pid in "${STARTED[@]}"; do
-    if alive "$pid"; then signal_group KILL "$pid"; fi
+    if alive "$pid"; then
+      echo "run_graph: pid $pid did not exit after SIGINT: SIGKILL to its process group" >&2
+      signal_group KILL "$pid"
+    fi
   done
 }
 # shellcheck disable=SC2317
 on_signal() {
-  echo "run_graph: interrupted, stopping the nodes" >&2
+  echo "run_graph: $1 received, stopping the nodes" >&2
   trap - EXIT
   cleanup
-  exit 130
+  exit "$2"
 }
 trap cleanup EXIT
-trap on_signal INT TERM
+trap 'on_signal SIGINT 130' INT
+trap 'on_signal SIGTERM 143' TERM
 
 wait_for_recorder() {  # wait until error_logger has recorded the start-up topics
-  "$PYTHON" - "$GATE_TIMEOUT_S" "${PID[error_logger]}" "${PID[trajectory]}" \
-      "${PID[robot_sim]}" <<'PY'
+  # in the background, so that a signal to this script is handled at once (wait returns)
+  env --default-signal=INT "$PYTHON" - "$GATE_TIMEOUT_S" \
+      "${PID[error_logger]}" "${PID[trajectory]}" "${PID[robot_sim]}" <<'PY' &
 import os
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
+import rclpy.signals
 from sr4c_contour.ros import qos, topics
 
 timeout_s, pids = float(sys.argv[1]), [int(p) for p in sys.argv[2:]]
@@ -266,7 +291,7 @@ def running(pid):
         return False
 
 
-rclpy.init()
+rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
 node = rclpy.create_node('run_graph_gate')
 node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
                          qos.DIAGNOSTICS_QOS)
@@ -286,44 +311,56 @@ if not ready:
     sys.exit(f'run_graph: {why} before error_logger had recorded {", ".join(missing)} '
              f'(its counts: {counts or "not reported"})')
 PY
+  GATE_PID=$!
+  wait "$GATE_PID"
 }
 
-FAILED=0
-BAGS=()
-for line in "${RUN_LINES[@]}"; do
-  read -r RUN END_TIME_S N_STEPS <<< "$line"
-  LOGS="$OUT/logs/$RUN"
-  PARAMS="$OUT/params/$RUN.yaml"
-  BAG="$OUT/bags/$RUN"
-  mkdir -p "$LOGS" "$OUT/params" "$OUT/bags"
-  exe_cmd experiment
-  "${CMD[@]}" "$SCENARIO_PATH" --emit-ros-params "$RUN" "$PARAMS"
-  TIMEOUT_S="${RUN_GRAPH_TIMEOUT_S:-$("$PYTHON" -c \
-    "import sys; print(int(float(sys.argv[1]) + 30 + 20 * float(sys.argv[2])))" \
-    "$STARTUP_TIMEOUT_S" "$END_TIME_S")}"
-  echo "[run_graph] run $RUN: $N_STEPS steps, $END_TIME_S s of sim time (timeout $TIMEOUT_S s);" \
-       "ROS_DOMAIN_ID=$ROS_DOMAIN_ID; logs $LOGS"
+recording_complete() {  # recording_complete BAG N_STEPS CONTROL_HZ: every step on every topic?
+  "$PYTHON" - "$@" <<'PY'
+import sys
+
+from sr4c_contour.analysis.bag_reader import read_bag, stamp_ns
+from sr4c_contour.analysis.bag_records import STEP_TOPICS
+from sr4c_contour.core.closed_loop import step_index
+
+bag, n_steps, control_hz = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+names = ['/' + topic for topic in STEP_TOPICS]
+data = read_bag(bag, names)
+missing = {}
+for name in names:
+    steps = {step_index(stamp_ns(msg), control_hz) for _, msg in data.get(name, [])}
+    absent = sorted(set(range(n_steps)) - steps)
+    if absent:
+        missing[name] = absent
+for name, absent in missing.items():
+    print(f'run_graph: the bag lacks {len(absent)} of {n_steps} steps of {name} (steps '
+          f'{absent[0]}..{absent[-1]})', file=sys.stderr)
+sys.exit(1 if missing else 0)
+PY
+}
+
+run_once() {  # one attempt of run RUN; sets RUN_FAILED
   START_S=$SECONDS
   PID=()
-  COMMON=(--ros-args --params-file "$PARAMS")
-  start_node error_logger "$LOGS/error_logger.log" "${COMMON[@]}" -p use_sim_time:=true \
+  local common=(--ros-args --params-file "$PARAMS")
+  start_node error_logger "$LOGS/error_logger.log" "${common[@]}" -p use_sim_time:=true \
     -p "bag_path:=$BAG" -p diagnostics_period_s:=0.1
-  start_node trajectory "$LOGS/trajectory.log" "${COMMON[@]}" -p use_sim_time:=true \
+  start_node trajectory "$LOGS/trajectory.log" "${common[@]}" -p use_sim_time:=true \
     -p "run_name:=$RUN"
-  start_node robot_sim "$LOGS/robot_sim.log" "${COMMON[@]}" -p use_sim_time:=false \
+  start_node robot_sim "$LOGS/robot_sim.log" "${common[@]}" -p use_sim_time:=false \
     -p "startup_timeout_s:=$STARTUP_TIMEOUT_S"
   RUN_FAILED=0
   CONTROLLER_S=$SECONDS
   if wait_for_recorder; then
     CONTROLLER_S=$SECONDS
-    start_node controller "$LOGS/controller.log" "${COMMON[@]}" -p use_sim_time:=true
+    start_node controller "$LOGS/controller.log" "${common[@]}" -p use_sim_time:=true
   else
     RUN_FAILED=1
   fi
 
   # robot_sim ends the run; the controller may die on the way (robot_sim then times out into
   # its safe state and finishes the run); the logger and trajectory must keep running.
-  DEADLINE=$(( SECONDS + TIMEOUT_S ))
+  local deadline=$(( SECONDS + TIMEOUT_S )) node
   while [ "$RUN_FAILED" = 0 ] && alive "${PID[robot_sim]}"; do
     for node in error_logger trajectory; do
       if ! alive "${PID[$node]}"; then
@@ -331,7 +368,7 @@ for line in "${RUN_LINES[@]}"; do
         RUN_FAILED=1
       fi
     done
-    if [ "$SECONDS" -ge "$DEADLINE" ]; then
+    if [ "$SECONDS" -ge "$deadline" ]; then
       echo "run_graph: run $RUN did not finish within $TIMEOUT_S s: stopping it" >&2
       RUN_FAILED=1
     fi
@@ -356,12 +393,50 @@ for line in "${RUN_LINES[@]}"; do
       RUN_FAILED=1
     fi
   done
+  local summary
   summary="$(grep -E 'run (complete|FAILED)|interrupted:' "$LOGS/robot_sim.log" | tail -n 1 \
              | sed 's/^.*\]: //' || true)"
   echo "[run_graph] run $RUN: ${summary:-no summary from robot_sim}"
   echo "[run_graph] run $RUN: wall time $(( SECONDS - START_S )) s (start-up until the" \
        "controller starts $(( CONTROLLER_S - START_S )) s, until robot_sim exits" \
        "$(( RUN_END_S - START_S )) s)"
+}
+
+FAILED=0
+BAGS=()
+for line in "${RUN_LINES[@]}"; do
+  read -r RUN END_TIME_S N_STEPS CONTROL_HZ TIMEOUT_S <<< "$line"
+  TIMEOUT_S="${RUN_GRAPH_TIMEOUT_S:-$TIMEOUT_S}"
+  LOGS="$OUT/logs/$RUN"
+  PARAMS="$OUT/params/$RUN.yaml"
+  BAG="$OUT/bags/$RUN"
+  mkdir -p "$LOGS" "$OUT/params" "$OUT/bags"
+  exe_cmd experiment
+  "${CMD[@]}" "$SCENARIO_PATH" --emit-ros-params "$RUN" "$PARAMS"
+  echo "[run_graph] run $RUN: $N_STEPS steps, $END_TIME_S s of sim time (timeout $TIMEOUT_S s);" \
+       "ROS_DOMAIN_ID=$ROS_DOMAIN_ID; logs $LOGS"
+  for attempt in $(seq "$MAX_ATTEMPTS"); do
+    run_once
+    # The logger records only what arrives after its subscriptions matched a publisher; when
+    # DDS discovery between the logger and the controller (started last) is slow, the lockstep
+    # can start before it and the bag lacks the first steps. The lockstep is deterministic, so
+    # the run is repeated and gives the same numbers; the incomplete attempt is kept aside.
+    if [ "$RUN_FAILED" = 1 ] || [ ! -f "$BAG/metadata.yaml" ] || \
+        recording_complete "$BAG" "$N_STEPS" "$CONTROL_HZ"; then
+      break
+    fi
+    if [ "$attempt" = "$MAX_ATTEMPTS" ]; then
+      echo "run_graph: run $RUN: the bag is incomplete after $MAX_ATTEMPTS attempts" >&2
+      RUN_FAILED=1
+      break
+    fi
+    aside="$LOGS/attempt_$attempt"
+    mkdir -p "$aside"
+    mv "$LOGS"/*.log "$LOGS"/*.pid "$aside"/
+    mv "$BAG" "$aside/bag"
+    echo "[run_graph] run $RUN: the recorder missed steps (late DDS discovery); running it" \
+         "again (attempt $(( attempt + 1 )) of $MAX_ATTEMPTS; attempt $attempt kept in $aside)"
+  done
   if [ "$RUN_FAILED" = 1 ]; then
     FAILED=1
     echo "[run_graph] run $RUN FAILED" >&2

@@ -176,7 +176,9 @@ def test_graph_reproduces_the_offline_experiment(install, tmp_path, ros_subproce
         factors[run] = float(values['real_time_factor'])
     tables = (out / 'tables.txt').read_text()
     assert tables == (offline / 'tables.txt').read_text()
-    print(f'\n[graph] {wall_s:.1f} s wall for two runs; lockstep real-time factors {factors}')
+    retries = output.count('running it again')  # late discovery of the logger (run_graph.sh)
+    print(f'\n[graph] {wall_s:.1f} s wall for two runs ({retries} repeated); lockstep '
+          f'real-time factors {factors}')
 
 
 def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(
@@ -247,3 +249,23 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(
     assert values['command_timeouts'] == '1', values
     assert int(values['safe_state_steps']) > 1600 - info.last_step - 2, values
     assert 'TRUNCATED' in output  # analyze said so
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--runs', 'nosuch'], "has no run 'nosuch'"),
+    (['--bogus'], "unknown option '--bogus'"),
+    (['missing.yaml'], "scenario file 'missing.yaml' does not exist"),
+])
+def test_bad_arguments_exit_2_before_any_node_starts(install, tmp_path, ros_subprocess_env,
+                                                     args, message):
+    """Unknown runs, options and files are refused with exit code 2 and the reason."""
+    scenario = tmp_path / 'scenario.yaml'
+    scenario.write_text(SCENARIO)
+    first = [] if args[0].endswith('.yaml') else [str(scenario)]
+    done = subprocess.run(sourced(install, str(SCRIPT), *first, *args, '--out',
+                                  str(tmp_path / 'out')),
+                          env=graph_env(ros_subprocess_env), capture_output=True, text=True,
+                          timeout=60.0, cwd=tmp_path)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert message in done.stderr, done.stderr
+    assert not (tmp_path / 'out' / 'logs').exists()  # no node was started

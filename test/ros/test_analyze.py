@@ -247,15 +247,18 @@ def test_bag_of_the_offline_run_reproduces_its_record(offline, graph, ros_contex
     out = tmp_path / 'analysis'
     assert cli.main([str(g.bag), '--out', str(out)]) == 0
     offline_out = tmp_path / 'offline'
-    write_results([record], offline_out, {record.label: sample_curve(setup.commanded_path)},
-                  sample_curve(setup.exact_path), {})
+    _, files = write_results([record], offline_out,
+                             {record.label: sample_curve(setup.commanded_path)},
+                             sample_curve(setup.exact_path), {})
     assert (out / 'tables.txt').read_text() == (offline_out / 'tables.txt').read_text()
-    for name in ('results.json', 'short_ideal.npz', 'graph_diagnostics.json',
-                 'tracking_error_short_ideal.png', 'path_nurbs.png',
-                 'contour_error_comparison.png'):
-        assert (out / name).is_file(), name
+    assert files.figures  # the same figures, under the same names
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [p.name for p in offline_out.iterdir()] + ['graph_diagnostics.json'])
     results = json.loads((out / 'results.json').read_text())
     assert 'short_ideal' in json.dumps(results)
+    # a directory of bags stands for the bags in it (here: just 'bag')
+    assert cli.main([str(tmp_path), '--out', str(tmp_path / 'again')]) == 0
+    assert (tmp_path / 'again' / 'tables.txt').read_text() == (out / 'tables.txt').read_text()
 
 
 def test_truncated_bag_is_analysed_up_to_its_last_complete_step(offline, graph, ros_context):
