@@ -599,7 +599,8 @@ class SimulatedPlant:
         if self.config.noise_std_rad > 0.0:
             q = q + self._rng.normal(0.0, self.config.noise_std_rad, 6)
         if self._step > 0.0:
-            q = np.round(q / self._step) * self._step
+            # np.rint is what np.round does for 0 decimals, without its Python wrapper.
+            q = np.rint(q / self._step) * self._step
         return q.copy()
 
     def substeps_for(self, duration_s: float) -> int:
