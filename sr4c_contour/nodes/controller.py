@@ -30,9 +30,10 @@ can change at run time: the schema validates them and the controller rebuilds it
 refused change returns the reason and the old value stays. The effect is visible from the next
 command on. Counters go out on ``diagnostics`` about once a second (wall time).
 
-Cost. The step is the stack (~0.3 ms for the local-frame controller); the node adds the two
-input conversions (~35 us) and fills pre-built output messages (publishing serialises them at
-once, so reusing the objects is safe); nothing is logged per step.
+Cost (measured, 1 kHz lemniscate, local-frame controller, callbacks called directly without
+DDS): the stack step with its setpoint costs ~220 us, both callbacks together ~310 us: the node
+adds the two validating input conversions (~35 us) and three publishes into pre-built messages
+(publishing serialises at once, so reusing the objects is safe). Nothing is logged per step.
 """
 
 import math
