@@ -18,11 +18,14 @@ import pathlib
 import signal
 import subprocess
 import sys
+import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.analysis.bag_reader import read_bag, read_bag_mcap
@@ -37,6 +40,8 @@ SCRIPT = REPO / 'scripts' / 'run_graph.sh'
 BUILD_TIMEOUT_S = 120.0
 GRAPH_TIMEOUT_S = 240.0   # two runs: start-up of four interpreters each, on a loaded machine
 KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
+MIN_RECORDED_STEPS = 50   # ... once the bag has this many of its steps
+KILL_DOMAIN_OFFSET = 100  # the concurrent safe-state run: domain 105..195 (sessions: 5..95)
 # The graph and the offline loop run the same code on the same float64 inputs (CDR carries
 # the 8 bytes unchanged, stamps map to the same t_k), so the series agree bit for bit; 1 pm
 # only allows for a library that sums in another order. It is not to be loosened.
@@ -57,8 +62,8 @@ runs:
   - name: graph_realistic
     plant: {preset: realistic}
 """
-# long enough that the controller dies mid-run and the brake has >= 20 time constants after
-# robot_sim's 1 s (wall) command timeout
+# long enough that the controller dies mid-run (sim time does not advance during robot_sim's
+# 1 s wall command timeout) and the arm has a second of sim time to come to rest
 KILL_SCENARIO = 'name: graph_kill' + COMMON % {'duration': 0.8, 'settle': 0.8} + """
 runs:
   - name: graph_kill
@@ -124,8 +129,13 @@ def node_logs(out: pathlib.Path, run: str) -> str:
                      for p in sorted((out / 'logs' / run).glob('*.log')))
 
 
-def test_graph_reproduces_the_offline_experiment(install, tmp_path, ros_subprocess_env):
-    """Two runs (ideal, realistic) through the graph: exit 0, valid bags, offline numbers."""
+def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
+                                                 ros_subprocess_env):
+    """
+    Two runs (ideal, realistic) through the graph: exit 0, valid bags, offline numbers.
+
+    ``kill_run`` is only asked for so that the safe-state run goes on meanwhile.
+    """
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text(SCENARIO)
     env = graph_env(ros_subprocess_env)
@@ -181,36 +191,103 @@ def test_graph_reproduces_the_offline_experiment(install, tmp_path, ros_subproce
           f'real-time factors {factors}')
 
 
-def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(
-        install, tmp_path, ros_subprocess_env, ros_context, spin_until):
+class KillRun(threading.Thread):
+    """
+    The safe-state run in a thread of its own, concurrent with the two-run test.
+
+    It runs on a DDS domain of its own (the session's + KILL_DOMAIN_OFFSET) with a private
+    context: a probe follows /clock and the logger's counters and SIGKILLs the controller's
+    process group (pid from the script's pid file) mid-run. Results and any exception are kept
+    for the test, which joins the thread.
+    """
+
+    def __init__(self, install: pathlib.Path, tmp: pathlib.Path, domain_id: int) -> None:
+        """Prepare the scenario and the environment; start() runs it."""
+        super().__init__(name='kill_run', daemon=True)
+        self.install, self.tmp, self.domain_id = install, tmp, domain_id
+        self.scenario = tmp / 'scenario.yaml'
+        self.scenario.write_text(KILL_SCENARIO)
+        self.out, self.log = tmp / 'graph', tmp / 'run_graph.log'
+        self.pid_file = self.out / 'logs' / 'graph_kill' / 'controller.pid'
+        self.error: BaseException | None = None
+        self.output = ''
+        self.returncode = None
+        self.killed_at_ns = None
+
+    def run(self) -> None:
+        """Start the script, kill the controller mid-run, wait for the script."""
+        try:
+            self._run()
+        except BaseException as error:  # re-raised in the test
+            self.error = error
+
+    def _run(self) -> None:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain_id),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+        env['PATH'] = os.pathsep.join([str(pathlib.Path(sys.executable).parent), env['PATH']])
+        env.pop('AMENT_PREFIX_PATH', None)
+        context = Context()
+        rclpy.init(context=context, domain_id=self.domain_id)
+        probe = rclpy.create_node('kill_probe', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(probe)
+        now, recorded = [0], {}
+
+        def on_clock(msg: Clock) -> None:
+            now[0] = msg.clock.sec * 10**9 + msg.clock.nanosec
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if status.name.endswith(': recorder'):
+                    recorded.update({kv.key: kv.value for kv in status.values})
+
+        probe.create_subscription(Clock, topics.CLOCK, on_clock, qos.STATE_QOS)
+        probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                  qos.DIAGNOSTICS_QOS)
+
+        def mid_run() -> bool:
+            # after KILL_AT_SIM_S, and once the logger records the controller's output (its
+            # discovery of the controller can lag: see run_graph.sh)
+            return (now[0] >= KILL_AT_SIM_S * 1e9 and self.pid_file.is_file()
+                    and int(recorded.get('/contour_error_local', '0')) >= MIN_RECORDED_STEPS)
+
+        process = start(sourced(self.install, str(SCRIPT), str(self.scenario), '--out',
+                                str(self.out)), env, self.log)
+        try:
+            deadline = time.monotonic() + GRAPH_TIMEOUT_S
+            while process.poll() is None and not mid_run() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.02)
+            if process.poll() is None and mid_run():
+                os.killpg(int(self.pid_file.read_text()), signal.SIGKILL)  # its own group
+                self.killed_at_ns = now[0]
+        finally:
+            executor.shutdown()
+            probe.destroy_node()
+            context.try_shutdown()
+            self.output = finish(process, GRAPH_TIMEOUT_S, self.log)
+            self.returncode = process.returncode
+
+
+@pytest.fixture(scope='module')
+def kill_run(install, tmp_path_factory, ros_domain_id) -> KillRun:
+    """Start the safe-state run in the background (the two-run test asks for it first)."""
+    run = KillRun(install, tmp_path_factory.mktemp('kill'), ros_domain_id + KILL_DOMAIN_OFFSET)
+    run.start()
+    yield run
+    run.join(timeout=2 * GRAPH_TIMEOUT_S)
+
+
+def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
     """SIGKILL the controller mid-run: robot_sim times out into the safe state, the arm stops."""
-    scenario = tmp_path / 'scenario.yaml'
-    scenario.write_text(KILL_SCENARIO)
-    env = graph_env(ros_subprocess_env)
-    out = tmp_path / 'graph'
-    log = tmp_path / 'run_graph.log'
-    pid_file = out / 'logs' / 'graph_kill' / 'controller.pid'
-    probe = rclpy.create_node('kill_probe', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(probe)
-    now = [0]
-    probe.create_subscription(Clock, topics.CLOCK,
-                              lambda m: now.__setitem__(0, m.clock.sec * 10**9 + m.clock.nanosec),
-                              qos.STATE_QOS)
-    process = start(sourced(install, str(SCRIPT), str(scenario), '--out', str(out)), env, log)
-    try:
-        reached = spin_until(executor, lambda: process.poll() is not None or (
-            pid_file.is_file() and now[0] >= KILL_AT_SIM_S * 1e9), GRAPH_TIMEOUT_S)
-        assert reached and process.poll() is None, log.read_text() + node_logs(out, 'graph_kill')
-        controller_pid = int(pid_file.read_text())
-        os.killpg(controller_pid, signal.SIGKILL)  # the controller's own process group
-        killed_at_ns = now[0]
-    finally:
-        executor.shutdown()
-        probe.destroy_node()
-    output = finish(process, GRAPH_TIMEOUT_S, log)
+    kill_run.join(timeout=2 * GRAPH_TIMEOUT_S)
+    assert not kill_run.is_alive()
+    if kill_run.error is not None:
+        raise kill_run.error
+    out, output, killed_at_ns = kill_run.out, kill_run.output, kill_run.killed_at_ns
+    assert killed_at_ns is not None, output + node_logs(out, 'graph_kill')
+    assert killed_at_ns < 0.6e9, f'killed late, at {killed_at_ns} ns of 1.6 s'
     logs = node_logs(out, 'graph_kill')
-    assert process.returncode == 1, output + logs  # a node failed: the controller
+    assert kill_run.returncode == 1, output + logs  # a node failed: the controller
     assert 'controller of run graph_kill exited with status 137' in output, output
     sim_log = (out / 'logs' / 'graph_kill' / 'robot_sim.log').read_text()
     assert 'entering the SAFE STATE' in sim_log and 'run complete: 1601/1601 steps' in sim_log, \
@@ -226,9 +303,10 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(
         v = np.array([a.v for a in truth])
         q = np.array([a.q for a in truth])
         last = stamps >= 1_500_000_000  # the last 0.1 s of sim time
-        # brake time constant 0.05 s: >= 20 of them since the safe state began, so the
-        # velocity is below e^-20 of its start value (< 1 rad/s) up to the integrator's noise
-        assert np.max(np.abs(v[last])) < 1e-6, np.max(np.abs(v[last]))
+        # brake_time_constant_s 0.05 s per joint; with the coupling the slowest mode decays by
+        # e in ~0.08 s (measured on these bags). The safe state began before 0.6 s, >= 11 such
+        # times before this window, at |v| < 0.2 rad/s: |v| < 0.2 e^-11 = 3.3e-6 rad/s
+        assert np.max(np.abs(v[last])) < 5e-6, np.max(np.abs(v[last]))
         assert np.max(np.abs(q[last] - q[-1])) < 1e-7
         moving = stamps <= killed_at_ns
         assert np.max(np.abs(v[moving])) > 1e-3  # it did move before
