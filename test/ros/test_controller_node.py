@@ -120,6 +120,17 @@ class Probe:
         """Publish a path definition (latched)."""
         self.definition_pub.publish(String(data=path_definition_yaml(definition)))
 
+    def give_path(self, controller: ControllerNode, definition) -> None:
+        """
+        Publish a path definition and wait until the controller has taken it.
+
+        Topics are not ordered with each other, so a joint state published right after the
+        path could overtake it (and be skipped, as it must be); robot_sim covers this by
+        re-publishing step 0, the probe by waiting.
+        """
+        self.send_path(definition)
+        self.spin(lambda: controller.has_path, 'path definition not taken')
+
     def clock(self, ns: int) -> None:
         """Publish /clock."""
         self.clock_pub.publish(clock_msg(ns))
@@ -195,7 +206,7 @@ def test_lockstep_commands_equal_offline_stack(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     plant = make_plant(config, setup.q0)
     t = np.arange(setup.n_steps) * config.control_period_s
     q = plant.measure()
@@ -226,6 +237,7 @@ def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     make_node(TrajectoryNode, **SHORT_RUN)
     controller = make_node(ControllerNode)
     probe.wait_matched(setpoint_publisher=False)
+    probe.spin(lambda: controller.has_path, 'no path definition from the trajectory node')
     plant = make_plant(config, setup.q0)
     for k in range(setup.n_steps):
         q = plant.measure()
@@ -253,8 +265,7 @@ def test_no_command_before_path_setpoint_and_state(make_node, probe, offline):
     probe.state(0, setup.q0)
     probe.spin(lambda: controller.counters['skipped_no_path'] == 1, 'state before path')
     assert controller.stack is None
-    probe.send_path(path_definition(config))
-    probe.spin(lambda: controller.has_path, 'path definition not taken')
+    probe.give_path(controller, path_definition(config))
     # Step 1: the state alone creates the stack but is not answered without its setpoint.
     probe.state(PERIOD_NS, setup.q0)
     probe.spin(lambda: controller.stack is not None, 'stack not created')
@@ -273,7 +284,7 @@ def test_stale_joint_state_is_not_answered(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode, stale_state_s=0.05)
     probe.wait_matched()
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     now = 1_000_000_000
     probe.clock(now)
     probe.spin(lambda: controller.get_clock().now().nanoseconds == now, 'clock not followed')
@@ -294,7 +305,7 @@ def test_malformed_inputs_are_rejected(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     sample = generator.sample(0.0)
     nan_q = setup.q0.tolist()
     nan_q[3] = math.nan
@@ -323,7 +334,7 @@ def test_invalid_or_changed_path_definition_is_rejected(make_node, probe, offlin
     probe.wait_matched()
     probe.definition_pub.publish(String(data='type: [unclosed'))
     probe.spin(lambda: controller.counters['rejected_path_definitions'] == 1, 'bad YAML')
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     probe.step(0, setup.q0, generator.sample(0.0))
     other = path_definition(make_run_config('other', {'path.a_mm': 90.0}))
     probe.send_path(other)
@@ -338,7 +349,7 @@ def test_duplicate_stamp_answered_from_cache(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     stack = offline_stack(config, setup, setup.q0)
     t = np.arange(3) * config.control_period_s
     first = probe.step(0, setup.q0, generator.sample(t[0]))
@@ -365,7 +376,7 @@ def test_gain_change_at_run_time(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     changed = offline_stack(config, setup, setup.q0)
     unchanged = offline_stack(config, setup, setup.q0)
     t = np.arange(10) * config.control_period_s
@@ -409,7 +420,7 @@ def test_diagnostics_report_counters(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode, diagnostics_period_s=0.05)
     probe.wait_matched()
-    probe.send_path(path_definition(config))
+    probe.give_path(controller, path_definition(config))
     probe.state_pub.publish(bad_state(0, q=[math.nan] * 6))
     probe.step(0, setup.q0, generator.sample(0.0))
 
