@@ -31,7 +31,7 @@ refused change returns the reason and the old value stays. The effect is visible
 command on. Counters go out on ``diagnostics`` about once a second (wall time).
 
 Cost (measured, 1 kHz lemniscate, local-frame controller, callbacks called directly without
-DDS): the stack step with its setpoint costs ~220 us, both callbacks together ~310 us: the node
+DDS): the stack step with its setpoint costs ~150 us, both callbacks together ~200 us: the node
 adds the two validating input conversions (~35 us) and three publishes into pre-built messages
 (publishing serialises at once, so reusing the objects is safe). Nothing is logged per step.
 """
