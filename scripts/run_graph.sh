@@ -16,9 +16,10 @@
 # robot_sim re-publishes step 0 while it waits for the first command, trajectory answers each of
 # those ticks, and the controller is started once the logger's diagnostics show it has
 # recorded /clock, sim/true_joint_states, setpoint, path_definition and experiment_config.
-# Whether the logger has matched the controller cannot be seen from outside the nodes; a run
-# whose bag lacks steps although every node exited 0 is repeated (up to MAX_ATTEMPTS times;
-# lockstep runs are deterministic, so the numbers are the same).
+# The controller itself (min_error_subscribers:=1) holds its first command back until the
+# logger has matched its publishers. As a last safety net, a run whose bag lacks steps although
+# every node exited 0 is repeated (up to MAX_ATTEMPTS times; lockstep runs are deterministic,
+# so the numbers are the same).
 #
 # Executables: `ros2 run sr4c_contour <exe>` when the ros2 command exists; otherwise
 # <prefix>/lib/sr4c_contour/<exe> of the sourced workspace (AMENT_PREFIX_PATH), of the install
@@ -353,7 +354,8 @@ run_once() {  # one attempt of run RUN; sets RUN_FAILED
   CONTROLLER_S=$SECONDS
   if wait_for_recorder; then
     CONTROLLER_S=$SECONDS
-    start_node controller "$LOGS/controller.log" "${common[@]}" -p use_sim_time:=true
+    start_node controller "$LOGS/controller.log" "${common[@]}" -p use_sim_time:=true \
+      -p min_error_subscribers:=1
   else
     RUN_FAILED=1
   fi

@@ -44,9 +44,9 @@ def ros_parameters(config: RunConfig) -> dict:
     Return the ROS parameter file content that configures every node for one run.
 
     :param config: the run.
-    :return: ``{'/**': {'ros__parameters': {dotted keys: values}}}``.
+    :return: ``{'/**': {'ros__parameters': {dotted keys: values, 'run_name': name}}}``.
     """
-    return {'/**': {'ros__parameters': dict(config.values)}}
+    return {'/**': {'ros__parameters': {**config.values, 'run_name': config.name}}}
 
 
 def _progress_printer(label: str, stream):

@@ -43,7 +43,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 from rcl_interfaces.msg import (
-    FloatingPointRange, ParameterDescriptor, ParameterType, SetParametersResult)
+    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -78,6 +78,7 @@ COUNTERS = (
     'rejected_setpoints',       # MessageError
     'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
     'controller_errors',        # the stack raised, or returned a non-finite torque
+    'waiting_for_subscribers',  # first command held back until a recorder has matched
 )
 _BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
                  'rejected_path_definitions', 'controller_errors')
@@ -113,6 +114,16 @@ class ControllerNode(Node):
                 type=ParameterType.PARAMETER_DOUBLE, read_only=True,
                 description='period of the diagnostics message [s of wall (steady) time]',
                 floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
+        ).value
+        self._min_error_subscribers = self.declare_parameter(
+            'min_error_subscribers', 0, ParameterDescriptor(
+                type=ParameterType.PARAMETER_INTEGER, read_only=True,
+                description='hold the first command back until tracking_error and '
+                            'contour_error_local each have this many matched subscriptions '
+                            'and joint_effort_command one more (the simulator): set 1 when an '
+                            'error_logger records the run, so the bag has every step '
+                            '[count]',
+                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])
         ).value
         self._config = declare_run_parameters(self, CONTROLLER_KEYS)
         self._stale_state_s = stale_s
@@ -302,8 +313,25 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------- step
 
+    def _subscribers_missing(self) -> bool:
+        """Tell whether the first command must wait for a recorder to match (counted)."""
+        need = self._min_error_subscribers
+        if need == 0 or self._answered_ns >= 0:
+            return False
+        if (self._tracking_pub.get_subscription_count() >= need
+                and self._contour_pub.get_subscription_count() >= need
+                and self._command_pub.get_subscription_count() >= need + 1):
+            return False
+        self._counts['waiting_for_subscribers'] += 1
+        self._state = None  # the simulator re-publishes step 0 until it is answered
+        self.get_logger().info('first command held back until the recorder has matched',
+                               throttle_duration_sec=WARN_THROTTLE_S)
+        return True
+
     def _step(self) -> None:
         """Step the stack on the held joint state and setpoint (same stamp, not answered)."""
+        if self._subscribers_missing():
+            return
         ns, q, stamp = self._state
         setpoint = self._setpoint
         sample = SetpointSample(stamp_time_s(ns, self._control_hz), setpoint.u, setpoint.du,

@@ -435,3 +435,42 @@ def test_diagnostics_report_counters(make_node, probe, offline):
     assert values['controller_type'] == 'local_frame_ccc'
     assert probe.diagnostics[-1].status[0].level == b'\x01'  # WARN: a rejected input
     assert controller.counters['commands_sent'] == 1
+
+
+def test_first_command_waits_for_the_recorder(make_node, probe, offline, ros_context,
+                                              executor):
+    """
+    With min_error_subscribers = 2 the first command waits for a second recorder.
+
+    The probe is one subscriber of each output; the command also needs one more for the
+    simulator, so the recorder subscribes to it twice (each subscription is one match).
+    """
+    config, setup, generator = offline
+    controller = make_node(ControllerNode, min_error_subscribers=2)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    q = make_plant(config, setup.q0).measure()
+    sample = generator.sample(0.0)
+    for _ in range(3):  # robot_sim re-publishes step 0 until it is answered
+        probe.clock(0)
+        probe.setpoint(0, sample)
+        probe.state(0, q)
+        probe.spin(lambda: controller.counters['waiting_for_subscribers'] > 0, 'no wait')
+    executor.spin_once(timeout_sec=0.2)
+    assert probe.commands == []
+    recorder = rclpy.create_node('recorder', context=ros_context)
+    executor.add_node(recorder)
+    try:
+        subs = [recorder.create_subscription(cls, name, lambda _: None, profile)
+                for cls, name, profile in (
+                    (JointState, topics.JOINT_EFFORT_COMMAND, qos.COMMAND_QOS),
+                    (JointState, topics.JOINT_EFFORT_COMMAND, qos.COMMAND_QOS),
+                    (Vector3Stamped, topics.TRACKING_ERROR, qos.STATE_QOS),
+                    (Vector3Stamped, topics.CONTOUR_ERROR_LOCAL, qos.STATE_QOS))]
+        probe.spin(lambda: all(s.get_publisher_count() >= 1 for s in subs), 'no match')
+        msg = probe.step(0, q, sample)
+        expected = offline_stack(config, setup, q).step(q, sample)
+        assert effort(msg) == expected.tau_nm.tolist()  # nothing was stepped while waiting
+    finally:
+        executor.remove_node(recorder)
+        recorder.destroy_node()
