@@ -49,6 +49,19 @@ def ros_parameters(config: RunConfig) -> dict:
     return {'/**': {'ros__parameters': {**config.values, 'run_name': config.name}}}
 
 
+def ros_parameters_text(config: RunConfig) -> str:
+    """
+    Return the ROS parameter file of one run as YAML text, with a header naming its source.
+
+    :param config: the run.
+    :return: the file content.
+    """
+    header = (f'# ROS 2 parameters of run {config.name!r}, written by `experiment '
+              f'--emit-ros-params`.\n# Every node loads this file; descriptions, units and '
+              f'ranges of each key:\n# `experiment --list-keys` or `ros2 param describe`.\n')
+    return header + yaml.safe_dump(ros_parameters(config), sort_keys=False)
+
+
 def _progress_printer(label: str, stream):
     start = time.monotonic()
     interactive = stream.isatty()
@@ -99,8 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(scenario_path)
         if args.emit_ros_params:
             run_name, out_yaml = args.emit_ros_params
-            pathlib.Path(out_yaml).write_text(
-                yaml.safe_dump(ros_parameters(scenario.run(run_name)), sort_keys=False))
+            pathlib.Path(out_yaml).write_text(ros_parameters_text(scenario.run(run_name)))
             return 0
         runs = scenario.runs if not args.runs else tuple(
             scenario.run(name.strip()) for name in args.runs.split(','))

@@ -91,3 +91,10 @@ def test_shipped_scenarios_are_valid():
     assert files, 'no scenario files in config/'
     for path in files:
         assert load_scenario(path).runs
+
+
+def test_shipped_ros_parameter_file_is_in_sync_with_the_scenario():
+    """config/nurbs_realistic.params.yaml is what --emit-ros-params writes for that run."""
+    from sr4c_contour.analysis.experiment_cli import ros_parameters_text
+    run = load_scenario(CONFIG / 'paper_experiment.yaml').run('nurbs_realistic')
+    assert (CONFIG / 'nurbs_realistic.params.yaml').read_text() == ros_parameters_text(run)

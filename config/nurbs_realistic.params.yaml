@@ -1,0 +1,56 @@
+# ROS 2 parameters of run 'nurbs_realistic', written by `experiment --emit-ros-params`.
+# Every node loads this file; descriptions, units and ranges of each key:
+# `experiment --list-keys` or `ros2 param describe`.
+/**:
+  ros__parameters:
+    path.type: nurbs
+    path.file: ''
+    path.parametrisation: rational
+    path.n_points: 316
+    path.degree: 3
+    path.x_mm: 420.0
+    path.center_z_mm: 715.0
+    path.a_mm: 100.0
+    path.via_points: control_points
+    time_law.type: constant_feed
+    time_law.duration_s: 10.5
+    time_law.feed_mm_s: 50.0
+    time_law.accel_mm_s2: 500.0
+    time_law.jerk_mm_s3: 10000.0
+    time_law.settle_s: 0.1
+    tool.pitch_deg: 45.0
+    tool.ik_seed_rad:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.6
+    - 0.0
+    robot.armature_kg_m2:
+    - 0.01
+    - 0.01
+    - 0.006
+    - 0.0025
+    - 0.0025
+    - 0.0025
+    rates.control_hz: 1000
+    rates.plant_hz: 5000
+    controller.type: local_frame_ccc
+    controller.model_mass_scale: 1.0
+    controller.contour_bandwidth_hz: 20.0
+    controller.tangent_bandwidth_hz: 10.0
+    controller.damping_ratio: 1.0
+    controller.contour_integral_gain_per_s: 0.0
+    controller.orientation_bandwidth_hz: 10.0
+    controller.coupling_gain: 1.0
+    controller.joint_bandwidth_hz: 10.0
+    controller.velocity_filter_hz: 200.0
+    plant.preset: realistic
+    plant.friction: preset
+    plant.quantisation: preset
+    plant.noise: preset
+    plant.actuator_delay: preset
+    plant.torque_limits: preset
+    plant.seed: 1
+    metrics.settle_window_s: 0.0
+    run_name: nurbs_realistic
