@@ -9,6 +9,14 @@ The paper's law is u = t / T (:class:`LinearTimeLaw`); with clamped uniform knot
 speed of the NURBS is several times larger at the ends than in the middle, so that law has speed
 spikes at start and stop. :class:`ConstantFeedTimeLaw` moves at a constant feed along arc length
 instead, with jerk-limited start and stop ramps.
+
+A float t (Python or numpy, the control loop's case) is evaluated on Python floats: the numpy
+machinery costs ~1 us per operation on 0-d arrays, which made a scalar ``evaluate`` of the
+constant feed ~70 us. The float path does the same IEEE operations in the same order as the
+numpy path, so it gives the same numbers bit for bit as that path on a 0-d array (and the same
+types: numpy scalars and 0-d arrays); where numpy's result is not plain IEEE arithmetic (the
+power ``v ** 3`` of a 0-d array runs numpy's own power loop), the float path calls numpy.
+Arrays, including 0-d ones, and non-finite t take the numpy path.
 """
 
 from dataclasses import dataclass
@@ -92,6 +100,7 @@ class LinearTimeLaw:
                 raise TimeLawError(f'{name} must be finite, got {value!r}')
         self._u_start = float(u_start)
         self._u_end = float(u_end)
+        self._rate = (self._u_end - self._u_start) / self._duration_s
 
     @property
     def duration_s(self) -> float:
@@ -102,13 +111,23 @@ class LinearTimeLaw:
         """
         Evaluate u(t) and its first three time derivatives.
 
+        A finite float t takes the float path (see the module docstring): ~1 us instead of ~7.
+
         :param t: time(s) in seconds, clamped to [0, T] (derivatives zero outside).
         :return: the sample, arrays of shape np.shape(t).
         """
+        if isinstance(t, float) and math.isfinite(t):
+            duration = self._duration_s
+            # min(max()) is np.clip here, also for -0.0; the types are those of the numpy path.
+            fraction = min(max(t, 0.0), duration) / duration
+            return TimeLawSample(
+                np.float64(self._u_start + (self._u_end - self._u_start) * fraction),
+                np.array(self._rate if 0.0 <= t <= duration else 0.0), np.array(0.0),
+                np.array(0.0))
         t = np.asarray(t, dtype=float)
         inside = (t >= 0.0) & (t <= self._duration_s)
         fraction = np.clip(t, 0.0, self._duration_s) / self._duration_s
-        rate = (self._u_end - self._u_start) / self._duration_s
+        rate = self._rate
         zeros = np.zeros_like(t)
         return TimeLawSample(self._u_start + (self._u_end - self._u_start) * fraction,
                              np.where(inside, rate, 0.0), zeros, zeros.copy())
@@ -167,6 +186,14 @@ class ConstantFeedTimeLaw:
         self._peak_accel = self._jerk_max * self._t_jerk_s
         self._t_accel_s = max(0.0, self._ramp_s - 2.0 * self._t_jerk_s)
         self._duration_s = self._length_m / peak + self._ramp_s
+        # Phase ends and the state at them, shared by the numpy and the float path.
+        j, a_p, t1 = self._jerk_max, self._peak_accel, self._t_jerk_s
+        self._t2_s = t1 + self._t_accel_s
+        self._v1, self._s1 = 0.5 * j * t1 ** 2, j * t1 ** 3 / 6.0
+        self._v2 = self._v1 + a_p * self._t_accel_s
+        self._s2 = self._s1 + self._v1 * self._t_accel_s + 0.5 * a_p * self._t_accel_s ** 2
+        # v ** 3 of the cruise as the numpy path computes it (numpy's power loop, not libm's).
+        self._peak_cubed = float(np.asarray(peak) ** 3)
 
     def _ramp_time(self, v: float) -> float:
         a, j = self._accel_max, self._jerk_max
@@ -225,11 +252,8 @@ class ConstantFeedTimeLaw:
     def _ramp_up(self, tau: np.ndarray) -> tuple[np.ndarray, ...]:
         # Phases of the start ramp: jerk +J until t1, constant accel until t2, jerk -J after.
         j, a_p = self._jerk_max, self._peak_accel
-        t1 = self._t_jerk_s
-        t2 = t1 + self._t_accel_s
-        v1, s1 = 0.5 * j * t1 ** 2, j * t1 ** 3 / 6.0
-        v2 = v1 + a_p * self._t_accel_s
-        s2 = s1 + v1 * self._t_accel_s + 0.5 * a_p * self._t_accel_s ** 2
+        t1, t2 = self._t_jerk_s, self._t2_s
+        v1, s1, v2, s2 = self._v1, self._s1, self._v2, self._s2
         first, second = tau < t1, tau < t2
         d = np.where(first, tau, np.where(second, tau - t1, tau - t2))
         s_0 = np.where(first, 0.0, np.where(second, s1, s2))
@@ -239,6 +263,59 @@ class ConstantFeedTimeLaw:
         s = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
         v = v_0 + d * (a_0 + 0.5 * d * jerk)
         return s, v, a_0 + d * jerk, jerk
+
+    def _float_arc_length(self, t: float) -> tuple[float, float, float, float]:
+        # arc_length_sample and _ramp_up on one finite float, operation for operation.
+        duration, ramp, j, a_p = self._duration_s, self._ramp_s, self._jerk_max, self._peak_accel
+        tc = min(max(t, 0.0), duration)
+        in_down = tc > duration - ramp
+        in_up = not in_down and tc < ramp
+        tau = duration - tc if in_down else min(tc, ramp)
+        if tau < self._t_jerk_s:
+            d, s_0, v_0, a_0, jerk = tau, 0.0, 0.0, 0.0, j
+        elif tau < self._t2_s:
+            d, s_0, v_0, a_0, jerk = tau - self._t_jerk_s, self._s1, self._v1, a_p, 0.0
+        else:
+            d, s_0, v_0, a_0, jerk = tau - self._t2_s, self._s2, self._v2, a_p, -j
+        s_r = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
+        if in_down:
+            s, v, acc = self._length_m - s_r, v_0 + d * (a_0 + 0.5 * d * jerk), -(a_0 + d * jerk)
+        elif in_up:
+            s, v, acc = s_r, v_0 + d * (a_0 + 0.5 * d * jerk), a_0 + d * jerk
+        else:
+            s, v, acc, jerk = s_r + self._peak_m_s * (tc - ramp), self._peak_m_s, 0.0, 0.0
+        if not 0.0 <= t <= duration:
+            v = acc = jerk = 0.0
+        return min(max(s, 0.0), self._length_m), v, acc, jerk
+
+    def _float_evaluate(self, t: float) -> 'TimeLawSample | None':
+        # evaluate on one finite float; None where float arithmetic would raise instead of
+        # returning inf/NaN as numpy does (zero or overflowing speed terms).
+        s, v, acc, jerk = self._float_arc_length(t)
+        u = self._arc.u_of_s(s)
+        _, (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = self._arc.curve.derivatives(u, 3).tolist()
+        # np.sum of three terms adds them left to right; np.float64 ** n is libm's pow, as here.
+        r1r1 = x1 * x1 + y1 * y1 + z1 * z1
+        r1r2 = x1 * x2 + y1 * y2 + z1 * z2
+        r2r2 = x2 * x2 + y2 * y2 + z2 * z2
+        r1r3 = x1 * x3 + y1 * y3 + z1 * z3
+        if not r1r1 > 0.0:
+            return None
+        try:
+            sigma = math.sqrt(r1r1)
+            u_s = 1.0 / sigma
+            u_ss = -r1r2 / r1r1 ** 2
+            u_sss = (-(r2r2 + r1r3) / (r1r1 ** 2 * sigma)
+                     + 4.0 * r1r2 ** 2 / (r1r1 ** 3 * sigma))
+        except (OverflowError, ZeroDivisionError):
+            return None
+        # The numpy path's v is a 0-d array: v ** 2 is v * v there, v ** 3 numpy's power loop.
+        if v == self._peak_m_s:
+            v_cubed = self._peak_cubed
+        else:
+            v_cubed = float(np.asarray(v) ** 3)
+        return TimeLawSample(u, np.float64(v * u_s), np.float64(acc * u_s + v * v * u_ss),
+                             np.float64(jerk * u_s + 3.0 * v * acc * u_ss + v_cubed * u_sss))
 
     def arc_length_sample(self, t: 'float | np.ndarray') -> ArcLengthSample:
         """
@@ -270,9 +347,15 @@ class ConstantFeedTimeLaw:
         With sigma = |r'(u)|: du/ds = 1/sigma, d2u/ds2 = -(r'.r'')/sigma^4,
         d3u/ds3 = -(|r''|^2 + r'.r''')/sigma^5 + 4 (r'.r'')^2/sigma^7.
 
+        A finite float t takes the float path (see the module docstring): ~10 us instead of ~70.
+
         :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
         :return: the sample, arrays of shape np.shape(t).
         """
+        if isinstance(t, float) and math.isfinite(t):
+            sample = self._float_evaluate(t)
+            if sample is not None:
+                return sample
         path = self.arc_length_sample(t)
         u = self._arc.u_of_s(path.s_m)
         d = self._arc.curve.derivatives(u, 3)
