@@ -48,6 +48,7 @@ VIA_SAMPLINGS: tuple[str, ...] = ('equal_u', 'equal_arc_length')
 CLOSED_TOL_M = 1e-9
 
 _MAX_ORDER = 3
+_TWO_PI = 2.0 * math.pi
 
 
 class PathError(ValueError):
@@ -158,6 +159,7 @@ class ExactLemniscate:
         self._x_m = float(x_m)
         self._z0_m = float(center_z_m)
         self._a_m = float(a_m)
+        self._scales = tuple(self._a_m * (2.0 * math.pi) ** k for k in range(_MAX_ORDER + 1))
 
     @property
     def u_start(self) -> float:
@@ -183,12 +185,19 @@ class ExactLemniscate:
         """
         Evaluate r and its derivatives with respect to u analytically.
 
+        A finite float u (the foot-point tracker's case) is evaluated on Python floats, with
+        the same operations in the same order as the numpy path (libm's sin, cos and pow, as
+        numpy uses for float64 scalars), so it gives the same numbers bit for bit as that path
+        on a 0-d u: ~2.3 us instead of ~16 for max_order 2. Arrays (also 0-d) take numpy.
+
         :param u: parameter value(s), clipped to [0, 1].
         :param max_order: highest derivative wanted (0..3).
         :return: array of shape (max_order + 1, *np.shape(u), 3).
         :raises PathError: for a bad max_order.
         """
         _check_order(max_order)
+        if isinstance(u, float) and math.isfinite(u):
+            return np.array(self._float_derivatives(u, max_order))
         t = 2.0 * math.pi * np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
         c, s = np.cos(t), np.sin(t)
         c2, s2 = np.cos(2.0 * t), np.sin(2.0 * t)
@@ -211,6 +220,38 @@ class ExactLemniscate:
         out[0, ..., 0] = self._x_m
         out[0, ..., 2] += self._z0_m
         return out
+
+    def _float_derivatives(self, u: float, max_order: int) -> list[tuple[float, float, float]]:
+        # derivatives() above on one finite float, operation for operation: the sums of
+        # Leibniz's rule start from 0 as Python's sum() does (0.0 + -0.0 is +0.0), the binomial
+        # factors multiply the numerator first; min(max()) is np.clip, also for -0.0.
+        t = _TWO_PI * min(max(u, 0.0), 1.0)
+        c, s = math.cos(t), math.sin(t)
+        c2, s2 = math.cos(2.0 * t), math.sin(2.0 * t)
+        y0, y1, y2, y3 = c, -s, -c, s
+        z0, z1, z2, z3 = 0.5 * s2, c2, -2.0 * s2, -4.0 * c2
+        d0, d1 = 1.0 + s * s, s2
+        g0 = 1.0 / d0
+        scale = self._scales
+        rows = [(self._x_m, scale[0] * (0.0 + y0 * g0), scale[0] * (0.0 + z0 * g0) + self._z0_m)]
+        if max_order == 0:
+            return rows
+        g1 = -d1 / d0 ** 2
+        rows.append((0.0, scale[1] * (0.0 + y0 * g1 + y1 * g0),
+                     scale[1] * (0.0 + z0 * g1 + z1 * g0)))
+        if max_order == 1:
+            return rows
+        d2 = 2.0 * c2
+        g2 = (2.0 * d1 ** 2 - d0 * d2) / d0 ** 3
+        rows.append((0.0, scale[2] * (0.0 + y0 * g2 + 2.0 * y1 * g1 + y2 * g0),
+                     scale[2] * (0.0 + z0 * g2 + 2.0 * z1 * g1 + z2 * g0)))
+        if max_order == 2:
+            return rows
+        d3 = -4.0 * s2
+        g3 = (-6.0 * d1 ** 3 + 6.0 * d0 * d1 * d2 - d0 ** 2 * d3) / d0 ** 4
+        rows.append((0.0, scale[3] * (0.0 + y0 * g3 + 3.0 * y1 * g2 + 3.0 * y2 * g1 + y3 * g0),
+                     scale[3] * (0.0 + z0 * g3 + 3.0 * z1 * g2 + 3.0 * z2 * g1 + z3 * g0)))
+        return rows
 
 
 def exact_lemniscate(spec: 'LemniscateSpec | None' = None) -> ExactLemniscate:
