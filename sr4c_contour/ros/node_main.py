@@ -16,15 +16,41 @@ the node and shuts rclpy down. SIGINT and SIGTERM take exactly the same path; a 
 during shutdown is ignored (the shutdown is bounded in time anyway). A context shut down from
 elsewhere (``ExternalShutdownException``) and Ctrl-C before the handlers are installed
 (``KeyboardInterrupt``) also end in the same clean-up.
+
+Executors. By default a node is spun by rclpy's C++ ``rclpy.experimental.EventsExecutor``,
+which dispatches each DDS event directly instead of rebuilding a Python wait set per wake-up
+(bench/pingpong.py: about half the round-trip time between two processes). The environment
+variable ``SR4C_EXECUTOR`` (``events`` or ``single``) or the ``executor`` argument selects it;
+``single`` is the Python ``SingleThreadedExecutor``. Two limits of the EventsExecutor are
+handled here:
+
+- it refuses nodes with guard conditions (``RuntimeError: Guard conditions not supported``,
+  also for a Waitable that contains one): such a node is spun by the SingleThreadedExecutor,
+  and the start-up log says so;
+- it installs its own SIGINT/SIGTERM handlers (asio), which would shut the context down
+  before the drain; :func:`run_node` re-installs its flag handler after creating it and drops
+  the executor before restoring the previous handlers (destroying it resets both signals to
+  ``SIG_DFL``).
+
+Spinning without a timer per wake-up. ``SingleThreadedExecutor.spin_once(timeout_sec=...)``
+builds a new callback generator, and with it a new rcl timer for the timeout, on every call.
+:func:`spin_slice` calls ``wait_for_ready_callbacks`` with the same arguments each time, so
+rclpy keeps its generator and creates one timeout timer per ``spin_period_s`` instead of one
+per callback. The EventsExecutor's ``spin_once(timeout_sec=...)`` is an asio ``run_one_for``,
+which creates nothing.
 """
 
+import os
 import signal
 import threading
 import time
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Union
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor, TimeoutException
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, ShutdownException, \
+    SingleThreadedExecutor, TimeoutException
+from rclpy.experimental import EventsExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -32,6 +58,19 @@ from rclpy.signals import SignalHandlerOptions
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
 _HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+EXECUTOR_ENV = 'SR4C_EXECUTOR'
+"""Environment variable that selects the executor: one of :data:`EXECUTORS`."""
+EVENTS, SINGLE = 'events', 'single'
+EXECUTORS = (EVENTS, SINGLE)
+DEFAULT_EXECUTOR = EVENTS
+
+AnyExecutor = Union[SingleThreadedExecutor, object]
+"""A SingleThreadedExecutor or an EventsExecutor (a pybind11 class, not an Executor)."""
+
+
+class ExecutorChoiceError(ValueError):
+    """SR4C_EXECUTOR (or the executor argument) names no known executor."""
 
 
 class ShutdownRequest:
@@ -60,9 +99,15 @@ class ShutdownRequest:
         return self._event.is_set()
 
     def install(self) -> None:
-        """Install this object as the handler of its signals (main thread only)."""
+        """
+        Install this object as the handler of its signals (main thread only).
+
+        Calling it again re-installs the handlers (after C++ code replaced them) and keeps the
+        handlers of the first call for :meth:`restore`.
+        """
         for signum in self._signals:
-            self._previous[signum] = signal.signal(signum, self)
+            previous = signal.signal(signum, self)
+            self._previous.setdefault(signum, previous)
 
     def restore(self) -> None:
         """Restore the handlers that were in place before :meth:`install`."""
@@ -71,25 +116,103 @@ class ShutdownRequest:
         self._previous.clear()
 
 
-def _drain(executor: SingleThreadedExecutor, timeout_s: float, quiet_s: float) -> int:
-    """Run callbacks that are ready until none is for quiet_s, at most timeout_s in total."""
-    deadline = time.monotonic() + timeout_s
-    count = 0
-    while time.monotonic() < deadline:
+def executor_kind(choice: Optional[str] = None) -> str:
+    """
+    Return the executor to use: the argument, else ``$SR4C_EXECUTOR``, else the default.
+
+    :param choice: ``'events'``, ``'single'`` or None.
+    :return: one of :data:`EXECUTORS`.
+    :raises ExecutorChoiceError: for any other value (case and surrounding blanks ignored).
+    """
+    source = 'executor argument'
+    if choice is None:
+        choice, source = os.environ.get(EXECUTOR_ENV, ''), EXECUTOR_ENV
+    kind = choice.strip().lower() or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        raise ExecutorChoiceError(f'{source} = {choice!r}; expected one of '
+                                  f'{", ".join(EXECUTORS)} (default {DEFAULT_EXECUTOR})')
+    return kind
+
+
+def events_unsupported(node: Node) -> Optional[str]:
+    """
+    Tell why the EventsExecutor cannot spin a node, if it cannot.
+
+    :param node: the node to check.
+    :return: None when it can, else the reason (guard conditions, which it refuses).
+    """
+    guards = len(list(node.guards))
+    for waitable in node.waitables:
+        with waitable:
+            if waitable.get_num_entities().num_guard_conditions:
+                guards += 1
+    if guards:
+        return (f'the node has {guards} guard condition{"s" if guards > 1 else ""}, which '
+                'rclpy.experimental.EventsExecutor does not support')
+    return None
+
+
+def make_executor(kind: str, context: Optional[Context] = None) -> AnyExecutor:
+    """
+    Create an executor of the given kind.
+
+    :param kind: one of :data:`EXECUTORS`.
+    :param context: the context to serve; None for the default context.
+    :return: the executor. An EventsExecutor replaces the SIGINT/SIGTERM handlers (see the
+        module docstring).
+    :raises ExecutorChoiceError: for an unknown kind.
+    """
+    if kind == EVENTS:
+        return EventsExecutor(context=context)
+    if kind == SINGLE:
+        return SingleThreadedExecutor(context=context)
+    raise ExecutorChoiceError(f'executor {kind!r}; expected one of {", ".join(EXECUTORS)}')
+
+
+def spin_slice(executor: AnyExecutor, timeout_s: float) -> bool:
+    """
+    Run at most one ready callback, waiting up to timeout_s for one.
+
+    :param executor: a SingleThreadedExecutor or an EventsExecutor.
+    :param timeout_s: longest wait (s), > 0.
+    :return: True when a callback (or, for the EventsExecutor, an internal event) ran; False
+        after the timeout or a shutdown of the executor. For the EventsExecutor this is judged
+        by the time the call took, so a callback that runs longer than timeout_s also counts
+        as a timeout.
+    :raises ExternalShutdownException: (SingleThreadedExecutor) when the context was shut down.
+    """
+    if isinstance(executor, SingleThreadedExecutor):
         try:
-            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=quiet_s)
-        except (TimeoutException, ExternalShutdownException):
-            break
+            # same arguments every call: rclpy keeps its generator and its timeout timer
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=timeout_s)
+        except (TimeoutException, ShutdownException):
+            return False
         handler()
         if handler.exception() is not None:
             raise handler.exception()
+        return True
+    start = time.monotonic()
+    executor.spin_once(timeout_sec=timeout_s)
+    return time.monotonic() - start < timeout_s
+
+
+def _drain(executor: AnyExecutor, context: Context, timeout_s: float, quiet_s: float) -> int:
+    """Run callbacks that are ready until none is for quiet_s, at most timeout_s in total."""
+    deadline = time.monotonic() + timeout_s
+    count = 0
+    while time.monotonic() < deadline and context.ok():
+        try:
+            if not spin_slice(executor, quiet_s):
+                break
+        except ExternalShutdownException:
+            break
         count += 1
     return count
 
 
 def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = None, *,
              spin_period_s: float = 0.1, drain_timeout_s: float = 0.0,
-             drain_quiet_s: float = 0.05) -> int:
+             drain_quiet_s: float = 0.05, executor: Optional[str] = None) -> int:
     """
     Run one node until SIGINT, SIGTERM or an external shutdown, then clean up.
 
@@ -103,30 +226,46 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
     :param drain_timeout_s: after a shutdown request, run already-ready callbacks for at most
         this long (s) so that samples DDS already delivered are handled; 0 disables it.
     :param drain_quiet_s: the drain stops once no callback was ready for this long (s).
+    :param executor: ``'events'`` or ``'single'``; None for ``$SR4C_EXECUTOR`` (default
+        events). A node with guard conditions is always spun by the SingleThreadedExecutor.
     :return: process exit code: 0, or 2 when the node refused its configuration (a
-        ValueError from its constructor, logged without a traceback).
+        ValueError from its constructor, logged without a traceback) or the executor choice
+        is invalid.
     """
     request = ShutdownRequest()
     request.install()
     node = None
-    executor = None
+    spinner = None
     try:
+        name = getattr(node_class, '__name__', str(node_class))
+        try:
+            kind = executor_kind(executor)
+        except ExecutorChoiceError as error:
+            get_logger(name).fatal(f'refusing to start: {error}')
+            return EXIT_BAD_CONFIGURATION
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = node_class()
         except ValueError as error:
-            name = getattr(node_class, '__name__', str(node_class))
             get_logger(name).fatal(f'refusing to start: {error}')
             return EXIT_BAD_CONFIGURATION
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not request.requested and rclpy.ok():
-            executor.spin_once(timeout_sec=spin_period_s)
+        reason = events_unsupported(node) if kind == EVENTS else None
+        if reason is not None:
+            kind = SINGLE
+        spinner = make_executor(kind)
+        request.install()  # the EventsExecutor took SIGINT/SIGTERM over (module docstring)
+        spinner.add_node(node)
+        node.get_logger().info(
+            f'spinning with the {"EventsExecutor" if kind == EVENTS else "SingleThreadedExecutor"}'
+            + (f' ({reason})' if reason else ''))
+        context = node.context
+        while not request.requested and context.ok():
+            spin_slice(spinner, spin_period_s)
         if request.requested:
             node.get_logger().info(
                 f'{signal.Signals(request.signum).name} received, shutting down')
-            if drain_timeout_s > 0.0 and rclpy.ok():
-                drained = _drain(executor, drain_timeout_s, drain_quiet_s)
+            if drain_timeout_s > 0.0 and context.ok():
+                drained = _drain(spinner, context, drain_timeout_s, drain_quiet_s)
                 node.get_logger().debug(f'drained {drained} callbacks')
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -137,10 +276,11 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
                 if callable(hook):
                     hook()
         finally:
-            if executor is not None:
-                executor.shutdown()
+            if spinner is not None:
+                spinner.shutdown()
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
+            spinner = None  # destroys an EventsExecutor, which resets SIGINT/SIGTERM to SIG_DFL
             request.restore()
     return EXIT_OK
