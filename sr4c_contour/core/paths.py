@@ -188,7 +188,9 @@ class ExactLemniscate:
         A finite float u (the foot-point tracker's case) is evaluated on Python floats, with
         the same operations in the same order as the numpy path (libm's sin, cos and pow, as
         numpy uses for float64 scalars), so it gives the same numbers bit for bit as that path
-        on a 0-d u: ~2.3 us instead of ~16 for max_order 2. Arrays (also 0-d) take numpy.
+        on a 0-d u: ~2.3 us instead of ~16 for max_order 2. Arrays (also 0-d) take numpy; on
+        an array of u the powers are numpy's array loops, so the derivatives may differ from a
+        float u's in the last bits (test/core/test_fast_paths.py).
 
         :param u: parameter value(s), clipped to [0, 1].
         :param max_order: highest derivative wanted (0..3).

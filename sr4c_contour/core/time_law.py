@@ -13,10 +13,12 @@ instead, with jerk-limited start and stop ramps.
 A float t (Python or numpy, the control loop's case) is evaluated on Python floats: the numpy
 machinery costs ~1 us per operation on 0-d arrays, which made a scalar ``evaluate`` of the
 constant feed ~70 us. The float path does the same IEEE operations in the same order as the
-numpy path, so it gives the same numbers bit for bit as that path on a 0-d array (and the same
-types: numpy scalars and 0-d arrays); where numpy's result is not plain IEEE arithmetic (the
-power ``v ** 3`` of a 0-d array runs numpy's own power loop), the float path calls numpy.
-Arrays, including 0-d ones, and non-finite t take the numpy path.
+numpy path, so it gives the same numbers bit for bit, of the same types, as that path on a 0-d
+array; where numpy's result is not plain IEEE arithmetic (the power ``v ** 3`` of a 0-d array
+runs numpy's own power loop), the float path calls numpy. Arrays, including 0-d ones, and
+non-finite t take the numpy path. On an array of times the chain rule's powers are numpy's
+array loops (``x ** 2`` a product), so a float t and the same t in an array may differ in the
+last bits of the u derivatives (test/core/test_fast_paths.py).
 """
 
 from dataclasses import dataclass
