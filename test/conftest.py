@@ -15,6 +15,9 @@ Fixtures:
   create nodes with ``context=ros_context`` and executors with ``context=ros_context``.
 - ``spin_until``: the :func:`spin_until` helper, for spinning an executor until a predicate
   holds (discovery, message arrival) instead of sleeping.
+- ``executor``: a ``SingleThreadedExecutor`` on ``ros_context`` (shut down afterwards).
+- ``make_node``: ``make_node(NodeClass, **parameters)`` creates a node on ``ros_context`` with
+  those parameter overrides, adds it to ``executor`` and destroys it afterwards.
 - ``ros_domain_id``: the domain id of this session (an int), to put explicitly into the
   environment of processes a graph test starts, and ``ros_subprocess_env`` building that
   environment.
@@ -29,7 +32,8 @@ from typing import Callable, Optional
 import pytest
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import Executor
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -81,6 +85,36 @@ def ros_context():
         yield context
     finally:
         context.try_shutdown()
+
+
+@pytest.fixture
+def executor(ros_context):
+    """Yield a single-threaded executor on the private context."""
+    ex = SingleThreadedExecutor(context=ros_context)
+    try:
+        yield ex
+    finally:
+        ex.shutdown()
+
+
+@pytest.fixture
+def make_node(ros_context, executor):
+    """Provide ``make(cls, **parameters)`` creating nodes added to the executor."""
+    created = []
+
+    def make(cls, **parameters):
+        overrides = [Parameter(key, value=value) for key, value in parameters.items()]
+        node = cls(context=ros_context, parameter_overrides=overrides)
+        created.append(node)
+        executor.add_node(node)
+        return node
+
+    try:
+        yield make
+    finally:
+        for node in created:
+            executor.remove_node(node)
+            node.destroy_node()
 
 
 @pytest.fixture(scope='session')

@@ -15,7 +15,6 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from sr4c_contour.analysis import cli
@@ -89,16 +88,6 @@ def offline():
     q_steps = np.array(plants[0].q_steps)
     assert q_steps.shape == (setup.n_steps, 6)
     return config, record, setup, q_steps
-
-
-@pytest.fixture
-def executor(ros_context):
-    """Yield a single-threaded executor on the private context."""
-    ex = SingleThreadedExecutor(context=ros_context)
-    try:
-        yield ex
-    finally:
-        ex.shutdown()
 
 
 class Graph:

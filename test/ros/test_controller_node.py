@@ -13,7 +13,6 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -38,36 +37,6 @@ SHORT_RUN = {'path.a_mm': 3.0, 'time_law.type': 'constant_feed', 'time_law.feed_
              'time_law.settle_s': 0.01}
 PERIOD_NS = 1_000_000  # rates.control_hz = 1000 (the default)
 GAIN = 'controller.contour_bandwidth_hz'
-
-
-@pytest.fixture
-def executor(ros_context):
-    """Yield a single-threaded executor on the private context."""
-    ex = SingleThreadedExecutor(context=ros_context)
-    try:
-        yield ex
-    finally:
-        ex.shutdown()
-
-
-@pytest.fixture
-def make_node(ros_context, executor):
-    """Provide ``make(cls, **parameters)`` creating nodes added to the executor."""
-    created = []
-
-    def make(cls, **parameters):
-        overrides = [Parameter(key, value=value) for key, value in parameters.items()]
-        node = cls(context=ros_context, parameter_overrides=overrides)
-        created.append(node)
-        executor.add_node(node)
-        return node
-
-    try:
-        yield make
-    finally:
-        for node in created:
-            executor.remove_node(node)
-            node.destroy_node()
 
 
 @pytest.fixture

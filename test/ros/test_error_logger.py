@@ -7,7 +7,6 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -28,16 +27,6 @@ READERS = [read_bag, read_bag_mcap]
 DISCOVERY_TIMEOUT_S = 10.0  # TOOLCHAIN.md: matching usually takes 50 ms, sometimes 2-3 s
 DELIVERY_TIMEOUT_S = 10.0
 PATH_YAML = 'kind: nurbs\ndegree: 3\nknots: [0, 0, 0, 0, 1, 1, 1, 1]\n'
-
-
-@pytest.fixture
-def executor(ros_context):
-    """Yield a single-threaded executor on the private context."""
-    ex = SingleThreadedExecutor(context=ros_context)
-    try:
-        yield ex
-    finally:
-        ex.shutdown()
 
 
 @pytest.fixture

@@ -5,7 +5,6 @@ from fractions import Fraction
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.closed_loop import (
@@ -27,16 +26,6 @@ DELIVERY_TIMEOUT_S = 10.0
 # A short run keeps each test at a few seconds: 0.05 s + 0.01 s settle = 61 steps at 1 kHz.
 SHORT_RUN = {'time_law.duration_s': 0.05, 'time_law.settle_s': 0.01}
 DERIVATIVE_SAMPLES = 2001
-
-
-@pytest.fixture
-def executor(ros_context):
-    """Yield a single-threaded executor on the private context."""
-    ex = SingleThreadedExecutor(context=ros_context)
-    try:
-        yield ex
-    finally:
-        ex.shutdown()
 
 
 @pytest.fixture
