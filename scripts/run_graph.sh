@@ -436,7 +436,7 @@ for line in "${RUN_LINES[@]}"; do
     mkdir -p "$aside"
     mv "$LOGS"/*.log "$LOGS"/*.pid "$aside"/
     mv "$BAG" "$aside/bag"
-    echo "[run_graph] run $RUN: the recorder missed steps (late DDS discovery); running it" \
+    echo "[run_graph] run $RUN: the recorder missed steps; running it" \
          "again (attempt $(( attempt + 1 )) of $MAX_ATTEMPTS; attempt $attempt kept in $aside)"
   done
   if [ "$RUN_FAILED" = 1 ]; then
