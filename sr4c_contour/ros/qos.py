@@ -5,16 +5,22 @@ All profiles are RELIABLE: the graph runs in lockstep (the simulator waits for t
 answers each state), so a dropped sample is not a stale value to be skipped but a stalled step.
 
 - ``STATE_QOS``: state streams (``/clock``, ``joint_states``, ``setpoint``, errors). Reliable,
-  keep-last, volatile. In lockstep at most one or two samples are in flight; the depth of
-  ``STATE_DEPTH`` samples only covers bursts when a subscriber's executor is stalled for tens of
-  control periods (50 ms at 1 kHz), while bounding the memory of a subscriber that has died.
+  keep-last, volatile. In lockstep at most one or two samples are in flight to the nodes of the
+  loop, but the logger is a reader of every stream too, and a reliable writer keeps only its
+  last ``STATE_DEPTH`` samples for retransmission: when the logger's process is descheduled for
+  longer than that many control periods, samples are lost to it (seen with a depth of 5 on the
+  command stream: 11 consecutive commands missing from a bag on a loaded 2-core machine). The
+  depth of 1000 samples covers a 1 s stall at 1 kHz while bounding the memory of a subscriber
+  that has died.
   Volatile because a late joiner must not act on states from before it started.
   Reliable keep-last does not block the writer: a publisher that bursts more than
   ``STATE_DEPTH`` samples faster than DDS delivers them loses the oldest ones (measured: a
   Python burst of 100 joint_states delivered only 50). Lockstep never bursts; a test or tool
   that does must use a deeper profile such as ``RECORD_QOS``.
-- ``COMMAND_QOS``: command streams (``joint_effort_command``). Reliable, keep-last small: only
-  the newest command matters and an old queued one would be applied to the wrong state.
+- ``COMMAND_QOS``: command streams (``joint_effort_command``). Reliable, keep-last, as deep as
+  the state streams for the same reason (the logger records them). Depth does not make the
+  simulator apply an old command: in lockstep it matches commands by stamp, in real-time mode
+  it takes every queued command in order and applies the newest.
 - ``LATCHED_QOS``: static data (``path``, ``path_definition``, ``experiment_config``,
   ``trajectory_done``). Reliable, transient_local, depth 1 on both ends, so a subscriber that
   starts after the publisher still receives the last sample. A transient_local subscription is
@@ -33,8 +39,8 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-STATE_DEPTH = 50
-COMMAND_DEPTH = 5
+STATE_DEPTH = 1000
+COMMAND_DEPTH = 1000
 LATCHED_DEPTH = 1
 DIAGNOSTICS_DEPTH = 10
 RECORD_DEPTH = 10000

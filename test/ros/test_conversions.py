@@ -281,4 +281,5 @@ def test_qos_profiles_match_their_documented_policies():
         assert profile.durability == expected, name
     assert qos.LATCHED_QOS.depth == 1
     assert qos.RECORD_QOS.depth >= 10000 and qos.RECORD_LATCHED_QOS.depth >= 10000
-    assert qos.COMMAND_QOS.depth < qos.STATE_QOS.depth
+    # Writers of recorded streams keep 1 s at 1 kHz for the logger to catch up (qos.py).
+    assert qos.STATE_QOS.depth >= 1000 and qos.COMMAND_QOS.depth >= 1000
