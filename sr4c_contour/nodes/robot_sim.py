@@ -99,6 +99,7 @@ class SimParameters:
     brake_time_constant_s: float
     exit_when_done: bool
     diagnostics_period_s: float
+    max_command_age_s: float
 
 
 def rejection_reason(msg: JointState, expected_names=topics.JOINT_NAMES) -> str:
@@ -173,6 +174,10 @@ NODE_PARAMETERS = (
         _BOOL, 'shut down (exit 0) after the last step instead of idling [bool]')),
     ('diagnostics_period_s', 1.0, _descriptor(
         _DOUBLE, 'period of the diagnostics message [s, wall]', 0.01, 60.0)),
+    ('max_command_age_s', 0.02, _descriptor(
+        _DOUBLE, 'realtime: when the command held is older than this (the controller answers, '
+        'but too late for the loop to stay stable), the simulator enters the safe state '
+        '[s, sim time]', 0.001, 3600.0)),
 )
 
 
@@ -559,7 +564,15 @@ class RobotSim(Node):
         elif self._state == RUNNING:
             if self._held_step != self._k:
                 self._counters['steps_without_fresh_command'] += 1
-            tau = self._held_tau
+            age_s = (self._k - self._held_step) * self._dt_s
+            if age_s > self.parameters.max_command_age_s:
+                # A late controller destabilises the loop as surely as a dead one.
+                self._enter_safe_state(
+                    f'the command held is {age_s * 1e3:.1f} ms old at step {self._k} '
+                    f'(max_command_age_s = {self.parameters.max_command_age_s} s)')
+                tau = self._safe_tau()
+            else:
+                tau = self._held_tau
         else:
             return
         if self._advance(tau):

@@ -407,8 +407,11 @@ def test_realtime_holds_the_latest_command_and_counts_consistently(graph, spin_u
     time (a real-time factor above 1 would be a bug, below it is load).
     """
     model = RobotModel(armature_kg_m2=ARMATURE)
+    # max_command_age_s is raised so that a loaded machine cannot turn this into a safe-state
+    # test (that rule has its own test below).
     sim, probe, executor = graph(short_run(**{'mode': 'realtime', 'time_law.duration_s': 0.15,
-                                              'time_law.settle_s': 0.05}),
+                                              'time_law.settle_s': 0.05,
+                                              'max_command_age_s': 10.0}),
                                  answer=perturbed_gravity(model))
     assert spin_until(executor, lambda: sim.done, RUN_TIMEOUT_S), sim.summary()
     assert spin_until(executor, lambda: probe.diagnostics.get('state') == 'done', 2.0)
@@ -439,7 +442,8 @@ def test_realtime_timeout_enters_the_safe_state(graph, spin_until):
     answer = perturbed_gravity(model)
     sim, probe, executor = graph(
         short_run(**{'mode': 'realtime', 'time_law.duration_s': 0.05,
-                     'time_law.settle_s': 0.25, 'command_timeout_s': 0.05}),
+                     'time_law.settle_s': 0.25, 'command_timeout_s': 0.05,
+                     'max_command_age_s': 10.0}),
         answer=lambda n, q: answer(n, q) if n < 20 else None)
     assert spin_until(executor, lambda: sim.done, RUN_TIMEOUT_S), sim.summary()
     c = sim.counters()
@@ -448,3 +452,25 @@ def test_realtime_timeout_enters_the_safe_state(graph, spin_until):
     # 50 ms of ticks between the last command and the timeout ran on the held command
     assert 0 < c['safe_state_steps'] < sim.n_steps - 20
     assert c['steps_without_fresh_command'] + c['safe_state_steps'] >= sim.n_steps - 20
+
+
+def test_realtime_late_commands_enter_the_safe_state(graph, spin_until):
+    """
+    Real time: a command that is too old (the controller lags) brakes the arm.
+
+    The probe answers the first five states only; command_timeout_s is long, so only the age
+    rule can act: the held command (stamped at step <= 4) is older than max_command_age_s =
+    10 ms from step 15 on, at the latest, so at least n_steps - 16 steps run in the safe state.
+    """
+    model = RobotModel(armature_kg_m2=ARMATURE)
+    answer = perturbed_gravity(model)
+    sim, probe, executor = graph(
+        short_run(**{'mode': 'realtime', 'time_law.duration_s': 0.05,
+                     'time_law.settle_s': 0.1, 'command_timeout_s': 10.0,
+                     'max_command_age_s': 0.01}),
+        answer=lambda n, q: answer(n, q) if n < 5 else None)
+    assert spin_until(executor, lambda: sim.done, RUN_TIMEOUT_S), sim.summary()
+    c = sim.counters()
+    assert sim.state == 'done' and c['steps'] == sim.n_steps
+    assert c['command_timeouts'] == 1
+    assert c['safe_state_steps'] >= sim.n_steps - 16
