@@ -417,15 +417,22 @@ class RobotSim(Node):
         self._rejection_logged = False
         return tau
 
-    def _on_command_lockstep(self, msg: JointState) -> None:
+    def _valid_command(self, msg: JointState) -> Optional[tuple[np.ndarray, int]]:
+        """Return (torque, stamp in ns) of a command the run can use, or None (counted)."""
         if self._state not in (STARTUP, RUNNING):
             self._counters['ignored_commands'] += 1
-            return
+            return None
         tau = self._command_torque(msg)
         if tau is None:
-            return
+            return None
         stamp = msg.header.stamp
-        stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
+        return tau, stamp.sec * NS_PER_S + stamp.nanosec
+
+    def _on_command_lockstep(self, msg: JointState) -> None:
+        command = self._valid_command(msg)
+        if command is None:
+            return
+        tau, stamp_ns = command
         if stamp_ns != self._stamp_ns:
             key = 'duplicate_commands' if stamp_ns == self._last_applied_ns else 'stale_commands'
             self._counters[key] += 1
@@ -439,14 +446,10 @@ class RobotSim(Node):
             self._publish_step()
 
     def _on_command_realtime(self, msg: JointState) -> None:
-        if self._state not in (STARTUP, RUNNING):
-            self._counters['ignored_commands'] += 1
+        command = self._valid_command(msg)
+        if command is None:
             return
-        tau = self._command_torque(msg)
-        if tau is None:
-            return
-        stamp = msg.header.stamp
-        stamp_ns = stamp.sec * NS_PER_S + stamp.nanosec
+        tau, stamp_ns = command
         j = (stamp_ns * self._hz + NS_PER_S // 2) // NS_PER_S
         if j <= self._held_step or j > self._k or step_stamp_ns(j, self._hz) != stamp_ns:
             key = 'duplicate_commands' if j == self._held_step else 'stale_commands'

@@ -40,23 +40,9 @@ def probe(ros_context, executor):
 
 
 @pytest.fixture
-def make_trajectory(ros_context, executor):
+def make_trajectory(make_node):
     """Provide ``make(**settings)`` creating TrajectoryNodes (added to the executor)."""
-    created = []
-
-    def make(**settings) -> TrajectoryNode:
-        overrides = [Parameter(key, value=value) for key, value in settings.items()]
-        node = TrajectoryNode(context=ros_context, parameter_overrides=overrides)
-        created.append(node)
-        executor.add_node(node)
-        return node
-
-    try:
-        yield make
-    finally:
-        for node in created:
-            executor.remove_node(node)
-            node.destroy_node()
+    return lambda **settings: make_node(TrajectoryNode, **settings)
 
 
 def offline_config(**settings):
