@@ -66,6 +66,8 @@ REPUBLISH_PERIOD_S = 0.1
 """Wall time between re-publications of step 0 while waiting for the first command."""
 SAFE_CHUNK_S = 0.005
 """Wall time of safe-state stepping per callback before the executor runs other callbacks."""
+SAFE_TRIGGER_S = 1e-4
+"""Delay of the one-shot timer that starts or continues safe-state stepping [s, wall]."""
 WATCHDOG_MAX_PERIOD_S = 0.05
 """Longest period of the watchdog timer (it is at most a tenth of command_timeout_s): how late
 a timeout may be detected. Every wake-up costs the lockstep a wait-set rebuild (~0.1 ms)."""
@@ -254,9 +256,11 @@ class RobotSim(Node):
             JointState, topics.JOINT_EFFORT_COMMAND,
             self._on_command_realtime if self._realtime else self._on_command_lockstep,
             qos.COMMAND_QOS)
-        self._safe_guard = self.create_guard_condition(self._run_safe_chunk)
-
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        # A one-shot timer, not a guard condition: rclpy's EventsExecutor refuses guard
+        # conditions, and this node then could not run on it (node_main falls back).
+        self._safe_timer = self.create_timer(SAFE_TRIGGER_S, self._on_safe_timer,
+                                             clock=self._wall, autostart=False)
         self._tick_timer = None
         self._log_configuration()
         self._start_ns = time.monotonic_ns()
@@ -517,7 +521,11 @@ class RobotSim(Node):
             f'{self.parameters.brake_time_constant_s} s), {how} without waiting for commands '
             'until the end of the run')
         if not self._realtime:
-            self._safe_guard.trigger()
+            self._safe_timer.reset()
+
+    def _on_safe_timer(self) -> None:
+        self._safe_timer.cancel()
+        self._run_safe_chunk()
 
     def _run_safe_chunk(self) -> None:
         if self._state != SAFE:
@@ -526,7 +534,7 @@ class RobotSim(Node):
         while self._advance(self._safe_tau()):
             self._publish_step()
             if time.monotonic_ns() >= deadline:
-                self._safe_guard.trigger()
+                self._safe_timer.reset()  # let diagnostics and signals through, then go on
                 return
 
     def _on_watchdog(self) -> None:
