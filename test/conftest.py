@@ -16,6 +16,7 @@ Fixtures:
 - ``spin_until``: the :func:`spin_until` helper, for spinning an executor until a predicate
   holds (discovery, message arrival) instead of sleeping.
 - ``executor``: a ``SingleThreadedExecutor`` on ``ros_context`` (shut down afterwards).
+- ``probe``: a plain node on ``ros_context``, added to ``executor`` (test files may override it).
 - ``make_node``: ``make_node(NodeClass, **parameters)`` creates a node on ``ros_context`` with
   those parameter overrides, adds it to ``executor`` and destroys it afterwards.
 - ``ros_domain_id``: the domain id of this session (an int), to put explicitly into the
@@ -95,6 +96,17 @@ def executor(ros_context):
         yield ex
     finally:
         ex.shutdown()
+
+
+@pytest.fixture
+def probe(ros_context, executor):
+    """Yield a plain node, added to the executor, that publishes and subscribes for a test."""
+    node = rclpy.create_node('probe', context=ros_context)
+    executor.add_node(node)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -27,17 +26,6 @@ READERS = [read_bag, read_bag_mcap]
 DISCOVERY_TIMEOUT_S = 10.0  # TOOLCHAIN.md: matching usually takes 50 ms, sometimes 2-3 s
 DELIVERY_TIMEOUT_S = 10.0
 PATH_YAML = 'kind: nurbs\ndegree: 3\nknots: [0, 0, 0, 0, 1, 1, 1, 1]\n'
-
-
-@pytest.fixture
-def probe(ros_context, executor):
-    """Yield a plain node that publishes and subscribes for the tests."""
-    node = rclpy.create_node('probe', context=ros_context)
-    executor.add_node(node)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
 
 
 @pytest.fixture

@@ -4,7 +4,6 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.closed_loop import (
@@ -26,17 +25,6 @@ DELIVERY_TIMEOUT_S = 10.0
 # A short run keeps each test at a few seconds: 0.05 s + 0.01 s settle = 61 steps at 1 kHz.
 SHORT_RUN = {'time_law.duration_s': 0.05, 'time_law.settle_s': 0.01}
 DERIVATIVE_SAMPLES = 2001
-
-
-@pytest.fixture
-def probe(ros_context, executor):
-    """Yield a plain node that publishes /clock and subscribes for the tests."""
-    node = rclpy.create_node('probe', context=ros_context)
-    executor.add_node(node)
-    try:
-        yield node
-    finally:
-        node.destroy_node()
 
 
 @pytest.fixture
