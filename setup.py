@@ -31,7 +31,7 @@ setup(
             'error_logger = sr4c_contour.nodes.error_logger:main',
             'analyze = sr4c_contour.analysis.cli:main',
             'experiment = sr4c_contour.analysis.experiment_cli:main',
-            'generate_urdf = sr4c_contour.core.urdf:main',
+            'generate_urdf = sr4c_contour.core.robot.urdf:main',
         ],
     },
 )

@@ -47,12 +47,12 @@ import scipy  # noqa: E402
 from scipy.interpolate import BSpline  # noqa: E402
 from scipy.linalg import lapack  # noqa: E402
 
-from sr4c_contour.core.closed_loop import (  # noqa: E402
+from sr4c_contour.core.experiment.closed_loop import (  # noqa: E402
     build_setup, ContourEvaluator, ControllerStack, make_plant, run_closed_loop,
     SetpointGenerator)
-from sr4c_contour.core.paths import lemniscate_nurbs, LemniscateSpec  # noqa: E402
-from sr4c_contour.core.projection import FootPointTracker  # noqa: E402
-from sr4c_contour.core.scenario import load_scenario, RunConfig  # noqa: E402
+from sr4c_contour.core.experiment.scenario import load_scenario, RunConfig  # noqa: E402
+from sr4c_contour.core.geometry.paths import lemniscate_nurbs, LemniscateSpec  # noqa: E402
+from sr4c_contour.core.geometry.projection import FootPointTracker  # noqa: E402
 
 DEFAULT_SCENARIO = REPO / 'config' / 'paper_experiment.yaml'
 RTF_RUNS = ('nurbs_realistic', 'nurbs_ideal')
@@ -408,7 +408,7 @@ def build_setup_model_xml() -> str:
 
     :return: URDF text.
     """
-    from sr4c_contour.core.urdf import generate_urdf
+    from sr4c_contour.core.robot.urdf import generate_urdf
     return generate_urdf()
 
 

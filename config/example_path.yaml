@@ -2,7 +2,7 @@
 # z = 715 mm (the centre of the paper's lemniscate). A rational quadratic NURBS: 9 control points
 # on the corners and edge midpoints of the circumscribed square, weight sqrt(2)/2 on the corners,
 # double interior knots at the quarter points. Closed: first and last control points are equal.
-# Format: sr4c_contour/core/path_file.py. Load with load_nurbs_path('config/example_path.yaml').
+# Format: sr4c_contour/core/geometry/path_file.py. Load with load_nurbs_path('config/example_path.yaml').
 type: nurbs
 units: mm            # control points in mm; knots and weights are unitless
 degree: 2

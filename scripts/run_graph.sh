@@ -143,8 +143,8 @@ fi
 if ! PLAN="$("$PYTHON" - "$SCENARIO" "$RUNS" "$STARTUP_TIMEOUT_S" <<'PY'
 import sys
 from sr4c_contour.analysis.experiment_cli import default_scenario_path
-from sr4c_contour.core.closed_loop import build_setup
-from sr4c_contour.core.scenario import load_scenario
+from sr4c_contour.core.experiment.closed_loop import build_setup
+from sr4c_contour.core.experiment.scenario import load_scenario
 scenario_path, runs = sys.argv[1] or str(default_scenario_path()), sys.argv[2]
 try:
     scenario = load_scenario(scenario_path)
@@ -322,7 +322,7 @@ import sys
 
 from sr4c_contour.analysis.bag_reader import read_bag, stamp_ns
 from sr4c_contour.analysis.bag_records import STEP_TOPICS
-from sr4c_contour.core.closed_loop import step_index
+from sr4c_contour.core.experiment.closed_loop import step_index
 
 bag, n_steps, control_hz = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 names = ['/' + topic for topic in STEP_TOPICS]

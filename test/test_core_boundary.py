@@ -9,8 +9,8 @@ CORE = pathlib.Path(__file__).resolve().parents[1] / 'sr4c_contour' / 'core'
 
 def test_core_modules_do_not_import_ros():
     """Import every core module in a fresh interpreter and check sys.modules."""
-    modules = sorted('sr4c_contour.core.' + p.stem for p in CORE.glob('*.py')
-                     if p.stem != '__init__')
+    modules = sorted('.'.join(('sr4c_contour', 'core', *p.relative_to(CORE).with_suffix('').parts))
+                     for p in CORE.rglob('*.py') if p.stem != '__init__')
     assert modules, 'no core modules found'
     code = (
         'import importlib, sys\n'

@@ -3,16 +3,19 @@ Turn a bag recorded by error_logger into the :class:`RunRecord` the offline expe
 
 The bag alone defines the run: ``experiment_config`` (YAML, see :func:`experiment_config_yaml`)
 gives the run configuration and ``path_definition`` the exact commanded curve, from which
-:func:`sr4c_contour.core.closed_loop.build_setup` rebuilds the time law, the exact lemniscate
+:func:`sr4c_contour.core.experiment.closed_loop.build_setup` rebuilds the time law, the exact
+lemniscate
 and the number of steps. Each control step k is then assembled from the messages stamped
-t_k = k / rates.control_hz, in the same way :func:`~sr4c_contour.core.closed_loop.run_closed_loop`
+t_k = k / rates.control_hz, in the same way
+:func:`~sr4c_contour.core.experiment.closed_loop.run_closed_loop`
 fills its arrays:
 
 - ``x_actual`` = forward kinematics of ``sim/true_joint_states`` (the simulator's truth, not the
   controller's measurement or estimate);
 - ``x_desired`` and ``u`` from ``setpoint``;
 - the true contour errors, to the commanded path and to the exact lemniscate, recomputed here
-  with the same :class:`~sr4c_contour.core.closed_loop.ContourEvaluator` (foot-point trackers
+  with the same :class:`~sr4c_contour.core.experiment.closed_loop.ContourEvaluator` (foot-point
+  trackers
   fed with every recorded truth sample in step order, as offline); the controller's own
   estimate is never trusted for them;
 - ``contour_estimate`` = hypot(eps_b, eps_n) of ``contour_error_local`` and ``eps_local``;
@@ -33,10 +36,10 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
-from sr4c_contour.core.closed_loop import (
+from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ContourEvaluator, path_from_definition, RunSetup, step_index, step_time_s)
-from sr4c_contour.core.metrics import RunRecord
-from sr4c_contour.core.scenario import make_run_config, RunConfig, ScenarioError
+from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig, ScenarioError
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, MessageError, setpoint_from_msg, vector3_from_msg)
 from sr4c_contour.ros.topics import (

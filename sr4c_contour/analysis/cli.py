@@ -23,7 +23,7 @@ from typing import Sequence
 from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.results import sample_curve, write_results
-from sr4c_contour.core.metrics import RunRecord
+from sr4c_contour.core.experiment.metrics import RunRecord
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2

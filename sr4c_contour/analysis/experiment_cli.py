@@ -2,7 +2,8 @@
 ``experiment``: run a scenario's closed-loop runs in process and write tables, JSON and plots.
 
 This is the offline experiment: the same core objects the ROS nodes wrap, stepped in one
-process (see :mod:`sr4c_contour.core.closed_loop`). Every key is validated before the first
+process (see :mod:`sr4c_contour.core.experiment.closed_loop`). Every key is validated before the
+first
 run starts; an infeasible path is refused with the place and the reason.
 
 ``experiment --emit-ros-params RUN OUT.yaml`` writes the ROS parameter file that configures the
@@ -15,8 +16,9 @@ import sys
 import time
 
 from sr4c_contour.analysis.results import sample_curve, write_results
-from sr4c_contour.core.closed_loop import build_setup, run_closed_loop
-from sr4c_contour.core.scenario import load_scenario, RUN_SCHEMA, RunConfig, ScenarioError
+from sr4c_contour.core.experiment.closed_loop import build_setup, run_closed_loop
+from sr4c_contour.core.experiment.scenario import (load_scenario, RUN_SCHEMA, RunConfig,
+                                                   ScenarioError)
 import yaml
 
 DEFAULT_SCENARIO = 'paper_experiment.yaml'

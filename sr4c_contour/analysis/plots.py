@@ -21,7 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
 
-from sr4c_contour.core.metrics import max_abs, rms_time_integral, RunRecord, UM_PER_M
+from sr4c_contour.core.experiment.metrics import max_abs, rms_time_integral, RunRecord, UM_PER_M
 
 DPI = 120
 MM_PER_M = 1e3

@@ -14,7 +14,7 @@ import numpy as np
 from sr4c_contour.analysis.plots import (
     plot_contour_comparison, plot_paths, plot_tracking_errors)
 from sr4c_contour.analysis.report import format_comparison, write_json
-from sr4c_contour.core.metrics import compute_error_table, ErrorTable, RunRecord
+from sr4c_contour.core.experiment.metrics import compute_error_table, ErrorTable, RunRecord
 
 PATH_SAMPLES = 4000
 PAPER_CONTROLLER = 'local_frame_ccc'

@@ -1,12 +1,14 @@
 """
 controller: answer each joint state with a torque command, in lockstep with robot_sim.
 
-The node wraps :class:`sr4c_contour.core.closed_loop.ControllerStack` (velocity estimate, local
+The node wraps :class:`sr4c_contour.core.experiment.closed_loop.ControllerStack` (velocity
+estimate, local
 frame, control law), the object the offline experiment steps, and feeds it exactly what the
 offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
 
 Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
-(:func:`~sr4c_contour.core.closed_loop.reference_geometry`); ``setpoint`` and ``joint_states``
+(:func:`~sr4c_contour.core.experiment.closed_loop.reference_geometry`); ``setpoint`` and
+``joint_states``
 arrive once per step. The stack is created on the first valid, fresh joint state after the
 path definition arrived, with q0 = that measurement (the offline loop starts from its first
 measurement too). A changed path definition after that is refused (the stack's frame and
@@ -48,9 +50,9 @@ from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.closed_loop import (
+from sr4c_contour.core.experiment.closed_loop import (
     ControllerStack, reference_geometry, SetpointSample, stamp_time_s)
-from sr4c_contour.core.scenario import RUN_SCHEMA, RunConfig
+from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.nodes.trajectory import diagnostics_msg, parse_path_definition, sim_time_kwargs
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (

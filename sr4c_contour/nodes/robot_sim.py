@@ -1,7 +1,7 @@
 """
 robot_sim: the simulated SR4C arm, source of ``/clock`` and of the joint states.
 
-The node wraps :func:`sr4c_contour.core.closed_loop.make_plant` and runs the protocol of
+The node wraps :func:`sr4c_contour.core.experiment.closed_loop.make_plant` and runs the protocol of
 ``doc/node_graph.md``, event driven on one executor:
 
 - *lockstep* (default): step k is published (``/clock``, ``sim/true_joint_states``,
@@ -16,8 +16,8 @@ The node wraps :func:`sr4c_contour.core.closed_loop.make_plant` and runs the pro
 A wall-clock watchdog timer re-publishes step 0 every ``REPUBLISH_PERIOD_S`` during start-up,
 bounds the start-up by ``startup_timeout_s`` and detects the command timeout. After a timeout
 the node enters the SAFE STATE until the end of the run: gravity compensation plus joint
-damping (:func:`sr4c_contour.core.plant.safe_torque` with
-:func:`sr4c_contour.core.plant.brake_damping`, both on the simulator's true state, as a drive
+damping (:func:`sr4c_contour.core.sim.plant.safe_torque` with
+:func:`sr4c_contour.core.sim.plant.brake_damping`, both on the simulator's true state, as a drive
 level brake would act), stepping at full speed in lockstep (in chunks of ``SAFE_CHUNK_S`` wall
 time, so diagnostics still go out), at the control rate in real-time mode.
 
@@ -46,10 +46,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.closed_loop import build_setup, make_plant
-from sr4c_contour.core.plant import brake_damping, PlantError, safe_torque
-from sr4c_contour.core.robot_model import RobotModel
-from sr4c_contour.core.scenario import RUN_SCHEMA
+from sr4c_contour.core.experiment.closed_loop import build_setup, make_plant
+from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
+from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.sim.plant import brake_damping, PlantError, safe_torque
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError, NS_PER_S, \
     time_from_ns

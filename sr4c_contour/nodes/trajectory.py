@@ -3,7 +3,8 @@ trajectory: publish the commanded path once and one setpoint per simulation step
 
 Start-up. The node declares every run setting (so ``experiment_config`` describes the whole
 run, not only the keys it uses) and builds the run with
-:func:`sr4c_contour.core.closed_loop.build_setup`, which checks the whole path (workspace,
+:func:`sr4c_contour.core.experiment.closed_loop.build_setup`, which checks the whole path
+(workspace,
 joint limits, singularities) before anything moves: an infeasible path or an invalid setting
 makes the constructor raise, and ``main()`` exits with code 2 and the reason. It then publishes,
 latched: ``path`` (the commanded path sampled for RViz), ``path_definition`` (YAML of the path
@@ -14,8 +15,10 @@ scenario file) and ``trajectory_done`` = false.
 Per step. The node subscribes to ``/clock`` itself (the contract's STATE_QOS: reliable, so it
 sees every tick; the node clock's own best-effort subscription may skip ticks) and answers each
 new clock stamp with one ``setpoint`` stamped with it. The stamp is mapped to its control step
-k (integer nanoseconds, :func:`~sr4c_contour.core.closed_loop.step_index`) and the setpoint is
-sampled at ``t_k = k * period`` (:func:`~sr4c_contour.core.closed_loop.step_time_s`), the same
+k (integer nanoseconds, :func:`~sr4c_contour.core.experiment.closed_loop.step_index`) and the
+setpoint is
+sampled at ``t_k = k * period`` (:func:`~sr4c_contour.core.experiment.closed_loop.step_time_s`),
+the same
 float the offline loop computes as ``np.arange(n) * period``; ``ns * 1e-9`` would differ from
 it in the last bit for some k. A stamp off the control grid is sampled at its own time.
 
@@ -43,10 +46,10 @@ from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sr4c_contour.core.closed_loop import (
+from sr4c_contour.core.experiment.closed_loop import (
     build_setup, NS_PER_S, PathDefinitionError, RunSetup, SetpointGenerator, step_index,
     step_time_s)
-from sr4c_contour.core.scenario import RUN_SCHEMA, RunConfig
+from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import path_msg
 from sr4c_contour.ros.node_main import run_node
@@ -89,7 +92,8 @@ def path_definition_yaml(definition: Mapping[str, Any]) -> str:
     PyYAML writes floats with ``repr`` (shortest round-tripping form, '.0' inserted before an
     exponent so the reader still sees a float), so the check is an equality, not a tolerance.
 
-    :param definition: the mapping of :func:`sr4c_contour.core.closed_loop.path_definition`.
+    :param definition: the mapping of
+    :func:`sr4c_contour.core.experiment.closed_loop.path_definition`.
     :return: the YAML text.
     :raises DefinitionRoundTripError: if the text does not read back equal (e.g. a type that
         YAML cannot represent exactly).
@@ -110,7 +114,7 @@ def parse_path_definition(text: str) -> dict[str, Any]:
     Read the YAML of a ``path_definition`` message.
 
     :param text: the message data.
-    :return: the definition mapping (for :func:`~sr4c_contour.core.closed_loop.
+    :return: the definition mapping (for :func:`~sr4c_contour.core.experiment.closed_loop.
         reference_geometry`).
     :raises PathDefinitionError: if the text is not YAML or not a mapping with a 'type'.
     """

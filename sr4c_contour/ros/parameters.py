@@ -1,5 +1,5 @@
 """
-Declare the run settings of :mod:`sr4c_contour.core.scenario` as ROS parameters.
+Declare the run settings of :mod:`sr4c_contour.core.experiment.scenario` as ROS parameters.
 
 Every node declares the same dotted keys with the same descriptions, units and ranges, so a
 parameter YAML written by ``experiment --emit-ros-params`` configures the whole graph and the
@@ -15,7 +15,8 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from sr4c_contour.core.scenario import make_run_config, RUN_SCHEMA, RunConfig, ScenarioError
+from sr4c_contour.core.experiment.scenario import (make_run_config, RUN_SCHEMA, RunConfig,
+                                                   ScenarioError)
 
 
 def _descriptor(setting) -> ParameterDescriptor:

@@ -23,7 +23,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from sr4c_contour.analysis.experiment_cli import main as experiment_main
-from sr4c_contour.core.robot_model import RobotModel
+from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time
 from sr4c_contour.ros.topics import JOINT_NAMES

@@ -22,10 +22,10 @@ from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import (
     BagRecordError, experiment_config_yaml, parse_experiment_config, record_from_bag)
 from sr4c_contour.analysis.results import sample_curve, write_results
-from sr4c_contour.core import closed_loop
-from sr4c_contour.core.closed_loop import (
+from sr4c_contour.core.experiment import closed_loop
+from sr4c_contour.core.experiment.closed_loop import (
     build_setup, path_definition, run_closed_loop, SetpointGenerator)
-from sr4c_contour.core.scenario import make_run_config
+from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.nodes import trajectory
 from sr4c_contour.nodes.error_logger import ErrorLogger
 from sr4c_contour.ros import qos, topics

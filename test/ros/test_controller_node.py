@@ -16,10 +16,10 @@ import rclpy
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.closed_loop import (
+from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ControllerStack, make_plant, path_definition, reference_geometry,
     run_closed_loop, SetpointGenerator)
-from sr4c_contour.core.scenario import make_run_config
+from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.nodes.controller import ControllerNode
 from sr4c_contour.nodes.trajectory import path_definition_yaml, TrajectoryNode
 from sr4c_contour.ros import qos, topics

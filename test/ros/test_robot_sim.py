@@ -19,12 +19,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.closed_loop import make_plant
-from sr4c_contour.core.kinematics import PathInfeasibleError
-from sr4c_contour.core.plant import brake_damping, safe_torque
-from sr4c_contour.core.robot_model import RobotModel
-from sr4c_contour.core.robot_tables import EFFORT_LIMIT_NM
-from sr4c_contour.core.scenario import ScenarioError
+from sr4c_contour.core.experiment.closed_loop import make_plant
+from sr4c_contour.core.experiment.scenario import ScenarioError
+from sr4c_contour.core.robot.kinematics import PathInfeasibleError
+from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
+from sr4c_contour.core.sim.plant import brake_damping, safe_torque
 from sr4c_contour.nodes.robot_sim import (
     rejection_reason, RobotSim, SimConfigError, step_stamp_ns)
 from sr4c_contour.ros import qos, topics

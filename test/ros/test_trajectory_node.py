@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sr4c_contour.core.closed_loop import (
+from sr4c_contour.core.experiment.closed_loop import (
     build_setup, NS_PER_S, path_definition, path_from_definition, SetpointGenerator,
     stamp_time_s, step_index, step_time_s)
-from sr4c_contour.core.kinematics import PathInfeasibleError
-from sr4c_contour.core.scenario import make_run_config, scenario_from_mapping, ScenarioError
+from sr4c_contour.core.experiment.scenario import (make_run_config, scenario_from_mapping,
+                                                   ScenarioError)
+from sr4c_contour.core.robot.kinematics import PathInfeasibleError
 from sr4c_contour.nodes.trajectory import (DefinitionRoundTripError, main,
                                            parse_path_definition, path_definition_yaml,
                                            TrajectoryNode)

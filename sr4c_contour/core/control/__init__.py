@@ -1,0 +1,1 @@
+"""Control: setpoints, gains, estimators, control laws and the controller registry."""

@@ -1,0 +1,1 @@
+"""Experiments: scenario schema, the closed loop run in one process, run records and metrics."""

@@ -1,0 +1,590 @@
+"""
+One run of the closed loop: path, time law, controller stack and plant built from a RunConfig.
+
+The three pieces that the ROS nodes wrap are built here, so that the offline experiment and
+the node graph compute the same numbers with the same code:
+
+- :class:`SetpointGenerator` (the ``trajectory`` node): time -> :class:`SetpointSample`;
+- :class:`ControllerStack` (the ``controller`` node): measured q + setpoint -> torques, with the
+  velocity estimate from measured positions and the local frame from the path;
+- :func:`make_plant` (the ``robot_sim`` node): the simulated arm.
+
+One control step k at t_k = k / control_hz is, in this order: measure q (encoder, noise), sample
+the setpoint at t_k, compute the torque, integrate the plant over one control period. The
+lockstep node graph runs exactly this sequence across processes.
+
+The commanded path is always rebuilt from its *path definition* (the mapping the trajectory
+node publishes and the logger stores), so a bag alone defines the path and the offline run uses
+bit-for-bit the same curve as the nodes.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from sr4c_contour.core.control.controllers import build_controller, ControlOutput, TaskReference
+from sr4c_contour.core.control.estimation import VelocityEstimator
+from sr4c_contour.core.errors import ExperimentError
+from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
+from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.local_frame import plane_normal_of
+from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping
+from sr4c_contour.core.geometry.paths import (
+    exact_lemniscate, lemniscate_nurbs, LemniscateSpec, QuinticSplinePath,
+    RestToRestQuinticPath, via_points)
+from sr4c_contour.core.geometry.projection import FootPointTracker, project_point
+from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw
+from sr4c_contour.core.robot.kinematics import (
+    check_path_feasibility, FeasibilityReport, solve_ik, tool_orientation)
+from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.sim.plant import (
+    ideal_plant_config, PlantConfig, realistic_plant_config, SimulatedPlant)
+
+FEASIBILITY_SAMPLES = 1000
+
+
+class PathDefinitionError(ExperimentError):
+    """A path definition mapping (from a bag or the path_definition topic) is invalid."""
+
+
+# ----------------------------------------------------------------------------- paths
+
+
+def lemniscate_spec(config: RunConfig) -> LemniscateSpec:
+    """
+    Return the lemniscate parameters of a run (mm in the config, m here).
+
+    :param config: the run.
+    :return: the spec.
+    """
+    return LemniscateSpec(
+        x_m=config['path.x_mm'] * 1e-3, center_z_m=config['path.center_z_mm'] * 1e-3,
+        a_m=config['path.a_mm'] * 1e-3, n_points=config['path.n_points'],
+        degree=config['path.degree'], parametrisation=config['path.parametrisation'])
+
+
+def path_definition(config: RunConfig) -> dict[str, Any]:
+    """
+    Return the commanded path of a run as a plain mapping (YAML-safe, metres).
+
+    :param config: the run.
+    :return: ``{'type': 'nurbs', ...path-file keys...}`` or
+        ``{'type': 'quintic_rest_to_rest' | 'quintic_spline', 'units': 'm', 'via_points': ...}``.
+    """
+    kind = config['path.type']
+    if kind == 'file':
+        return nurbs_to_mapping(load_nurbs_path(config['path.file']), units='m')
+    spec = lemniscate_spec(config)
+    if kind == 'nurbs':
+        return nurbs_to_mapping(lemniscate_nurbs(spec), units='m')
+    points = via_points(config['path.via_points'], spec)
+    return {'type': kind, 'units': 'm', 'via_points': points.tolist()}
+
+
+def path_from_definition(definition: Mapping[str, Any]) -> ParametricCurve:
+    """
+    Build the commanded path from its definition mapping.
+
+    :param definition: the output of :func:`path_definition` (possibly read back from YAML).
+    :return: the curve.
+    :raises PathDefinitionError: for an unknown type or malformed via points.
+    """
+    if not isinstance(definition, Mapping) or 'type' not in definition:
+        raise PathDefinitionError(f"a path definition must be a mapping with a 'type', got "
+                                  f'{type(definition).__name__}')
+    kind = definition['type']
+    if kind == 'nurbs':
+        return load_nurbs_path(definition)
+    if kind in ('quintic_rest_to_rest', 'quintic_spline'):
+        if definition.get('units') != 'm':
+            raise PathDefinitionError(
+                f"via points must be in 'm', got {definition.get('units')!r}")
+        points = np.asarray(definition.get('via_points'), dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise PathDefinitionError(f'via_points must be an (N >= 2, 3) list, got shape '
+                                      f'{points.shape}')
+        if kind == 'quintic_rest_to_rest':
+            return RestToRestQuinticPath(points)
+        closed = bool(np.linalg.norm(points[0] - points[-1]) <= 1e-12)
+        return QuinticSplinePath(points, periodic=closed)
+    raise PathDefinitionError(f'unknown path type {kind!r}; allowed: nurbs, '
+                              'quintic_rest_to_rest, quintic_spline')
+
+
+def definition_points(definition: Mapping[str, Any]) -> np.ndarray:
+    """
+    Return the control points or via points of a path definition, in metres.
+
+    :param definition: a path definition.
+    :return: (N, 3) array.
+    """
+    if definition['type'] == 'nurbs':
+        scale = 1e-3 if definition.get('units') == 'mm' else 1.0
+        return np.asarray(definition['control_points'], dtype=float) * scale
+    return np.asarray(definition['via_points'], dtype=float)
+
+
+def build_time_law(config: RunConfig, curve: ParametricCurve) -> TimeLaw:
+    """
+    Return the time law of a run on its commanded path.
+
+    :param config: the run.
+    :param curve: the commanded path.
+    :return: the time law.
+    """
+    if config['time_law.type'] == 'linear':
+        return LinearTimeLaw(config['time_law.duration_s'], curve.u_start, curve.u_end)
+    return ConstantFeedTimeLaw(ArcLengthMap(curve), config['time_law.feed_mm_s'] * 1e-3,
+                               config['time_law.accel_mm_s2'] * 1e-3,
+                               config['time_law.jerk_mm_s3'] * 1e-3)
+
+
+# ----------------------------------------------------------------------------- run setup
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """Everything a run needs that does not change while it runs."""
+
+    config: RunConfig
+    definition: Mapping[str, Any]
+    commanded_path: ParametricCurve
+    exact_path: ParametricCurve | None
+    time_law: TimeLaw
+    tool_rotation: np.ndarray
+    plane_normal: np.ndarray | None
+    q0: np.ndarray
+    feasibility: FeasibilityReport
+    n_steps: int
+
+    @property
+    def end_time_s(self) -> float:
+        """Return the time of the last control step, s."""
+        return (self.n_steps - 1) * self.config.control_period_s
+
+
+def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
+                       ) -> tuple[ParametricCurve, np.ndarray, np.ndarray | None]:
+    """
+    Return what the controller needs of the path: the curve, tool orientation, plane normal.
+
+    :param config: the run (tool.pitch_deg).
+    :param definition: the path definition.
+    :return: (commanded path, desired tool rotation, unit plane normal or None if not planar).
+    """
+    curve = path_from_definition(definition)
+    rotation = tool_orientation(math.radians(config['tool.pitch_deg']))
+    # plane_normal_of fixes the sign (largest component positive), so every path of a
+    # scenario gets the same binormal.
+    normal = plane_normal_of(definition_points(definition))
+    return curve, rotation, normal
+
+
+def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) -> RunSetup:
+    """
+    Build the path, time law, start configuration and check the whole path before any motion.
+
+    :param config: the run.
+    :param definition: a path definition to use instead of the one the config describes (the
+        controller node receives it on a topic).
+    :return: the setup.
+    :raises PathInfeasibleError: when the path leaves the workspace, passes a joint limit or
+        comes too close to a singularity (the message says where and why).
+    """
+    definition = path_definition(config) if definition is None else definition
+    curve, rotation, normal = reference_geometry(config, definition)
+    exact = None if config['path.type'] == 'file' else exact_lemniscate(lemniscate_spec(config))
+    law = build_time_law(config, curve)
+    model = RobotModel()
+    times = np.linspace(0.0, law.duration_s, FEASIBILITY_SAMPLES)
+    u = law.evaluate(times).u
+    positions = curve.derivatives(u, 0)[0]
+    seed = np.asarray(config['tool.ik_seed_rad'])
+    report = check_path_feasibility(model, positions, rotation, seed, parameters=u)
+    q0 = solve_ik(model, positions[0], rotation, report.q[0]).q
+    period = config.control_period_s
+    n_steps = int(round((law.duration_s + config['time_law.settle_s']) / period)) + 1
+    return RunSetup(config, definition, curve, exact, law, rotation, normal, q0, report,
+                    n_steps)
+
+
+# ----------------------------------------------------------------------------- setpoints
+
+NS_PER_S = 1_000_000_000
+STEP_GRID_TOLERANCE_NS = 1000
+"""Largest distance (ns) of a stamp from k / control_hz for it to count as control step k."""
+
+
+def step_time_s(k: int, period_s: float) -> float:
+    """
+    Return the time of control step k exactly as :func:`run_closed_loop` computes it.
+
+    The offline loop uses ``np.arange(n) * period``: one correctly rounded float64 product of
+    k and the period, which ``float(k) * period_s`` reproduces bit for bit (k < 2**53 converts
+    exactly). Anything else (summing periods, ``k / control_hz``, ``ns * 1e-9``) differs from
+    it in the last bit for some k, and the nodes must compute the same numbers as the offline
+    experiment.
+
+    :param k: step index.
+    :param period_s: control period (``RunConfig.control_period_s``), s.
+    :return: t_k, s.
+    """
+    return float(k) * period_s
+
+
+def step_index(t_ns: int, control_hz: int,
+               tolerance_ns: int = STEP_GRID_TOLERANCE_NS) -> int | None:
+    """
+    Return the control step whose time k / control_hz is a stamp (integer ns arithmetic).
+
+    :param t_ns: the stamp, integer ns of simulation time.
+    :param control_hz: control rate, Hz.
+    :param tolerance_ns: largest accepted |t_ns - k / control_hz| (ns); a stamp rounded to
+        the nanosecond is within 0.5 ns.
+    :return: k >= 0, or None when the stamp is not on the control grid.
+    """
+    scaled = int(t_ns) * int(control_hz)  # k * NS_PER_S when t_ns is exactly on the grid
+    k = (2 * scaled + NS_PER_S) // (2 * NS_PER_S)
+    if k < 0 or abs(scaled - k * NS_PER_S) > tolerance_ns * control_hz:
+        return None
+    return k
+
+
+def stamp_time_s(t_ns: int, control_hz: int) -> float:
+    """
+    Return the time a stamp stands for: t_k of its control step, or the stamp itself.
+
+    :param t_ns: the stamp, integer ns.
+    :param control_hz: control rate, Hz.
+    :return: :func:`step_time_s` of :func:`step_index` for a stamp on the control grid,
+        otherwise t_ns / 1e9 correctly rounded, s.
+    """
+    k = step_index(t_ns, control_hz)
+    if k is None:
+        return int(t_ns) / NS_PER_S  # int / int is correctly rounded in Python
+    return step_time_s(k, 1.0 / control_hz)
+
+
+@dataclass(frozen=True)
+class SetpointSample:
+    """The setpoint of one control step, as the trajectory node publishes it (SI units)."""
+
+    t_s: float
+    u: float
+    du_dt: float
+    d2u_dt2: float
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    acceleration_m_s2: np.ndarray
+
+
+class SetpointGenerator:
+    """Time -> setpoint on the commanded path (the trajectory node's core)."""
+
+    def __init__(self, curve: ParametricCurve, time_law: TimeLaw) -> None:
+        """
+        Create the generator.
+
+        :param curve: the commanded path.
+        :param time_law: its time law.
+        """
+        self.curve = curve
+        self.time_law = time_law
+
+    def sample(self, t_s: float) -> SetpointSample:
+        """
+        Return the setpoint at time t (held at the end after the time law finishes).
+
+        :param t_s: time in s.
+        :return: the setpoint.
+        """
+        law = self.time_law.evaluate(float(t_s))
+        u, u1, u2 = float(law.u), float(law.du_dt), float(law.d2u_dt2)
+        d = self.curve.derivatives(u, 2)
+        return SetpointSample(float(t_s), u, u1, u2, d[0], d[1] * u1, d[2] * u1 * u1 + d[1] * u2)
+
+
+def task_reference(sample: SetpointSample, curve: ParametricCurve, rotation: np.ndarray,
+                   plane_normal: np.ndarray | None) -> TaskReference:
+    """
+    Turn a setpoint into the controller's reference, with the path geometry at its u.
+
+    :param sample: the setpoint (possibly received in a message).
+    :param curve: the commanded path.
+    :param rotation: desired tool orientation.
+    :param plane_normal: path plane normal, or None.
+    :return: the reference.
+    """
+    d = curve.derivatives(sample.u, 3)
+    return TaskReference(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
+                         velocity_m_s=sample.velocity_m_s,
+                         acceleration_m_s2=sample.acceleration_m_s2, rotation=rotation,
+                         path_derivatives=d[1:4], plane_normal=plane_normal)
+
+
+def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
+                            rotation: np.ndarray, plane_normal: np.ndarray | None
+                            ) -> TaskReference:
+    """
+    Do what :func:`task_reference` does for a setpoint this process made itself.
+
+    Same values bit for bit; only the checks of shapes and of the rotation and normal (already
+    passed at the first step) are left out (``TaskReference._trusted``).
+
+    :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+    :param curve: the commanded path.
+    :param rotation: desired tool orientation, accepted by :class:`TaskReference` before.
+    :param plane_normal: path plane normal (accepted before), or None.
+    :return: the reference.
+    """
+    d = curve.derivatives(sample.u, 3)
+    return TaskReference._trusted(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
+                                  velocity_m_s=sample.velocity_m_s,
+                                  acceleration_m_s2=sample.acceleration_m_s2, rotation=rotation,
+                                  path_derivatives=d[1:4], plane_normal=plane_normal)
+
+
+# ----------------------------------------------------------------------------- controller
+
+
+def controller_gains(config: RunConfig, model: RobotModel, q0: np.ndarray) -> dict[str, Any]:
+    """
+    Map the run's controller settings to the keyword gains of the selected controller.
+
+    :param config: the run.
+    :param model: the controller's model (joint PD derives its gains from M(q0)).
+    :param q0: start configuration.
+    :return: keyword arguments for :func:`build_controller`.
+    """
+    kind = config['controller.type']
+    zeta = config['controller.damping_ratio']
+    orientation = config['controller.orientation_bandwidth_hz']
+    if kind == 'local_frame_ccc':
+        return dict(contour_bandwidth_hz=config['controller.contour_bandwidth_hz'],
+                    tangent_bandwidth_hz=config['controller.tangent_bandwidth_hz'],
+                    damping_ratio=zeta,
+                    contour_integral_gain_per_s=config['controller.contour_integral_gain_per_s'],
+                    orientation_bandwidth_hz=orientation)
+    if kind == 'cartesian_ct':
+        return dict(bandwidth_hz=config['controller.contour_bandwidth_hz'], damping_ratio=zeta,
+                    orientation_bandwidth_hz=orientation)
+    if kind == 'classic_ccc':
+        return dict(axis_bandwidth_hz=config['controller.tangent_bandwidth_hz'],
+                    damping_ratio=zeta, coupling_gain=config['controller.coupling_gain'],
+                    coupling_bandwidth_hz=config['controller.contour_bandwidth_hz'],
+                    orientation_bandwidth_hz=orientation)
+    if kind == 'joint_pd':
+        return dict(joint_bandwidth_hz=config['controller.joint_bandwidth_hz'],
+                    damping_ratio=zeta, gain_configuration_rad=np.asarray(q0, dtype=float))
+    raise ScenarioError(f'unknown controller.type {kind!r}')
+
+
+class ControllerStack:
+    """Velocity estimate + reference geometry + controller (the controller node's core)."""
+
+    def __init__(self, config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
+                 plane_normal: np.ndarray | None, q0: np.ndarray) -> None:
+        """
+        Build the controller with its own (possibly wrong) robot model.
+
+        :param config: the run.
+        :param curve: the commanded path (for the local frame at the setpoint's u).
+        :param rotation: desired tool orientation.
+        :param plane_normal: path plane normal, or None.
+        :param q0: joint positions at the start (first measurement).
+        """
+        self.curve = curve
+        self.rotation = rotation
+        self.plane_normal = plane_normal
+        self.model = RobotModel(mass_scale=config['controller.model_mass_scale'],
+                                armature_kg_m2=config['robot.armature_kg_m2'])
+        self.q0 = np.asarray(q0, dtype=float)
+        self.estimator = VelocityEstimator(config.control_period_s,
+                                           config['controller.velocity_filter_hz'], q0=self.q0)
+        self.config = config
+        self.controller = build_controller(config['controller.type'], self.model,
+                                           **controller_gains(config, self.model, self.q0))
+        self.controller.reset(self.q0, 0.0)
+
+    def update_gains(self, config: RunConfig) -> None:
+        """
+        Apply new gains; the controller keeps its integral and frame state.
+
+        :param config: the run with the new gains.
+        """
+        fresh = build_controller(config['controller.type'], self.model,
+                                 **controller_gains(config, self.model, self.q0))
+        self.controller.gains = fresh.gains
+        self.config = config
+
+    def step(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+        """
+        Compute the torque command for one control step.
+
+        :param q_measured: measured joint positions (6,), rad.
+        :param sample: the setpoint for the same time.
+        :return: the controller output (torques and the errors it estimated).
+        """
+        v_estimate = self.estimator.update(q_measured)
+        reference = task_reference(sample, self.curve, self.rotation, self.plane_normal)
+        return self.controller.compute(q_measured, v_estimate, reference,
+                                       self.config.control_period_s)
+
+    def _step_trusted(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+        """
+        Do :meth:`step` for a setpoint this process made itself, after one :meth:`step`.
+
+        The in-process loop's shortcut (:func:`_trusted_task_reference`): the same output bit
+        for bit, without re-checking the run's rotation and normal and the setpoint's shapes
+        every step. The node, whose setpoints arrive in messages, uses :meth:`step`.
+
+        :param q_measured: measured joint positions (6,), rad.
+        :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+        :return: the controller output.
+        """
+        v_estimate = self.estimator.update(q_measured)
+        reference = _trusted_task_reference(sample, self.curve, self.rotation,
+                                            self.plane_normal)
+        return self.controller.compute(q_measured, v_estimate, reference,
+                                       self.config.control_period_s)
+
+
+# ----------------------------------------------------------------------------- plant
+
+
+# Each plant switch of the scenario and the PlantConfig fields it sets.
+PLANT_SWITCHES = {
+    'friction': ('friction',),
+    'quantisation': ('encoder',),
+    'noise': ('noise_std_rad',),
+    'actuator_delay': ('actuator_delay_steps',),
+    'torque_limits': ('torque_limits_nm',),
+}
+
+
+def plant_config(config: RunConfig) -> PlantConfig:
+    """
+    Return the plant preset of a run with its switches (plant.friction, ...) applied.
+
+    :param config: the run.
+    :return: the plant configuration.
+    """
+    rate, seed = float(config['rates.plant_hz']), config['plant.seed']
+    preset = (ideal_plant_config if config['plant.preset'] == 'ideal'
+              else realistic_plant_config)(rate, seed)
+    realistic, ideal = realistic_plant_config(rate, seed), ideal_plant_config(rate, seed)
+    changes = {}
+    for part, fields in PLANT_SWITCHES.items():
+        switch = config[f'plant.{part}']
+        if switch != 'preset':
+            source = realistic if switch == 'on' else ideal
+            changes.update({name: getattr(source, name) for name in fields})
+    return dataclasses.replace(preset, **changes)
+
+
+def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:
+    """
+    Build the simulated arm of a run, at rest at q0 (drives holding it against gravity).
+
+    :param config: the run.
+    :param q0: initial joint positions.
+    :return: the plant.
+    """
+    model = RobotModel(armature_kg_m2=config['robot.armature_kg_m2'])
+    return SimulatedPlant(model, plant_config(config), q0)
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+
+class ContourEvaluator:
+    """True contour error of the actual TCP: to the commanded path and to the exact curve."""
+
+    def __init__(self, setup: RunSetup) -> None:
+        """
+        Start the foot-point trackers at the start of the path.
+
+        :param setup: the run.
+        """
+        self.model = RobotModel()
+        start = setup.commanded_path.derivatives(setup.commanded_path.u_start, 0)[0]
+        self.commanded = FootPointTracker(setup.commanded_path, setup.commanded_path.u_start)
+        self.exact = None
+        if setup.exact_path is not None:
+            u0 = project_point(setup.exact_path, start).u
+            self.exact = FootPointTracker(setup.exact_path, u0)
+
+    def tcp_position(self, q: np.ndarray) -> np.ndarray:
+        """
+        Return the TCP position for joint positions q.
+
+        :param q: joint positions (6,).
+        :return: position (3,), m.
+        """
+        return self.model.tcp_pose(q)[0]
+
+    def errors(self, x_actual: np.ndarray) -> tuple[float, float]:
+        """
+        Return the distances from x to the commanded path and to the exact curve.
+
+        :param x_actual: TCP position (3,), m.
+        :return: (to commanded path, to exact curve or NaN), m.
+        """
+        commanded = self.commanded.update(x_actual).distance_m
+        exact = math.nan if self.exact is None else self.exact.update(x_actual).distance_m
+        return commanded, exact
+
+
+def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None = None,
+                    setup: RunSetup | None = None) -> RunRecord:
+    """
+    Run one closed-loop experiment in process and record it.
+
+    :param config: the run.
+    :param progress: called with the fraction done, about every 2 % of the run.
+    :param setup: a prebuilt setup (default: built from the config).
+    :return: the recorded time series (true TCP position from the simulator's state).
+    """
+    setup = build_setup(config) if setup is None else setup
+    generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+    plant = make_plant(config, setup.q0)
+    q_measured = plant.measure()
+    # The controller starts from its first measurement, as the controller node does.
+    stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
+                            setup.plane_normal, q_measured)
+    evaluator = ContourEvaluator(setup)
+    n, period = setup.n_steps, config.control_period_s
+    t = np.arange(n) * period
+    x_desired, x_actual = np.empty((n, 3)), np.empty((n, 3))
+    u_desired, commanded, exact = np.empty(n), np.empty(n), np.empty(n)
+    estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))
+    report_every = max(1, n // 50)
+    for k in range(n):
+        if k:
+            q_measured = plant.measure()
+        sample = generator.sample(t[k])
+        # The first step checks everything (rotation, normal); later ones only what changes.
+        output = stack._step_trusted(q_measured, sample) if k else stack.step(q_measured, sample)
+        x = evaluator.tcp_position(plant.q)
+        x_desired[k], x_actual[k], u_desired[k] = sample.position_m, x, sample.u
+        commanded[k], exact[k] = evaluator.errors(x)
+        eps[k] = output.contour_components_m
+        estimate[k] = math.hypot(eps[k, 0], eps[k, 1])
+        tau[k] = output.tau_nm
+        plant.step(output.tau_nm, period)
+        if progress is not None and (k % report_every == 0 or k == n - 1):
+            progress((k + 1) / n)
+    return RunRecord(
+        label=config.name, path_name=config['path.type'],
+        controller_name=config['controller.type'], plant_name=config['plant.preset'],
+        t_s=t, x_desired_m=x_desired, x_actual_m=x_actual, u_desired=u_desired,
+        contour_error_commanded_m=commanded,
+        contour_error_exact_m=None if setup.exact_path is None else exact,
+        contour_estimate_m=estimate, eps_local_m=eps, tau_nm=tau,
+        metadata={'config': config.nested(), 'saturated_steps': plant.saturated_steps,
+                  'max_condition_number': setup.feasibility.max_condition_number})

@@ -1,0 +1,218 @@
+"""
+User path files: a NURBS curve written as YAML.
+
+Format (keys are exactly these; ``weights`` is optional, the others are required)::
+
+    type: nurbs          # only 'nurbs' for now
+    units: mm            # m | mm, applies to control_points; knots and weights are unitless
+    degree: 3
+    knots: [0, 0, 0, 0, 0.5, 1, 1, 1, 1]     # or the string 'clamped_uniform'
+    weights: [1, 1, 1, 1, 1]                  # optional, default all ones
+    control_points: [[420, 0, 715], ...]      # N x 3
+
+``units`` is required on purpose: a control point of 420 means 0.42 m or 420 m, and a silent
+default would turn one into the other. Note that YAML 1.1 (PyYAML) reads ``1e-3`` as a string;
+write ``1.0e-3``.
+"""
+
+import os
+from typing import Mapping
+
+import numpy as np
+from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.geometry.nurbs import NurbsCurve, NurbsDefinitionError
+import yaml
+
+PATH_TYPES = ('nurbs',)
+# Divide by an exact integer on loading: 420 mm / 1000 is the float nearest 0.42 m, which
+# 420 * 1e-3 is not always.
+UNITS_PER_M = {'m': 1, 'mm': 1000}
+REQUIRED_KEYS = ('type', 'units', 'degree', 'knots', 'control_points')
+OPTIONAL_KEYS = ('weights',)
+CLAMPED_UNIFORM = 'clamped_uniform'
+
+
+class PathFileError(GeometryError):
+    """A user path file (or mapping) is malformed: keys, types, units or NURBS definition."""
+
+
+def clamped_uniform_knots(n_control_points: int, degree: int) -> np.ndarray:
+    """
+    Clamped uniform knot vector on [0, 1].
+
+    degree + 1 zeros, the interior knots i / (n - p) for i = 1 .. n - p - 1, degree + 1 ones:
+    n + p + 1 knots. For the paper's cubic with 316 control points: 320 knots, four 0s, 312
+    interior knots 1/313 .. 312/313, four 1s (the paper prints five 0s, a misprint).
+
+    :param n_control_points: number of control points n >= degree + 1.
+    :param degree: degree p >= 1.
+    :return: the knot vector.
+    :raises NurbsDefinitionError: on a degree < 1 or too few control points.
+    """
+    for name, value in (('n_control_points', n_control_points), ('degree', degree)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise NurbsDefinitionError(f'{name} must be an integer, got {value!r}')
+    if degree < 1:
+        raise NurbsDefinitionError(f'degree must be >= 1, got {degree}')
+    if n_control_points < degree + 1:
+        raise NurbsDefinitionError(
+            f'too few control points for degree {degree}: need at least {degree + 1}, got '
+            f'{n_control_points}')
+    segments = n_control_points - degree
+    interior = np.arange(1, segments) / segments
+    return np.concatenate((np.zeros(degree + 1), interior, np.ones(degree + 1)))
+
+
+def _describe(value) -> str:
+    """
+    Show a value and its YAML-level type for error messages.
+
+    :param value: any parsed YAML value.
+    :return: e.g. "'1e-3' (str)".
+    """
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + '...'
+    return f'{text} ({type(value).__name__})'
+
+
+def _number(source: str, where: str, value) -> float:
+    """
+    Check one numeric entry.
+
+    :param source: file name or '<mapping>', for the message.
+    :param where: key and index, e.g. 'knots[3]'.
+    :param value: parsed value.
+    :return: the value as float.
+    :raises PathFileError: when it is not an int or float.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        hint = ''
+        if isinstance(value, str):
+            hint = ' (YAML 1.1 reads 1e-3 as a string: write 1.0e-3)'
+        raise PathFileError(f'{source}: {where} must be a number, got {_describe(value)}{hint}')
+    return float(value)
+
+
+def _number_list(source: str, key: str, value) -> 'list[float]':
+    """
+    Check a list of numbers.
+
+    :param source: file name or '<mapping>'.
+    :param key: the key, for the message.
+    :param value: parsed value.
+    :return: list of floats.
+    :raises PathFileError: when it is not a list of numbers.
+    """
+    if not isinstance(value, (list, tuple)):
+        raise PathFileError(f'{source}: {key} must be a list of numbers, got {_describe(value)}')
+    return [_number(source, f'{key}[{i}]', item) for i, item in enumerate(value)]
+
+
+def _read(path_or_mapping) -> 'tuple[str, Mapping]':
+    """
+    Parse the input into a mapping.
+
+    :param path_or_mapping: a file path or an already parsed mapping.
+    :return: (source name for messages, mapping).
+    :raises PathFileError: on invalid YAML or a top level that is not a mapping.
+    """
+    if isinstance(path_or_mapping, Mapping):
+        return '<mapping>', path_or_mapping
+    if not isinstance(path_or_mapping, (str, os.PathLike)):
+        raise PathFileError(
+            f'expected a file path or a mapping, got {_describe(path_or_mapping)}')
+    source = os.fspath(path_or_mapping)
+    with open(source, encoding='utf-8') as stream:
+        try:
+            data = yaml.safe_load(stream)
+        except yaml.YAMLError as exc:
+            raise PathFileError(f'{source}: invalid YAML: {exc}') from exc
+    if not isinstance(data, Mapping):
+        raise PathFileError(f'{source}: top level must be a mapping of keys '
+                            f'{", ".join(REQUIRED_KEYS + OPTIONAL_KEYS)}, got {_describe(data)}')
+    return source, data
+
+
+def load_nurbs_path(path_or_mapping) -> NurbsCurve:
+    """
+    Load a NURBS path from a YAML file or from a mapping of the same keys.
+
+    :param path_or_mapping: file path (str or os.PathLike) or mapping.
+    :return: the curve, control points converted to metres.
+    :raises PathFileError: on missing or unknown keys, an unknown type or unit, wrongly typed
+        values, or an invalid NURBS definition (the NurbsDefinitionError is chained).
+    :raises OSError: when the file cannot be read.
+    """
+    source, data = _read(path_or_mapping)
+    unknown = sorted(str(key) for key in data if key not in REQUIRED_KEYS + OPTIONAL_KEYS)
+    if unknown:
+        raise PathFileError(f'{source}: unknown key(s) {", ".join(unknown)}; allowed: '
+                            f'{", ".join(REQUIRED_KEYS + OPTIONAL_KEYS)}')
+    missing = [key for key in REQUIRED_KEYS if key not in data]
+    if missing:
+        raise PathFileError(f'{source}: missing required key(s) {", ".join(missing)}')
+
+    path_type = data['type']
+    if path_type not in PATH_TYPES:
+        raise PathFileError(f'{source}: type must be one of {", ".join(PATH_TYPES)}, got '
+                            f'{_describe(path_type)}')
+    units = data['units']
+    if not isinstance(units, str) or units not in UNITS_PER_M:
+        raise PathFileError(f'{source}: units must be one of {", ".join(UNITS_PER_M)}, got '
+                            f'{_describe(units)}')
+    degree = data['degree']
+    if isinstance(degree, bool) or not isinstance(degree, int):
+        raise PathFileError(f'{source}: degree must be an integer, got {_describe(degree)}')
+
+    rows = data['control_points']
+    if not isinstance(rows, (list, tuple)):
+        raise PathFileError(f'{source}: control_points must be a list of [x, y, z] lists, got '
+                            f'{_describe(rows)}')
+    points = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, (list, tuple)) or len(row) != 3:
+            raise PathFileError(f'{source}: control_points[{i}] must be a list of 3 numbers, '
+                                f'got {_describe(row)}')
+        points.append([_number(source, f'control_points[{i}][{j}]', x)
+                       for j, x in enumerate(row)])
+    points_m = np.array(points, dtype=float).reshape(-1, 3) / UNITS_PER_M[units]
+
+    knots = data['knots']
+    weights = data.get('weights')
+    try:
+        if isinstance(knots, str):
+            if knots != CLAMPED_UNIFORM:
+                raise PathFileError(f'{source}: knots must be a list of numbers or the string '
+                                    f"'{CLAMPED_UNIFORM}', got {_describe(knots)}")
+            knots = clamped_uniform_knots(len(points), degree)
+        else:
+            knots = _number_list(source, 'knots', knots)
+        if weights is not None:
+            weights = _number_list(source, 'weights', weights)
+        return NurbsCurve(degree, knots, points_m, weights)
+    except NurbsDefinitionError as exc:
+        raise PathFileError(f'{source}: invalid NURBS: {exc}') from exc
+
+
+def nurbs_to_mapping(curve: NurbsCurve, units: str = 'mm') -> dict:
+    """
+    Write a curve as a path-file mapping (``yaml.safe_dump`` it to get a file).
+
+    :param curve: the curve.
+    :param units: unit of the written control points, 'm' or 'mm'.
+    :return: mapping with the keys type, units, degree, knots, weights, control_points, plain
+        Python numbers only.
+    :raises PathFileError: on an unknown unit.
+    """
+    if units not in UNITS_PER_M:
+        raise PathFileError(f'units must be one of {", ".join(UNITS_PER_M)}, got '
+                            f'{_describe(units)}')
+    return {
+        'type': 'nurbs',
+        'units': units,
+        'degree': int(curve.degree),
+        'knots': curve.knots.tolist(),
+        'weights': curve.weights.tolist(),
+        'control_points': (curve.control_points * UNITS_PER_M[units]).tolist(),
+    }

@@ -1,0 +1,1 @@
+"""The simulated plant: rigid-body dynamics, friction, encoders, delay, safe-state brake."""
