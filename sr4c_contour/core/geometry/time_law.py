@@ -1,9 +1,10 @@
 """
-Time laws u(t) along a path and the Cartesian setpoint they produce.
+Time laws u(t) along a path.
 
 A time law maps time t in [0, T] to the path parameter u and its first three time derivatives;
-outside [0, T] it holds the end value with zero derivatives. :func:`setpoint` turns a curve and a
-time law into position, velocity, acceleration and jerk by the chain rule.
+outside [0, T] it holds the end value with zero derivatives. The Cartesian setpoint they produce
+(chain rule) is made in one place: ``SetpointGenerator`` in
+:mod:`sr4c_contour.core.experiment.closed_loop`.
 
 The paper's law is u = t / T (:class:`LinearTimeLaw`); with clamped uniform knots the parametric
 speed of the NURBS is several times larger at the ends than in the middle, so that law has speed
@@ -29,7 +30,6 @@ import numpy as np
 
 from sr4c_contour.core.errors import GeometryError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
-from sr4c_contour.core.geometry.curve import ParametricCurve
 
 #: A curve whose parametric speed drops below this fraction of its mean is treated as having
 #: stationary points, where a constant feed needs infinite du/dt.
@@ -373,34 +373,3 @@ class ConstantFeedTimeLaw:
         v, acc, jerk = path.s_dot_m_s, path.s_ddot_m_s2, path.s_dddot_m_s3
         return TimeLawSample(u, v * u_s, acc * u_s + v ** 2 * u_ss,
                              jerk * u_s + 3.0 * v * acc * u_ss + v ** 3 * u_sss)
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    """Cartesian setpoint(s) r(u(t)) and time derivatives, world frame, SI units."""
-
-    t: np.ndarray
-    u: np.ndarray
-    position_m: np.ndarray
-    velocity_m_s: np.ndarray
-    acceleration_m_s2: np.ndarray
-    jerk_m_s3: np.ndarray
-
-
-def setpoint(curve: ParametricCurve, time_law: TimeLaw, t: 'float | np.ndarray') -> Setpoint:
-    """
-    Return the setpoint at time(s) t: r(u(t)) and its time derivatives by the chain rule.
-
-    v = r' u_dot, a = r'' u_dot^2 + r' u_ddot, j = r''' u_dot^3 + 3 r'' u_dot u_ddot + r' u_dddot.
-
-    :param curve: the path.
-    :param time_law: the time law for that path.
-    :param t: time(s) in seconds.
-    :return: the setpoint; vectors have shape (*np.shape(t), 3).
-    """
-    t = np.asarray(t, dtype=float)
-    law = time_law.evaluate(t)
-    d = curve.derivatives(law.u, 3)
-    u1, u2, u3 = (np.asarray(x)[..., None] for x in (law.du_dt, law.d2u_dt2, law.d3u_dt3))
-    return Setpoint(t, np.asarray(law.u), d[0], d[1] * u1, d[2] * u1 ** 2 + d[1] * u2,
-                    d[3] * u1 ** 3 + 3.0 * d[2] * u1 * u2 + d[1] * u3)

@@ -168,16 +168,6 @@ class FeasibilityReport:
         return float(column.min()), float(column.max())
 
 
-@dataclass(frozen=True)
-class JointTrajectory:
-    """Joint-space reference from a task-space one (:func:`joint_trajectory_from_task`)."""
-
-    q: np.ndarray  # (N, 6) rad
-    v: np.ndarray  # (N, 6) rad/s
-    a: np.ndarray  # (N, 6) rad/s^2
-    feasibility: FeasibilityReport
-
-
 def _rot_y(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -504,62 +494,3 @@ def check_path_feasibility(model: RobotModel, positions_m: np.ndarray, rotation:
         worst_singular_index=int(np.argmin(smallest)), worst_margin_index=flat // 6,
         worst_margin_joint=flat % 6 + 1,
         max_joint_step_rad=float(steps.max()) if steps.size else 0.0)
-
-
-def joint_trajectory_from_task(model: RobotModel, positions_m: np.ndarray,
-                               velocities_m_s: np.ndarray, accelerations_m_s2: np.ndarray,
-                               rotation: np.ndarray, q_seed: np.ndarray = DEFAULT_SEED_Q, *,
-                               joint_margin_rad: float = DEFAULT_JOINT_MARGIN_RAD,
-                               min_singular_value: float = DEFAULT_MIN_SINGULAR_VALUE,
-                               parameters: np.ndarray | None = None,
-                               parameter_name: str = 't [s]') -> JointTrajectory:
-    """
-    Map a task-space reference with a fixed tool orientation to joint space (PD baseline).
-
-    ``q_d`` comes from :func:`check_path_feasibility` (so an infeasible reference is refused
-    first), ``v_d = J^-1 [v; 0]`` and ``a_d = J^-1 ([a; 0] - J-dot v_d)``, with the
-    LOCAL_WORLD_ALIGNED Jacobian and the classical ``J-dot v_d`` of the model. The orientation is
-    constant, so the angular velocity and acceleration of the reference are zero.
-
-    :param model: the robot model.
-    :param positions_m: TCP positions (N, 3) in m.
-    :param velocities_m_s: TCP velocities (N, 3) in m/s.
-    :param accelerations_m_s2: TCP accelerations (N, 3) in m/s^2.
-    :param rotation: the fixed world_R_tcp (3, 3).
-    :param q_seed: IK seed for the first sample (6,) in rad.
-    :param joint_margin_rad: as for :func:`check_path_feasibility`.
-    :param min_singular_value: as for :func:`check_path_feasibility`.
-    :param parameters: optional (N,) sample times, for messages.
-    :param parameter_name: name of ``parameters`` in messages.
-    :return: q_d, v_d, a_d (N, 6) and the feasibility report.
-    :raises KinematicsInputError: on badly shaped arguments.
-    :raises PathInfeasibleError: when the reference is not executable.
-    """
-    positions_m = np.asarray(positions_m, dtype=float)
-    velocities_m_s = np.asarray(velocities_m_s, dtype=float)
-    accelerations_m_s2 = np.asarray(accelerations_m_s2, dtype=float)
-    for name, array in (('velocities_m_s', velocities_m_s),
-                        ('accelerations_m_s2', accelerations_m_s2)):
-        if array.shape != positions_m.shape:
-            raise KinematicsInputError(f'{name} must have the shape of positions_m '
-                                       f'{positions_m.shape}, got {array.shape}')
-        if not np.all(np.isfinite(array)):
-            raise KinematicsInputError(f'{name} has non-finite entries')
-    _check_rotation(rotation)
-    report = check_path_feasibility(
-        model, positions_m, rotation, q_seed, joint_margin_rad=joint_margin_rad,
-        min_singular_value=min_singular_value, parameters=parameters,
-        parameter_name=parameter_name)
-    count = positions_m.shape[0]
-    v_path = np.empty((count, 6))
-    a_path = np.empty((count, 6))
-    zero = np.zeros(3)
-    for index in range(count):
-        q = report.q[index]
-        jacobian = model.tcp_jacobian(q)
-        v = np.linalg.solve(jacobian, np.concatenate([velocities_m_s[index], zero]))
-        bias = model.tcp_state(q, v).bias_acceleration
-        a = np.linalg.solve(jacobian, np.concatenate([accelerations_m_s2[index], zero]) - bias)
-        v_path[index] = v
-        a_path[index] = a
-    return JointTrajectory(report.q.copy(), v_path, a_path, report)

@@ -263,8 +263,7 @@ def test_curvature_matches_analytic_lemniscate_and_changes_sign():
     # crossing rho -> 0 and the absolute rounding of y, z (~eps a) gives 3 eps / a ~ 1e-14 /m.
     np.testing.assert_allclose(np.abs(kappa), lemniscate_curvature(curve, us), rtol=1e-12,
                                atol=1e-12)
-    # Centre of curvature D + n / kappa: the sign is consistent with n (checked with the
-    # osculating circle in test_contour_error). Here: both lobes turn opposite ways.
+    # Signed curvature (centre of curvature D + n / kappa): both lobes turn opposite ways.
     lobe_right = kappa[(us > 0.1) & (us < 1.4)]
     lobe_left = kappa[(us > 1.8) & (us < 4.4)]
     assert np.all(lobe_right * lobe_right[0] > 0) and np.all(lobe_left * lobe_left[0] > 0)

@@ -1,15 +1,17 @@
 """Tests of the time laws u(t) and of the setpoints they produce, against finite differences."""
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from sr4c_contour.core.experiment.closed_loop import SetpointGenerator
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.paths import (exact_lemniscate, lemniscate_control_points,
                                               lemniscate_nurbs, RestToRestQuinticPath)
-from sr4c_contour.core.geometry.time_law import (ConstantFeedTimeLaw, LinearTimeLaw, setpoint,
-                                                 TimeLaw, TimeLawError)
+from sr4c_contour.core.geometry.time_law import (ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw,
+                                                 TimeLawError)
 
 FEED, ACCEL, JERK = 0.05, 0.5, 5.0  # m/s, m/s^2, m/s^3: accel reaches its bound (v > A^2/J)
 DT = 1e-4  # s, central differences: truncation dt^2/6 |x'''| ~ 1e-8 relative here
@@ -39,6 +41,23 @@ def _smooth_times(law, n=3001):
     """Return times in [0, T] at least 3 DT away from every jerk switch."""
     t = np.linspace(0.0, law.duration_s, n)
     return t[np.min(np.abs(t[:, None] - _switch_times(law)), axis=1) > 3.0 * DT]
+
+
+def setpoint(curve, law, t):
+    """
+    Sample the production SetpointGenerator (chain rule) at every time t.
+
+    :return: u (shape of t), position_m, velocity_m_s, acceleration_m_s2 (shape of t + (3,)).
+    """
+    generator = SetpointGenerator(curve, law)
+    times = np.asarray(t, dtype=float)
+    samples = [generator.sample(x) for x in times.ravel()]
+
+    def stack(name, tail):
+        return np.array([getattr(s, name) for s in samples]).reshape(times.shape + tail)
+    return SimpleNamespace(u=stack('u', ()), position_m=stack('position_m', (3,)),
+                           velocity_m_s=stack('velocity_m_s', (3,)),
+                           acceleration_m_s2=stack('acceleration_m_s2', (3,)))
 
 
 def _central(f_plus, f_minus):
@@ -84,14 +103,13 @@ def test_linear_law_on_nurbs_has_speed_spikes_at_the_ends():
 
 
 def test_linear_law_setpoint_matches_finite_differences():
-    """v, a, j of the setpoint on the exact lemniscate against central differences."""
+    """Setpoint velocity and acceleration on the exact lemniscate against central differences."""
     curve = exact_lemniscate()
     law = LinearTimeLaw(8.0)
     t = np.linspace(0.01, 7.99, 401)
     p0, pp, pm = (setpoint(curve, law, x) for x in (t, t + DT, t - DT))
     for fd, exact in ((_central(pp.position_m, pm.position_m), p0.velocity_m_s),
-                      (_central(pp.velocity_m_s, pm.velocity_m_s), p0.acceleration_m_s2),
-                      (_central(pp.acceleration_m_s2, pm.acceleration_m_s2), p0.jerk_m_s3)):
+                      (_central(pp.velocity_m_s, pm.velocity_m_s), p0.acceleration_m_s2)):
         np.testing.assert_allclose(fd, exact, rtol=0.0, atol=1e-6 * np.max(np.abs(exact)))
 
 
@@ -154,17 +172,16 @@ def test_constant_feed_u_derivatives_match_finite_differences(exact_arc):
 
 
 def test_constant_feed_setpoint_matches_finite_differences(exact_arc, nurbs_arc):
-    """Setpoint v, a (and j on the smooth exact curve) against central differences."""
-    for arc, orders, rel in ((exact_arc, 3, 1e-6), (nurbs_arc, 2, 1e-4)):
-        # The NURBS is only C2 (r''' jumps at the knots), so its a and j carry kinks and the
+    """Setpoint v and a against central differences, on the exact curve and the NURBS."""
+    for arc, rel in ((exact_arc, 1e-6), (nurbs_arc, 1e-4)):
+        # The NURBS is only C2 (r''' jumps at the knots), so its a carries kinks and the
         # central difference of v errs by up to ~DT |jump of a'| there: looser tolerance.
         law = ConstantFeedTimeLaw(arc, FEED, ACCEL, JERK)
         t = _smooth_times(law)
         p0, pp, pm = (setpoint(arc.curve, law, x) for x in (t, t + DT, t - DT))
         pairs = [(_central(pp.position_m, pm.position_m), p0.velocity_m_s),
-                 (_central(pp.velocity_m_s, pm.velocity_m_s), p0.acceleration_m_s2),
-                 (_central(pp.acceleration_m_s2, pm.acceleration_m_s2), p0.jerk_m_s3)]
-        for fd, exact in pairs[:orders]:
+                 (_central(pp.velocity_m_s, pm.velocity_m_s), p0.acceleration_m_s2)]
+        for fd, exact in pairs:
             np.testing.assert_allclose(fd, exact, rtol=0.0, atol=rel * np.max(np.abs(exact)))
 
 
@@ -178,16 +195,14 @@ def test_constant_feed_on_nurbs_has_no_end_spikes(nurbs_arc):
 
 
 def test_setpoint_shapes_and_hold(exact_arc):
-    """Setpoints are vectorised over t and hold the ends with zero derivatives outside [0, T]."""
+    """Setpoints hold the ends with zero derivatives outside [0, T]."""
     law = ConstantFeedTimeLaw(exact_arc, FEED, ACCEL, JERK)
-    point = setpoint(exact_arc.curve, law, np.zeros((4, 2)))
-    assert point.position_m.shape == (4, 2, 3) and point.u.shape == (4, 2)
-    scalar = setpoint(exact_arc.curve, law, 1.0)
-    assert scalar.velocity_m_s.shape == (3,)
+    generator = SetpointGenerator(exact_arc.curve, law)
+    assert generator.sample(1.0).velocity_m_s.shape == (3,)
     for t, u in ((-1.0, 0.0), (law.duration_s + 1.0, 1.0)):
-        held = setpoint(exact_arc.curve, law, t)
+        held = generator.sample(t)
         assert held.u == pytest.approx(u, abs=1e-12)
-        for vector in (held.velocity_m_s, held.acceleration_m_s2, held.jerk_m_s3):
+        for vector in (held.velocity_m_s, held.acceleration_m_s2):
             np.testing.assert_array_equal(vector, 0.0)
 
 

@@ -3,8 +3,7 @@ Inverse kinematics, the default tool orientation and the path feasibility check.
 
 Oracles: the numpy DH chain of Table 1 (every IK solution is re-checked with it, not with the
 Pinocchio model the solver used), the pose of forward kinematics at a known q, the paper's
-lemniscate with the claims of PAPER-NOTES.md, and finite differences of independently solved
-q_d(t) for the joint-space reference.
+lemniscate with the claims of PAPER-NOTES.md.
 """
 
 import math
@@ -15,8 +14,7 @@ import pytest
 
 from sr4c_contour.core.robot.kinematics import (
     check_path_feasibility, DEFAULT_SEED_Q, HOME_ROTATION, InverseKinematicsError,
-    joint_trajectory_from_task, KinematicsInputError, PathInfeasibleError, solve_ik,
-    tool_orientation)
+    KinematicsInputError, PathInfeasibleError, solve_ik, tool_orientation)
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
 
@@ -281,65 +279,3 @@ def test_per_point_rotations_are_followed(model):
     report = check_path_feasibility(model, points, rotations)
     for q, point, rotation in zip(report.q, points, rotations):
         _assert_pose_by_dh(q, point, rotation, 2e-10)
-
-
-CIRCLE_RADIUS_M = 0.06
-CIRCLE_OMEGA_RAD_S = 1.0
-CIRCLE_ALPHA_RAD_S2 = 2.0
-
-
-def circle(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return p, v, a of a circle in x = 420 mm with phi(t) = omega t + alpha t^2 / 2."""
-    phi = CIRCLE_OMEGA_RAD_S * t + 0.5 * CIRCLE_ALPHA_RAD_S2 * t ** 2
-    phi_dot = CIRCLE_OMEGA_RAD_S + CIRCLE_ALPHA_RAD_S2 * t
-    radial = np.column_stack([np.zeros_like(phi), np.cos(phi), np.sin(phi)])
-    tangent = np.column_stack([np.zeros_like(phi), -np.sin(phi), np.cos(phi)])
-    position = CROSSING_M + CIRCLE_RADIUS_M * radial
-    velocity = CIRCLE_RADIUS_M * phi_dot[:, None] * tangent
-    acceleration = (CIRCLE_RADIUS_M * CIRCLE_ALPHA_RAD_S2 * tangent
-                    - CIRCLE_RADIUS_M * phi_dot[:, None] ** 2 * radial)
-    return position, velocity, acceleration
-
-
-def test_joint_trajectory_matches_finite_differences_of_q(model):
-    """v_d and a_d equal 5-point differences of q_d(t) solved independently by tight IK."""
-    t = np.linspace(0.0, 1.0, 11)
-    rotation = tool_orientation()
-    trajectory = joint_trajectory_from_task(model, *circle(t), rotation, parameters=t)
-    step = 3e-3
-
-    def q_at(time_s: float, seed: np.ndarray) -> np.ndarray:
-        position = circle(np.array([time_s]))[0][0]
-        return solve_ik(model, position, rotation, seed, tolerance_m=1e-14,
-                        tolerance_rad=1e-14).q
-
-    for index, time_s in enumerate(t):
-        centre = q_at(time_s, trajectory.q[index])
-        # The trajectory's q came from IK at 1e-10 m over sigma_min ~0.15: ~1e-9 rad.
-        np.testing.assert_allclose(trajectory.q[index], centre, atol=1e-8)
-        samples = [q_at(time_s + k * step, centre) for k in (-2, -1, 1, 2)]
-        minus2, minus1, plus1, plus2 = samples
-        velocity = (minus2 - 8.0 * minus1 + 8.0 * plus1 - plus2) / (12.0 * step)
-        acceleration = (-minus2 + 16.0 * minus1 - 30.0 * centre + 16.0 * plus1 - plus2) / (
-            12.0 * step ** 2)
-        # 5-point stencils: truncation h^4 |q^(5)| / 30 ~ 1e-9, h^4 |q^(6)| / 90 ~ 1e-8; IK
-        # residual 1e-14 m -> 1e-13 rad, amplified by 16 / (12 h^2) to ~1e-8 in a_d. Measured
-        # 1e-9 and 1.3e-8; the J-dot term alone is ~0.4 rad/s^2, so these bounds can fail.
-        np.testing.assert_allclose(trajectory.v[index], velocity, rtol=0, atol=1e-7)
-        np.testing.assert_allclose(trajectory.a[index], acceleration, rtol=0, atol=1e-6)
-    # The reference holds the orientation: J v_d has no angular part.
-    for q, v in zip(trajectory.q, trajectory.v):
-        np.testing.assert_allclose(model.tcp_jacobian(q)[3:] @ v, 0.0, atol=1e-12)
-
-
-def test_joint_trajectory_refuses_an_infeasible_reference(model):
-    """The feasibility check runs first, and shapes are checked."""
-    t = np.linspace(0.0, 1.0, 5)
-    position, velocity, acceleration = circle(t)
-    position[3] = [2.0, 0.0, 0.7]
-    with pytest.raises(PathInfeasibleError, match=r'index 3 \(t \[s\] = 0\.75\)'):
-        joint_trajectory_from_task(model, position, velocity, acceleration, tool_orientation(),
-                                   parameters=t)
-    with pytest.raises(KinematicsInputError, match='velocities_m_s'):
-        joint_trajectory_from_task(model, position, velocity[:, :2], acceleration,
-                                   tool_orientation())
