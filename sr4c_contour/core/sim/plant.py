@@ -252,8 +252,10 @@ def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
     - Actuator delay: one control step (drive bus and current loop).
     - Torque saturation at the rated torques ``EFFORT_LIMIT_NM`` = (20, 20, 12, 4, 4, 2) N m.
 
-    The reflected rotor inertia (armature) of the drives is not modelled: the plant keeps the
-    paper's link inertias, on which the wrist joints are very light (~5e-5 kg m^2 on joint 6).
+    The reflected rotor inertia (armature) of the drives is not part of this configuration: it
+    belongs to the robot model the plant integrates (``RobotModel(armature_kg_m2=...)``, scenario
+    key ``robot.armature_kg_m2``); without it the wrist links are very light (~5e-5 kg m^2 on
+    joint 6).
 
     :param rate_hz: integration rate.
     :param seed: seed of the measurement noise.
