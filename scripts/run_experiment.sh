@@ -13,6 +13,9 @@ source "$ROOT/scripts/bootstrap.sh"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( $$ % 90 + 5 ))}"
 if [ "${1:-}" = "--offline" ]; then
   shift
-  exec experiment --out "$ROOT/results/offline" "$@"
+  # the install space's lib/sr4c_contour holds the executables (as for `ros2 run`); it is not
+  # on PATH, so name the executable by its path
+  exec "$ROOT/.colcon/install/sr4c_contour/lib/sr4c_contour/experiment" \
+    --out "$ROOT/results/offline" "$@"
 fi
 exec "$ROOT/scripts/run_graph.sh" "$@"

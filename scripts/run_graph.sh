@@ -11,6 +11,12 @@
 # trajectory and controller; a process that does not exit in time gets SIGKILL to its process
 # group. Finally run `analyze` on every bag into OUT and print its tables.
 #
+# Progress: while a run steps, a line every RUN_GRAPH_PROGRESS_S (10 s) of wall time with the
+# sim time done, robot_sim's real-time factor and the time left in the run and in all runs
+# (from robot_sim's diagnostics); after each run its sim time against its wall time; at the end
+# the sim time of all runs against the total wall time, split into lockstep, analyze and the
+# rest (process start-up, discovery, bag checks, shutdown).
+#
 # Start order. The logger only records what it receives after its subscriptions matched, and
 # the lockstep starts as soon as the controller answers step 0. So the controller starts last:
 # robot_sim re-publishes step 0 while it waits for the first command, trajectory answers each of
@@ -29,16 +35,19 @@
 #
 # Environment: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (always), ROS_DOMAIN_ID (kept if set),
 # ROS_LOG_DIR (default OUT/logs/ros); RUN_GRAPH_TIMEOUT_S overrides the per-run timeout;
+# RUN_GRAPH_PROGRESS_S the period of the progress lines (s);
 # PYTHON the interpreter of the helper snippets (default: that of the installed executables).
 # Exit status: 0 when every node of every run exited 0 and analyze succeeded; 1 when a node
 # failed or timed out (the bags are still closed and analysed); 2 for bad arguments.
 set -euo pipefail
+export LC_NUMERIC=C  # EPOCHREALTIME and awk with a decimal point
 
 SCRIPT_DIR="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 STOP_TIMEOUT_S=15      # error_logger drains for up to 2 s, then writes the MCAP summary
 GATE_TIMEOUT_S=30      # discovery usually takes 50 ms, sometimes 2-3 s (TOOLCHAIN.md)
 STARTUP_TIMEOUT_S=60.0 # robot_sim: wall time to wait for the first command
 POLL_S=0.1
+PROGRESS_S="${RUN_GRAPH_PROGRESS_S:-10}"  # wall time between two progress lines of a run
 MAX_ATTEMPTS=3       # a run whose bag missed steps at the start is repeated (see below)
 
 usage() {
@@ -181,6 +190,7 @@ declare -A PID=()      # node -> pid of the current run
 declare -A CODE=()     # node -> exit status of the current run
 declare -a STARTED=()  # every process group this script started (pgid = pid: see start_node)
 GATE_PID=""            # the helper waiting for the recorder (in this script's process group)
+PROGRESS_PID=""        # the helper printing the progress of the current run
 
 alive() {  # is the process running (not exited, not a zombie)?
   local stat
@@ -231,6 +241,7 @@ stop_nodes() {  # stop_nodes NODE...: SIGINT to each, bounded wait, SIGKILL; set
 cleanup() {  # stop whatever this script started that still runs (by process group)
   local pid waited=0 running=1
   if [ -n "$GATE_PID" ] && alive "$GATE_PID"; then kill -TERM "$GATE_PID" 2>/dev/null || true; fi
+  stop_progress
   for pid in "${STARTED[@]}"; do
     if alive "$pid"; then signal_group INT "$pid"; fi
   done
@@ -316,6 +327,91 @@ PY
   wait "$GATE_PID"
 }
 
+start_progress() {  # print a progress line every PROGRESS_S from robot_sim's diagnostics
+  # args: run label, end time of the run (s), sim time of the runs after it (s), runs after it,
+  # wall time per run outside the lockstep so far (s), real-time factor of the previous runs
+  env --default-signal=INT "$PYTHON" - "$PROGRESS_S" "$@" <<'PY' &
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import rclpy
+import rclpy.signals
+from sr4c_contour.ros import qos, topics
+
+period_s, label, end_s, later_sim_s, later_runs, overhead_s, rtf_before = sys.argv[1:8]
+period_s, end_s, later_sim_s = float(period_s), float(end_s), float(later_sim_s)
+later_runs, overhead_s, rtf_before = int(later_runs), float(overhead_s), float(rtf_before)
+state = {}
+
+
+def on_diagnostics(msg):
+    for status in msg.status:
+        if status.name.endswith(': simulation'):
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                state['sim_s'] = float(values['sim_time_s'])
+                state['rtf'] = float(values.get('real_time_factor', 'nan'))
+            except (KeyError, ValueError):
+                continue
+            if state['sim_s'] > 0.0:  # robot_sim repeats step 0 until the first command
+                state.setdefault('first', (time.monotonic(), state['sim_s']))
+                state['wall'] = time.monotonic()
+
+
+def minutes(seconds):
+    return f'{seconds:.0f} s' if seconds < 120 else f'{seconds / 60:.1f} min'
+
+
+rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+node = rclpy.create_node('run_graph_progress')
+node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                         qos.DIAGNOSTICS_QOS)
+next_print = time.monotonic() + period_s
+try:
+    while True:
+        rclpy.spin_once(node, timeout_sec=0.2)
+        if time.monotonic() < next_print:
+            continue
+        next_print += period_s
+        if 'first' not in state:
+            print(f'[run_graph] run {label}: waiting for the lockstep to start', flush=True)
+            continue
+        # robot_sim's own real-time factor (sim time over wall time of the stepping), else
+        # the one seen here, else that of the previous runs
+        wall0, sim0 = state['first']
+        rtf = state['rtf'] if state['rtf'] > 0.0 else (
+            (state['sim_s'] - sim0) / (state['wall'] - wall0) if state['wall'] > wall0
+            else rtf_before)
+        left_s = max(0.0, end_s - state['sim_s']) / rtf if rtf > 0 else float('inf')
+        total_s = left_s + (later_sim_s / rtf + later_runs * overhead_s if rtf > 0 else 0.0)
+        print(f'[run_graph] run {label}: sim time {state["sim_s"]:.1f} of {end_s:.1f} s '
+              f'({100 * state["sim_s"] / end_s:.0f} %), real-time factor {rtf:.2f}, about '
+              f'{minutes(left_s)} left in this run'
+              + (f', {minutes(total_s)} in all' if later_runs else ''), flush=True)
+finally:
+    node.destroy_node()
+    rclpy.try_shutdown()
+PY
+  PROGRESS_PID=$!
+}
+
+stop_progress() {
+  if [ -n "$PROGRESS_PID" ]; then
+    if alive "$PROGRESS_PID"; then kill -TERM "$PROGRESS_PID" 2>/dev/null || true; fi
+    wait "$PROGRESS_PID" 2>/dev/null || true
+    PROGRESS_PID=""
+  fi
+}
+
+fsub() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.6f", a - b }'; }
+fadd() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.6f", a + b }'; }
+fdiv() {  # fdiv A B DEFAULT: A / B, or DEFAULT when B is not positive
+  awk -v a="$1" -v b="$2" -v d="$3" 'BEGIN { if (b > 0) printf "%.6f", a / b; else print d }'
+}
+fmt1() { printf '%.1f' "$1"; }
+fmt2() { printf '%.2f' "$1"; }
+
 recording_complete() {  # recording_complete BAG N_STEPS CONTROL_HZ: every step on every topic?
   "$PYTHON" - "$@" <<'PY'
 import sys
@@ -341,7 +437,7 @@ PY
 }
 
 run_once() {  # one attempt of run RUN; sets RUN_FAILED
-  START_S=$SECONDS
+  START_S=$EPOCHREALTIME
   PID=()
   local common=(--ros-args --params-file "$PARAMS")
   start_node error_logger "$LOGS/error_logger.log" "${common[@]}" -p use_sim_time:=true \
@@ -351,11 +447,14 @@ run_once() {  # one attempt of run RUN; sets RUN_FAILED
   start_node robot_sim "$LOGS/robot_sim.log" "${common[@]}" -p use_sim_time:=false \
     -p "startup_timeout_s:=$STARTUP_TIMEOUT_S"
   RUN_FAILED=0
-  CONTROLLER_S=$SECONDS
+  CONTROLLER_S=$EPOCHREALTIME
   if wait_for_recorder; then
-    CONTROLLER_S=$SECONDS
+    CONTROLLER_S=$EPOCHREALTIME
     start_node controller "$LOGS/controller.log" "${common[@]}" -p use_sim_time:=true \
       -p min_error_subscribers:=1
+    start_progress "$RUN ($RUN_INDEX of ${#RUN_LINES[@]})" "$END_TIME_S" "$LATER_SIM_S" \
+      "$(( ${#RUN_LINES[@]} - RUN_INDEX ))" "$(fdiv "$TOTAL_OVERHEAD_S" $(( RUN_INDEX - 1 )) 15)" \
+      "$(fdiv "$TOTAL_SIM_S" "$TOTAL_STEPPING_S" 0.3)"
   else
     RUN_FAILED=1
   fi
@@ -377,7 +476,8 @@ run_once() {  # one attempt of run RUN; sets RUN_FAILED
     [ "$RUN_FAILED" = 1 ] || sleep "$POLL_S"
   done
 
-  RUN_END_S=$SECONDS
+  RUN_END_S=$EPOCHREALTIME
+  stop_progress
   # robot_sim first (still running only after a failure); then the logger closes the bag while
   # trajectory and controller shut down
   CODE=()
@@ -399,15 +499,36 @@ run_once() {  # one attempt of run RUN; sets RUN_FAILED
   summary="$(grep -E 'run (complete|FAILED)|interrupted:' "$LOGS/robot_sim.log" | tail -n 1 \
              | sed 's/^.*\]: //' || true)"
   echo "[run_graph] run $RUN: ${summary:-no summary from robot_sim}"
-  echo "[run_graph] run $RUN: wall time $(( SECONDS - START_S )) s (start-up until the" \
-       "controller starts $(( CONTROLLER_S - START_S )) s, until robot_sim exits" \
-       "$(( RUN_END_S - START_S )) s)"
+  local now=$EPOCHREALTIME stepping_s
+  # robot_sim's wall time of the lockstep (first command to last step); without it, the time
+  # from the controller's start to robot_sim's exit
+  stepping_s="$(sed -n 's/.*, wall time \([0-9.]*\) s, real-time factor.*/\1/p' <<< "$summary")"
+  [ -n "$stepping_s" ] || stepping_s="$(fsub "$RUN_END_S" "$CONTROLLER_S")"
+  RUN_WALL_S="$(fsub "$now" "$START_S")"
+  RUN_STEPPING_S="$stepping_s"
+  echo "[run_graph] run $RUN: $END_TIME_S s of sim time in $(fmt1 "$stepping_s") s of" \
+       "lockstep (real-time factor $(fmt2 "$(fdiv "$END_TIME_S" "$stepping_s" 0)"));" \
+       "$(fmt1 "$RUN_WALL_S") s in all with start-up (until the controller starts" \
+       "$(fmt1 "$(fsub "$CONTROLLER_S" "$START_S")") s) and shutdown" \
+       "($(fmt1 "$(fsub "$now" "$RUN_END_S")") s)"
 }
 
 FAILED=0
 BAGS=()
+EXPERIMENT_START_S=$EPOCHREALTIME
+LATER_SIM_S=0          # sim time of the runs after the current one
+for line in "${RUN_LINES[@]}"; do
+  read -r _ end_s _ <<< "$line"
+  LATER_SIM_S="$(fadd "$LATER_SIM_S" "$end_s")"
+done
+TOTAL_SIM_S=0          # sim time stepped so far (every attempt)
+TOTAL_STEPPING_S=0     # wall time of that, from the controller's start to robot_sim's exit
+TOTAL_OVERHEAD_S=0     # wall time of the runs outside the stepping (start-up, shutdown, checks)
+RUN_INDEX=0
 for line in "${RUN_LINES[@]}"; do
   read -r RUN END_TIME_S N_STEPS CONTROL_HZ TIMEOUT_S <<< "$line"
+  RUN_INDEX=$(( RUN_INDEX + 1 ))
+  LATER_SIM_S="$(fsub "$LATER_SIM_S" "$END_TIME_S")"
   TIMEOUT_S="${RUN_GRAPH_TIMEOUT_S:-$TIMEOUT_S}"
   LOGS="$OUT/logs/$RUN"
   PARAMS="$OUT/params/$RUN.yaml"
@@ -419,6 +540,9 @@ for line in "${RUN_LINES[@]}"; do
        "ROS_DOMAIN_ID=$ROS_DOMAIN_ID; logs $LOGS"
   for attempt in $(seq "$MAX_ATTEMPTS"); do
     run_once
+    TOTAL_SIM_S="$(fadd "$TOTAL_SIM_S" "$END_TIME_S")"
+    TOTAL_STEPPING_S="$(fadd "$TOTAL_STEPPING_S" "$RUN_STEPPING_S")"
+    TOTAL_OVERHEAD_S="$(fadd "$TOTAL_OVERHEAD_S" "$(fsub "$RUN_WALL_S" "$RUN_STEPPING_S")")"
     # The logger records only what arrives after its subscriptions matched a publisher; when
     # DDS discovery between the logger and the controller (started last) is slow, the lockstep
     # can start before it and the bag lacks the first steps. The lockstep is deterministic, so
@@ -453,5 +577,15 @@ if [ "${#BAGS[@]}" -eq 0 ]; then
   exit 1
 fi
 exe_cmd analyze
+ANALYZE_START_S=$EPOCHREALTIME
 "${CMD[@]}" "${BAGS[@]}" --out "$OUT" || FAILED=1
+END_S=$EPOCHREALTIME
+WALL_S="$(fsub "$END_S" "$EXPERIMENT_START_S")"
+ANALYZE_S="$(fsub "$END_S" "$ANALYZE_START_S")"
+echo "[run_graph] ${#RUN_LINES[@]} run(s): $(fmt1 "$TOTAL_SIM_S") s of sim time in" \
+     "$(fmt1 "$WALL_S") s of wall time (real-time factor" \
+     "$(fmt2 "$(fdiv "$TOTAL_SIM_S" "$WALL_S" 0)") overall): lockstep $(fmt1 "$TOTAL_STEPPING_S") s" \
+     "(real-time factor $(fmt2 "$(fdiv "$TOTAL_SIM_S" "$TOTAL_STEPPING_S" 0)")), analyze" \
+     "$(fmt1 "$ANALYZE_S") s, the rest (process start-up, discovery, parameter files, bag" \
+     "checks, shutdown) $(fmt1 "$(fsub "$(fsub "$WALL_S" "$TOTAL_STEPPING_S")" "$ANALYZE_S")") s"
 exit "$FAILED"
