@@ -1,0 +1,184 @@
+"""
+Friction identification: Coulomb and viscous friction per joint from disturbance estimates.
+
+A lap driven with the disturbance observer (DOB) gives, per control step and joint, the
+observer's velocity v and disturbance torque d (what the joint did beyond the rigid-body model
+under the torque the controller believes it applied). If the command carried a friction
+feed-forward f_ff, the observer was driven without it, so the torque friction took is
+``y = f_ff - d`` (``y = -d`` without feed-forward). Per joint the model is the controller's
+(:mod:`sr4c_contour.core.control.friction`)::
+
+    y = F_c tanh(v / v_s) + B v + noise
+
+fitted by linear least squares in (F_c, B) on the samples where the joint slides: |v| above
+``min_speed_rad_s`` (at rest friction is static, anywhere in [-F_c, F_c], and says nothing
+about F_c) and at least ``guard_s`` after the last reversal (the observer needs a few of its
+time constants to follow the step of the Coulomb torque).
+
+Uncertainty: the residuals of a lap are strongly correlated in time (observer dynamics,
+unmodelled inertia), so the textbook standard errors ``sqrt(diag(s^2 (A^T A)^-1))`` are too
+small. They are inflated by ``sqrt((1 + rho) / (1 - rho))``, rho the lag-one autocorrelation of
+the residuals: the variance of a mean of an AR(1) process, i.e. an effective sample count
+``n (1 - rho) / (1 + rho)``. This is a first-order correction, stated as such in the report.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from sr4c_contour.core.errors import ControlError
+from sr4c_contour.core.robot.tables import JOINT_NAMES
+
+#: Fewest sliding samples a joint needs for its two parameters to be estimated.
+MIN_SAMPLES = 50
+
+
+class IdentificationError(ControlError):
+    """The data cannot identify the friction of a joint, or the arrays are malformed."""
+
+
+@dataclass(frozen=True)
+class JointFrictionFit:
+    """
+    The fit of one joint.
+
+    :param joint: joint name.
+    :param coulomb_nm: F_c, N m (clipped to 0 if the fit was negative, see ``clipped``).
+    :param coulomb_std_nm: its standard error, N m.
+    :param viscous_nm_s_per_rad: B, N m s/rad (clipped to 0 likewise).
+    :param viscous_std_nm_s_per_rad: its standard error.
+    :param samples: sliding samples used.
+    :param residual_rms_nm: RMS of the residuals, N m.
+    :param residual_autocorrelation: lag-one autocorrelation rho of the residuals.
+    :param clipped: True when a parameter came out negative and was set to 0.
+    """
+
+    joint: str
+    coulomb_nm: float
+    coulomb_std_nm: float
+    viscous_nm_s_per_rad: float
+    viscous_std_nm_s_per_rad: float
+    samples: int
+    residual_rms_nm: float
+    residual_autocorrelation: float
+    clipped: bool
+
+
+def _columns(v: np.ndarray, smoothing_velocity_rad_s: float) -> np.ndarray:
+    return np.column_stack([np.tanh(v / smoothing_velocity_rad_s), v])
+
+
+def sliding_mask(v_rad_s: np.ndarray, dt_s: float, min_speed_rad_s: float,
+                 guard_s: float) -> np.ndarray:
+    """
+    Return which samples of one joint slide: |v| > min_speed, ``guard_s`` after a reversal.
+
+    :param v_rad_s: (n,) velocity of one joint.
+    :param dt_s: sample period, s.
+    :param min_speed_rad_s: smallest speed counted as sliding, rad/s.
+    :param guard_s: time excluded after each reversal (or start of sliding), s.
+    :return: (n,) booleans.
+    """
+    moving = np.abs(v_rad_s) > min_speed_rad_s
+    sign = np.sign(v_rad_s) * moving
+    guard = int(math.ceil(guard_s / dt_s - 1e-9))
+    keep = moving.copy()
+    # A sample is kept only when the last `guard` samples before it had the same sign.
+    for lag in range(1, guard + 1):
+        keep[lag:] &= sign[lag:] == sign[:-lag]
+        keep[:lag] = False
+    return keep
+
+
+def fit_joint_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float, *,
+                       joint: str = 'joint', smoothing_velocity_rad_s: float = 1e-3,
+                       min_speed_rad_s: float = 5e-3, guard_s: float = 0.02
+                       ) -> JointFrictionFit:
+    """
+    Fit F_c and B of one joint by least squares on its sliding samples.
+
+    :param v_rad_s: (n,) velocity, rad/s.
+    :param friction_nm: (n,) torque friction took, N m (``f_ff - d``).
+    :param dt_s: sample period, s.
+    :param joint: name for messages and the result.
+    :param smoothing_velocity_rad_s: v_s of the model's smooth sign.
+    :param min_speed_rad_s: see :func:`sliding_mask`.
+    :param guard_s: see :func:`sliding_mask`.
+    :return: the fit.
+    :raises IdentificationError: for malformed arrays, or too few sliding samples (or no
+        reversal, so F_c and B cannot be told apart).
+    """
+    v = np.asarray(v_rad_s, dtype=float)
+    y = np.asarray(friction_nm, dtype=float)
+    if v.ndim != 1 or v.shape != y.shape or not (np.all(np.isfinite(v))
+                                                 and np.all(np.isfinite(y))):
+        raise IdentificationError(f'{joint}: velocity and friction torque must be finite '
+                                  f'(n,) arrays of one length, got {v.shape} and {y.shape}')
+    mask = sliding_mask(v, dt_s, min_speed_rad_s, guard_s)
+    n = int(np.count_nonzero(mask))
+    if n < MIN_SAMPLES:
+        raise IdentificationError(
+            f'{joint}: only {n} sliding samples (|v| > {min_speed_rad_s} rad/s, {guard_s} s '
+            f'after reversals), at least {MIN_SAMPLES} are needed: the joint barely moves')
+    if not (np.any(v[mask] > 0.0) and np.any(v[mask] < 0.0)):
+        raise IdentificationError(f'{joint}: the joint slides in one direction only, so '
+                                  'Coulomb and viscous friction cannot be told apart')
+    a = _columns(v[mask], smoothing_velocity_rad_s)
+    solution, *_ = np.linalg.lstsq(a, y[mask], rcond=None)
+    residual = y[mask] - a @ solution
+    variance = float(residual @ residual) / max(n - 2, 1)
+    rho = 0.0
+    if n > 2 and float(residual @ residual) > 0.0:
+        centred = residual - residual.mean()
+        rho = float(centred[1:] @ centred[:-1]) / float(centred @ centred)
+    rho = min(max(rho, 0.0), 0.999)
+    covariance = variance * np.linalg.inv(a.T @ a) * (1.0 + rho) / (1.0 - rho)
+    std = np.sqrt(np.diag(covariance))
+    coulomb, viscous = (float(x) for x in solution)
+    clipped = coulomb < 0.0 or viscous < 0.0
+    return JointFrictionFit(joint, max(coulomb, 0.0), float(std[0]), max(viscous, 0.0),
+                            float(std[1]), n, math.sqrt(float(residual @ residual) / n), rho,
+                            clipped)
+
+
+def fit_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float,
+                 joints: Sequence[str] = JOINT_NAMES, **options: float
+                 ) -> tuple[JointFrictionFit, ...]:
+    """
+    Fit every joint (:func:`fit_joint_friction` column by column).
+
+    :param v_rad_s: (n, 6) velocities, rad/s.
+    :param friction_nm: (n, 6) torques friction took, N m.
+    :param dt_s: sample period, s.
+    :param joints: joint names.
+    :param options: ``smoothing_velocity_rad_s``, ``min_speed_rad_s``, ``guard_s``.
+    :return: one fit per joint.
+    :raises IdentificationError: see :func:`fit_joint_friction`.
+    """
+    v = np.asarray(v_rad_s, dtype=float)
+    y = np.asarray(friction_nm, dtype=float)
+    if v.ndim != 2 or v.shape != y.shape or v.shape[1] != len(joints):
+        raise IdentificationError(f'velocity and friction torque must be (n, {len(joints)}) '
+                                  f'arrays, got {v.shape} and {y.shape}')
+    return tuple(fit_joint_friction(v[:, i], y[:, i], dt_s, joint=name, **options)
+                 for i, name in enumerate(joints))
+
+
+def format_fits(fits: Sequence[JointFrictionFit]) -> str:
+    """
+    Return a table of the fits: value +- standard error per parameter and joint.
+
+    :param fits: the fits.
+    :return: text, one line per joint.
+    """
+    lines = [f'{"joint":<8} {"coulomb N m":>22} {"viscous N m s/rad":>24} {"samples":>8} '
+             f'{"resid N m":>10} {"rho":>6}']
+    for fit in fits:
+        flag = ' (clipped at 0)' if fit.clipped else ''
+        lines.append(f'{fit.joint:<8} {fit.coulomb_nm:>11.5f} +- {fit.coulomb_std_nm:<8.5f}'
+                     f' {fit.viscous_nm_s_per_rad:>11.5f} +- {fit.viscous_std_nm_s_per_rad:<9.5f}'
+                     f' {fit.samples:>8d} {fit.residual_rms_nm:>10.2e} '
+                     f'{fit.residual_autocorrelation:>6.3f}{flag}')
+    return '\n'.join(lines)
