@@ -12,7 +12,7 @@ T = np.arange(10000) * DT       # a 10 s lap
 
 
 def _velocity(t: np.ndarray) -> np.ndarray:
-    """Return a joint velocity going back and forth with reversals and rests, like a joint on the lemniscate."""
+    """Return a joint velocity that goes back and forth (reversals), like one on the lemniscate."""
     return 0.15 * np.sin(2 * math.pi * 0.2 * t) + 0.05 * np.sin(2 * math.pi * 0.7 * t + 1.0)
 
 
