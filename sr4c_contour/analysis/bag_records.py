@@ -1,7 +1,8 @@
 """
 Turn a bag recorded by error_logger into the :class:`RunRecord` the offline experiment makes.
 
-The bag alone defines the run: ``experiment_config`` (YAML, see :func:`experiment_config_yaml`)
+The bag alone defines the run: ``experiment_config`` (YAML, see
+:func:`sr4c_contour.ros.conversions.experiment_config_yaml`)
 gives the run configuration and ``path_definition`` the exact commanded curve, from which
 :func:`sr4c_contour.core.experiment.closed_loop.build_setup` rebuilds the time law, the exact
 lemniscate
@@ -36,16 +37,17 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
+from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ContourEvaluator, path_from_definition, RunSetup, step_index, step_time_s)
 from sr4c_contour.core.experiment.metrics import RunRecord
-from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig, ScenarioError
+from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.ros import conversions
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, MessageError, setpoint_from_msg, vector3_from_msg)
 from sr4c_contour.ros.topics import (
     CONTOUR_ERROR_LOCAL, DIAGNOSTICS, EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_NAMES,
     LOCAL_TASK_FRAME, PATH_DEFINITION, SETPOINT, TRUE_JOINT_STATES)
-import yaml
 
 STEP_TOPICS: tuple[str, ...] = (TRUE_JOINT_STATES, SETPOINT, CONTOUR_ERROR_LOCAL,
                                 JOINT_EFFORT_COMMAND)
@@ -113,42 +115,18 @@ class BagRun:
                 if 'robot_sim' in name}
 
 
-def experiment_config_yaml(config: RunConfig) -> str:
-    """
-    Return the ``experiment_config`` message text for a run, as the trajectory node writes it.
-
-    :param config: the run.
-    :return: YAML of one run entry of a scenario file: ``name`` and the nested run settings.
-    """
-    return yaml.safe_dump({'name': config.name, **config.nested()}, sort_keys=False)
-
-
 def parse_experiment_config(text: str) -> RunConfig:
     """
     Rebuild the run configuration from an ``experiment_config`` message.
 
-    :param text: YAML of one run entry of a scenario file (``name`` and the nested or dotted
-        run settings); the settings may also sit under a ``config`` key.
+    :param text: the message data (see
+        :func:`sr4c_contour.ros.conversions.parse_experiment_config`).
     :return: the validated configuration.
-    :raises BagRecordError: if the text is not such a mapping or a setting is invalid.
+    :raises BagRecordError: if the text is not a run entry or a setting is invalid.
     """
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise BagRecordError(f'experiment_config is not valid YAML: {error}') from None
-    if not isinstance(data, Mapping):
-        raise BagRecordError(f'experiment_config must be a mapping with a run name and its '
-                             f'settings, got {type(data).__name__}: {str(text)[:80]!r}')
-    name = data.get('name')
-    if not isinstance(name, str) or not name:
-        raise BagRecordError("experiment_config must hold the run name under 'name'; got keys "
-                             f'{sorted(str(k) for k in data)}')
-    settings = {k: v for k, v in data.items() if k != 'name'}
-    if set(settings) == {'config'} and isinstance(settings['config'], Mapping):
-        settings = settings['config']
-    try:
-        return make_run_config(name, settings, where=f'experiment_config of run {name!r}')
-    except ScenarioError as error:
+        return conversions.parse_experiment_config(text)
+    except MessageError as error:
         raise BagRecordError(str(error)) from None
 
 
@@ -279,9 +257,9 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     config = parse_experiment_config(_latched_text(data, names[EXPERIMENT_CONFIG], bag))
     definition_text = _latched_text(data, names[PATH_DEFINITION], bag)
     try:
-        definition = yaml.safe_load(definition_text)
+        definition = conversions.parse_path_definition(definition_text)
         path_from_definition(definition)
-    except (yaml.YAMLError, ValueError) as error:
+    except Sr4cError as error:
         raise BagRecordError(f'bag {str(bag)!r}: path_definition is not a valid path '
                              f'definition: {error}') from None
     setup = build_setup(config, definition)

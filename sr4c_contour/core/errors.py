@@ -9,6 +9,10 @@ node can catch ``Sr4cError`` alone: a refusal of the package is reported and cou
 numpy, scipy or Pinocchio stays a crash.
 """
 
+from typing import Any
+
+import numpy as np
+
 
 class Sr4cError(ValueError):
     """Bad input or a state the package refuses: the message names the value and the rule."""
@@ -32,3 +36,30 @@ class SimError(Sr4cError):
 
 class ExperimentError(Sr4cError):
     """A scenario, run configuration, run record or metric refused its input."""
+
+
+def format_value(value: Any) -> str:
+    """
+    Write a value plainly for an error or log message.
+
+    numpy scalars print as the numbers they hold (``nan``, ``0.25``, ``3``), not as their repr
+    (``np.float64(nan)``); strings are quoted; sequences and arrays are written element by
+    element.
+
+    :param value: the value to show.
+    :return: the text.
+    """
+    if isinstance(value, np.ndarray):
+        return format_value(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(format_value(v) for v in value) + ']'
+    if isinstance(value, dict):
+        return '{' + ', '.join(f'{format_value(k)}: {format_value(v)}'
+                               for k, v in value.items()) + '}'
+    return str(value)

@@ -41,24 +41,23 @@ adds the two validating input conversions (~35 us) and three publishes into pre-
 import math
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
-from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
     ControllerStack, reference_geometry, SetpointSample, stamp_time_s)
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
-from sr4c_contour.nodes.trajectory import diagnostics_msg, parse_path_definition, sim_time_kwargs
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, MessageError, ns_from_sec, setpoint_from_msg, SetpointArrays)
+    arrays_from_joint_state, MessageError, ns_from_sec, parse_path_definition, setpoint_from_msg,
+    SetpointArrays)
 from sr4c_contour.ros.node_main import run_node
-from sr4c_contour.ros.parameters import declare_run_parameters, gain_update_callback
+from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
+                                           Status)
+from sr4c_contour.ros.parameters import gain_update_callback
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -66,8 +65,6 @@ NODE_NAME = 'controller'
 CONTROLLER_GROUPS = ('controller', 'robot', 'rates', 'tool')
 """Run-setting groups the controller declares (ControllerStack and reference_geometry)."""
 CONTROLLER_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in CONTROLLER_GROUPS)
-DEFAULT_STALE_STATE_S = 0.05
-DEFAULT_DIAGNOSTICS_PERIOD_S = 1.0
 WARN_THROTTLE_S = 1.0
 COUNTERS = (
     'commands_sent',            # stack stepped, command published
@@ -94,7 +91,8 @@ class ControllerNode(Node):
         Declare parameters, create publishers and subscriptions; the stack comes later.
 
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
-        :raises ScenarioError: for an invalid run setting.
+        :raises Sr4cError: for a refused parameter (ParameterError: unknown key or invalid node
+            parameter; ScenarioError: invalid run setting).
         """
         super().__init__(NODE_NAME, **sim_time_kwargs(kwargs))
         try:
@@ -104,30 +102,11 @@ class ControllerNode(Node):
             raise
 
     def _setup(self) -> None:
-        stale_s = self.declare_parameter(
-            'stale_state_s', DEFAULT_STALE_STATE_S, ParameterDescriptor(
-                type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-                description='a joint state whose stamp is older than this behind the node '
-                            'clock is not answered [s of sim time]',
-                floating_point_range=[FloatingPointRange(from_value=1e-6, to_value=3600.0)])
-        ).value
-        period_s = self.declare_parameter(
-            'diagnostics_period_s', DEFAULT_DIAGNOSTICS_PERIOD_S, ParameterDescriptor(
-                type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-                description='period of the diagnostics message [s of wall (steady) time]',
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
-        ).value
-        self._min_error_subscribers = self.declare_parameter(
-            'min_error_subscribers', 0, ParameterDescriptor(
-                type=ParameterType.PARAMETER_INTEGER, read_only=True,
-                description='hold the first command back until tracking_error and '
-                            'contour_error_local each have this many matched subscriptions '
-                            'and joint_effort_command one more (the simulator): set 1 when an '
-                            'error_logger records the run, so the bag has every step '
-                            '[count]',
-                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])
-        ).value
-        self._config = declare_run_parameters(self, CONTROLLER_KEYS)
+        parameters = declare_parameters(self, NODE_NAME, CONTROLLER_KEYS)
+        self._config = parameters.run
+        stale_s = parameters['stale_state_s']
+        period_s = parameters['diagnostics_period_s']
+        self._min_error_subscribers = parameters['min_error_subscribers']
         self._stale_state_s = stale_s
         self._stale_ns = ns_from_sec(stale_s)
         self._control_hz = int(self._config['rates.control_hz'])
@@ -153,12 +132,9 @@ class ControllerNode(Node):
                                                    qos.STATE_QOS)
         self._contour_pub = self.create_publisher(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,
                                                   qos.STATE_QOS)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.DIAGNOSTICS_QOS)
 
-        gains = gain_update_callback(self, lambda: self._config, self._apply_config)
         self.add_on_set_parameters_callback(
-            lambda parameters: self._on_set_parameters(gains, parameters))
+            gain_update_callback(self, lambda: self._config, self._apply_config))
 
         self._definition_sub = self.create_subscription(
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
@@ -166,9 +142,7 @@ class ControllerNode(Node):
             JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.STATE_QOS)
         self._state_sub = self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
-        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
-        self._diagnostics_timer = self.create_timer(period_s, self._publish_diagnostics,
-                                                    clock=steady)
+        self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
         settings = ', '.join(f'{key}={self._config[key]}' for key in CONTROLLER_KEYS)
         self.get_logger().info(
             f'controller {self._config["controller.type"]} at {self._control_hz} Hz, '
@@ -206,15 +180,9 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------- parameters
 
-    def _on_set_parameters(self, gains, parameters: list[Parameter]) -> SetParametersResult:
-        try:
-            return gains(parameters)
-        except ValueError as error:  # the controller refused gains that the schema accepts
-            self.get_logger().warning(f'parameter change refused: {error}')
-            return SetParametersResult(successful=False, reason=str(error))
-
     def _apply_config(self, config: RunConfig) -> None:
-        # The stack rebuilds its gains first (it may refuse them), then the config changes.
+        # The stack rebuilds its gains first (it may refuse them: Sr4cError), then the config
+        # changes.
         if self._stack is not None:
             self._stack.update_gains(config)
         self._config = config
@@ -232,7 +200,7 @@ class ControllerNode(Node):
             return
         try:
             geometry = reference_geometry(self._config, parse_path_definition(text))
-        except ValueError as error:
+        except Sr4cError as error:
             self._counts['rejected_path_definitions'] += 1
             self.get_logger().error(f'path_definition rejected: {error}')
             return
@@ -340,7 +308,7 @@ class ControllerNode(Node):
                                 setpoint.ddu, setpoint.p, setpoint.v, setpoint.a)
         try:
             output = self._stack.step(q, sample)
-        except ValueError as error:
+        except Sr4cError as error:
             self._fail(ns, f'the controller raised: {error}')
             return
         tau = output.tau_nm.tolist()
@@ -382,15 +350,13 @@ class ControllerNode(Node):
             return 'waiting for a setpoint matching a joint state'
         return f'commanding (last answered t = {self._answered_ns * 1e-9:.6f} s)'
 
-    def _publish_diagnostics(self) -> None:
+    def _status(self) -> Status:
         counts = self._counts
         bad = any(counts[key] for key in _BAD_COUNTERS)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         values = {**counts, 'answered_stamp_ns': self._answered_ns,
                   'controller_type': self._config['controller.type']}
-        self._diagnostics_pub.publish(diagnostics_msg(
-            self, 'controller', level,
-            f'{self._state_text()}: {counts["commands_sent"]} commands', values))
+        return level, f'{self._state_text()}: {counts["commands_sent"]} commands', values
 
 
 def main(args=None) -> int:

@@ -28,8 +28,7 @@ from pathlib import Path
 import shutil
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
@@ -41,8 +40,11 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.ros import qos
+from sr4c_contour.ros.conversions import diagnostics_msg
 from sr4c_contour.ros.node_main import run_node
-from sr4c_contour.ros.topics import DIAGNOSTICS, message_class, TOPIC_NAMES, topic_spec, TopicSpec
+from sr4c_contour.ros.node_support import declare_parameters
+from sr4c_contour.ros.parameters import ParameterError
+from sr4c_contour.ros.topics import DIAGNOSTICS, message_class, topic_spec, TopicSpec
 
 NODE_NAME = 'error_logger'
 DEFAULT_BAG_PREFIX = 'sr4c_bag_'
@@ -52,11 +54,11 @@ TAKE_BATCH_MAX = 500
 """Most further samples one callback takes from its own subscription (see _on_message)."""
 
 
-class BagPathError(ValueError):
+class BagPathError(ParameterError):
     """The bag_path parameter names something the logger must not write into."""
 
 
-class LoggerConfigError(ValueError):
+class LoggerConfigError(ParameterError):
     """An invalid topics list or other logger parameter."""
 
 
@@ -142,6 +144,7 @@ class ErrorLogger(Node):
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
         :raises BagPathError: for an existing non-empty bag_path.
         :raises LoggerConfigError: for an invalid topics list.
+        :raises ParameterError: for an unknown override or a parameter of the wrong type.
         """
         super().__init__(NODE_NAME, **kwargs)
         self._writer: Optional[Writer] = None
@@ -153,22 +156,10 @@ class ErrorLogger(Node):
             raise
 
     def _setup(self) -> None:
-        bag_param = self.declare_parameter('bag_path', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description='directory of the rosbag2 bag to create (metadata.yaml + MCAP file), '
-                        'relative to the working directory; must not exist or be empty; '
-                        f"'' = {DEFAULT_BAG_PREFIX}<UTC date-time>"))
-        topics_param = self.declare_parameter('topics', list(TOPIC_NAMES), ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='contract topic names to record (relative names resolve in the node '
-                        'namespace); default: every topic of the contract'))
-        period_param = self.declare_parameter('diagnostics_period_s', 1.0, ParameterDescriptor(
-            type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-            description='period of the diagnostics message, s of wall (steady) time',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
-        specs = check_topics(topics_param.value)
-        self._bag_path = check_bag_path(bag_param.value)
-        period_s = period_param.value
+        parameters = declare_parameters(self, NODE_NAME)
+        specs = check_topics(parameters['topics'])
+        self._bag_path = check_bag_path(parameters['bag_path'])
+        period_s = parameters['diagnostics_period_s']
 
         typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self._bag_path, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -278,22 +269,14 @@ class ErrorLogger(Node):
                                f'({info.total_count} in total)')
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus()
-        status.level = DiagnosticStatus.OK if self._lost == 0 else DiagnosticStatus.WARN
-        status.name = f'{self.get_fully_qualified_name()}: recorder'
-        status.hardware_id = 'sr4c_contour'
-        total = sum(self._counts)
+        level = DiagnosticStatus.OK if self._lost == 0 else DiagnosticStatus.WARN
         state = 'recording' if self._writer is not None else 'closed'
-        status.message = f'{state}: {total} messages to {self._bag_path}'
-        status.values = [KeyValue(key=topic, value=str(count))
-                         for topic, count in zip(self._topics, self._counts)]
-        status.values += [KeyValue(key='messages_lost', value=str(self._lost)),
-                          KeyValue(key='messages_after_close', value=str(self._after_close)),
-                          KeyValue(key='bag_path', value=str(self._bag_path))]
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [status]
-        self._diagnostics_pub.publish(msg)
+        values = {**dict(zip(self._topics, self._counts)), 'messages_lost': self._lost,
+                  'messages_after_close': self._after_close, 'bag_path': str(self._bag_path)}
+        self._diagnostics_pub.publish(diagnostics_msg(
+            f'{self.get_fully_qualified_name()}: recorder', level,
+            f'{state}: {sum(self._counts)} messages to {self._bag_path}', values,
+            stamp=self.get_clock().now().to_msg()))
 
     def on_shutdown(self) -> None:
         """Close the bag (writes metadata.yaml); later messages are counted, not written."""

@@ -36,9 +36,8 @@ import math
 import time
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
@@ -51,13 +50,13 @@ from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import brake_damping, PlantError, safe_torque
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError, NS_PER_S, \
-    time_from_ns
+from sr4c_contour.ros.conversions import (
+    arrays_from_joint_state, diagnostics_msg, MessageError, NS_PER_S, time_from_ns)
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
-from sr4c_contour.ros.parameters import declare_run_parameters
+from sr4c_contour.ros.node_support import declare_parameters, MIN_BRAKE_PERIODS
+from sr4c_contour.ros.parameters import ParameterError
 
 NODE_NAME = 'robot_sim'
-MODES = ('lockstep', 'realtime')
 RUN_GROUPS = ('path', 'time_law', 'tool', 'robot', 'rates', 'plant')
 """Run-setting groups robot_sim declares: what q0, n_steps and the plant depend on."""
 RUN_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in RUN_GROUPS)
@@ -77,8 +76,6 @@ PUBLISH_TIMES = 1024
 """Publication times kept in real-time mode to match late commands to their step."""
 ACK_TIMEOUT_S = 1.0
 """How long the end of the run waits for subscribers to acknowledge the last samples."""
-MIN_BRAKE_PERIODS = 10
-"""brake_time_constant_s must be at least this many control periods (see brake_damping)."""
 
 EXIT_RUN_FAILED = 1
 
@@ -87,8 +84,8 @@ REJECTION_REASONS = ('duplicate_names', 'unknown_names', 'missing_names', 'wrong
                      'non_finite', 'malformed')
 
 
-class SimConfigError(ValueError):
-    """A robot_sim node parameter is invalid; the message names it and what is allowed."""
+class SimConfigError(ParameterError):
+    """robot_sim's parameters do not fit together; the message names them and the rule."""
 
 
 @dataclass(frozen=True)
@@ -148,41 +145,6 @@ def step_stamp_ns(k: int, control_hz: int) -> int:
     return (2 * k * NS_PER_S + control_hz) // (2 * control_hz)
 
 
-def _descriptor(kind: int, description: str, low: Optional[float] = None,
-                high: Optional[float] = None) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(type=kind, description=description, read_only=True)
-    if low is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
-    return descriptor
-
-
-_DOUBLE, _BOOL, _STRING = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_BOOL,
-                           ParameterType.PARAMETER_STRING)
-NODE_PARAMETERS = (
-    ('mode', 'lockstep', _descriptor(
-        _STRING, 'lockstep: advance one step per command stamped t_k (deterministic); '
-        'realtime: a wall timer at the control rate, commands zero-order held [no unit; one '
-        'of: lockstep, realtime]')),
-    ('command_timeout_s', 1.0, _descriptor(
-        _DOUBLE, 'wall time without the awaited (lockstep) or any (realtime) valid command '
-        'after which the simulator enters the safe state [s, wall]', 0.001, 3600.0)),
-    ('startup_timeout_s', 30.0, _descriptor(
-        _DOUBLE, 'wall time to wait for the first command (step 0) before giving up with '
-        'exit code 1 [s, wall]', 0.1, 3600.0)),
-    ('brake_time_constant_s', 0.05, _descriptor(
-        _DOUBLE, 'decay time constant of the safe-state joint damping D_i = M_ii / tau, at '
-        f'least {MIN_BRAKE_PERIODS} control periods [s, sim time]', 1e-4, 10.0)),
-    ('exit_when_done', True, _descriptor(
-        _BOOL, 'shut down (exit 0) after the last step instead of idling [bool]')),
-    ('diagnostics_period_s', 1.0, _descriptor(
-        _DOUBLE, 'period of the diagnostics message [s, wall]', 0.01, 60.0)),
-    ('max_command_age_s', 0.02, _descriptor(
-        _DOUBLE, 'realtime: when the command held is older than this (the controller answers, '
-        'but too late for the loop to stay stable), the simulator enters the safe state '
-        '[s, sim time]', 0.001, 3600.0)),
-)
-
-
 class RobotSim(Node):
     """The simulated arm: publishes /clock and joint states, applies joint_effort_command."""
 
@@ -191,8 +153,9 @@ class RobotSim(Node):
         Declare parameters, build the run and the plant, create the topics, publish step 0.
 
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
+        :raises ParameterError: for an unknown override or an invalid robot_sim parameter
+            (SimConfigError: parameters that do not fit together).
         :raises ScenarioError: for an invalid run setting (the message names the key).
-        :raises SimConfigError: for an invalid robot_sim parameter.
         :raises PathInfeasibleError: when the path cannot be followed (the message says where).
         """
         super().__init__(NODE_NAME, **kwargs)
@@ -206,8 +169,9 @@ class RobotSim(Node):
 
     def _setup(self) -> None:
         self._force_wall_clock()
-        self.config = declare_run_parameters(self, RUN_KEYS)
-        self.parameters = self._declare_node_parameters()
+        parameters = declare_parameters(self, NODE_NAME, RUN_KEYS)
+        self.config = parameters.run
+        self.parameters = SimParameters(**parameters.node)
         self._check_brake(self.parameters.brake_time_constant_s)
         self.setup = build_setup(self.config)
 
@@ -289,18 +253,6 @@ class RobotSim(Node):
             self.get_logger().warning('use_sim_time is true, but robot_sim publishes /clock '
                                       'and runs on wall time: setting it to false')
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
-
-    def _declare_node_parameters(self) -> SimParameters:
-        values = {}
-        for name, default, descriptor in NODE_PARAMETERS:
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except Exception as error:  # rclpy raises several types for bad overrides
-                raise SimConfigError(f'parameter {name!r}: {error}') from error
-        if values['mode'] not in MODES:
-            raise SimConfigError(f"parameter 'mode' = {values['mode']!r}; expected one of "
-                                 f'{", ".join(MODES)}')
-        return SimParameters(**values)
 
     def _check_brake(self, time_constant_s: float) -> None:
         minimum = MIN_BRAKE_PERIODS * self.config.control_period_s
@@ -646,25 +598,18 @@ class RobotSim(Node):
 
     def publish_diagnostics(self) -> None:
         """Publish the counters as one DiagnosticStatus (also called at the end of the run)."""
-        status = DiagnosticStatus()
-        status.name = f'{self.get_fully_qualified_name()}: simulation'
-        status.hardware_id = 'sr4c_contour'
         if self._state == FAILED:
-            status.level = DiagnosticStatus.ERROR
-            status.message = self.failure or 'failed'
+            level, message = DiagnosticStatus.ERROR, self.failure or 'failed'
         else:
             warn = self._state == SAFE or self._counters['command_timeouts'] > 0
-            status.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-            status.message = f'{self._state}, step {self._k} of {self.n_steps}'
-        values = [('mode', self.parameters.mode), ('state', self._state),
-                  ('step', self._k), ('n_steps', self.n_steps),
-                  ('sim_time_s', f'{self._stamp_ns * 1e-9:.9f}')]
-        values += list(self.counters().items())
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values]
-        msg = DiagnosticArray()
-        msg.header.stamp = time_from_ns(self._stamp_ns)
-        msg.status = [status]
-        self._diagnostics_pub.publish(msg)
+            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+            message = f'{self._state}, step {self._k} of {self.n_steps}'
+        values = {'mode': self.parameters.mode, 'state': self._state, 'step': self._k,
+                  'n_steps': self.n_steps, 'sim_time_s': f'{self._stamp_ns * 1e-9:.9f}',
+                  **self.counters()}
+        self._diagnostics_pub.publish(diagnostics_msg(
+            f'{self.get_fully_qualified_name()}: simulation', level, message, values,
+            stamp=self._stamp_ns))
 
     def on_shutdown(self) -> None:
         """Log the summary if the run was interrupted (called by run_node)."""

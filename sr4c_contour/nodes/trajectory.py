@@ -35,131 +35,28 @@ published once): every change is refused with the reason.
 
 from dataclasses import replace
 import math
-from typing import Any, Mapping
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Path
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
-from rclpy.clock import Clock as RclpyClock, ClockType
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, NS_PER_S, PathDefinitionError, RunSetup, SetpointGenerator, step_index,
-    step_time_s)
+    build_setup, NS_PER_S, RunSetup, SetpointGenerator, step_index, step_time_s)
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import path_msg
+from sr4c_contour.ros.conversions import (
+    done_msg, experiment_config_msg, path_definition_msg, path_msg)
 from sr4c_contour.ros.node_main import run_node
-from sr4c_contour.ros.parameters import declare_run_parameters
+from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
+                                           Status)
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-import yaml
 
 NODE_NAME = 'trajectory'
-DEFAULT_PATH_SAMPLES = 1000
-DEFAULT_DIAGNOSTICS_PERIOD_S = 1.0
 WARN_THROTTLE_S = 1.0
-_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)  # same float constructor
-
-
-class DefinitionRoundTripError(ValueError):
-    """The YAML of a path definition does not read back to exactly the same values."""
-
-
-def sim_time_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """
-    Return Node keyword arguments with ``use_sim_time`` true unless the caller sets it.
-
-    The graph's nodes follow robot_sim's /clock; constructor overrides take precedence over
-    command-line parameters in rclpy, so only an explicit ``parameter_overrides`` entry (tests)
-    can turn it off.
-
-    :param kwargs: the keyword arguments given to the node.
-    :return: a copy with ``Parameter('use_sim_time', True)`` in front of the overrides.
-    """
-    overrides = [Parameter('use_sim_time', value=True)]
-    overrides += list(kwargs.get('parameter_overrides') or ())
-    return {**kwargs, 'parameter_overrides': overrides}
-
-
-def path_definition_yaml(definition: Mapping[str, Any]) -> str:
-    """
-    Write a path definition as YAML and check that it reads back to exactly the same values.
-
-    PyYAML writes floats with ``repr`` (shortest round-tripping form, '.0' inserted before an
-    exponent so the reader still sees a float), so the check is an equality, not a tolerance.
-
-    :param definition: the mapping of
-    :func:`sr4c_contour.core.experiment.closed_loop.path_definition`.
-    :return: the YAML text.
-    :raises DefinitionRoundTripError: if the text does not read back equal (e.g. a type that
-        YAML cannot represent exactly).
-    """
-    try:
-        text = yaml.safe_dump(dict(definition), sort_keys=False)
-    except yaml.YAMLError as error:
-        raise DefinitionRoundTripError(f'path definition cannot be written as YAML: '
-                                       f'{error}') from error
-    if parse_path_definition(text) != dict(definition):
-        raise DefinitionRoundTripError('the YAML of the path definition does not read back to '
-                                       'the same values; refusing to publish an inexact path')
-    return text
-
-
-def parse_path_definition(text: str) -> dict[str, Any]:
-    """
-    Read the YAML of a ``path_definition`` message.
-
-    :param text: the message data.
-    :return: the definition mapping (for :func:`~sr4c_contour.core.experiment.closed_loop.
-        reference_geometry`).
-    :raises PathDefinitionError: if the text is not YAML or not a mapping with a 'type'.
-    """
-    try:
-        definition = yaml.load(text, Loader=_YAML_LOADER)
-    except yaml.YAMLError as error:
-        raise PathDefinitionError(f'path_definition is not valid YAML: {error}') from error
-    if not isinstance(definition, dict) or 'type' not in definition:
-        raise PathDefinitionError(f"path_definition must be a YAML mapping with a 'type', got "
-                                  f'{type(definition).__name__}')
-    return definition
-
-
-def experiment_config_yaml(config: RunConfig) -> str:
-    """
-    Write a run as YAML: its name and nested settings, i.e. one run entry of a scenario file.
-
-    :param config: the run.
-    :return: the YAML text.
-    """
-    return yaml.safe_dump({'name': config.name, **config.nested()}, sort_keys=False)
-
-
-def diagnostics_msg(node: Node, role: str, level: bytes, message: str,
-                    values: Mapping[str, Any]) -> DiagnosticArray:
-    """
-    Build a one-status diagnostic_msgs/DiagnosticArray stamped with the node clock.
-
-    :param node: the publishing node (name and clock).
-    :param role: what the status is about, appended to the node name.
-    :param level: DiagnosticStatus.OK, WARN or ERROR.
-    :param message: summary.
-    :param values: counters and other values (written with str()).
-    :return: the message.
-    """
-    status = DiagnosticStatus()
-    status.level = level
-    status.name = f'{node.get_fully_qualified_name()}: {role}'
-    status.hardware_id = 'sr4c_contour'
-    status.message = message
-    status.values = [KeyValue(key=key, value=str(value)) for key, value in values.items()]
-    msg = DiagnosticArray()
-    msg.header.stamp = node.get_clock().now().to_msg()
-    msg.status = [status]
-    return msg
 
 
 class TrajectoryNode(Node):
@@ -170,9 +67,9 @@ class TrajectoryNode(Node):
         Declare parameters, build and check the run, publish the latched topics, subscribe.
 
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
-        :raises ScenarioError: for an invalid run setting.
-        :raises PathInfeasibleError: when the path cannot be executed (the reason says where).
-        :raises ValueError: for other invalid input (path file, path definition).
+        :raises Sr4cError: for a refused parameter (ParameterError: unknown key or invalid node
+            parameter; ScenarioError: invalid run setting), an infeasible path
+            (PathInfeasibleError, the reason says where) or an unreadable path file.
         """
         super().__init__(NODE_NAME, **sim_time_kwargs(kwargs))
         try:
@@ -182,22 +79,12 @@ class TrajectoryNode(Node):
             raise
 
     def _setup(self) -> None:
-        run_name = self.declare_parameter('run_name', '', ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING, read_only=True,
-            description="name of the run in experiment_config; '' = the node's name")).value
-        samples = self.declare_parameter('path_samples', DEFAULT_PATH_SAMPLES, ParameterDescriptor(
-            type=ParameterType.PARAMETER_INTEGER, read_only=True,
-            description='number of points of the path topic (equally spaced in u) [1]',
-            integer_range=[IntegerRange(from_value=2, to_value=100000, step=0)])).value
-        period_s = self.declare_parameter(
-            'diagnostics_period_s', DEFAULT_DIAGNOSTICS_PERIOD_S, ParameterDescriptor(
-                type=ParameterType.PARAMETER_DOUBLE, read_only=True,
-                description='period of the diagnostics message [s of wall (steady) time]',
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
-        ).value
-        config = declare_run_parameters(self)
-        if run_name:
-            config = replace(config, name=run_name)
+        parameters = declare_parameters(self, NODE_NAME, RUN_SCHEMA)
+        config = parameters.run
+        if parameters['run_name']:
+            config = replace(config, name=parameters['run_name'])
+        samples = parameters['path_samples']
+        period_s = parameters['diagnostics_period_s']
         setup = build_setup(config)
         self._config = config
         self._setup_data = setup
@@ -206,8 +93,7 @@ class TrajectoryNode(Node):
         self._period_s = config.control_period_s
         self._last_k = setup.n_steps - 1
         self._end_time_s = setup.end_time_s
-        definition_text = path_definition_yaml(setup.definition)
-        config_text = experiment_config_yaml(config)
+        definition = path_definition_msg(setup.definition)
 
         self._last_ns = -1
         self._published = 0
@@ -224,25 +110,21 @@ class TrajectoryNode(Node):
         self._done_pub = self.create_publisher(Bool, topics.TRAJECTORY_DONE, latched)
         self._setpoint_pub = self.create_publisher(JointTrajectory, topics.SETPOINT,
                                                    qos.STATE_QOS)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.DIAGNOSTICS_QOS)
         curve = setup.commanded_path
         points = curve.derivatives(np.linspace(curve.u_start, curve.u_end, samples), 0)[0]
         self._path_pub.publish(path_msg(points, stamp=self.get_clock().now().to_msg()))
-        self._definition_pub.publish(String(data=definition_text))
-        self._config_pub.publish(String(data=config_text))
-        self._done_pub.publish(Bool(data=False))
+        self._definition_pub.publish(definition)
+        self._config_pub.publish(experiment_config_msg(config))
+        self._done_pub.publish(done_msg(False))
 
         self.add_on_set_parameters_callback(self._refuse_run_changes)
         self._clock_sub = self.create_subscription(Clock, topics.CLOCK, self._on_clock,
                                                    qos.STATE_QOS)
-        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
-        self._diagnostics_timer = self.create_timer(period_s, self._publish_diagnostics,
-                                                    clock=steady)
+        self._diagnostics = DiagnosticsTimer(self, 'setpoints', period_s, self._status)
         law = config['time_law.type']
         self.get_logger().info(
             f'run {config.name!r}: path {config["path.type"]} '
-            f'({setup.definition["type"]}, {len(definition_text)} bytes of YAML), time law '
+            f'({setup.definition["type"]}, {len(definition.data)} bytes of YAML), time law '
             f'{law} ({setup.time_law.duration_s:.6g} s + settle '
             f'{config["time_law.settle_s"]} s), {setup.n_steps} steps at {self._control_hz} Hz '
             f'(last t = {self._end_time_s:.6g} s), tool pitch {config["tool.pitch_deg"]} deg, '
@@ -315,7 +197,7 @@ class TrajectoryNode(Node):
         self._published += 1
         if not self._done and (t_s >= self._end_time_s if k is None else k >= self._last_k):
             self._done = True
-            self._done_pub.publish(Bool(data=True))
+            self._done_pub.publish(done_msg(True))
             self.get_logger().info(f'trajectory done: setpoint of the last step published '
                                    f'(t = {t_s:.6g} s, {self._published} setpoints)')
 
@@ -329,14 +211,13 @@ class TrajectoryNode(Node):
         self.get_logger().warning(f'parameter change refused: {reason}')
         return SetParametersResult(successful=False, reason=reason)
 
-    def _publish_diagnostics(self) -> None:
+    def _status(self) -> Status:
         counters = self.counters
         level = DiagnosticStatus.WARN if self._nonfinite else DiagnosticStatus.OK
         state = 'done' if self._done else ('running' if self._published else 'waiting for clock')
         values = {**counters, 'trajectory_done': self._done, 'n_steps': self._last_k + 1,
                   'last_stamp_ns': self._last_ns}
-        self._diagnostics_pub.publish(diagnostics_msg(
-            self, 'setpoints', level, f'{state}: {self._published} setpoints', values))
+        return level, f'{state}: {self._published} setpoints', values
 
 
 def main(args=None) -> int:

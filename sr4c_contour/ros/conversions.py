@@ -10,16 +10,21 @@ days: fine for simulation time starting at 0, lossy by ~0.2 us for wall-clock ep
 
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Optional, Sequence, Union
+from typing import Any, Mapping, Optional, Sequence, Union
 
 from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from nav_msgs.msg import Path
 import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from sr4c_contour.core.errors import format_value, Sr4cError
+from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig, ScenarioError
 from sr4c_contour.ros.topics import BASE_FRAME, SETPOINT_NAMES
+from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+import yaml
 
 NS_PER_S = 1_000_000_000
 _MAX_TIME_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1  # builtin_interfaces/Time.sec is int32
@@ -28,7 +33,7 @@ Stamp = Union[Time, int]
 """A stamp argument: a builtin_interfaces/Time or an integer number of nanoseconds."""
 
 
-class MessageError(ValueError):
+class MessageError(Sr4cError):
     """A message, or an array meant for one, that does not satisfy the topic contract."""
 
 
@@ -45,7 +50,8 @@ def time_from_ns(ns: int) -> Time:
     :raises MessageError: if ns is not an integer or out of range.
     """
     if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)):
-        raise MessageError(f'time in ns must be an integer, got {ns!r} ({type(ns).__name__})')
+        raise MessageError(f'time in ns must be an integer, got {format_value(ns)} '
+                           f'({type(ns).__name__})')
     ns = int(ns)
     if not 0 <= ns <= _MAX_TIME_NS:
         raise MessageError(f'time {ns} ns is outside builtin_interfaces/Time, expected '
@@ -77,7 +83,7 @@ def ns_from_sec(seconds: float) -> int:
     :raises MessageError: if seconds is not finite.
     """
     if not np.isfinite(seconds):
-        raise MessageError(f'time {seconds!r} s is not finite')
+        raise MessageError(f'time {format_value(seconds)} s is not finite')
     return round(Fraction(float(seconds)) * NS_PER_S)
 
 
@@ -163,7 +169,7 @@ def _finite_vector(what: str, values, length: Optional[int] = None,
     if bad.size:
         i = int(bad[0])
         label = labels[i] if labels is not None and i < len(labels) else f'index {i}'
-        raise MessageError(f'{what} is not finite at {label}: {array[i]!r}')
+        raise MessageError(f'{what} is not finite at {label}: {format_value(array[i])}')
     return array
 
 
@@ -412,7 +418,8 @@ def path_msg(points, *, stamp: Stamp, frame_id: str = BASE_FRAME) -> Path:
         raise MessageError(f'path points must have shape (N, 3) with N >= 1, got {array.shape}')
     bad = np.argwhere(~np.isfinite(array))
     if bad.size:
-        raise MessageError(f'path point {int(bad[0][0])} is not finite: {array[bad[0][0]]}')
+        raise MessageError(f'path point {int(bad[0][0])} is not finite: '
+                           f'{format_value(array[bad[0][0]])}')
     time = _stamp(stamp)
     msg = Path()
     msg.header.stamp = time
@@ -438,3 +445,173 @@ def points_from_path(msg: Path) -> np.ndarray:
     """
     return np.array([(p.pose.position.x, p.pose.position.y, p.pose.position.z)
                      for p in msg.poses], dtype=np.float64).reshape(-1, 3)
+
+
+# ---------------------------------------------------------------------------------------------
+# diagnostic_msgs/DiagnosticArray
+# ---------------------------------------------------------------------------------------------
+
+HARDWARE_ID = 'sr4c_contour'
+
+
+def diagnostics_msg(name: str, level: bytes, message: str, values: Mapping[str, Any], *,
+                    stamp: Stamp) -> DiagnosticArray:
+    """
+    Build a one-status diagnostic_msgs/DiagnosticArray.
+
+    :param name: status name, ``<node>: <role>``.
+    :param level: DiagnosticStatus.OK, WARN or ERROR.
+    :param message: summary.
+    :param values: counters and other values; strings as they are, numbers written plainly
+        (``nan``, not ``np.float64(nan)``).
+    :param stamp: header.stamp, Time or integer ns.
+    :return: the message.
+    """
+    status = DiagnosticStatus()
+    status.level = level
+    status.name = name
+    status.hardware_id = HARDWARE_ID
+    status.message = message
+    status.values = [KeyValue(key=str(key), value=value if isinstance(value, str)
+                              else format_value(value)) for key, value in values.items()]
+    msg = DiagnosticArray()
+    msg.header.stamp = _stamp(stamp)
+    msg.status = [status]
+    return msg
+
+
+def diagnostics_values(msg: DiagnosticArray) -> dict[str, dict[str, Any]]:
+    """
+    Return the statuses of a DiagnosticArray by name.
+
+    :param msg: the message (or a rosbags / mcap_ros2 equivalent).
+    :return: status name -> ``{'level': int, 'message': str, 'values': {key: value}}``.
+    """
+    return {str(s.name): {'level': s.level[0] if isinstance(s.level, bytes) else int(s.level),
+                          'message': str(s.message),
+                          'values': {str(kv.key): str(kv.value) for kv in s.values}}
+            for s in msg.status}
+
+
+# ---------------------------------------------------------------------------------------------
+# std_msgs/String and Bool: path_definition, experiment_config, trajectory_done
+# ---------------------------------------------------------------------------------------------
+
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)  # same float constructor
+
+
+class DefinitionRoundTripError(MessageError):
+    """The YAML of a path definition does not read back to exactly the same values."""
+
+
+def path_definition_yaml(definition: Mapping[str, Any]) -> str:
+    """
+    Write a path definition as YAML and check that it reads back to exactly the same values.
+
+    PyYAML writes floats with ``repr`` (shortest round-tripping form, '.0' inserted before an
+    exponent so the reader still sees a float), so the check is an equality, not a tolerance.
+
+    :param definition: the mapping of
+        :func:`sr4c_contour.core.experiment.closed_loop.path_definition`.
+    :return: the YAML text.
+    :raises DefinitionRoundTripError: if the text does not read back equal (e.g. a type that
+        YAML cannot represent exactly).
+    """
+    try:
+        text = yaml.safe_dump(dict(definition), sort_keys=False)
+    except yaml.YAMLError as error:
+        raise DefinitionRoundTripError(f'path definition cannot be written as YAML: '
+                                       f'{error}') from error
+    if parse_path_definition(text) != dict(definition):
+        raise DefinitionRoundTripError('the YAML of the path definition does not read back to '
+                                       'the same values; refusing to publish an inexact path')
+    return text
+
+
+def path_definition_msg(definition: Mapping[str, Any]) -> String:
+    """
+    Build the ``path_definition`` message (YAML that reads back exactly).
+
+    :param definition: the path definition mapping.
+    :return: the message.
+    :raises DefinitionRoundTripError: see :func:`path_definition_yaml`.
+    """
+    return String(data=path_definition_yaml(definition))
+
+
+def parse_path_definition(text: str) -> dict[str, Any]:
+    """
+    Read the YAML of a ``path_definition`` message.
+
+    :param text: the message data.
+    :return: the definition mapping (for :func:`~sr4c_contour.core.experiment.closed_loop.
+        reference_geometry`).
+    :raises MessageError: if the text is not YAML or not a mapping with a 'type'.
+    """
+    try:
+        definition = yaml.load(text, Loader=_YAML_LOADER)
+    except yaml.YAMLError as error:
+        raise MessageError(f'path_definition is not valid YAML: {error}') from None
+    if not isinstance(definition, dict) or 'type' not in definition:
+        raise MessageError(f"path_definition must be a YAML mapping with a 'type', got "
+                           f'{type(definition).__name__}')
+    return definition
+
+
+def experiment_config_yaml(config: RunConfig) -> str:
+    """
+    Write a run as YAML: its name and nested settings, i.e. one run entry of a scenario file.
+
+    :param config: the run.
+    :return: the YAML text of the ``experiment_config`` message.
+    """
+    return yaml.safe_dump({'name': config.name, **config.nested()}, sort_keys=False)
+
+
+def experiment_config_msg(config: RunConfig) -> String:
+    """
+    Build the ``experiment_config`` message of a run.
+
+    :param config: the run.
+    :return: the message (see :func:`experiment_config_yaml`).
+    """
+    return String(data=experiment_config_yaml(config))
+
+
+def parse_experiment_config(text: str) -> RunConfig:
+    """
+    Rebuild the run configuration from an ``experiment_config`` message.
+
+    :param text: YAML of one run entry of a scenario file (``name`` and the nested or dotted
+        run settings); the settings may also sit under a ``config`` key.
+    :return: the validated configuration.
+    :raises MessageError: if the text is not such a mapping or a setting is invalid.
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise MessageError(f'experiment_config is not valid YAML: {error}') from None
+    if not isinstance(data, Mapping):
+        raise MessageError(f'experiment_config must be a mapping with a run name and its '
+                           f'settings, got {type(data).__name__}: {str(text)[:80]!r}')
+    name = data.get('name')
+    if not isinstance(name, str) or not name:
+        raise MessageError("experiment_config must hold the run name under 'name'; got keys "
+                           f'{sorted(str(k) for k in data)}')
+    settings = {k: v for k, v in data.items() if k != 'name'}
+    if set(settings) == {'config'} and isinstance(settings['config'], Mapping):
+        settings = settings['config']
+    try:
+        return make_run_config(name, settings, where=f'experiment_config of run {name!r}')
+    except ScenarioError as error:
+        raise MessageError(str(error)) from None
+
+
+def done_msg(done: bool) -> Bool:
+    """
+    Build the ``trajectory_done`` message.
+
+    :param done: whether the setpoint of the last step was published.
+    :return: the message.
+    """
+    return Bool(data=bool(done))

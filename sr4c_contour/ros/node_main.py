@@ -42,18 +42,21 @@ which creates nothing.
 
 import os
 import signal
+import sys
 import threading
 import time
 from typing import Callable, Optional, Sequence, Union
 
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, ShutdownException, \
     SingleThreadedExecutor, TimeoutException
 from rclpy.experimental import EventsExecutor
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from sr4c_contour.core.errors import Sr4cError
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
@@ -69,7 +72,7 @@ AnyExecutor = Union[SingleThreadedExecutor, object]
 """A SingleThreadedExecutor or an EventsExecutor (a pybind11 class, not an Executor)."""
 
 
-class ExecutorChoiceError(ValueError):
+class ExecutorChoiceError(Sr4cError):
     """SR4C_EXECUTOR (or the executor argument) names no known executor."""
 
 
@@ -210,9 +213,15 @@ def _drain(executor: AnyExecutor, context: Context, timeout_s: float, quiet_s: f
     return count
 
 
+def _node_name(node_class: Callable[..., Node]) -> str:
+    module = sys.modules.get(getattr(node_class, '__module__', ''), None)
+    return getattr(module, 'NODE_NAME', None) or getattr(node_class, '__name__', 'node')
+
+
 def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = None, *,
              spin_period_s: float = 0.1, drain_timeout_s: float = 0.0,
-             drain_quiet_s: float = 0.05, executor: Optional[str] = None) -> int:
+             drain_quiet_s: float = 0.05, executor: Optional[str] = None,
+             name: Optional[str] = None) -> int:
     """
     Run one node until SIGINT, SIGTERM or an external shutdown, then clean up.
 
@@ -228,16 +237,21 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
     :param drain_quiet_s: the drain stops once no callback was ready for this long (s).
     :param executor: ``'events'`` or ``'single'``; None for ``$SR4C_EXECUTOR`` (default
         events). A node with guard conditions is always spun by the SingleThreadedExecutor.
+    :param name: the node name for the FATAL line of a refusal; default the ``NODE_NAME`` of
+        the node's module.
     :return: process exit code: 0, or 2 when the node refused its configuration (a
-        ValueError from its constructor, logged without a traceback) or the executor choice
-        is invalid.
+        :class:`~sr4c_contour.core.errors.Sr4cError` from its constructor, or an rclpy
+        parameter exception from ``Node.__init__`` for a parameter rclpy declares itself such
+        as ``use_sim_time``; logged as ``[FATAL] [<node>]: refusing to start: ...`` without a
+        traceback) or the executor choice is invalid. Any other exception is a bug and
+        propagates with its traceback.
     """
     request = ShutdownRequest()
     request.install()
     node = None
     spinner = None
     try:
-        name = getattr(node_class, '__name__', str(node_class))
+        name = name or _node_name(node_class)
         try:
             kind = executor_kind(executor)
         except ExecutorChoiceError as error:
@@ -246,7 +260,7 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         try:
             node = node_class()
-        except ValueError as error:
+        except (Sr4cError, ParameterException) as error:
             get_logger(name).fatal(f'refusing to start: {error}')
             return EXIT_BAD_CONFIGURATION
         reason = events_unsupported(node) if kind == EVENTS else None

@@ -38,6 +38,7 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sr4c_contour.core.errors import Sr4cError
 
 STATE_DEPTH = 1000
 COMMAND_DEPTH = 1000
@@ -68,7 +69,7 @@ PROFILES: dict[str, QoSProfile] = {
 }
 
 
-class UnknownQosError(ValueError):
+class UnknownQosError(Sr4cError):
     """A QoS profile name that is not defined here."""
 
 

@@ -52,6 +52,8 @@ machine-readable form of this list; tests and the README are generated from it.
 from dataclasses import dataclass
 import importlib
 
+from sr4c_contour.core.errors import Sr4cError
+
 CLOCK = '/clock'
 JOINT_STATES = 'joint_states'
 TRUE_JOINT_STATES = 'sim/true_joint_states'
@@ -71,7 +73,7 @@ BASE_FRAME = 'base_link'
 LOCAL_TASK_FRAME = 'local_task_frame'
 
 
-class UnknownTopicError(ValueError):
+class UnknownTopicError(Sr4cError):
     """A topic name that is not part of the contract."""
 
 

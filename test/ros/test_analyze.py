@@ -20,16 +20,16 @@ from sensor_msgs.msg import JointState
 from sr4c_contour.analysis import cli
 from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import (
-    BagRecordError, experiment_config_yaml, parse_experiment_config, record_from_bag)
+    BagRecordError, parse_experiment_config, record_from_bag)
 from sr4c_contour.analysis.results import sample_curve, write_results
 from sr4c_contour.core.experiment import closed_loop
 from sr4c_contour.core.experiment.closed_loop import (
     build_setup, path_definition, run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config
-from sr4c_contour.nodes import trajectory
 from sr4c_contour.nodes.error_logger import ErrorLogger
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import joint_state_msg, setpoint_msg, vector3_stamped
+from sr4c_contour.ros.conversions import (experiment_config_yaml, joint_state_msg, setpoint_msg,
+                                          vector3_stamped)
 from sr4c_contour.ros.topics import JOINT_NAMES, LOCAL_TASK_FRAME
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -316,8 +316,8 @@ def test_analyze_rejects_missing_bags_and_duplicate_runs(tmp_path, capsys):
 def test_experiment_config_round_trip_and_errors():
     """The experiment_config text gives back the run; malformed text names what is expected."""
     config = make_run_config('r', {'plant': {'preset': 'realistic'}, 'rates': {'control_hz': 500}})
-    text = experiment_config_yaml(config)
-    assert text == trajectory.experiment_config_yaml(config)  # the node's format
+    text = experiment_config_yaml(config)  # the node's format (one owner: conversions)
+    assert yaml.safe_load(text) == {'name': 'r', **config.nested()}
     again = parse_experiment_config(text)
     assert again.name == 'r' and dict(again.values) == dict(config.values)
     nested = parse_experiment_config(yaml.safe_dump({'name': 'r', 'config': config.nested()}))

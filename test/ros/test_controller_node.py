@@ -21,9 +21,10 @@ from sr4c_contour.core.experiment.closed_loop import (
     run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.nodes.controller import ControllerNode
-from sr4c_contour.nodes.trajectory import path_definition_yaml, TrajectoryNode
+from sr4c_contour.nodes.trajectory import TrajectoryNode
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import clock_msg, joint_state_msg, ns_from_time, setpoint_msg
+from sr4c_contour.ros.conversions import (clock_msg, joint_state_msg, ns_from_time,
+                                          path_definition_yaml, setpoint_msg)
 from sr4c_contour.ros.topics import JOINT_NAMES
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory

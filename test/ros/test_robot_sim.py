@@ -19,6 +19,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import make_plant
 from sr4c_contour.core.experiment.scenario import ScenarioError
 from sr4c_contour.core.robot.kinematics import PathInfeasibleError
@@ -29,6 +30,7 @@ from sr4c_contour.nodes.robot_sim import (
     rejection_reason, RobotSim, SimConfigError, step_stamp_ns)
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time, time_from_ns
+from sr4c_contour.ros.parameters import ParameterError
 from sr4c_contour.ros.topics import JOINT_NAMES
 
 ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]  # paper_experiment.yaml
@@ -369,17 +371,17 @@ def test_exit_when_done_shuts_the_context_down(ros_context, graph, spin_until):
 @pytest.mark.parametrize('overrides, error, match', [
     ({'rates.plant_hz': 5500}, ScenarioError, 'rates.plant_hz'),
     ({'time_law.duration_s': -1.0}, ScenarioError, 'time_law.duration_s'),
-    ({'mode': 'fast'}, SimConfigError, "'mode'"),
-    ({'command_timeout_s': 0.0}, SimConfigError, 'command_timeout_s'),
-    ({'command_timeout_s': 1}, SimConfigError, 'command_timeout_s'),
+    ({'mode': 'fast'}, ParameterError, "'mode'"),
+    ({'command_timeout_s': 0.0}, ParameterError, 'command_timeout_s'),
+    ({'command_timeout_s': 'long'}, ParameterError, 'command_timeout_s'),
     ({'brake_time_constant_s': 0.002}, SimConfigError, 'brake_time_constant_s'),
     ({'path.a_mm': 400.0}, PathInfeasibleError, 'path infeasible'),
 ])
 def test_invalid_configuration_is_refused_at_construction(ros_context, overrides, error, match):
-    """A bad run setting or node parameter raises a ValueError naming it (exit code 2)."""
+    """A bad run setting or node parameter raises a Sr4cError naming it (exit code 2)."""
     with pytest.raises(error, match=match) as info:
         RobotSim(context=ros_context, parameter_overrides=short_run(**overrides))
-    assert isinstance(info.value, ValueError)
+    assert isinstance(info.value, Sr4cError)
 
 
 def test_use_sim_time_is_switched_off(ros_context):

@@ -12,11 +12,11 @@ from sr4c_contour.core.experiment.closed_loop import (
 from sr4c_contour.core.experiment.scenario import (make_run_config, scenario_from_mapping,
                                                    ScenarioError)
 from sr4c_contour.core.robot.kinematics import PathInfeasibleError
-from sr4c_contour.nodes.trajectory import (DefinitionRoundTripError, main,
-                                           parse_path_definition, path_definition_yaml,
-                                           TrajectoryNode)
+from sr4c_contour.nodes.trajectory import main, TrajectoryNode
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import clock_msg, ns_from_time, points_from_path
+from sr4c_contour.ros.conversions import (clock_msg, DefinitionRoundTripError, ns_from_time,
+                                          parse_path_definition, path_definition_yaml,
+                                          points_from_path)
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory
 import yaml

@@ -33,7 +33,7 @@ from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.local_frame import plane_normal_of
-from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping
+from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping, PathFileError
 from sr4c_contour.core.geometry.paths import (
     exact_lemniscate, lemniscate_nurbs, LemniscateSpec, QuinticSplinePath,
     RestToRestQuinticPath, via_points)
@@ -75,10 +75,17 @@ def path_definition(config: RunConfig) -> dict[str, Any]:
     :param config: the run.
     :return: ``{'type': 'nurbs', ...path-file keys...}`` or
         ``{'type': 'quintic_rest_to_rest' | 'quintic_spline', 'units': 'm', 'via_points': ...}``.
+    :raises PathDefinitionError: when the path file of ``path.type: file`` cannot be read or
+        is invalid (the message names ``path.file``).
     """
     kind = config['path.type']
     if kind == 'file':
-        return nurbs_to_mapping(load_nurbs_path(config['path.file']), units='m')
+        try:
+            curve = load_nurbs_path(config['path.file'])
+        except PathFileError as error:
+            raise PathDefinitionError(f"'path.file' = {config['path.file']!r} (path.type is "
+                                      f"'file'): {error}") from error
+        return nurbs_to_mapping(curve, units='m')
     spec = lemniscate_spec(config)
     if kind == 'nurbs':
         return nurbs_to_mapping(lemniscate_nurbs(spec), units='m')

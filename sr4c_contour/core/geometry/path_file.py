@@ -115,7 +115,8 @@ def _read(path_or_mapping) -> 'tuple[str, Mapping]':
 
     :param path_or_mapping: a file path or an already parsed mapping.
     :return: (source name for messages, mapping).
-    :raises PathFileError: on invalid YAML or a top level that is not a mapping.
+    :raises PathFileError: for a file that cannot be read, invalid YAML or a top level that is
+        not a mapping.
     """
     if isinstance(path_or_mapping, Mapping):
         return '<mapping>', path_or_mapping
@@ -123,11 +124,14 @@ def _read(path_or_mapping) -> 'tuple[str, Mapping]':
         raise PathFileError(
             f'expected a file path or a mapping, got {_describe(path_or_mapping)}')
     source = os.fspath(path_or_mapping)
-    with open(source, encoding='utf-8') as stream:
-        try:
+    try:
+        with open(source, encoding='utf-8') as stream:
             data = yaml.safe_load(stream)
-        except yaml.YAMLError as exc:
-            raise PathFileError(f'{source}: invalid YAML: {exc}') from exc
+    except OSError as exc:
+        raise PathFileError(f'cannot read path file {source!r}: '
+                            f'{exc.strerror or exc}') from exc
+    except yaml.YAMLError as exc:
+        raise PathFileError(f'{source}: invalid YAML: {exc}') from exc
     if not isinstance(data, Mapping):
         raise PathFileError(f'{source}: top level must be a mapping of keys '
                             f'{", ".join(REQUIRED_KEYS + OPTIONAL_KEYS)}, got {_describe(data)}')
@@ -141,8 +145,8 @@ def load_nurbs_path(path_or_mapping) -> NurbsCurve:
     :param path_or_mapping: file path (str or os.PathLike) or mapping.
     :return: the curve, control points converted to metres.
     :raises PathFileError: on missing or unknown keys, an unknown type or unit, wrongly typed
-        values, or an invalid NURBS definition (the NurbsDefinitionError is chained).
-    :raises OSError: when the file cannot be read.
+        values, an invalid NURBS definition (the NurbsDefinitionError is chained), or a file
+        that cannot be read (the OSError is chained).
     """
     source, data = _read(path_or_mapping)
     unknown = sorted(str(key) for key in data if key not in REQUIRED_KEYS + OPTIONAL_KEYS)

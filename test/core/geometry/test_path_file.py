@@ -176,8 +176,10 @@ def test_bad_files(tmp_path):
         load_nurbs_path(listing)
     with pytest.raises(PathFileError, match=r'expected a file path or a mapping, got 42'):
         load_nurbs_path(42)
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(PathFileError, match=r"cannot read path file '.*missing\.yaml': No such "
+                       r'file or directory') as info:
         load_nurbs_path(tmp_path / 'missing.yaml')
+    assert isinstance(info.value.__cause__, FileNotFoundError)
     with pytest.raises(PathFileError, match=r"units must be one of m, mm, got 'cm'"):
         nurbs_to_mapping(load_nurbs_path(base_mapping()), 'cm')
 
