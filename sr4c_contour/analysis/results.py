@@ -14,6 +14,7 @@ import numpy as np
 from sr4c_contour.analysis.plots import (
     plot_contour_comparison, plot_paths, plot_tracking_errors)
 from sr4c_contour.analysis.report import format_comparison, write_json
+from sr4c_contour.core.experiment.lap_records import format_lap_rows, lap_rows
 from sr4c_contour.core.experiment.metrics import compute_error_table, ErrorTable, RunRecord
 
 PATH_SAMPLES = 4000
@@ -80,6 +81,14 @@ def write_results(records: Sequence[RunRecord], out_dir: 'str | pathlib.Path',
     out.mkdir(parents=True, exist_ok=True)
     tables = error_tables(records)
     text = format_comparison(tables)
+    # Runs over several laps get a row per lap (text and JSON), the learning's progress.
+    laps = {record.label: lap_rows(record) for record in records}
+    laps = {label: rows for label, rows in laps.items() if rows}
+    for label, rows in laps.items():
+        text += '\n\n' + format_lap_rows(label, rows)
+    if laps:
+        metadata = {**metadata, 'laps': {label: [row.to_dict() for row in rows]
+                                         for label, rows in laps.items()}}
     tables_txt = out / 'tables.txt'
     tables_txt.write_text(text + '\n')
     results_json = write_json(out / 'results.json', tables, metadata)
