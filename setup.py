@@ -30,6 +30,7 @@ setup(
             'controller = sr4c_contour.nodes.controller:main',
             'error_logger = sr4c_contour.nodes.error_logger:main',
             'analyze = sr4c_contour.analysis.cli:main',
+            'reindex = sr4c_contour.analysis.reindex:main',
             'experiment = sr4c_contour.analysis.experiment_cli:main',
             'generate_urdf = sr4c_contour.core.robot.urdf:main',
         ],

@@ -118,7 +118,7 @@ find_exe() {  # print the path of an installed sr4c_contour executable, or fail
 
 declare -A EXE=()
 if [ "$HAVE_ROS2" = 0 ]; then
-  for name in experiment analyze error_logger trajectory controller robot_sim; do
+  for name in experiment analyze reindex error_logger trajectory controller robot_sim; do
     EXE[$name]="$(find_exe "$name")" || die "cannot find the sr4c_contour executable '$name':
   no ros2 command, not in AMENT_PREFIX_PATH ('${AMENT_PREFIX_PATH:-}'), not installed next to
   this script, no $SCRIPT_DIR/../.colcon/install; build the package (colcon build) and source
@@ -486,6 +486,12 @@ run_once() {  # one attempt of run RUN; sets RUN_FAILED
     stop_nodes error_logger trajectory controller
   else
     stop_nodes error_logger trajectory
+  fi
+  if [ ! -f "$BAG/metadata.yaml" ] && compgen -G "$BAG/*.mcap" >/dev/null; then
+    # the logger died or was killed before closing the bag: rebuild it from its flushed chunks
+    # (the run still counts as failed), so that analyze can say what it holds
+    exe_cmd reindex
+    "${CMD[@]}" "$BAG" || true
   fi
   for node in robot_sim error_logger trajectory controller; do
     [ -n "${CODE[$node]:-}" ] || continue

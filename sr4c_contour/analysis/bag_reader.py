@@ -41,7 +41,8 @@ def _metadata(path: BagPath) -> tuple[Path, dict]:
         found = ', '.join(sorted(p.name for p in path.iterdir())) or 'nothing'
         raise BagError(f'bag {str(path)!r} has no metadata.yaml (found: {found}): the '
                        'recording was not closed (logger killed before SIGINT/SIGTERM '
-                       'handling?) or this is not a rosbag2 directory')
+                       'handling?) or this is not a rosbag2 directory; `reindex BAG_DIR` (or '
+                       '`analyze --reindex`) rebuilds it from its MCAP file')
     try:
         info = yaml.safe_load(meta_path.read_text())['rosbag2_bagfile_information']
     except (yaml.YAMLError, KeyError, TypeError) as error:
@@ -50,6 +51,19 @@ def _metadata(path: BagPath) -> tuple[Path, dict]:
     if missing:
         raise BagError(f'bag {str(path)!r} lists storage files that are missing: {missing}')
     return path, info
+
+
+def bag_message_counts(path: BagPath) -> dict[str, int]:
+    """
+    Return the message count per topic that a bag's metadata.yaml states.
+
+    :param path: the bag directory.
+    :return: {topic: count}, in the order of the metadata.
+    :raises BagError: for a missing or unfinished bag directory.
+    """
+    _, info = _metadata(path)
+    return {entry['topic_metadata']['name']: int(entry['message_count'])
+            for entry in info.get('topics_with_message_count', [])}
 
 
 def _select(topics: Optional[Iterable[str]]) -> Optional[set[str]]:

@@ -8,7 +8,9 @@ records and figures with :func:`sr4c_contour.analysis.results.write_results`, ex
 ``experiment`` does for the in-process runs. robot_sim's last diagnostics found in a bag
 (timeouts, rejected commands, real-time factor, ...) are printed and stored in
 ``graph_diagnostics.json`` and ``results.json``. A directory that holds bag directories (such as
-``run_graph.sh``'s ``OUT/bags``) stands for all of them.
+``run_graph.sh``'s ``OUT/bags``) stands for all of them. ``--reindex`` first rebuilds bags
+that their recorder did not close (no ``metadata.yaml`` or an MCAP file without footer), as the
+``reindex`` command does (:mod:`sr4c_contour.analysis.reindex`).
 
 Exit codes: 0 on success, 2 for bad input (a missing or unfinished bag, a bag without
 ``experiment_config`` or ``path_definition``, two bags of the same run).
@@ -22,6 +24,7 @@ from typing import Sequence
 
 from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
+from sr4c_contour.analysis.reindex import describe, is_complete, reindex
 from sr4c_contour.analysis.results import sample_curve, write_results
 from sr4c_contour.core.experiment.metrics import RunRecord
 
@@ -34,18 +37,23 @@ class AnalyzeInputError(ValueError):
     """Command-line input that cannot be analysed as a set of runs."""
 
 
-def expand_bag_dirs(paths: Sequence[str]) -> list[pathlib.Path]:
+def _is_bag(path: pathlib.Path, unclosed: bool) -> bool:
+    return (path / 'metadata.yaml').is_file() or (unclosed and any(path.glob('*.mcap')))
+
+
+def expand_bag_dirs(paths: Sequence[str], unclosed: bool = False) -> list[pathlib.Path]:
     """
     Return the bag directories named on the command line, expanding directories of bags.
 
     :param paths: bag directories, or directories whose subdirectories are bags.
+    :param unclosed: count a directory with an MCAP file but no metadata.yaml as a bag.
     :return: the bag directories, in the given order (subdirectories sorted by name).
     """
     bags = []
     for text in paths:
         path = pathlib.Path(text)
-        children = sorted(p for p in path.iterdir() if (p / 'metadata.yaml').is_file()) \
-            if path.is_dir() and not (path / 'metadata.yaml').exists() else []
+        children = sorted(p for p in path.iterdir() if p.is_dir() and _is_bag(p, unclosed)) \
+            if path.is_dir() and not _is_bag(path, unclosed) else []
         bags.extend(children or [path])
     return bags
 
@@ -108,9 +116,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: '
                         f'{DEFAULT_OUT})')
     parser.add_argument('--namespace', default='/', help='namespace the graph ran in')
+    parser.add_argument('--reindex', action='store_true',
+                        help='first rebuild bags whose recorder did not close them (see reindex)')
     args = parser.parse_args(argv)
     try:
-        runs = read_runs(expand_bag_dirs(args.bags), args.namespace)
+        bags = expand_bag_dirs(args.bags, unclosed=args.reindex)
+        for bag in bags if args.reindex else ():
+            if bag.is_dir() and not is_complete(bag):
+                print(describe(reindex(bag)))
+        runs = read_runs(bags, args.namespace)
         records = [record for record, _ in runs]
         commanded = {record.label: sample_curve(info.setup.commanded_path)
                      for record, info in runs}

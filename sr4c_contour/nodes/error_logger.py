@@ -20,10 +20,19 @@ QoS so that ``ros2 bag play`` republishes them latched. Other topics record the 
 The bag is closed (``metadata.yaml`` written) by :meth:`ErrorLogger.on_shutdown`, which
 :func:`sr4c_contour.ros.node_main.run_node` calls on SIGINT and SIGTERM after draining the
 callbacks that were already ready.
+
+Crash safety. rosbags' MCAP writer keeps the current chunk (up to 1 MiB) in memory and writes
+the summary only on close, so a recorder killed with SIGKILL (or a power cut) would lose the
+pending chunk and leave a file readers refuse. Every ``flush_period_s`` (1 s of wall time) the
+logger closes the pending chunk, flushes it and fsyncs the file, so a crash loses at most the
+messages of that last period; ``reindex`` (:mod:`sr4c_contour.analysis.reindex`) then rebuilds
+the summary and ``metadata.yaml`` from the flushed chunks. The count of flushed messages is in
+the diagnostics (``messages_flushed``).
 """
 
 from datetime import datetime, timezone
 from functools import partial
+import os
 from pathlib import Path
 import shutil
 from typing import Optional
@@ -160,10 +169,18 @@ class ErrorLogger(Node):
         specs = check_topics(parameters['topics'])
         self._bag_path = check_bag_path(parameters['bag_path'])
         period_s = parameters['diagnostics_period_s']
+        flush_period_s = parameters['flush_period_s']
 
         typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self._bag_path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
+        self._storage = self._writer.storage
+        if not (hasattr(self._storage, 'close_chunk') and hasattr(self._storage, 'bio')
+                and hasattr(getattr(self._storage, 'chunk', None), 'msgs')):
+            raise LoggerConfigError(
+                f'rosbags {type(self._storage).__name__} has no close_chunk/chunk/bio (another '
+                'rosbags version than requirements.txt pins?): the logger cannot flush chunks '
+                'and a crash would lose up to 1 MiB of messages')
 
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
                                                       qos.DIAGNOSTICS_QOS)
@@ -175,6 +192,7 @@ class ErrorLogger(Node):
         self._counts: list[int] = []
         self._lost = 0
         self._after_close = 0
+        self._flushed = 0
         self._last_ns = -1
         for index, spec in enumerate(specs):
             sub = self._subscribe(index, spec)
@@ -187,12 +205,14 @@ class ErrorLogger(Node):
                 offered_qos_profiles=[rosbag_qos(qos.profile(spec.qos))]))
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=steady)
         self._diagnostics_timer = self.create_timer(period_s, self._publish_diagnostics,
                                                     clock=steady)
         use_sim_time = self.get_parameter('use_sim_time').value
         self.get_logger().info(
             f'recording {len(self._topics)} topics to {str(self._bag_path)!r} '
-            f'(rosbag2 v9, MCAP; use_sim_time={use_sim_time}; diagnostics every {period_s} s): '
+            f'(rosbag2 v9, MCAP; use_sim_time={use_sim_time}; chunks flushed every '
+            f'{flush_period_s} s; diagnostics every {period_s} s): '
             + ', '.join(f'{t} [{s.msgtype}, {"latched" if s.latched else "volatile"}]'
                         for t, s in zip(self._topics, specs)))
 
@@ -263,6 +283,21 @@ class ErrorLogger(Node):
         self._writer.write(self._connections[index], stamp_ns, data)
         self._counts[index] += 1
 
+    @property
+    def messages_flushed(self) -> int:
+        """Messages that are on disk in closed chunks (what a crash cannot lose)."""
+        return self._flushed
+
+    def flush(self) -> None:
+        """Close the pending chunk, flush and fsync the file (the flush timer calls this)."""
+        if self._writer is None:
+            return
+        if self._storage.chunk.msgs:  # a chunk without messages would have no time range
+            self._storage.close_chunk()
+        self._storage.bio.flush()
+        os.fsync(self._storage.bio.fileno())
+        self._flushed = sum(self._counts)
+
     def _on_message_lost(self, info) -> None:
         self._lost += info.total_count_change
         self.get_logger().warn(f'DDS reports {info.total_count_change} lost messages '
@@ -272,7 +307,8 @@ class ErrorLogger(Node):
         level = DiagnosticStatus.OK if self._lost == 0 else DiagnosticStatus.WARN
         state = 'recording' if self._writer is not None else 'closed'
         values = {**dict(zip(self._topics, self._counts)), 'messages_lost': self._lost,
-                  'messages_after_close': self._after_close, 'bag_path': str(self._bag_path)}
+                  'messages_after_close': self._after_close, 'messages_flushed': self._flushed,
+                  'bag_path': str(self._bag_path)}
         self._diagnostics_pub.publish(diagnostics_msg(
             f'{self.get_fully_qualified_name()}: recorder', level,
             f'{state}: {sum(self._counts)} messages to {self._bag_path}', values,
@@ -284,6 +320,7 @@ class ErrorLogger(Node):
             return
         writer, self._writer = self._writer, None
         writer.close()
+        self._flushed = sum(self._counts)
         self.get_logger().info(
             f'closed bag {str(self._bag_path)!r}: {sum(self._counts)} messages, '
             + ', '.join(f'{t}: {c}' for t, c in zip(self._topics, self._counts)))

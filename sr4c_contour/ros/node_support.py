@@ -80,6 +80,9 @@ ERROR_LOGGER_PARAMETERS = (
     _P('topics', list(topics.TOPIC_NAMES), 'Contract topic names to record (relative names '
        'resolve in the node namespace); default: every topic of the contract'),
     DIAGNOSTICS_PERIOD,
+    _P('flush_period_s', 1.0, 'Period of closing, flushing and fsyncing the pending MCAP '
+       'chunk, on wall (steady) time: the most a SIGKILL or power cut loses', 's',
+       minimum=0.05, maximum=60.0),
 )
 
 NODE_PARAMETERS: Mapping[str, tuple[NodeParameter, ...]] = MappingProxyType({

@@ -1,5 +1,5 @@
 """
-Multi-process: the real error_logger executable closes its bag on SIGINT and on SIGTERM.
+Multi-process: the real error_logger closes its bag on SIGINT and SIGTERM; SIGKILL is reindexed.
 
 The logger runs in its own process group with ROS_DOMAIN_ID set explicitly in its environment;
 this process publishes through a private context on the same domain, waits for discovery by
@@ -21,7 +21,8 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
-from sr4c_contour.analysis.bag_reader import read_bag, read_bag_mcap
+from sr4c_contour.analysis.bag_reader import BagError, read_bag, read_bag_mcap
+from sr4c_contour.analysis.reindex import reindex
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import arrays_from_joint_state, joint_state_msg
 from sr4c_contour.ros.topics import JOINT_NAMES
@@ -205,3 +206,73 @@ def test_existing_bag_path_makes_the_executable_exit_with_the_reason(tmp_path, s
     assert 'exists and is not empty (keep.txt)' in output, output
     assert 'Traceback' not in output, output
     assert sorted(p.name for p in bag.iterdir()) == ['keep.txt']
+
+
+def test_sigkill_mid_run_loses_only_the_unflushed_chunk(tmp_path, ros_context, start_logger,
+                                                        spin_until):
+    """
+    SIGKILL while messages stream in: reindex recovers every message up to the last flush.
+
+    The first N_MESSAGES are published and the test waits until the logger's diagnostics say
+    they are flushed (its 1 s flush timer, not a 1 MiB chunk: they are ~25 kB). Then a second
+    stream is published and the logger is killed while it arrives. The rebuilt bag must hold a
+    prefix of what was published, in order and unchanged, at least as long as the last flushed
+    count the logger reported, read alike by rosbags and by the mcap ROS 2 reader.
+    """
+    probe = rclpy.create_node('kill_probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    try:
+        path_pub = probe.create_publisher(String, topics.PATH_DEFINITION, qos.LATCHED_QOS)
+        path_pub.publish(String(data=PATH_YAML))
+        js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
+        counters = {}
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                counters.update({kv.key: kv.value for kv in status.values})
+
+        probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                  qos.DIAGNOSTICS_QOS)
+        bag = tmp_path / 'bag'
+        logger = start_logger(bag, [topics.JOINT_STATES, topics.PATH_DEFINITION])
+        matched = spin_until(
+            executor, lambda: not logger.alive() or (js_pub.get_subscription_count() >= 1
+                                                     and path_pub.get_subscription_count() >= 1),
+            START_TIMEOUT_S)
+        assert matched and logger.alive(), logger.output()
+
+        n_total = 3 * N_MESSAGES
+        q_sent = np.random.default_rng(5).uniform(-3.0, 3.0, size=(n_total, 6))
+        for k in range(N_MESSAGES):
+            js_pub.publish(joint_state_msg(JOINT_NAMES, q_sent[k], stamp=k + 1))
+        flushed = spin_until(
+            executor, lambda: int(counters.get('messages_flushed', '0')) >= N_MESSAGES + 1,
+            DELIVERY_TIMEOUT_S)
+        assert flushed, f'diagnostics {counters}\n{logger.output()}'
+        for k in range(N_MESSAGES, n_total):
+            js_pub.publish(joint_state_msg(JOINT_NAMES, q_sent[k], stamp=k + 1))
+            executor.spin_once(timeout_sec=0.0)  # keep the last diagnostics current
+        last_flushed = int(counters['messages_flushed'])
+        logger.signal(signal.SIGKILL)
+        assert logger.process.wait(timeout=EXIT_TIMEOUT_S) == -signal.SIGKILL
+    finally:
+        executor.shutdown()
+        probe.destroy_node()
+
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(BagError, match='no metadata.yaml'):
+        read_bag(bag)
+    result = reindex(bag)
+    assert result.rebuilt and result.truncated_files == (f'{bag.name}.mcap',)
+    recovered = result.message_counts[f'/{topics.JOINT_STATES}']
+    assert result.message_counts[f'/{topics.PATH_DEFINITION}'] == 1
+    assert last_flushed - 1 <= recovered <= n_total, (last_flushed, recovered)
+    for reader in (read_bag, read_bag_mcap):
+        data = reader(bag)
+        assert len(data['/joint_states']) == recovered, reader.__name__
+        for k, (_, msg) in enumerate(data['/joint_states']):
+            arrays = arrays_from_joint_state(msg, JOINT_NAMES)
+            assert arrays.stamp_ns == k + 1
+            np.testing.assert_array_equal(arrays.q, q_sent[k])
+        assert data['/path_definition'][0][1].data == PATH_YAML

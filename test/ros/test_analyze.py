@@ -10,6 +10,7 @@ record_from_bag must rebuild the offline record from the bag alone.
 
 import json
 import pathlib
+import shutil
 
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
@@ -330,3 +331,31 @@ def test_experiment_config_round_trip_and_errors():
         parse_experiment_config('name: r\nconfig: {plant: {presets: ideal}}\n')
     with pytest.raises(BagError):
         record_from_bag('/nonexistent/bag')
+
+
+def test_analyze_reindex_reads_the_bag_a_crashed_recorder_left(offline, graph, ros_context,
+                                                               tmp_path, capsys):
+    """
+    A copy of the open bag after a flush (what SIGKILL leaves) is refused, then reindexed.
+
+    ``analyze --reindex`` rebuilds it and gives the tables of the cleanly closed bag.
+    """
+    _, _, setup, _ = offline
+    g = graph()
+    publish_run(g, offline, [], latched=True)
+    g.start_logger(ros_context)
+    publish_run(g, offline, range(setup.n_steps), latched=False)
+    assert g.spin_until(g.executor, lambda: all(
+        g.logger.message_counts[topic] >= n for topic, n in g.sent.items()), DELIVERY_TIMEOUT_S)
+    g.logger.flush()
+    crashed = tmp_path / 'crashed' / 'bag'
+    shutil.copytree(g.bag, crashed)
+    g.close()
+    capsys.readouterr()
+    assert cli.main([str(crashed), '--out', str(tmp_path / 'refused')]) == 2
+    assert 'no metadata.yaml' in capsys.readouterr().err
+    assert cli.main(['--reindex', str(crashed.parent), '--out', str(tmp_path / 'out')]) == 0
+    assert 'recovered' in capsys.readouterr().out
+    assert cli.main([str(g.bag), '--out', str(tmp_path / 'clean')]) == 0
+    assert (tmp_path / 'out' / 'tables.txt').read_text() == \
+        (tmp_path / 'clean' / 'tables.txt').read_text()

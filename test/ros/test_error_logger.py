@@ -1,6 +1,7 @@
 """In-process tests of the error_logger node and the two bag readers."""
 
 import pathlib
+import shutil
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -12,6 +13,7 @@ from sensor_msgs.msg import JointState
 from sr4c_contour.analysis.bag_reader import (BagError, joint_state_series, last_string,
                                               read_bag, read_bag_mcap, setpoint_series,
                                               stamp_ns, vector3_series)
+from sr4c_contour.analysis.reindex import reindex
 from sr4c_contour.nodes.error_logger import BagPathError, ErrorLogger, LoggerConfigError
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (arrays_from_joint_state, joint_state_msg,
@@ -167,6 +169,43 @@ def test_backlog_burst_is_recorded_completely_and_in_order(
     logger.on_shutdown()
     _, q = joint_state_series(read_bag(tmp_path / 'bag')['/sim/true_joint_states'])
     np.testing.assert_array_equal(q[:, 0], np.arange(n))
+
+
+def test_what_a_crash_leaves_holds_exactly_the_flushed_messages(
+        tmp_path, executor, probe, make_logger, spin_until):
+    """
+    A copy of the open bag (what SIGKILL leaves on disk) reindexes to the flushed messages.
+
+    flush() closes the pending chunk; messages after it stay in memory until the next flush
+    (their ~10 kB are far below rosbags' 1 MiB chunk), so a copy taken then holds exactly
+    ``messages_flushed`` of them, whether or not the 1 s timer fired in between.
+    """
+    n = 200
+    logger = make_logger(tmp_path / 'bag', [topics.JOINT_STATES])
+    executor.add_node(logger)
+    pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
+    wait_matched(spin_until, executor, [pub])
+    copies = []
+    for batch in range(2):
+        for k in range(batch * n, (batch + 1) * n):
+            pub.publish(joint_state_msg(JOINT_NAMES, np.full(6, float(k)), stamp=k))
+        want = (batch + 1) * n
+        assert spin_until(executor, lambda: logger.message_counts['/joint_states'] == want,
+                          DELIVERY_TIMEOUT_S), logger.message_counts
+        if batch == 0:
+            logger.flush()
+            assert logger.messages_flushed == n
+        copy = tmp_path / f'crash{batch}'
+        shutil.copytree(tmp_path / 'bag', copy)
+        copies.append((copy, logger.messages_flushed))
+    logger.on_shutdown()
+    for copy, flushed in copies:
+        assert not (copy / 'metadata.yaml').exists()
+        assert reindex(copy).message_counts == {'/joint_states': flushed}
+        for reader in READERS:
+            _, q = joint_state_series(reader(copy)['/joint_states'])
+            np.testing.assert_array_equal(q[:, 0], np.arange(flushed))
+    assert n <= copies[1][1] <= 2 * n
 
 
 def test_sim_time_bag_stamps_are_receive_times_made_strictly_increasing(
