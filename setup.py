@@ -14,6 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.urdf') + glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config', glob('config/*.rviz')),
         ('share/' + PACKAGE + '/scripts', glob('scripts/*.sh')),
     ],
     install_requires=['setuptools'],
@@ -33,6 +34,7 @@ setup(
             'reindex = sr4c_contour.analysis.reindex:main',
             'experiment = sr4c_contour.analysis.experiment_cli:main',
             'generate_urdf = sr4c_contour.core.robot.urdf:main',
+            'trace_markers = sr4c_contour.nodes.trace_markers:main',
         ],
     },
 )

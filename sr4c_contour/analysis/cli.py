@@ -8,9 +8,15 @@ records and figures with :func:`sr4c_contour.analysis.results.write_results`, ex
 ``experiment`` does for the in-process runs. robot_sim's last diagnostics found in a bag
 (timeouts, rejected commands, real-time factor, ...) are printed and stored in
 ``graph_diagnostics.json`` and ``results.json``. A directory that holds bag directories (such as
-``run_graph.sh``'s ``OUT/bags``) stands for all of them. ``--reindex`` first rebuilds bags
-that their recorder did not close (no ``metadata.yaml`` or an MCAP file without footer), as the
-``reindex`` command does (:mod:`sr4c_contour.analysis.reindex`).
+``run_graph.sh``'s ``OUT/bags``) stands for all of them (companion ``*_view`` bags excepted).
+``--reindex`` first rebuilds bags that their recorder did not close (no ``metadata.yaml`` or an
+MCAP file without footer), as the ``reindex`` command does
+(:mod:`sr4c_contour.analysis.reindex`).
+
+``--view`` also writes, beside each bag ``BAG``, the companion bag ``BAG_view`` for 3-D viewers
+(TF, robot_description, markers, contour error; :mod:`sr4c_contour.analysis.view`);
+``--animate`` writes ``OUT/animation_RUN.gif`` and one frame of it as
+``OUT/animation_RUN.png`` (:mod:`sr4c_contour.analysis.animate`).
 
 Exit codes: 0 on success, 2 for bad input (a missing or unfinished bag, a bag without
 ``experiment_config`` or ``path_definition``, two bags of the same run).
@@ -22,10 +28,12 @@ import pathlib
 import sys
 from typing import Sequence
 
+from sr4c_contour.analysis.animate import render_animation
 from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.reindex import describe, is_complete, reindex
 from sr4c_contour.analysis.results import sample_curve, write_results
+from sr4c_contour.analysis.view import read_run_kinematics, VIEW_SUFFIX, write_view
 from sr4c_contour.core.experiment.metrics import RunRecord
 
 EXIT_OK = 0
@@ -47,12 +55,14 @@ def expand_bag_dirs(paths: Sequence[str], unclosed: bool = False) -> list[pathli
 
     :param paths: bag directories, or directories whose subdirectories are bags.
     :param unclosed: count a directory with an MCAP file but no metadata.yaml as a bag.
-    :return: the bag directories, in the given order (subdirectories sorted by name).
+    :return: the bag directories, in the given order (subdirectories sorted by name; companion
+        bags of ``--view``, named ``*_view``, are not recordings and are left out).
     """
     bags = []
     for text in paths:
         path = pathlib.Path(text)
-        children = sorted(p for p in path.iterdir() if p.is_dir() and _is_bag(p, unclosed)) \
+        children = sorted(p for p in path.iterdir() if p.is_dir() and _is_bag(p, unclosed)
+                          and not p.name.endswith(VIEW_SUFFIX)) \
             if path.is_dir() and not _is_bag(path, unclosed) else []
         bags.extend(children or [path])
     return bags
@@ -118,6 +128,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--namespace', default='/', help='namespace the graph ran in')
     parser.add_argument('--reindex', action='store_true',
                         help='first rebuild bags whose recorder did not close them (see reindex)')
+    parser.add_argument('--view', action='store_true', help='also write BAG_view beside each '
+                        'bag: TF, robot_description, markers and the contour error for '
+                        'Foxglove, RViz (ros2 bag play) and PlotJuggler')
+    parser.add_argument('--animate', action='store_true', help='also write '
+                        'OUT/animation_RUN.gif (arm, path, error-coloured trace) per bag')
     args = parser.parse_args(argv)
     try:
         bags = expand_bag_dirs(args.bags, unclosed=args.reindex)
@@ -137,6 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             'bag_notes': {r.label: list(i.notes) for r, i in runs},
             'graph_diagnostics': diagnostics}
         text, files = write_results(records, args.out, commanded, exact, metadata)
+        extra = _write_views(bags, [r.label for r in records], args)
     except (BagError, ValueError, OSError) as error:
         print(f'analyze: {error}', file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -149,7 +165,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(text)
     print(f'\nwrote {files.tables_txt}, {files.results_json}, {diagnostics_json}, '
           f'{len(files.records)} records and {len(files.figures)} figures to {out}')
+    for line in extra:
+        print(line)
     return EXIT_OK
+
+
+def _write_views(bags: Sequence[pathlib.Path], labels: Sequence[str],
+                 args: argparse.Namespace) -> list[str]:
+    """Write the companion bags and animations that --view and --animate ask for."""
+    lines = []
+    for bag, label in zip(bags, labels):
+        if args.view:
+            summary = write_view(bag, namespace=args.namespace)
+            counts = ', '.join(f'{t} {n}' for t, n in summary.message_counts.items())
+            lines.append(f'wrote {summary.path} ({counts})')
+        if args.animate:
+            gif = pathlib.Path(args.out) / f'animation_{label}.gif'
+            run = read_run_kinematics(bag, namespace=args.namespace)
+            render_animation(run, gif, frame_png=gif.with_suffix('.png'))
+            lines.append(f'wrote {gif} and {gif.with_suffix(".png")}')
+    return lines
 
 
 if __name__ == '__main__':

@@ -48,6 +48,7 @@ from sensor_msgs.msg import JointState
 from sr4c_contour.core.experiment.closed_loop import build_setup, make_plant
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.plant import brake_damping, PlantError, safe_torque
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
@@ -55,6 +56,7 @@ from sr4c_contour.ros.conversions import (
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
 from sr4c_contour.ros.node_support import declare_parameters, MIN_BRAKE_PERIODS
 from sr4c_contour.ros.parameters import ParameterError
+from std_msgs.msg import String
 
 NODE_NAME = 'robot_sim'
 RUN_GROUPS = ('path', 'time_law', 'tool', 'robot', 'rates', 'plant')
@@ -216,6 +218,11 @@ class RobotSim(Node):
         self._state_pub = self._publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
         self._diagnostics_pub = self._publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                 qos.DIAGNOSTICS_QOS)
+        # The URDF the plant's model is built from (config/sr4c.urdf is the same text), latched
+        # for RViz, Foxglove and robot_state_publisher users.
+        self._description_pub = self.create_publisher(String, topics.ROBOT_DESCRIPTION,
+                                                      qos.LATCHED_QOS)
+        self._description_pub.publish(String(data=generate_urdf()))
         self._command_sub = self.create_subscription(
             JointState, topics.JOINT_EFFORT_COMMAND,
             self._on_command_realtime if self._realtime else self._on_command_lockstep,

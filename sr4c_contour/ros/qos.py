@@ -26,6 +26,9 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
   starts after the publisher still receives the last sample. A transient_local subscription is
   incompatible with a volatile publisher, so publishers of these topics must use it too.
 - ``DIAGNOSTICS_QOS``: diagnostic_msgs at about 1 Hz: reliable, keep-last, volatile.
+- ``MARKER_QOS``: visualization markers (``contour_trace``, a few Hz, messages of up to a
+  few hundred kB): reliable, keep-last 5, volatile, as RViz's MarkerArray display subscribes;
+  shallow, so a stalled viewer never holds many large samples.
 - ``RECORD_QOS`` / ``RECORD_LATCHED_QOS``: the logger's subscriptions. Deep keep-last
   (``RECORD_DEPTH`` samples, about 10 s of every stream at 1 kHz) so that a slow disk write or
   a stalled logger executor never overwrites a received sample before it is written. The
@@ -44,6 +47,7 @@ STATE_DEPTH = 1000
 COMMAND_DEPTH = 1000
 LATCHED_DEPTH = 1
 DIAGNOSTICS_DEPTH = 10
+MARKER_DEPTH = 5
 RECORD_DEPTH = 10000
 
 
@@ -56,6 +60,7 @@ STATE_QOS = _reliable(STATE_DEPTH, DurabilityPolicy.VOLATILE)
 COMMAND_QOS = _reliable(COMMAND_DEPTH, DurabilityPolicy.VOLATILE)
 LATCHED_QOS = _reliable(LATCHED_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = _reliable(DIAGNOSTICS_DEPTH, DurabilityPolicy.VOLATILE)
+MARKER_QOS = _reliable(MARKER_DEPTH, DurabilityPolicy.VOLATILE)
 RECORD_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.VOLATILE)
 RECORD_LATCHED_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -64,6 +69,7 @@ PROFILES: dict[str, QoSProfile] = {
     'COMMAND_QOS': COMMAND_QOS,
     'LATCHED_QOS': LATCHED_QOS,
     'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS,
+    'MARKER_QOS': MARKER_QOS,
     'RECORD_QOS': RECORD_QOS,
     'RECORD_LATCHED_QOS': RECORD_LATCHED_QOS,
 }

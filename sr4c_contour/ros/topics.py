@@ -44,6 +44,10 @@ machine-readable form of this list; tests and the README are generated from it.
     publisher controller; QoS STATE_QOS; once per control step; local_task_frame; m.
     eps = T e in the local task frame: x = eps_b (binormal), y = eps_n (normal),
     z = eps_t (tangential).
+``robot_description`` -- std_msgs/msg/String
+    publisher robot_sim; QoS LATCHED_QOS; once at start-up; no frame; m, kg (URDF).
+    The URDF of the simulated arm, identical to ``config/sr4c.urdf``, on the topic RViz's
+    RobotModel display and Foxglove read (robot_state_publisher offers the same topic).
 ``diagnostics`` -- diagnostic_msgs/msg/DiagnosticArray
     publisher every node; QoS DIAGNOSTICS_QOS; about 1 Hz (wall time); no frame; counts.
     Counters: rejected commands, missed deadlines, timeouts, stale states, messages recorded.
@@ -66,6 +70,7 @@ JOINT_EFFORT_COMMAND = 'joint_effort_command'
 TRACKING_ERROR = 'tracking_error'
 CONTOUR_ERROR_LOCAL = 'contour_error_local'
 DIAGNOSTICS = 'diagnostics'
+ROBOT_DESCRIPTION = 'robot_description'
 
 JOINT_NAMES = ('joint_1', 'joint_2', 'joint_3', 'joint_4', 'joint_5', 'joint_6')
 SETPOINT_NAMES = ('tcp_x', 'tcp_y', 'tcp_z', 'path_u')
@@ -137,6 +142,8 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(CONTOUR_ERROR_LOCAL, 'geometry_msgs/msg/Vector3Stamped', 'controller',
               'STATE_QOS', _STEP, LOCAL_TASK_FRAME, 'm',
               'eps in the local task frame: x = eps_b, y = eps_n, z = eps_t'),
+    TopicSpec(ROBOT_DESCRIPTION, 'std_msgs/msg/String', 'robot_sim', 'LATCHED_QOS', 'once', '',
+              'm, kg (URDF)', 'the URDF of the simulated arm, identical to config/sr4c.urdf'),
     TopicSpec(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node',
               'DIAGNOSTICS_QOS', 'about 1 Hz wall time', '', 'counts',
               'counters: rejected commands, missed deadlines, timeouts, stale states, '

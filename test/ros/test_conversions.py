@@ -265,7 +265,7 @@ def test_topic_table_is_documented_and_resolvable():
         assert topics.message_class(spec.msgtype).__name__ == spec.msgtype.split('/')[-1]
     assert len(set(topics.TOPIC_NAMES)) == len(topics.TOPICS)
     assert {s.name for s in topics.TOPICS if s.latched} == {
-        'path', 'path_definition', 'experiment_config', 'trajectory_done'}
+        'path', 'path_definition', 'experiment_config', 'trajectory_done', 'robot_description'}
     assert topics.markdown_table().count('\n') == len(topics.TOPICS) + 2
     with pytest.raises(topics.UnknownTopicError, match="'odom' is not in"):
         topics.topic_spec('odom')
