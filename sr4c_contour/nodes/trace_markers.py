@@ -19,12 +19,10 @@ definition clears the trace. Stamps of the markers come from the node clock, so 
 the loop does not wait for it.
 """
 
-from dataclasses import dataclass
 import time
 
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -35,6 +33,7 @@ from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError
 from sr4c_contour.ros.markers import nice_full_scale, trace_marker_array, UM_PER_M
 from sr4c_contour.ros.node_main import run_node
+from sr4c_contour.ros.parameters import declare_node_parameters, NodeParameter
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 import yaml
@@ -44,44 +43,24 @@ CONTOUR_TRACE = 'contour_trace'
 NS_PER_S = 1_000_000_000
 
 
-@dataclass(frozen=True)
-class _Spec:
-    name: str
-    default: object
-    kind: int
-    description: str
-    low: float
-    high: float
-    read_only: bool
-
-
-_DOUBLE, _INT = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER
+_P = NodeParameter
 PARAMETERS = (
-    _Spec('trace_period_s', 0.01, _DOUBLE, 'sim time between two trace points (by the '
-          'header stamps of the joint states) [s, sim time]', 0.001, 10.0, True),
-    _Spec('publish_period_s', 0.2, _DOUBLE, 'wall time between two contour_trace messages '
-          '[s, wall]', 0.02, 60.0, True),
-    _Spec('max_trace_points', 20000, _INT, 'longest trace kept; older points are dropped '
-          '[points]', 2, 1_000_000, True),
-    _Spec('color_full_scale_um', 0.0, _DOUBLE, 'contour error drawn in full red; 0 for the '
-          'largest error seen so far, rounded up to 1, 2 or 5 x 10^n [um]', 0.0, 1e6, False),
-    _Spec('deviation_magnification', 1.0, _DOUBLE, 'trace points drawn at foot + m (x - foot) '
-          '[no unit]', 1.0, 1e5, False),
-    _Spec('line_width_m', 0.001, _DOUBLE, 'width of the trace line [m]', 1e-5, 0.1, False),
+    _P('trace_period_s', 0.01, 'Sim time between two trace points (by the header stamps of '
+       'the joint states)', 's', minimum=0.001, maximum=10.0),
+    _P('publish_period_s', 0.2, 'Wall time between two contour_trace messages', 's',
+       minimum=0.02, maximum=60.0),
+    _P('max_trace_points', 20000, 'Longest trace kept; older points are dropped', 'points',
+       minimum=2, maximum=1_000_000),
+    _P('color_full_scale_um', 0.0, 'Contour error drawn in full red; 0 for the largest error '
+       'seen so far, rounded up to 1, 2 or 5 x 10^n', 'um', minimum=0.0, maximum=1e6,
+       read_only=False),
+    _P('deviation_magnification', 1.0, 'Trace points drawn at foot + m (x - foot)', '',
+       minimum=1.0, maximum=1e5, read_only=False),
+    _P('line_width_m', 0.001, 'Width of the trace line', 'm', minimum=1e-5, maximum=0.1,
+       read_only=False),
 )
-_BY_NAME = {spec.name: spec for spec in PARAMETERS}
-
-
-def _descriptor(spec: _Spec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(type=spec.kind, description=spec.description,
-                                     read_only=spec.read_only)
-    if spec.kind == _DOUBLE:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=spec.low,
-                                                              to_value=spec.high)]
-    else:
-        descriptor.integer_range = [IntegerRange(from_value=int(spec.low),
-                                                 to_value=int(spec.high), step=1)]
-    return descriptor
+"""The node's parameters (trace_period_s, publish_period_s, max_trace_points read-only)."""
+_BY_NAME = {p.key: p for p in PARAMETERS}
 
 
 class TraceMarkers(Node):
@@ -94,9 +73,7 @@ class TraceMarkers(Node):
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
         """
         super().__init__(NODE_NAME, **kwargs)
-        values = {spec.name: self.declare_parameter(spec.name, spec.default,
-                                                    _descriptor(spec)).value
-                  for spec in PARAMETERS}
+        values = declare_node_parameters(self, PARAMETERS, ()).node
         self._period_ns = int(round(values['trace_period_s'] * NS_PER_S))
         self._max_points = int(values['max_trace_points'])
         self._live = {k: float(values[k]) for k in
@@ -135,11 +112,10 @@ class TraceMarkers(Node):
             spec = _BY_NAME.get(parameter.name)
             if spec is None or spec.read_only:
                 continue
-            value = parameter.value
-            if not isinstance(value, (int, float)) or not spec.low <= value <= spec.high:
-                return SetParametersResult(successful=False, reason=(
-                    f'{parameter.name} = {value!r}: expected a number in '
-                    f'[{spec.low:g}, {spec.high:g}]'))
+            try:
+                spec.validate(parameter.value)
+            except ValueError as error:
+                return SetParametersResult(successful=False, reason=str(error))
         for parameter in parameters:
             if parameter.name in self._live:
                 self._live[parameter.name] = float(parameter.value)

@@ -25,7 +25,6 @@ from sr4c_contour.analysis.animate import (
     AnimationError, AnimationOptions, frame_indices, render_animation)
 from sr4c_contour.analysis.arm_frames import ArmFrames
 from sr4c_contour.analysis.bag_reader import read_bag, read_bag_mcap
-from sr4c_contour.analysis.bag_records import experiment_config_yaml
 from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message
 from sr4c_contour.analysis.view import (
     CONTOUR_ERROR_EXACT_UM, CONTOUR_ERROR_UM, CONTOUR_TRACE, PATH_MARKERS, read_run_kinematics,
@@ -36,7 +35,8 @@ from sr4c_contour.core.experiment.closed_loop import (
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
 from sr4c_contour.ros import topics
-from sr4c_contour.ros.conversions import joint_state_msg, setpoint_msg, vector3_stamped
+from sr4c_contour.ros.conversions import (
+    experiment_config_yaml, joint_state_msg, setpoint_msg, vector3_stamped)
 from sr4c_contour.ros.topics import JOINT_NAMES, LOCAL_TASK_FRAME
 from std_msgs.msg import String
 import yaml

@@ -216,3 +216,14 @@ def test_rviz_config_shows_the_topics_the_package_publishes():
     # a transient-local reader needs a transient-local writer: the latched topics are latched
     assert topics.topic_spec(topics.ROBOT_DESCRIPTION).latched
     assert topics.topic_spec(topics.PATH).latched
+
+
+def test_unknown_or_invalid_overrides_are_refused(ros_context):
+    """A misspelt parameter or a value out of range stops the node with the key named."""
+    from sr4c_contour.ros.parameters import ParameterError
+    with pytest.raises(ParameterError, match='color_full_scale_um'):
+        TraceMarkers(context=ros_context,
+                     parameter_overrides=[Parameter('colour_full_scale_um', value=1.0)])
+    with pytest.raises(ParameterError, match='trace_period_s'):
+        TraceMarkers(context=ros_context,
+                     parameter_overrides=[Parameter('trace_period_s', value=0.0)])
