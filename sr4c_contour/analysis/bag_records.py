@@ -216,12 +216,7 @@ def last_diagnostics(messages: list) -> dict[str, dict[str, Any]]:
     """
     statuses: dict[str, dict[str, Any]] = {}
     for _, array in messages:
-        for status in array.status:
-            level = status.level
-            level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
-            statuses[str(status.name)] = {
-                'level': level, 'message': str(status.message),
-                'values': {str(kv.key): str(kv.value) for kv in status.values}}
+        statuses.update(conversions.diagnostics_values(array))
     return statuses
 
 

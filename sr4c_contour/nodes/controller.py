@@ -32,13 +32,11 @@ can change at run time: the schema validates them and the controller rebuilds it
 refused change returns the reason and the old value stays. The effect is visible from the next
 command on. Counters go out on ``diagnostics`` about once a second (wall time).
 
-Cost (measured, 1 kHz lemniscate, local-frame controller, callbacks called directly without
-DDS): the stack step with its setpoint costs ~150 us, both callbacks together ~200 us: the node
-adds the two validating input conversions (~35 us) and three publishes into pre-built messages
-(publishing serialises at once, so reusing the objects is safe). Nothing is logged per step.
+Messages. Every message is parsed and built by :mod:`sr4c_contour.ros.conversions` (validating
+both ways); the three outgoing messages are refilled in place each step (publishing serialises
+at once, so reusing the objects is safe). Nothing is logged per step.
 """
 
-import math
 from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -52,8 +50,8 @@ from sr4c_contour.core.experiment.closed_loop import (
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, MessageError, ns_from_sec, parse_path_definition, setpoint_from_msg,
-    SetpointArrays)
+    arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, parse_path_definition,
+    setpoint_from_msg, SetpointArrays, vector3_stamped)
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
@@ -119,12 +117,10 @@ class ControllerNode(Node):
         self._answered_ns = -1
         self._counts = dict.fromkeys(COUNTERS, 0)
 
+        # refilled by the builders every step (publishing serialises at once)
         self._command = JointState()
-        self._command.name = list(topics.JOINT_NAMES)
         self._tracking = Vector3Stamped()
-        self._tracking.header.frame_id = topics.BASE_FRAME
         self._contour = Vector3Stamped()
-        self._contour.header.frame_id = topics.LOCAL_TASK_FRAME
 
         self._command_pub = self.create_publisher(JointState, topics.JOINT_EFFORT_COMMAND,
                                                   qos.COMMAND_QOS)
@@ -311,26 +307,26 @@ class ControllerNode(Node):
         except Sr4cError as error:
             self._fail(ns, f'the controller raised: {error}')
             return
-        tau = output.tau_nm.tolist()
-        if not all(map(math.isfinite, tau)):
-            self._fail(ns, f'non-finite torque {tau}')
+        try:
+            command = joint_state_msg(topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp,
+                                      msg=self._command)
+        except MessageError as error:
+            self._fail(ns, f'non-finite torque: {error}')
             return
-        command = self._command
-        command.header.stamp = stamp
-        command.effort = tau
         self._command_pub.publish(command)
         self._answered_ns = ns
         self._state = None
         self._setpoint = None
         self._counts['commands_sent'] += 1
-        tracking, contour = self._tracking, self._contour
-        tracking.header.stamp = stamp
-        vector = tracking.vector
-        vector.x, vector.y, vector.z = output.tracking_error_m.tolist()
+        try:
+            tracking = vector3_stamped(output.tracking_error_m, stamp=stamp,
+                                       frame_id=topics.BASE_FRAME, msg=self._tracking)
+            contour = vector3_stamped(output.contour_components_m, stamp=stamp,
+                                      frame_id=topics.LOCAL_TASK_FRAME, msg=self._contour)
+        except MessageError as error:
+            self._fail(ns, f'the command went out, but the errors are not finite: {error}')
+            return
         self._tracking_pub.publish(tracking)
-        contour.header.stamp = stamp
-        vector = contour.vector
-        vector.x, vector.y, vector.z = output.contour_components_m.tolist()
         self._contour_pub.publish(contour)
 
     def _fail(self, ns: int, reason: str) -> None:

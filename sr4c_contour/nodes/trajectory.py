@@ -34,7 +34,6 @@ published once): every change is refused with the reason.
 """
 
 from dataclasses import replace
-import math
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Path
@@ -48,12 +47,12 @@ from sr4c_contour.core.experiment.closed_loop import (
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    done_msg, experiment_config_msg, path_definition_msg, path_msg)
+    done_msg, experiment_config_msg, MessageError, path_definition_msg, path_msg, setpoint_msg)
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
 from std_msgs.msg import Bool, String
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'trajectory'
 WARN_THROTTLE_S = 1.0
@@ -101,7 +100,7 @@ class TrajectoryNode(Node):
         self._off_grid = 0
         self._nonfinite = 0
         self._done = False
-        self._setpoint = self._empty_setpoint()
+        self._setpoint = JointTrajectory()  # refilled by setpoint_msg for every new stamp
 
         latched = qos.LATCHED_QOS
         self._path_pub = self.create_publisher(Path, topics.PATH, latched)
@@ -130,14 +129,6 @@ class TrajectoryNode(Node):
             f'(last t = {self._end_time_s:.6g} s), tool pitch {config["tool.pitch_deg"]} deg, '
             f'path checked: max cond(J) {setup.feasibility.max_condition_number:.3g}; '
             f'answering {self._clock_sub.topic_name} with {self._setpoint_pub.topic_name}')
-
-    @staticmethod
-    def _empty_setpoint() -> JointTrajectory:
-        msg = JointTrajectory()
-        msg.header.frame_id = topics.BASE_FRAME
-        msg.joint_names = list(topics.SETPOINT_NAMES)
-        msg.points = [JointTrajectoryPoint()]
-        return msg
 
     @property
     def config(self) -> RunConfig:
@@ -179,19 +170,15 @@ class TrajectoryNode(Node):
         else:
             t_s = step_time_s(k, self._period_s)
         sample = self._generator.sample(t_s)
-        p, v, a = sample.position_m.tolist(), sample.velocity_m_s.tolist(), \
-            sample.acceleration_m_s2.tolist()
-        p.append(sample.u)
-        v.append(sample.du_dt)
-        a.append(sample.d2u_dt2)
-        if not all(map(math.isfinite, p + v + a)):
+        try:
+            setpoint_msg(sample.position_m, sample.velocity_m_s, sample.acceleration_m_s2,
+                         sample.u, sample.du_dt, sample.d2u_dt2, stamp=stamp,
+                         msg=self._setpoint)
+        except MessageError as error:
             self._nonfinite += 1
-            self.get_logger().error(f'setpoint at t = {t_s} s is not finite ({p}, {v}, {a}); '
-                                    'not published', throttle_duration_sec=WARN_THROTTLE_S)
+            self.get_logger().error(f'setpoint at t = {t_s!r} s not published: {error}',
+                                    throttle_duration_sec=WARN_THROTTLE_S)
             return
-        point = self._setpoint.points[0]
-        point.positions, point.velocities, point.accelerations = p, v, a
-        self._setpoint.header.stamp = stamp
         self._setpoint_pub.publish(self._setpoint)
         self._last_ns = ns
         self._published += 1

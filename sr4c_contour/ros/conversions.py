@@ -3,13 +3,17 @@ Numpy <-> ROS message helpers for the topic contract, with strict validation of 
 
 Everything here is SI (m, rad, s, N m). Incoming messages are checked for the contract's names,
 lengths and finite values; a violation raises :class:`MessageError` naming the field, the joint
-and what was expected. Times are exact integers of nanoseconds; float seconds are offered for
-convenience and are exact only while a float holds every nanosecond (|t| < 2**52 ns, about 52
-days: fine for simulation time starting at 0, lossy by ~0.2 us for wall-clock epoch times).
+and what was expected. Times are exact integers of nanoseconds (float seconds from a parameter
+are rounded to the nearest one by :func:`ns_from_sec`).
+
+This module is the only place where the package builds or parses a message: nodes, analysis
+and tests use its builders (which can refill one message object per cycle) and parsers.
 """
 
+from array import array
 from dataclasses import dataclass
 from fractions import Fraction
+import math
 from typing import Any, Mapping, Optional, Sequence, Union
 
 from builtin_interfaces.msg import Duration, Time
@@ -87,52 +91,6 @@ def ns_from_sec(seconds: float) -> int:
     return round(Fraction(float(seconds)) * NS_PER_S)
 
 
-def sec_from_ns(ns: int) -> float:
-    """
-    Convert integer nanoseconds to the nearest float number of seconds (correctly rounded).
-
-    :param ns: nanoseconds.
-    :return: seconds.
-    """
-    return float(Fraction(int(ns), NS_PER_S))
-
-
-def time_from_sec(seconds: float) -> Time:
-    """
-    Convert float seconds to builtin_interfaces/Time, rounding to the nearest nanosecond.
-
-    :param seconds: time in seconds, 0 <= seconds < 2**31.
-    :return: the Time message.
-    :raises MessageError: if seconds is not finite or out of range.
-    """
-    return time_from_ns(ns_from_sec(seconds))
-
-
-def sec_from_time(stamp: Time) -> float:
-    """
-    Convert builtin_interfaces/Time to float seconds (correctly rounded).
-
-    :param stamp: the Time.
-    :return: seconds.
-    :raises MessageError: if nanosec is out of range.
-    """
-    return sec_from_ns(ns_from_time(stamp))
-
-
-def duration_from_ns(ns: int) -> Duration:
-    """
-    Convert integer nanoseconds to builtin_interfaces/Duration (sec may be negative).
-
-    :param ns: signed nanoseconds.
-    :return: the Duration message, nanosec in [0, 1e9).
-    :raises MessageError: if sec does not fit int32.
-    """
-    sec, nanosec = divmod(int(ns), NS_PER_S)
-    if not -2**31 <= sec < 2**31:
-        raise MessageError(f'duration {ns} ns does not fit builtin_interfaces/Duration')
-    return Duration(sec=sec, nanosec=nanosec)
-
-
 def _stamp(stamp: Stamp) -> Time:
     if isinstance(stamp, Time):
         return stamp
@@ -208,9 +166,12 @@ _JOINT_FIELDS = ('position', 'velocity', 'effort')
 
 
 def joint_state_msg(names: Sequence[str], q=None, v=None, effort=None, *, stamp: Stamp,
-                    frame_id: str = '') -> JointState:
+                    frame_id: str = '', msg: Optional[JointState] = None) -> JointState:
     """
-    Build a sensor_msgs/JointState; fields given as None stay empty.
+    Build a sensor_msgs/JointState (or refill ``msg``); fields given as None stay empty.
+
+    Everything is checked before ``msg`` is touched, so a refused call leaves it as it was.
+    Publishing serialises at once, so a node may refill one message object every cycle.
 
     :param names: joint names, unique.
     :param q: positions (rad), one per name, or None.
@@ -218,19 +179,28 @@ def joint_state_msg(names: Sequence[str], q=None, v=None, effort=None, *, stamp:
     :param effort: efforts (N m), one per name, or None.
     :param stamp: header.stamp, Time or integer ns.
     :param frame_id: header.frame_id.
+    :param msg: a message to refill instead of creating one.
     :return: the message.
     :raises MessageError: on duplicate names, a wrong length, or a non-finite value.
     """
     names = _check_names('joint names', names)
-    msg = JointState()
-    msg.header.stamp = _stamp(stamp)
+    fields = [array('d') if values is None else _double_array(field, values, names)
+              for field, values in zip(_JOINT_FIELDS, (q, v, effort))]
+    time = _stamp(stamp)
+    msg = JointState() if msg is None else msg
+    msg.header.stamp = time
     msg.header.frame_id = frame_id
     msg.name = list(names)
-    for field, values in zip(_JOINT_FIELDS, (q, v, effort)):
-        if values is not None:
-            array = _finite_vector(field, values, len(names), names)
-            setattr(msg, field, array.tolist())
+    msg.position, msg.velocity, msg.effort = fields
     return msg
+
+
+def _double_array(what: str, values, labels: Sequence[str]) -> array:
+    """Return values as array('d') after checking length and finiteness (fast for ndarrays)."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1 \
+            and values.shape[0] == len(labels) and np.isfinite(values).all():
+        return array('d', values.tobytes())
+    return array('d', _finite_vector(what, values, len(labels), labels).tobytes())
 
 
 def arrays_from_joint_state(msg: JointState, expected_names: Sequence[str], *,
@@ -303,14 +273,23 @@ class SetpointArrays:
 
 def _setpoint_row(what: str, xyz, scalar: float) -> list[float]:
     """Return [x, y, z, scalar] after checking there are 3 + 1 finite values."""
+    try:
+        row = [float(x) for x in xyz] + [float(scalar)]
+    except (TypeError, ValueError):
+        row = []
+    if len(row) == 4 and all(map(math.isfinite, row)):
+        return row
     xyz = _finite_vector(f'setpoint {what}', xyz, 3, SETPOINT_NAMES[:3])
     return _finite_vector(f'setpoint {what}', [*xyz, scalar], 4, SETPOINT_NAMES).tolist()
 
 
 def setpoint_msg(p, v, a, u: float, du: float, ddu: float, *, stamp: Stamp,
-                 frame_id: str = BASE_FRAME) -> JointTrajectory:
+                 frame_id: str = BASE_FRAME, msg: Optional[JointTrajectory] = None
+                 ) -> JointTrajectory:
     """
-    Build the one-point JointTrajectory of the ``setpoint`` topic.
+    Build the one-point JointTrajectory of the ``setpoint`` topic (or refill ``msg``).
+
+    Everything is checked before ``msg`` is touched, so a refused call leaves it as it was.
 
     :param p: desired TCP position (m), 3 values.
     :param v: desired TCP velocity (m/s), 3 values.
@@ -320,19 +299,22 @@ def setpoint_msg(p, v, a, u: float, du: float, ddu: float, *, stamp: Stamp,
     :param ddu: d2u/dt2 (1/s^2).
     :param stamp: sim time the setpoint is for, Time or integer ns.
     :param frame_id: frame of p, v, a.
+    :param msg: a message to refill instead of creating one.
     :return: the message; joint_names tcp_x, tcp_y, tcp_z, path_u; time_from_start 0.
     :raises MessageError: on a wrong length or a non-finite value.
     """
-    point = JointTrajectoryPoint()
-    point.positions = _setpoint_row('position', p, u)
-    point.velocities = _setpoint_row('velocity', v, du)
-    point.accelerations = _setpoint_row('acceleration', a, ddu)
+    rows = (_setpoint_row('position', p, u), _setpoint_row('velocity', v, du),
+            _setpoint_row('acceleration', a, ddu))
+    time = _stamp(stamp)
+    msg = JointTrajectory() if msg is None else msg
+    if len(msg.points) != 1:
+        msg.points = [JointTrajectoryPoint()]
+    point = msg.points[0]
+    point.positions, point.velocities, point.accelerations = rows
     point.time_from_start = Duration(sec=0, nanosec=0)
-    msg = JointTrajectory()
-    msg.header.stamp = _stamp(stamp)
+    msg.header.stamp = time
     msg.header.frame_id = frame_id
     msg.joint_names = list(SETPOINT_NAMES)
-    msg.points = [point]
     return msg
 
 
@@ -367,19 +349,22 @@ def setpoint_from_msg(msg: JointTrajectory, *,
 # geometry_msgs/Vector3Stamped, nav_msgs/Path
 # ---------------------------------------------------------------------------------------------
 
-def vector3_stamped(vector, *, stamp: Stamp, frame_id: str) -> Vector3Stamped:
+def vector3_stamped(vector, *, stamp: Stamp, frame_id: str,
+                    msg: Optional[Vector3Stamped] = None) -> Vector3Stamped:
     """
-    Build a geometry_msgs/Vector3Stamped.
+    Build a geometry_msgs/Vector3Stamped (or refill ``msg``).
 
     :param vector: 3 values (for the error topics: m).
     :param stamp: header.stamp, Time or integer ns.
     :param frame_id: frame of the vector, e.g. 'base_link' or 'local_task_frame'.
+    :param msg: a message to refill instead of creating one (untouched if the call fails).
     :return: the message.
     :raises MessageError: on a wrong length or a non-finite value.
     """
     x, y, z = _finite_vector('vector', vector, 3, ('x', 'y', 'z')).tolist()
-    msg = Vector3Stamped()
-    msg.header.stamp = _stamp(stamp)
+    time = _stamp(stamp)
+    msg = Vector3Stamped() if msg is None else msg
+    msg.header.stamp = time
     msg.header.frame_id = frame_id
     msg.vector.x, msg.vector.y, msg.vector.z = x, y, z
     return msg
@@ -484,13 +469,17 @@ def diagnostics_values(msg: DiagnosticArray) -> dict[str, dict[str, Any]]:
     """
     Return the statuses of a DiagnosticArray by name.
 
-    :param msg: the message (or a rosbags / mcap_ros2 equivalent).
+    :param msg: the message (or a rosbags / mcap_ros2 equivalent, whose level is an int).
     :return: status name -> ``{'level': int, 'message': str, 'values': {key: value}}``.
     """
-    return {str(s.name): {'level': s.level[0] if isinstance(s.level, bytes) else int(s.level),
-                          'message': str(s.message),
-                          'values': {str(kv.key): str(kv.value) for kv in s.values}}
-            for s in msg.status}
+    statuses = {}
+    for status in msg.status:
+        level = status.level
+        level = int.from_bytes(level, 'little') if isinstance(level, bytes) else int(level)
+        statuses[str(status.name)] = {
+            'level': level, 'message': str(status.message),
+            'values': {str(kv.key): str(kv.value) for kv in status.values}}
+    return statuses
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,19 +1,22 @@
 """Message <-> numpy conversions, time conversions, and the topic/QoS tables they rely on."""
 
+import ast
+from fractions import Fraction
 import math
+import pathlib
 import random
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, clock_msg, duration_from_ns, joint_state_msg, MessageError,
-    ns_from_sec, ns_from_time, path_msg, points_from_path, sec_from_ns, sec_from_time,
-    setpoint_from_msg, setpoint_msg, time_from_ns, time_from_sec, vector3_from_msg,
-    vector3_stamped)
+    arrays_from_joint_state, clock_msg, diagnostics_msg, diagnostics_values, joint_state_msg,
+    MessageError, ns_from_sec, ns_from_time, path_msg, points_from_path, setpoint_from_msg,
+    setpoint_msg, time_from_ns, vector3_from_msg, vector3_stamped)
 from sr4c_contour.ros.topics import JOINT_NAMES
 
 Q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6])
@@ -200,26 +203,30 @@ def test_ns_time_round_trip_is_exact():
         assert ns_from_time(clock_msg(ns).clock) == ns
 
 
-def test_float_seconds_round_trip_is_exact_below_2_pow_52_ns():
-    """
-    Ns -> float s -> ns is exact while a float can tell neighbouring ns apart.
+def _nearest_float_s(ns: int) -> float:
+    """Return the float nearest to ns / 1e9 s (exact rational rounding: the oracle)."""
+    return float(Fraction(ns, 1_000_000_000))
 
-    Below 2**52 ns the float spacing of t/1e9 s is under 1 ns, so correct rounding both ways
-    must return the same integer: any error in either direction would show as a mismatch.
+
+def test_float_seconds_to_ns_is_exact_below_2_pow_52_ns():
+    """
+    The float nearest to ns / 1e9 s rounds back to ns while a float tells neighbouring ns apart.
+
+    Below 2**52 ns the float spacing of t/1e9 s is under 1 ns, so correct rounding must return
+    the same integer: any error would show as a mismatch.
     """
     rng = random.Random(2)
     values = [0, 1, 999_999_999, 2**52 - 1] + [rng.randrange(0, 2**52) for _ in range(5000)]
     for ns in values:
-        assert ns_from_sec(sec_from_ns(ns)) == ns
-        assert ns_from_time(time_from_sec(sec_from_time(time_from_ns(ns)))) == ns
+        assert ns_from_sec(_nearest_float_s(ns)) == ns
 
 
 def test_float_seconds_are_lossy_for_epoch_times():
-    """The documented limit is real: wall-clock epoch ns do not survive a float."""
+    """Wall-clock epoch ns do not survive a float: why stamps are integers of ns."""
     ns = 1_700_000_000_123_456_789
-    assert ns_from_sec(sec_from_ns(ns)) != ns
+    assert ns_from_sec(_nearest_float_s(ns)) != ns
     # float spacing at 1.7e9 s is 2**-22 s: the error is at most half of it (119.2 ns) + 0.5 ns
-    assert abs(ns_from_sec(sec_from_ns(ns)) - ns) <= 120
+    assert abs(ns_from_sec(_nearest_float_s(ns)) - ns) <= 120
 
 
 def test_float_seconds_round_to_nearest_ns():
@@ -227,7 +234,7 @@ def test_float_seconds_round_to_nearest_ns():
     assert ns_from_sec(0.1) == 100_000_000
     assert ns_from_sec(1e-9) == 1
     assert ns_from_sec(0.4e-9) == 0
-    assert time_from_sec(2.5) == Time(sec=2, nanosec=500_000_000)
+    assert time_from_ns(ns_from_sec(2.5)) == Time(sec=2, nanosec=500_000_000)
 
 
 @pytest.mark.parametrize('bad', [-1, 2**31 * 1_000_000_000, 1.5, True])
@@ -243,12 +250,6 @@ def test_time_rejects_nanosec_overflow_and_nan():
         ns_from_time(Time(sec=0, nanosec=1_000_000_000))
     with pytest.raises(MessageError, match='not finite'):
         ns_from_sec(math.nan)
-
-
-def test_duration_keeps_sign():
-    """Negative durations normalise to nanosec in [0, 1e9) with a negative sec."""
-    d = duration_from_ns(-1)
-    assert (d.sec, d.nanosec) == (-1, 999_999_999)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,3 +284,53 @@ def test_qos_profiles_match_their_documented_policies():
     assert qos.RECORD_QOS.depth >= 10000 and qos.RECORD_LATCHED_QOS.depth >= 10000
     # Writers of recorded streams keep 1 s at 1 kHz for the logger to catch up (qos.py).
     assert qos.STATE_QOS.depth >= 1000 and qos.COMMAND_QOS.depth >= 1000
+
+
+# ---------------------------------------------------------------------------------------------
+# builders that refill one message, diagnostics
+# ---------------------------------------------------------------------------------------------
+
+def test_builders_refill_a_message_and_leave_it_untouched_when_refused():
+    """A node refills one message per cycle; a refused call must not half-update it."""
+    msg = joint_state_msg(JOINT_NAMES, effort=Q, stamp=5)
+    again = joint_state_msg(JOINT_NAMES, effort=2 * Q, stamp=6, msg=msg)
+    assert again is msg and list(msg.effort) == (2 * Q).tolist()
+    assert ns_from_time(msg.header.stamp) == 6 and len(msg.position) == 0
+    with pytest.raises(MessageError, match='effort is not finite at joint_2: nan'):
+        joint_state_msg(JOINT_NAMES, effort=np.where(Q < 0, math.nan, Q), stamp=7, msg=msg)
+    assert list(msg.effort) == (2 * Q).tolist() and ns_from_time(msg.header.stamp) == 6
+
+    setpoint = setpoint_msg([1, 2, 3], [4, 5, 6], [7, 8, 9], 0.5, 0.1, 0.0, stamp=1)
+    with pytest.raises(MessageError, match='not finite at tcp_y'):
+        setpoint_msg([1, math.inf, 3], [4, 5, 6], [7, 8, 9], 0.6, 0.1, 0.0, stamp=2,
+                     msg=setpoint)
+    back = setpoint_from_msg(setpoint)
+    assert back.stamp_ns == 1 and back.u == 0.5 and back.p.tolist() == [1.0, 2.0, 3.0]
+
+    vector = vector3_stamped([1.0, 2.0, 3.0], stamp=3, frame_id='base_link')
+    with pytest.raises(MessageError):
+        vector3_stamped([1.0, math.nan, 3.0], stamp=4, frame_id='x', msg=vector)
+    assert vector3_from_msg(vector, expected_frame='base_link')[0] == 3
+
+
+def test_diagnostics_round_trip_writes_numbers_plainly():
+    """Values are written as plain numbers (nan, not np.float64(nan)) and read back by name."""
+    msg = diagnostics_msg('/robot_sim: simulation', DiagnosticStatus.WARN, 'safe_state',
+                          {'latency_p50_ms': np.float64(math.nan), 'steps': np.int64(12),
+                           'mode': 'lockstep', 'ratio': 0.25}, stamp=1_500_000_000)
+    assert ns_from_time(msg.header.stamp) == 1_500_000_000
+    status = diagnostics_values(msg)['/robot_sim: simulation']
+    assert status['level'] == 1 and status['message'] == 'safe_state'
+    assert status['values'] == {'latency_p50_ms': 'nan', 'steps': '12', 'mode': 'lockstep',
+                                'ratio': '0.25'}
+
+
+def test_no_node_imports_another_node():
+    """Shared node support lives in sr4c_contour.ros, not in one of the nodes."""
+    nodes = pathlib.Path(topics.__file__).resolve().parents[1] / 'nodes'
+    names = {path.stem for path in nodes.glob('*.py')} - {'__init__'}
+    for path in nodes.glob('*.py'):
+        tree = ast.parse(path.read_text())
+        imported = {node.module for node in ast.walk(tree)
+                    if isinstance(node, ast.ImportFrom) and node.module}
+        assert not {f'sr4c_contour.nodes.{name}' for name in names} & imported, path.name
