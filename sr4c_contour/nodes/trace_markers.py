@@ -26,40 +26,26 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import path_from_definition
 from sr4c_contour.core.geometry.projection import FootPointTracker
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError
+from sr4c_contour.ros.conversions import (arrays_from_joint_state, MessageError,
+                                          parse_path_definition)
 from sr4c_contour.ros.markers import nice_full_scale, trace_marker_array, UM_PER_M
 from sr4c_contour.ros.node_main import run_node
-from sr4c_contour.ros.parameters import declare_node_parameters, NodeParameter
+from sr4c_contour.ros.node_support import declare_parameters, NODE_PARAMETERS
+from sr4c_contour.ros.parameters import python_value
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
-import yaml
 
 NODE_NAME = 'trace_markers'
 CONTOUR_TRACE = 'contour_trace'
 NS_PER_S = 1_000_000_000
 
 
-_P = NodeParameter
-PARAMETERS = (
-    _P('trace_period_s', 0.01, 'Sim time between two trace points (by the header stamps of '
-       'the joint states)', 's', minimum=0.001, maximum=10.0),
-    _P('publish_period_s', 0.2, 'Wall time between two contour_trace messages', 's',
-       minimum=0.02, maximum=60.0),
-    _P('max_trace_points', 20000, 'Longest trace kept; older points are dropped', 'points',
-       minimum=2, maximum=1_000_000),
-    _P('color_full_scale_um', 0.0, 'Contour error drawn in full red; 0 for the largest error '
-       'seen so far, rounded up to 1, 2 or 5 x 10^n', 'um', minimum=0.0, maximum=1e6,
-       read_only=False),
-    _P('deviation_magnification', 1.0, 'Trace points drawn at foot + m (x - foot)', '',
-       minimum=1.0, maximum=1e5, read_only=False),
-    _P('line_width_m', 0.001, 'Width of the trace line', 'm', minimum=1e-5, maximum=0.1,
-       read_only=False),
-)
-"""The node's parameters (trace_period_s, publish_period_s, max_trace_points read-only)."""
+PARAMETERS = NODE_PARAMETERS[NODE_NAME]
 _BY_NAME = {p.key: p for p in PARAMETERS}
 
 
@@ -73,7 +59,11 @@ class TraceMarkers(Node):
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
         """
         super().__init__(NODE_NAME, **kwargs)
-        values = declare_node_parameters(self, PARAMETERS, ()).node
+        try:
+            values = declare_parameters(self, NODE_NAME).node
+        except Exception:
+            self.destroy_node()
+            raise
         self._period_ns = int(round(values['trace_period_s'] * NS_PER_S))
         self._max_points = int(values['max_trace_points'])
         self._live = {k: float(values[k]) for k in
@@ -113,8 +103,8 @@ class TraceMarkers(Node):
             if spec is None or spec.read_only:
                 continue
             try:
-                spec.validate(parameter.value)
-            except ValueError as error:
+                spec.validate(python_value(parameter.value))
+            except Sr4cError as error:
                 return SetParametersResult(successful=False, reason=str(error))
         for parameter in parameters:
             if parameter.name in self._live:
@@ -133,8 +123,8 @@ class TraceMarkers(Node):
         if msg.data == self._path_text:
             return
         try:
-            path = path_from_definition(yaml.safe_load(msg.data))
-        except (yaml.YAMLError, ValueError) as error:
+            path = path_from_definition(parse_path_definition(msg.data))
+        except Sr4cError as error:
             self.get_logger().error(f'path_definition is not a valid path definition: {error}')
             return
         self._path_text = msg.data

@@ -85,11 +85,29 @@ ERROR_LOGGER_PARAMETERS = (
        minimum=0.05, maximum=60.0),
 )
 
+TRACE_MARKERS_PARAMETERS = (
+    _P('trace_period_s', 0.01, 'Sim time between two trace points (by the header stamps of '
+       'the joint states)', 's', minimum=0.001, maximum=10.0),
+    _P('publish_period_s', 0.2, 'Wall time between two contour_trace messages', 's',
+       minimum=0.02, maximum=60.0),
+    _P('max_trace_points', 20000, 'Longest trace kept; older points are dropped', 'points',
+       minimum=2, maximum=1_000_000),
+    _P('color_full_scale_um', 0.0, 'Contour error drawn in full red; 0 for the largest error '
+       'seen so far, rounded up to 1, 2 or 5 x 10^n', 'um', minimum=0.0, maximum=1e6,
+       read_only=False),
+    _P('deviation_magnification', 1.0, 'Trace points drawn at foot + m (x - foot)', '',
+       minimum=1.0, maximum=1e5, read_only=False),
+    _P('line_width_m', 0.001, 'Width of the trace line', 'm', minimum=1e-5, maximum=0.1,
+       read_only=False),
+)
+"""trace_markers: trace_period_s, publish_period_s and max_trace_points are read-only."""
+
 NODE_PARAMETERS: Mapping[str, tuple[NodeParameter, ...]] = MappingProxyType({
     'controller': CONTROLLER_PARAMETERS,
     'trajectory': TRAJECTORY_PARAMETERS,
     'robot_sim': ROBOT_SIM_PARAMETERS,
     'error_logger': ERROR_LOGGER_PARAMETERS,
+    'trace_markers': TRACE_MARKERS_PARAMETERS,
 })
 """The own parameters of each node of the graph, by node name."""
 

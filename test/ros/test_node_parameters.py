@@ -22,6 +22,7 @@ from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, ScenarioError
 from sr4c_contour.nodes.controller import CONTROLLER_KEYS, ControllerNode
 from sr4c_contour.nodes.error_logger import ErrorLogger
 from sr4c_contour.nodes.robot_sim import RobotSim
+from sr4c_contour.nodes.trace_markers import TraceMarkers
 from sr4c_contour.nodes.trajectory import TrajectoryNode
 from sr4c_contour.ros.node_support import NODE_PARAMETERS
 from sr4c_contour.ros.parameters import ParameterError
@@ -30,7 +31,7 @@ import yaml
 # A short run keeps construction of trajectory and robot_sim (which build the whole run) fast.
 SHORT_RUN = {'time_law.duration_s': 0.05, 'time_law.settle_s': 0.01}
 NODES = {'controller': ControllerNode, 'trajectory': TrajectoryNode, 'robot_sim': RobotSim,
-         'error_logger': ErrorLogger}
+         'error_logger': ErrorLogger, 'trace_markers': TraceMarkers}
 
 
 def construct(cls, context, tmp_path, **overrides):
@@ -111,6 +112,7 @@ def test_a_bad_run_setting_the_node_does_not_use_is_refused_too(built):
     (TrajectoryNode, 'time_law.duration', 'time_law.duration_s'),
     (RobotSim, 'command_timeout', 'command_timeout_s'),
     (ErrorLogger, 'bag_pth', 'bag_path'),
+    (TraceMarkers, 'trace_period', 'trace_period_s'),
 ])
 def test_misspelt_override_is_refused_with_did_you_mean(built, cls, key, suggestion):
     """An override no node of the graph knows names itself and the closest known key."""
@@ -160,7 +162,7 @@ def test_every_own_parameter_is_declared_with_its_descriptor(built, name, tmp_pa
     for parameter in NODE_PARAMETERS[name]:
         descriptor = node.describe_parameter(parameter.key)
         assert descriptor.description == parameter.describe()
-        assert descriptor.read_only
+        assert descriptor.read_only == parameter.read_only
         if parameter.unit:
             assert f'[{parameter.unit}]' in descriptor.description
         value = node.get_parameter(parameter.key).value
