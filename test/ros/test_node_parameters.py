@@ -187,12 +187,12 @@ def test_run_settings_declared_with_the_schema_descriptors(built):
 # ------------------------------------------------------------------------- params files
 
 
-def params_context(tmp_path: pathlib.Path, content: dict) -> Context:
-    """Initialise a private context with ``--ros-args --params-file`` of the given content."""
+def params_context(tmp_path: pathlib.Path, content: dict, *more: str) -> Context:
+    """Initialise a private context with ``--ros-args --params-file FILE *more``."""
     path = tmp_path / 'params.yaml'
     path.write_text(yaml.safe_dump(content))
     context = Context()
-    rclpy.init(context=context, args=['node', '--ros-args', '--params-file', str(path)])
+    rclpy.init(context=context, args=['node', '--ros-args', '--params-file', str(path), *more])
     return context
 
 
@@ -219,6 +219,23 @@ def test_params_file_values_reach_the_node_integers_as_floats(tmp_path):
         try:
             assert node.get_parameter('controller.contour_bandwidth_hz').value == 30.0
             assert node.get_parameter('stale_state_s').value == 2.0
+        finally:
+            node.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
+@pytest.mark.parametrize('section', ['/**', 'controller'])
+def test_command_line_integer_overrides_a_float_of_the_params_file(tmp_path, section):
+    """``--params-file`` with 20.0 and ``-p key:=25`` after it: the node runs with 25.0."""
+    key = 'controller.contour_bandwidth_hz'
+    context = params_context(tmp_path, {section: {'ros__parameters': {key: 20.0}}},
+                             '-p', f'{key}:=25')
+    try:
+        node = ControllerNode(context=context)
+        try:
+            assert node.get_parameter(key).value == 25.0
+            assert node.config[key] == 25.0
         finally:
             node.destroy_node()
     finally:
