@@ -37,7 +37,7 @@ from pathlib import Path
 import shutil
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
@@ -49,11 +49,10 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.ros import qos
-from sr4c_contour.ros.conversions import diagnostics_msg
 from sr4c_contour.ros.node_main import run_node
-from sr4c_contour.ros.node_support import declare_parameters
+from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer, Status
 from sr4c_contour.ros.parameters import ParameterError
-from sr4c_contour.ros.topics import DIAGNOSTICS, message_class, topic_spec, TopicSpec
+from sr4c_contour.ros.topics import message_class, topic_spec, TopicSpec
 
 NODE_NAME = 'error_logger'
 DEFAULT_BAG_PREFIX = 'sr4c_bag_'
@@ -182,9 +181,6 @@ class ErrorLogger(Node):
                 'rosbags version than requirements.txt pins?): the logger cannot flush chunks '
                 'and a crash would lose up to 1 MiB of messages')
 
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS,
-                                                      qos.DIAGNOSTICS_QOS)
-
         self._topics: list[str] = []
         self._connections = []
         self._subs = []
@@ -206,8 +202,7 @@ class ErrorLogger(Node):
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=steady)
-        self._diagnostics_timer = self.create_timer(period_s, self._publish_diagnostics,
-                                                    clock=steady)
+        self._diagnostics = DiagnosticsTimer(self, 'recorder', period_s, self._status)
         use_sim_time = self.get_parameter('use_sim_time').value
         self.get_logger().info(
             f'recording {len(self._topics)} topics to {str(self._bag_path)!r} '
@@ -303,16 +298,13 @@ class ErrorLogger(Node):
         self.get_logger().warn(f'DDS reports {info.total_count_change} lost messages '
                                f'({info.total_count} in total)')
 
-    def _publish_diagnostics(self) -> None:
+    def _status(self) -> Status:
         level = DiagnosticStatus.OK if self._lost == 0 else DiagnosticStatus.WARN
         state = 'recording' if self._writer is not None else 'closed'
         values = {**dict(zip(self._topics, self._counts)), 'messages_lost': self._lost,
                   'messages_after_close': self._after_close, 'messages_flushed': self._flushed,
                   'bag_path': str(self._bag_path)}
-        self._diagnostics_pub.publish(diagnostics_msg(
-            f'{self.get_fully_qualified_name()}: recorder', level,
-            f'{state}: {sum(self._counts)} messages to {self._bag_path}', values,
-            stamp=self.get_clock().now().to_msg()))
+        return level, f'{state}: {sum(self._counts)} messages to {self._bag_path}', values
 
     def on_shutdown(self) -> None:
         """Close the bag (writes metadata.yaml); later messages are counted, not written."""
