@@ -14,6 +14,9 @@ Integrator: semi-implicit (symplectic) Euler, ``v+ = v + dt a(q, v)`` then
 undamped swinging arm as explicit Euler does, and one dynamics evaluation per substep keeps
 the substep cheap; at 5-10 kHz its error is far below the effects under study (the tests
 bound it against RK45). Friction is not treated explicitly: see :func:`solve_friction_step`.
+The substep after the Pinocchio calls (friction solve, velocity and position update, bounds
+test) is compiled once (:mod:`sr4c_contour.core.sim.friction`): a few us instead of ~25 us of
+numpy glue per substep.
 
 The plant uses its ``RobotModel``'s ``data``; give it a model of its own. Model error belongs
 to the controller's model (``RobotModel.scaled``), not to the plant.
@@ -26,15 +29,16 @@ from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack as _lapack
-
 from sr4c_contour.core.errors import SimError
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
+from sr4c_contour.core.sim import friction as kernels
 
 Vector6 = tuple[float, float, float, float, float, float]
 
 ENCODER_SIDES = ('motor', 'joint')
+#: Active-set iterations of one friction step before the coordinate-descent fallback.
+FRICTION_ITERATIONS = 20
 
 
 class PlantConfigError(SimError):
@@ -273,124 +277,11 @@ def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
     )
 
 
-def _spd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve a small symmetric positive definite system (LAPACK posv: Cholesky, no checks)."""
-    _, solution, info = _lapack.dposv(matrix, rhs)
-    if info != 0:
-        raise PlantError(f'the step matrix is not positive definite (LAPACK info {info})')
-    return solution
-
-
-def _solve_regions(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.ndarray,
-                   smoothing: float, regions: np.ndarray, coulomb: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Solve with each Coulomb joint assumed in its region; return (v, friction impulse)."""
-    shifted = rhs - impulse_limit * regions
-    inner = coulomb & (regions == 0)
-    if not inner.any():
-        return _spd_solve(system, shifted), impulse_limit * regions
-    matrix = system.copy()
-    if smoothing > 0.0:
-        matrix[inner, inner] += impulse_limit[inner] / smoothing
-        v = _spd_solve(matrix, shifted)
-        impulse = np.where(regions == 0, impulse_limit * v / smoothing, impulse_limit * regions)
-        return v, impulse
-    # Stuck joints: v_i = 0 as an identity row and column, the rest solves the reduced system.
-    matrix[inner] = 0.0
-    matrix[:, inner] = 0.0
-    matrix[inner, inner] = 1.0
-    shifted[inner] = 0.0
-    v = _spd_solve(matrix, shifted)
-    impulse = impulse_limit * regions
-    impulse[inner] = rhs[inner] - system[inner] @ v
-    return v, impulse
-
-
-def _next_regions(v: np.ndarray, impulse: np.ndarray, impulse_limit: np.ndarray,
-                  smoothing: float, regions: np.ndarray, coulomb: np.ndarray) -> np.ndarray:
-    """Move joints whose solution contradicts their assumed region (complementarity check)."""
-    new = regions.copy()
-    inner = coulomb & (regions == 0)
-    over = inner & (np.abs(impulse) > impulse_limit * (1.0 + 1e-9))
-    new[over] = np.sign(impulse[over])
-    # A sliding joint whose velocity falls short of the ramp (or reverses) re-enters it.
-    short = (regions != 0) & (regions * v < smoothing * (1.0 - 1e-9) - 1e-15)
-    new[short] = 0
-    return new
-
-
-# The active-set iteration on Python lists: the same element-wise operations as
-# _solve_regions and _next_regions (so the same numbers), without ~20 numpy calls on 6 values
-# per substep. The numpy versions remain for the fallback's polish.
-
-def _solve_regions_list(system: np.ndarray, rhs: list, impulse_limit: list, smoothing: float,
-                        regions: list, coulomb: list) -> tuple[np.ndarray, list]:
-    """Do _solve_regions with the vectors as lists; return (v, friction impulse as a list)."""
-    shifted = [b - p * r for b, p, r in zip(rhs, impulse_limit, regions)]
-    inner = [i for i, (c, r) in enumerate(zip(coulomb, regions)) if c and r == 0]
-    impulse = [p * r for p, r in zip(impulse_limit, regions)]
-    if not inner:
-        return _spd_solve(system, np.array(shifted)), impulse
-    if smoothing > 0.0:
-        v, impulse = _solve_regions(system, np.array(rhs), np.array(impulse_limit), smoothing,
-                                    np.array(regions), np.array(coulomb))
-        return v, impulse.tolist()
-    # Stuck joints: v_i = 0 as an identity row and column, the rest solves the reduced system.
-    # (Basic slices per stuck joint: the same matrix as boolean indexing, at a third the cost.)
-    matrix = system.copy()
-    for i in inner:
-        matrix[i] = 0.0
-        matrix[:, i] = 0.0
-        shifted[i] = 0.0
-    for i in inner:
-        matrix[i, i] = 1.0
-    v = _spd_solve(matrix, np.array(shifted))
-    stuck = (np.array([rhs[i] for i in inner]) - system[inner] @ v).tolist()
-    for i, value in zip(inner, stuck):
-        impulse[i] = value
-    return v, impulse
-
-
-def _next_regions_list(v: list, impulse: list, impulse_limit: list, smoothing: float,
-                       regions: list, coulomb: list) -> list:
-    """Do _next_regions with the vectors as lists."""
-    new = list(regions)
-    ramp_end = smoothing * (1.0 - 1e-9) - 1e-15
-    for i, region in enumerate(regions):
-        if region == 0:
-            if coulomb[i] and abs(impulse[i]) > impulse_limit[i] * (1.0 + 1e-9):
-                new[i] = 1 if impulse[i] > 0.0 else -1
-        elif region * v[i] < ramp_end:
-            # A sliding joint whose velocity falls short of the ramp (or reverses) re-enters it.
-            new[i] = 0
-    return new
-
-
-def _coordinate_descent(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.ndarray,
-                        smoothing: float, v: np.ndarray, sweeps: int) -> np.ndarray:
-    """Minimise the convex step objective one joint at a time (guaranteed to converge)."""
-    v = v.copy()
-    diagonal = np.diag(system)
-    for _ in range(sweeps):
-        largest = 0.0
-        for i in range(v.size):
-            c = rhs[i] - system[i] @ v + diagonal[i] * v[i]
-            limit = impulse_limit[i]
-            if smoothing > 0.0 and abs(c) <= diagonal[i] * smoothing + limit:
-                new = c / (diagonal[i] + limit / smoothing)
-            else:
-                new = math.copysign(max(abs(c) - limit, 0.0), c) / diagonal[i]
-            largest = max(largest, abs(new - v[i]))
-            v[i] = new
-        if largest <= 1e-15 * (1.0 + np.abs(v).max()):
-            break
-    return v
-
-
 def solve_friction_step(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.ndarray,
                         smoothing_velocity_rad_s: float = 0.0,
                         regions: np.ndarray | None = None,
-                        max_iterations: int = 20) -> tuple[np.ndarray, np.ndarray, bool]:
+                        max_iterations: int = FRICTION_ITERATIONS
+                        ) -> tuple[np.ndarray, np.ndarray, bool]:
     """
     Solve one implicit step with Coulomb friction: ``A v = b - p``, ``p_i = P_i sat(v_i/v_s)``.
 
@@ -414,35 +305,18 @@ def solve_friction_step(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.n
     :param regions: warm start (n,) of -1/0/+1, or ``None`` (all stuck).
     :param max_iterations: active-set iterations before the fallback.
     :return: (velocity, regions, converged by active sets without fallback).
+    :raises PlantError: when a step matrix is not positive definite.
     """
-    limits = impulse_limit.tolist()
-    coulomb_list = [p > 0.0 for p in limits]
-    if not any(coulomb_list):
-        return _spd_solve(system, rhs), np.zeros(rhs.size, dtype=int), True
-    start = [0] * rhs.size if regions is None else regions.tolist()
-    region_list = [r if c else 0 for r, c in zip(start, coulomb_list)]
-    rhs_list = rhs.tolist()
-    v = np.zeros(rhs.size)
-    for _ in range(max_iterations):
-        v, impulse = _solve_regions_list(system, rhs_list, limits, smoothing_velocity_rad_s,
-                                         region_list, coulomb_list)
-        new = _next_regions_list(v.tolist(), impulse, limits, smoothing_velocity_rad_s,
-                                 region_list, coulomb_list)
-        if new == region_list:
-            return v, np.array(region_list, dtype=int), True
-        region_list = new
-    coulomb = impulse_limit > 0.0
-    regions = np.array(region_list, dtype=int)
-    v = _coordinate_descent(system, rhs, impulse_limit, smoothing_velocity_rad_s, v, 10000)
-    ramp = max(smoothing_velocity_rad_s, 1e-12 * (1.0 + np.abs(v).max()))
-    regions = np.where(coulomb & (np.abs(v) > ramp), np.sign(v), 0).astype(int)
-    polished, impulse = _solve_regions(system, rhs, impulse_limit, smoothing_velocity_rad_s,
-                                       regions, coulomb)
-    new = _next_regions(polished, impulse, impulse_limit, smoothing_velocity_rad_s, regions,
-                        coulomb)
-    if np.array_equal(new, regions):
-        return polished, regions, False
-    return v, regions, False
+    system = np.ascontiguousarray(system, dtype=float)
+    rhs = np.ascontiguousarray(rhs, dtype=float)
+    limit = np.ascontiguousarray(impulse_limit, dtype=float)
+    start = (np.zeros(rhs.size, dtype=np.int64) if regions is None
+             else np.ascontiguousarray(regions, dtype=np.int64))
+    v, new_regions, status = kernels.friction_solve(
+        system, rhs, limit, float(smoothing_velocity_rad_s), start, int(max_iterations))
+    if status == kernels.NOT_SPD:
+        raise PlantError('the step matrix is not positive definite')
+    return v, new_regions, status == kernels.CONVERGED
 
 
 def safe_torque(model: RobotModel, q: np.ndarray, v: np.ndarray,
@@ -530,26 +404,31 @@ class SimulatedPlant:
         self._hard_lower = model.lower_limits_rad - config.joint_limit_margin_rad
         self._hard_upper = model.upper_limits_rad + config.joint_limit_margin_rad
         self._max_speed = config.blowup_speed_factor * model.velocity_limits_rad_s
-        # The same bounds as (lower, upper) float pairs for the per-substep test.
-        self._q_bounds = tuple(zip(self._hard_lower.tolist(), self._hard_upper.tolist()))
-        self._speed_bounds = tuple(self._max_speed.tolist())
+        if model.model.nq != model.model.nv:
+            # The compiled substep integrates q + dt v, which is pin.integrate only there.
+            raise PlantInputError(
+                f'the plant needs a model whose configuration is a vector space (nq == nv), '
+                f'got nq = {model.model.nq}, nv = {model.model.nv}')
         q0 = _state_vector('q0', q0)
         v0 = np.zeros(6) if v0 is None else _state_vector('v0', v0)
         if not math.isfinite(t0):
             raise PlantInputError(f't0 must be finite, got {t0!r}')
         self._check_state(q0, v0, float(t0), PlantInputError)
-        self._q = q0
-        self._v = v0
+        # Rows q and v; the substep kernels write the next state into the other buffer.
+        self._state = np.array((q0, v0))
+        self._next = np.empty_like(self._state)
         self._t0 = float(t0)
         self._substeps = 0
         friction = config.friction
-        self._viscous = None if friction is None else np.array(friction.viscous_nm_s_rad)
-        self._viscous_matrix = None if friction is None else np.diag(self._viscous * self._dt)
-        self._coulomb_impulse = (None if friction is None
+        self._has_friction = friction is not None
+        self._viscous_dt = (np.zeros(6) if friction is None
+                            else np.array(friction.viscous_nm_s_rad) * self._dt)
+        self._coulomb_impulse = (np.zeros(6) if friction is None
                                  else np.array(friction.coulomb_nm) * self._dt)
         self._smoothing = 0.0 if friction is None else friction.smoothing_velocity_rad_s
-        self._has_coulomb = friction is not None and any(friction.coulomb_nm)
-        self._regions = np.zeros(6, dtype=int)
+        self._regions = np.zeros(6, dtype=np.int64)
+        self._constants = np.array((self._viscous_dt, self._coulomb_impulse, self._hard_lower,
+                                    self._hard_upper, self._max_speed))
         self._limits = (None if config.torque_limits_nm is None
                         else np.array(config.torque_limits_nm))
         self._step = 0.0 if config.encoder is None else config.encoder.joint_step_rad
@@ -567,12 +446,12 @@ class SimulatedPlant:
     @property
     def q(self) -> np.ndarray:
         """Return the true joint positions (6,) in rad (a copy)."""
-        return self._q.copy()
+        return self._state[0].copy()
 
     @property
     def v(self) -> np.ndarray:
         """Return the true joint velocities (6,) in rad/s (a copy)."""
-        return self._v.copy()
+        return self._state[1].copy()
 
     @property
     def t(self) -> float:
@@ -598,7 +477,7 @@ class SimulatedPlant:
 
         :return: measured joint positions (6,) in rad.
         """
-        q = self._q
+        q = self._state[0]
         if self.config.noise_std_rad > 0.0:
             q = q + self._rng.normal(0.0, self.config.noise_std_rad, 6)
         if self._step > 0.0:
@@ -653,30 +532,25 @@ class SimulatedPlant:
 
     def _substep(self, tau: np.ndarray) -> None:
         model, data, dt = self._pin_model, self._pin_data, self._dt
-        q, v = self._q, self._v
-        if self._viscous is None:
-            v_next = v + dt * pin.aba(model, data, q, v, tau)
+        state, out = self._state, self._next
+        q, v = state
+        if self._has_friction:
+            status, inside = kernels.friction_substep(
+                pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, v), tau, state,
+                out, self._constants, self._regions, dt, self._smoothing, FRICTION_ITERATIONS)
+            if status == kernels.NOT_SPD:
+                raise PlantError('the step matrix is not positive definite at t = '
+                                 f'{self.t:.6f} s')
+            self.friction_fallbacks += status == kernels.FALLBACK
         else:
-            mass = pin.crba(model, data, q)
-            mass = 0.5 * (mass + mass.T)
-            bias = pin.nonLinearEffects(model, data, q, v)
-            system = mass + self._viscous_matrix
-            rhs = mass @ v + dt * (tau - bias)
-            if self._has_coulomb:
-                v_next, self._regions, converged = solve_friction_step(
-                    system, rhs, self._coulomb_impulse, self._smoothing, self._regions)
-                self.friction_fallbacks += not converged
-            else:
-                v_next = _spd_solve(system, rhs)
-        q_next = pin.integrate(model, q, v_next * dt)
-        t_next = self._t0 + (self._substeps + 1) * dt
-        # One combined test per substep (NaN fails every comparison); diagnose only on failure.
-        # On floats: seven numpy calls on 6 values cost ~4 us, this ~1.5 us.
-        inside = all(low <= x <= high for x, (low, high) in zip(q_next.tolist(), self._q_bounds))
-        if not (inside and all(abs(x) <= bound
-                               for x, bound in zip(v_next.tolist(), self._speed_bounds))):
-            self._check_state(q_next, v_next, t_next, PlantError)
-        self._q, self._v = q_next, v_next
+            inside = kernels.ideal_substep(pin.aba(model, data, q, v, tau), state, out,
+                                           self._constants, dt)
+        if not inside:
+            # One combined test per substep in the kernel (NaN fails it); diagnose here. The
+            # state stays at the last valid substep.
+            self._check_state(out[0].copy(), out[1].copy(),
+                              self._t0 + (self._substeps + 1) * dt, PlantError)
+        self._state, self._next = out, state
         self._substeps += 1
 
     def _check_state(self, q: np.ndarray, v: np.ndarray, t: float, error: type) -> None:
