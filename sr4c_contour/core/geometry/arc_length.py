@@ -5,19 +5,20 @@ s(u) is tabulated by Gauss-Legendre quadrature of the parametric speed |r'(u)| o
 (aligned with the curve's breakpoints when it has any, so that every quadrature interval sees a
 smooth integrand) and interpolated by the cubic Hermite spline whose node slopes are the exact
 speeds. The inverse u(s) solves that same piecewise cubic, found by binary search in the table
-and a safeguarded Newton iteration, so ``s_of_u(u_of_s(s))`` reproduces ``s`` to rounding and no
-curve evaluation is needed: the cost per value is O(log n_grid), independent of how many control
-points the curve has. The safeguard (bisection inside the table interval) keeps the inverse well
-defined where the parametric speed vanishes, e.g. at the via points of a rest-to-rest quintic.
+and a safeguarded Newton iteration (one compiled kernel for a scalar and for arrays), so
+``s_of_u(u_of_s(s))`` reproduces ``s`` to rounding and no curve evaluation is needed: the cost
+per value is O(log n_grid), independent of how many control points the curve has. The
+safeguard (bisection inside the table interval) keeps the inverse well defined where the
+parametric speed vanishes, e.g. at the via points of a rest-to-rest quintic.
 """
 
-from bisect import bisect_right
 import math
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.curve import ParametricCurve
 
 # Residual at which the inverse stops iterating; far below the 1e-9 m the callers need.
@@ -110,9 +111,8 @@ class ArcLengthMap:
         self._s_grid = s_grid
         self._min_speed = float(min(speed_gauss.min(), speed_grid.min()))
         self._spline = CubicHermiteSpline(grid, s_grid, speed_grid)
-        self._u_list = grid.tolist()
-        self._s_list = s_grid.tolist()
-        self._coeff_list = self._spline.c.T.tolist()
+        # Power basis of each interval, highest power first, for the inverse's kernel.
+        self._coefficients = np.ascontiguousarray(self._spline.c.T)
 
     @property
     def curve(self) -> ParametricCurve:
@@ -171,52 +171,23 @@ class ArcLengthMap:
         :return: parameter value(s): a float for a scalar s, else an array of shape np.shape(s).
         """
         if np.ndim(s) == 0:
-            return self._u_of_scalar_s(min(max(float(s), 0.0), self._length_m))
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self._length_m)
-        n_intervals = self._u_grid.size - 1
-        j = np.clip(np.searchsorted(self._s_grid, s, side='right') - 1, 0, n_intervals - 1)
-        coeffs = self._spline.c[:, j]  # power basis in (u - u_j), highest power first
-        s_lo, s_hi = self._s_grid[j], self._s_grid[j + 1]
-        width = self._u_grid[j + 1] - self._u_grid[j]
-        rise = s_hi - s_lo
-        with np.errstate(invalid='ignore', divide='ignore'):
-            d = np.where(rise > 0.0, width * (s - s_lo) / rise, 0.0)
-        lo, hi = np.zeros_like(d), width.copy()
-        for _ in range(_MAX_INVERSE_ITERATIONS):
-            f = ((coeffs[0] * d + coeffs[1]) * d + coeffs[2]) * d + coeffs[3] - s
-            if np.all(np.abs(f) <= _INVERSE_TOL_M):
-                break
-            lo = np.where(f < 0.0, d, lo)
-            hi = np.where(f > 0.0, d, hi)
-            slope = (3.0 * coeffs[0] * d + 2.0 * coeffs[1]) * d + coeffs[2]
-            with np.errstate(invalid='ignore', divide='ignore'):
-                newton = d - f / slope
-            # Bisect wherever Newton would leave the bracket (this covers zero slope, where the
-            # parametric speed vanishes) so that the iteration always converges.
-            ok = (slope > 0.0) & (newton > lo) & (newton < hi)
-            d = np.where(np.abs(f) <= _INVERSE_TOL_M, d, np.where(ok, newton, 0.5 * (lo + hi)))
-        return self._u_grid[j] + d
+            out = np.empty(1)
+            self.u_of_s_into(np.array((s,), dtype=float), out)
+            return float(out[0])
+        s = np.asarray(s, dtype=float)
+        out = np.empty(s.size)
+        self.u_of_s_into(np.ascontiguousarray(s.ravel()), out)
+        return out.reshape(s.shape)
 
-    def _u_of_scalar_s(self, s: float) -> float:
-        # The same safeguarded Newton iteration as the vectorised path, on Python floats: a
-        # setpoint stream asks for one value at a time and numpy's per-call overhead dominates.
-        j = min(max(bisect_right(self._s_list, s) - 1, 0), len(self._s_list) - 2)
-        c0, c1, c2, c3 = self._coeff_list[j]
-        s_lo, rise = self._s_list[j], self._s_list[j + 1] - self._s_list[j]
-        lo, hi = 0.0, self._u_list[j + 1] - self._u_list[j]
-        d = hi * (s - s_lo) / rise if rise > 0.0 else 0.0
-        for _ in range(_MAX_INVERSE_ITERATIONS):
-            f = ((c0 * d + c1) * d + c2) * d + c3 - s
-            if abs(f) <= _INVERSE_TOL_M:
-                break
-            if f < 0.0:
-                lo = d
-            else:
-                hi = d
-            slope = (3.0 * c0 * d + 2.0 * c1) * d + c2
-            newton = d - f / slope if slope > 0.0 else lo
-            d = newton if lo < newton < hi else 0.5 * (lo + hi)
-        return self._u_list[j] + d
+    def u_of_s_into(self, s: np.ndarray, out: np.ndarray) -> None:
+        """
+        Write u_of_s of a flat float array into ``out`` (for callers that own the buffers).
+
+        :param s: (m,) arc lengths in metres, clipped to [0, length_m].
+        :param out: (m,) float array, written.
+        """
+        kernels.u_of_s(s, self._length_m, self._u_grid, self._s_grid, self._coefficients,
+                       _INVERSE_TOL_M, _MAX_INVERSE_ITERATIONS, out)
 
     def du_ds(self, u: 'float | np.ndarray') -> np.ndarray:
         """

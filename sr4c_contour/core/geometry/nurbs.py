@@ -8,35 +8,26 @@ whose derivatives A^(k), w^(k) give the rational derivatives by the quotient rul
 
     C^(k) = (A^(k) - sum_{i=1..k} binom(k, i) w^(i) C^(k-i)) / w.
 
-Arrays of u are evaluated with ``scipy.interpolate.BSpline`` (derivative splines built once).
-A scalar u, the 1 kHz control-loop case, takes a separate local path: binary search of the knot
+Evaluation, for one u or an array, is one compiled kernel
+(:func:`sr4c_contour.core.geometry.kernels.nurbs_derivatives`): binary search of the knot
 span, then the Taylor polynomial of the homogeneous curve about the span midpoint (coefficients
-from the same scipy splines, computed once at construction). Its cost does not grow with the
-number of control points. ``BSpline.__call__`` is not used there because its span search is
-linear from the first span: on a scalar u that costs O(n) (measured 4 us at 316 and 23 us at
-31600 control points near u = 1, scipy 1.17).
-
-The scalar path runs on Python floats (numpy costs ~1 us per call on arrays this small), with
-the cubic, the paper's degree, written out as Horner polynomials (~3 us for a point and two
-derivatives). It remembers its last result: a control step asks for the same u three times
-(time law, setpoint, reference geometry), and every row of the result is computed the same
-whatever the order asked for, so a repeat returns a copy of the same numbers.
+from scipy's derivative splines, computed once at construction) by Horner's rule, then the
+quotient rule. Its cost does not grow with the number of control points (scipy's
+``BSpline.__call__`` searches the span linearly from the first: 4 us at 316 and 23 us at 31600
+control points near u = 1, scipy 1.17), and a scalar u gives the same bits as the same u in an
+array.
 """
 
-from bisect import bisect_right
 import math
 
 import numpy as np
 from scipy.interpolate import BSpline
 
 from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.geometry import kernels
 
 MAX_DERIVATIVE_ORDER = 3
 CLOSED_TOLERANCE_M = 1e-12
-
-# binom(k, i) for k <= MAX_DERIVATIVE_ORDER, used by the quotient rule.
-_BINOMIAL = tuple(tuple(math.comb(k, i) for i in range(k + 1))
-                  for k in range(MAX_DERIVATIVE_ORDER + 1))
 
 
 class NurbsDefinitionError(GeometryError):
@@ -156,18 +147,13 @@ class NurbsCurve:
         homogeneous = np.empty((n, 4))
         homogeneous[:, :3] = points * w[:, None]
         homogeneous[:, 3] = w
-        self._homogeneous = homogeneous
-        # Derivative splines built once; orders above the degree are identically zero.
-        spline = BSpline(knot_array, homogeneous, p, extrapolate=False)
-        derivatives = [spline]
+        # Derivative splines, only to build the Taylor coefficients below.
+        derivatives = [BSpline(knot_array, homogeneous, p, extrapolate=False)]
         for _ in range(p):
             derivatives.append(_derivative_spline(derivatives[-1]))
-        self._splines = derivatives[:MAX_DERIVATIVE_ORDER + 1]
-
-        # Scalar path: a Python list for bisect, the last non-empty span (for u = u_end), and
-        # per span the Taylor coefficients taylor[span, j] = A^(j)(mid) / j! about the span
-        # midpoint (|u - mid| <= h / 2 keeps the power basis well conditioned).
-        self._knot_list = knot_array.tolist()
+        # The last non-empty span (for u = u_end), and per span the Taylor coefficients
+        # taylor[span, j] = A^(j)(mid) / j! about the span midpoint (|u - mid| <= h / 2 keeps
+        # the power basis well conditioned).
         last = n - 1
         while not knot_array[last] < knot_array[last + 1]:
             last -= 1
@@ -176,16 +162,12 @@ class NurbsCurve:
         spans = spans[knot_array[spans] < knot_array[spans + 1]]
         mid = np.zeros(n)
         mid[spans] = 0.5 * (knot_array[spans] + knot_array[spans + 1])
-        self._mid = mid.tolist()
+        self._mid = mid
         self._taylor = np.zeros((n, p + 1, 4))
         for j in range(p + 1):
             self._taylor[spans, j] = derivatives[j](mid[spans]) / math.factorial(j)
-        self._falling = [[float(math.perm(j, k)) for j in range(p + 1)]
-                         for k in range(MAX_DERIVATIVE_ORDER + 1)]
-        # One row of (p + 1) * 4 coefficients per span, for the written-out cubic.
-        self._taylor_rows = self._taylor.reshape(n, -1)
-        # (u, max_order, result) of the last scalar evaluation; replaced whole, never mutated.
-        self._memo: 'tuple[float, int, np.ndarray] | None' = None
+        self._falling = np.array([[float(math.perm(j, k)) for j in range(p + 1)]
+                                  for k in range(MAX_DERIVATIVE_ORDER + 1)])
 
         clamped = (np.all(knot_array[:p + 1] == knot_array[0])
                    and np.all(knot_array[n:] == knot_array[-1]))
@@ -304,168 +286,19 @@ class NurbsCurve:
             raise NurbsEvaluationError(
                 f'max_order must be 0, 1, 2 or 3, got {max_order!r}')
         if isinstance(u, float) or np.ndim(u) == 0:
-            value = float(u)
-            if not math.isfinite(value):
-                raise NurbsEvaluationError(f'u must be finite, got {value!r}')
-            return self._scalar_derivatives(value, max_order)
-        return self._array_derivatives(np.asarray(u, dtype=float), max_order)
-
-    def _array_derivatives(self, u: np.ndarray, max_order: int) -> np.ndarray:
-        """
-        Evaluate many parameters with the precomputed scipy derivative splines.
-
-        :param u: array of parameters.
-        :param max_order: highest derivative order.
-        :return: array of shape (max_order + 1, *u.shape, 3).
-        :raises NurbsEvaluationError: on a NaN/inf parameter.
-        """
-        if not np.all(np.isfinite(u)):
-            raise NurbsEvaluationError('u must be finite, got NaN/inf in the array')
-        flat = np.clip(u.ravel(), self._u_start, self._u_end)
-        homogeneous = np.zeros((max_order + 1, flat.size, 4))
-        for k in range(min(max_order, self._degree) + 1):
-            homogeneous[k] = self._splines[k](flat)
-        if self._last_span < self._points.shape[0] - 1:
-            # knots[n - 1] == knots[n]: scipy puts u_end in the empty last span and returns 0;
-            # the scalar path uses the last non-empty span.
-            at_end = np.flatnonzero(flat == self._u_end)
-            if at_end.size:
-                homogeneous[:, at_end] = self._scalar_homogeneous(self._u_end, max_order)[:, None]
-        result = _quotient_rule(homogeneous[..., :3], homogeneous[..., 3:], max_order)
-        return result.reshape((max_order + 1,) + u.shape + (3,))
-
-    def _span(self, u: float) -> 'tuple[int, float]':
-        """
-        Find the knot span of a parameter and its offset from the span midpoint.
-
-        :param u: finite parameter (clipped to the domain here).
-        :return: (span index, u - midpoint).
-        """
-        u = min(max(u, self._u_start), self._u_end)
-        span = min(bisect_right(self._knot_list, u) - 1, self._last_span)
-        return span, u - self._mid[span]
-
-    def _homogeneous_rows(self, u: float, max_order: int) -> 'list[list[float]]':
-        """
-        Evaluate the homogeneous curve (w P, w) and its derivatives from one span only.
-
-        :param u: finite parameter.
-        :param max_order: highest derivative order.
-        :return: max_order + 1 rows of 4 floats.
-        """
-        p = self._degree
-        span, dx = self._span(u)
-        taylor = self._taylor[span].tolist()
-        rows = []
-        for k in range(max_order + 1):
-            x = y = z = w = 0.0
-            if k <= p:
-                falling = self._falling[k]
-                power = 1.0
-                for j in range(k, p + 1):
-                    f = falling[j] * power
-                    coefficient = taylor[j]
-                    x += f * coefficient[0]
-                    y += f * coefficient[1]
-                    z += f * coefficient[2]
-                    w += f * coefficient[3]
-                    power *= dx
-            rows.append([x, y, z, w])
-        return rows
-
-    def _scalar_homogeneous(self, u: float, max_order: int) -> np.ndarray:
-        """
-        Evaluate the homogeneous curve (w P, w) and its derivatives from one span only.
-
-        :param u: finite parameter.
-        :param max_order: highest derivative order.
-        :return: array of shape (max_order + 1, 4).
-        """
-        return np.array(self._homogeneous_rows(u, max_order))
-
-    def _scalar_derivatives(self, u: float, max_order: int) -> np.ndarray:
-        """
-        Evaluate one parameter from its knot span only (cost independent of n).
-
-        :param u: finite parameter.
-        :param max_order: highest derivative order.
-        :return: array of shape (max_order + 1, 3) (a new array).
-        """
-        memo = self._memo
-        if memo is not None and memo[0] == u and memo[1] >= max_order:
-            return memo[2][:max_order + 1].copy()
-        if self._degree == 3:
-            result = self._cubic_derivatives(u, max_order)
+            flat, shape = np.array((u,), dtype=float), ()
         else:
-            result = self._general_derivatives(u, max_order)
-        self._memo = (u, max_order, result)
-        return result.copy()
-
-    def _general_derivatives(self, u: float, max_order: int) -> np.ndarray:
-        """
-        Evaluate one parameter for any degree: homogeneous rows, then the quotient rule.
-
-        :param u: finite parameter.
-        :param max_order: highest derivative order.
-        :return: array of shape (max_order + 1, 3).
-        """
-        a = self._homogeneous_rows(u, max_order)
-        inv_w = 1.0 / a[0][3]
-        c = []
-        for k in range(max_order + 1):
-            x, y, z = a[k][0], a[k][1], a[k][2]
-            binomial = _BINOMIAL[k]
-            for i in range(1, k + 1):
-                f = binomial[i] * a[i][3]
-                ck = c[k - i]
-                x -= f * ck[0]
-                y -= f * ck[1]
-                z -= f * ck[2]
-            c.append((x * inv_w, y * inv_w, z * inv_w))
-        return np.array(c)
-
-    def _cubic_derivatives(self, u: float, max_order: int) -> np.ndarray:
-        """
-        Evaluate one parameter of a cubic: Horner polynomials and the quotient rule, unrolled.
-
-        With t_j = A^(j)(mid) / j! and d = u - mid: A = t0 + d (t1 + d (t2 + d t3)),
-        A^(1) = t1 + d (2 t2 + 3 d t3), A^(2) = 2 t2 + 6 d t3, A^(3) = 6 t3, for each of the
-        four homogeneous coordinates; then C^(k) = (A^(k) - sum_i binom(k, i) w^(i) C^(k-i)) / w.
-
-        :param u: finite parameter.
-        :param max_order: highest derivative order (0..3).
-        :return: array of shape (max_order + 1, 3).
-        """
-        span, d = self._span(u)
-        (a0, b0, c0, w0, a1, b1, c1, w1,
-         a2, b2, c2, w2, a3, b3, c3, w3) = self._taylor_rows[span].tolist()
-        inv_w = 1.0 / (w0 + d * (w1 + d * (w2 + d * w3)))
-        x0 = (a0 + d * (a1 + d * (a2 + d * a3))) * inv_w
-        y0 = (b0 + d * (b1 + d * (b2 + d * b3))) * inv_w
-        z0 = (c0 + d * (c1 + d * (c2 + d * c3))) * inv_w
-        if max_order == 0:
-            return np.array(((x0, y0, z0),))
-        three_d = 3.0 * d
-        dw1 = w1 + d * (2.0 * w2 + three_d * w3)
-        x1 = (a1 + d * (2.0 * a2 + three_d * a3) - dw1 * x0) * inv_w
-        y1 = (b1 + d * (2.0 * b2 + three_d * b3) - dw1 * y0) * inv_w
-        z1 = (c1 + d * (2.0 * c2 + three_d * c3) - dw1 * z0) * inv_w
-        if max_order == 1:
-            return np.array(((x0, y0, z0), (x1, y1, z1)))
-        six_d = 6.0 * d
-        dw2 = 2.0 * w2 + six_d * w3
-        f1 = 2.0 * dw1
-        x2 = (2.0 * a2 + six_d * a3 - f1 * x1 - dw2 * x0) * inv_w
-        y2 = (2.0 * b2 + six_d * b3 - f1 * y1 - dw2 * y0) * inv_w
-        z2 = (2.0 * c2 + six_d * c3 - f1 * z1 - dw2 * z0) * inv_w
-        if max_order == 2:
-            return np.array(((x0, y0, z0), (x1, y1, z1), (x2, y2, z2)))
-        dw3 = 6.0 * w3
-        f1, f2 = 3.0 * dw1, 3.0 * dw2
-        x3 = (6.0 * a3 - f1 * x2 - f2 * x1 - dw3 * x0) * inv_w
-        y3 = (6.0 * b3 - f1 * y2 - f2 * y1 - dw3 * y0) * inv_w
-        z3 = (6.0 * c3 - f1 * z2 - f2 * z1 - dw3 * z0) * inv_w
-        return np.array(((x0, y0, z0), (x1, y1, z1), (x2, y2, z2), (x3, y3, z3)))
+            u = np.asarray(u, dtype=float)
+            flat, shape = np.ascontiguousarray(u.ravel()), u.shape
+        out = np.empty((max_order + 1, flat.size, 3))
+        bad = kernels.nurbs_derivatives(flat, self._knots, self._last_span, self._mid,
+                                        self._taylor, self._falling, max_order, out)
+        if bad >= 0:
+            if not shape:
+                raise NurbsEvaluationError(f'u must be finite, got {float(flat[0])!r}')
+            raise NurbsEvaluationError(
+                f'u must be finite, got {float(flat[bad])!r} at flat index {bad} of the array')
+        return out.reshape((max_order + 1,) + shape + (3,))
 
 
 def _derivative_spline(spline: BSpline) -> BSpline:
@@ -487,22 +320,3 @@ def _derivative_spline(spline: BSpline) -> BSpline:
     safe = np.where(dt > 0.0, dt, 1.0)
     coefficients = np.where(dt > 0.0, p * diff / safe, 0.0)
     return BSpline(t[1:-1], coefficients, p - 1, extrapolate=False)
-
-
-def _quotient_rule(a: np.ndarray, w: np.ndarray, max_order: int) -> np.ndarray:
-    """
-    Turn homogeneous derivatives into derivatives of the rational curve.
-
-    :param a: (K, ..., 3) derivatives of w P.
-    :param w: (K, ..., 1) derivatives of w.
-    :param max_order: K - 1.
-    :return: (K, ..., 3) derivatives of C = (w P) / w.
-    """
-    c = np.empty_like(a)
-    inv_w = 1.0 / w[0]
-    for k in range(max_order + 1):
-        acc = a[k].copy()
-        for i in range(1, k + 1):
-            acc -= _BINOMIAL[k][i] * w[i] * c[k - i]
-        c[k] = acc * inv_w
-    return c

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline, PPoly
 
 from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.nurbs import NurbsCurve
@@ -49,7 +50,6 @@ VIA_SAMPLINGS: tuple[str, ...] = ('equal_u', 'equal_arc_length')
 CLOSED_TOL_M = 1e-9
 
 _MAX_ORDER = 3
-_TWO_PI = 2.0 * math.pi
 
 
 class PathError(GeometryError):
@@ -160,7 +160,6 @@ class ExactLemniscate:
         self._x_m = float(x_m)
         self._z0_m = float(center_z_m)
         self._a_m = float(a_m)
-        self._scales = tuple(self._a_m * (2.0 * math.pi) ** k for k in range(_MAX_ORDER + 1))
 
     @property
     def u_start(self) -> float:
@@ -186,75 +185,25 @@ class ExactLemniscate:
         """
         Evaluate r and its derivatives with respect to u analytically.
 
-        A finite float u (the foot-point tracker's case) is evaluated on Python floats, with
-        the same operations in the same order as the numpy path (libm's sin, cos and pow, as
-        numpy uses for float64 scalars), so it gives the same numbers bit for bit as that path
-        on a 0-d u: ~2.3 us instead of ~16 for max_order 2. Arrays (also 0-d) take numpy; on
-        an array of u the powers are numpy's array loops, so the derivatives may differ from a
-        float u's in the last bits (test/core/test_fast_paths.py).
+        One compiled kernel (:func:`sr4c_contour.core.geometry.kernels.lemniscate_derivatives`)
+        for a scalar u and for arrays: the same u gives the same bits either way.
 
-        :param u: parameter value(s), clipped to [0, 1].
+        :param u: parameter value(s), clipped to [0, 1] (NaN gives NaN).
         :param max_order: highest derivative wanted (0..3).
         :return: array of shape (max_order + 1, *np.shape(u), 3).
         :raises PathError: for a bad max_order.
         """
         _check_order(max_order)
-        if isinstance(u, float) and math.isfinite(u):
-            return np.array(self._float_derivatives(u, max_order))
-        t = 2.0 * math.pi * np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-        c, s = np.cos(t), np.sin(t)
-        c2, s2 = np.cos(2.0 * t), np.sin(2.0 * t)
-        # y = a cos t * g, z - z0 = a (sin 2t / 2) * g with g = 1 / D, D = 1 + sin^2 t;
-        # derivatives of the numerators, of D and of g, then Leibniz's rule.
-        num_y = (c, -s, -c, s)
-        num_z = (0.5 * s2, c2, -2.0 * s2, -4.0 * c2)
-        dd = (1.0 + s * s, s2, 2.0 * c2, -4.0 * s2)
-        g = (1.0 / dd[0],
-             -dd[1] / dd[0] ** 2,
-             (2.0 * dd[1] ** 2 - dd[0] * dd[2]) / dd[0] ** 3,
-             (-6.0 * dd[1] ** 3 + 6.0 * dd[0] * dd[1] * dd[2] - dd[0] ** 2 * dd[3]) / dd[0] ** 4)
-        out = np.zeros((max_order + 1,) + t.shape + (3,))
-        for k in range(max_order + 1):
-            scale = self._a_m * (2.0 * math.pi) ** k
-            out[k, ..., 1] = scale * sum(math.comb(k, j) * num_y[j] * g[k - j]
-                                         for j in range(k + 1))
-            out[k, ..., 2] = scale * sum(math.comb(k, j) * num_z[j] * g[k - j]
-                                         for j in range(k + 1))
-        out[0, ..., 0] = self._x_m
-        out[0, ..., 2] += self._z0_m
-        return out
-
-    def _float_derivatives(self, u: float, max_order: int) -> list[tuple[float, float, float]]:
-        # derivatives() above on one finite float, operation for operation: the sums of
-        # Leibniz's rule start from 0 as Python's sum() does (0.0 + -0.0 is +0.0), the binomial
-        # factors multiply the numerator first; min(max()) is np.clip, also for -0.0.
-        t = _TWO_PI * min(max(u, 0.0), 1.0)
-        c, s = math.cos(t), math.sin(t)
-        c2, s2 = math.cos(2.0 * t), math.sin(2.0 * t)
-        y0, y1, y2, y3 = c, -s, -c, s
-        z0, z1, z2, z3 = 0.5 * s2, c2, -2.0 * s2, -4.0 * c2
-        d0, d1 = 1.0 + s * s, s2
-        g0 = 1.0 / d0
-        scale = self._scales
-        rows = [(self._x_m, scale[0] * (0.0 + y0 * g0), scale[0] * (0.0 + z0 * g0) + self._z0_m)]
-        if max_order == 0:
-            return rows
-        g1 = -d1 / d0 ** 2
-        rows.append((0.0, scale[1] * (0.0 + y0 * g1 + y1 * g0),
-                     scale[1] * (0.0 + z0 * g1 + z1 * g0)))
-        if max_order == 1:
-            return rows
-        d2 = 2.0 * c2
-        g2 = (2.0 * d1 ** 2 - d0 * d2) / d0 ** 3
-        rows.append((0.0, scale[2] * (0.0 + y0 * g2 + 2.0 * y1 * g1 + y2 * g0),
-                     scale[2] * (0.0 + z0 * g2 + 2.0 * z1 * g1 + z2 * g0)))
-        if max_order == 2:
-            return rows
-        d3 = -4.0 * s2
-        g3 = (-6.0 * d1 ** 3 + 6.0 * d0 * d1 * d2 - d0 ** 2 * d3) / d0 ** 4
-        rows.append((0.0, scale[3] * (0.0 + y0 * g3 + 3.0 * y1 * g2 + 3.0 * y2 * g1 + y3 * g0),
-                     scale[3] * (0.0 + z0 * g3 + 3.0 * z1 * g2 + 3.0 * z2 * g1 + z3 * g0)))
-        return rows
+        if isinstance(u, float):
+            out = np.empty((max_order + 1, 1, 3))
+            kernels.lemniscate_derivatives(np.array((u,)), self._x_m, self._z0_m, self._a_m,
+                                           max_order, out)
+            return out[:, 0]
+        u = np.asarray(u, dtype=float)
+        flat = np.ascontiguousarray(u.ravel())
+        out = np.empty((max_order + 1, flat.size, 3))
+        kernels.lemniscate_derivatives(flat, self._x_m, self._z0_m, self._a_m, max_order, out)
+        return out.reshape((max_order + 1,) + u.shape + (3,))
 
 
 def exact_lemniscate(spec: 'LemniscateSpec | None' = None) -> ExactLemniscate:

@@ -11,15 +11,9 @@ speed of the NURBS is several times larger at the ends than in the middle, so th
 spikes at start and stop. :class:`ConstantFeedTimeLaw` moves at a constant feed along arc length
 instead, with jerk-limited start and stop ramps.
 
-A float t (Python or numpy, the control loop's case) is evaluated on Python floats: the numpy
-machinery costs ~1 us per operation on 0-d arrays, which made a scalar ``evaluate`` of the
-constant feed ~70 us. The float path does the same IEEE operations in the same order as the
-numpy path, so it gives the same numbers bit for bit, of the same types, as that path on a 0-d
-array; where numpy's result is not plain IEEE arithmetic (the power ``v ** 3`` of a 0-d array
-runs numpy's own power loop), the float path calls numpy. Arrays, including 0-d ones, and
-non-finite t take the numpy path. On an array of times the chain rule's powers are numpy's
-array loops (``x ** 2`` a product), so a float t and the same t in an array may differ in the
-last bits of the u derivatives (test/core/test_fast_paths.py).
+Both laws are one compiled kernel each (:mod:`sr4c_contour.core.geometry.kernels`), for one t
+and for arrays: a float t and the same t inside an array give the same bits. A NaN t raises
+:class:`TimeLawError`; +-inf holds the end values like any t outside [0, T].
 """
 
 from dataclasses import dataclass
@@ -29,6 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 
 #: A curve whose parametric speed drops below this fraction of its mean is treated as having
@@ -42,7 +37,7 @@ class TimeLawError(GeometryError):
 
 @dataclass(frozen=True)
 class TimeLawSample:
-    """u and its time derivatives, arrays of the shape of the queried t."""
+    """u and its time derivatives, arrays of the shape of the queried t (np.float64 for one t)."""
 
     u: np.ndarray
     du_dt: np.ndarray
@@ -85,6 +80,39 @@ def _positive(name: str, value: float) -> float:
     return float(value)
 
 
+def _times(t: 'float | np.ndarray') -> 'tuple[np.ndarray, tuple[int, ...]]':
+    """
+    Return times as a flat float array for the kernels, and their shape.
+
+    :param t: time(s) in seconds.
+    :return: (flat contiguous array, np.shape(t)).
+    :raises TimeLawError: for a NaN time.
+    """
+    if isinstance(t, float):
+        if t != t:
+            raise TimeLawError('t must be a time in seconds, got nan')
+        return np.array((t,)), ()
+    array = np.asarray(t, dtype=float)
+    flat = np.ascontiguousarray(array.ravel())
+    if np.isnan(flat).any():
+        raise TimeLawError(f't must be times in seconds, got NaN at flat index '
+                           f'{int(np.flatnonzero(np.isnan(flat))[0])}')
+    return flat, array.shape
+
+
+def _sample(out: np.ndarray, shape: 'tuple[int, ...]') -> TimeLawSample:
+    """
+    Wrap the kernel rows u, du/dt, d2u/dt2, d3u/dt3 as a sample of the queried shape.
+
+    :param out: (4, m) rows.
+    :param shape: np.shape of the queried t.
+    :return: the sample.
+    """
+    if not shape:
+        return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0])
+    return TimeLawSample(*(row.reshape(shape) for row in out))
+
+
 class LinearTimeLaw:
     """The paper's time law, u = u_start + (u_end - u_start) t / T."""
 
@@ -103,7 +131,6 @@ class LinearTimeLaw:
                 raise TimeLawError(f'{name} must be finite, got {value!r}')
         self._u_start = float(u_start)
         self._u_end = float(u_end)
-        self._rate = (self._u_end - self._u_start) / self._duration_s
 
     @property
     def duration_s(self) -> float:
@@ -114,26 +141,14 @@ class LinearTimeLaw:
         """
         Evaluate u(t) and its first three time derivatives.
 
-        A finite float t takes the float path (see the module docstring): ~1 us instead of ~7.
-
         :param t: time(s) in seconds, clamped to [0, T] (derivatives zero outside).
         :return: the sample, arrays of shape np.shape(t).
+        :raises TimeLawError: for a NaN time.
         """
-        if isinstance(t, float) and math.isfinite(t):
-            duration = self._duration_s
-            # min(max()) is np.clip here, also for -0.0; the types are those of the numpy path.
-            fraction = min(max(t, 0.0), duration) / duration
-            return TimeLawSample(
-                np.float64(self._u_start + (self._u_end - self._u_start) * fraction),
-                np.array(self._rate if 0.0 <= t <= duration else 0.0), np.array(0.0),
-                np.array(0.0))
-        t = np.asarray(t, dtype=float)
-        inside = (t >= 0.0) & (t <= self._duration_s)
-        fraction = np.clip(t, 0.0, self._duration_s) / self._duration_s
-        rate = self._rate
-        zeros = np.zeros_like(t)
-        return TimeLawSample(self._u_start + (self._u_end - self._u_start) * fraction,
-                             np.where(inside, rate, 0.0), zeros, zeros.copy())
+        flat, shape = _times(t)
+        out = np.empty((4, flat.size))
+        kernels.linear_law(flat, self._duration_s, self._u_start, self._u_end, out)
+        return _sample(out, shape)
 
 
 class ConstantFeedTimeLaw:
@@ -189,14 +204,20 @@ class ConstantFeedTimeLaw:
         self._peak_accel = self._jerk_max * self._t_jerk_s
         self._t_accel_s = max(0.0, self._ramp_s - 2.0 * self._t_jerk_s)
         self._duration_s = self._length_m / peak + self._ramp_s
-        # Phase ends and the state at them, shared by the numpy and the float path.
+        # Phase ends and the state at them: the plan of the compiled S-curve.
         j, a_p, t1 = self._jerk_max, self._peak_accel, self._t_jerk_s
         self._t2_s = t1 + self._t_accel_s
         self._v1, self._s1 = 0.5 * j * t1 ** 2, j * t1 ** 3 / 6.0
         self._v2 = self._v1 + a_p * self._t_accel_s
         self._s2 = self._s1 + self._v1 * self._t_accel_s + 0.5 * a_p * self._t_accel_s ** 2
-        # v ** 3 of the cruise as the numpy path computes it (numpy's power loop, not libm's).
-        self._peak_cubed = float(np.asarray(peak) ** 3)
+        plan = np.empty(12)
+        plan[[kernels.S_DURATION, kernels.S_RAMP, kernels.S_LENGTH, kernels.S_PEAK]] = (
+            self._duration_s, self._ramp_s, self._length_m, peak)
+        plan[[kernels.S_T1, kernels.S_T2, kernels.S_JERK, kernels.S_ACCEL]] = (
+            t1, self._t2_s, j, a_p)
+        plan[[kernels.S_S1, kernels.S_V1, kernels.S_S2, kernels.S_V2]] = (
+            self._s1, self._v1, self._s2, self._v2)
+        self._plan = plan
 
     def _ramp_time(self, v: float) -> float:
         a, j = self._accel_max, self._jerk_max
@@ -252,74 +273,6 @@ class ConstantFeedTimeLaw:
         """Return the arc-length map the law was planned on."""
         return self._arc
 
-    def _ramp_up(self, tau: np.ndarray) -> tuple[np.ndarray, ...]:
-        # Phases of the start ramp: jerk +J until t1, constant accel until t2, jerk -J after.
-        j, a_p = self._jerk_max, self._peak_accel
-        t1, t2 = self._t_jerk_s, self._t2_s
-        v1, s1, v2, s2 = self._v1, self._s1, self._v2, self._s2
-        first, second = tau < t1, tau < t2
-        d = np.where(first, tau, np.where(second, tau - t1, tau - t2))
-        s_0 = np.where(first, 0.0, np.where(second, s1, s2))
-        v_0 = np.where(first, 0.0, np.where(second, v1, v2))
-        a_0 = np.where(first, 0.0, a_p)
-        jerk = np.where(first, j, np.where(second, 0.0, -j))
-        s = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
-        v = v_0 + d * (a_0 + 0.5 * d * jerk)
-        return s, v, a_0 + d * jerk, jerk
-
-    def _float_arc_length(self, t: float) -> tuple[float, float, float, float]:
-        # arc_length_sample and _ramp_up on one finite float, operation for operation.
-        duration, ramp, j, a_p = self._duration_s, self._ramp_s, self._jerk_max, self._peak_accel
-        tc = min(max(t, 0.0), duration)
-        in_down = tc > duration - ramp
-        in_up = not in_down and tc < ramp
-        tau = duration - tc if in_down else min(tc, ramp)
-        if tau < self._t_jerk_s:
-            d, s_0, v_0, a_0, jerk = tau, 0.0, 0.0, 0.0, j
-        elif tau < self._t2_s:
-            d, s_0, v_0, a_0, jerk = tau - self._t_jerk_s, self._s1, self._v1, a_p, 0.0
-        else:
-            d, s_0, v_0, a_0, jerk = tau - self._t2_s, self._s2, self._v2, a_p, -j
-        s_r = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
-        if in_down:
-            s, v, acc = self._length_m - s_r, v_0 + d * (a_0 + 0.5 * d * jerk), -(a_0 + d * jerk)
-        elif in_up:
-            s, v, acc = s_r, v_0 + d * (a_0 + 0.5 * d * jerk), a_0 + d * jerk
-        else:
-            s, v, acc, jerk = s_r + self._peak_m_s * (tc - ramp), self._peak_m_s, 0.0, 0.0
-        if not 0.0 <= t <= duration:
-            v = acc = jerk = 0.0
-        return min(max(s, 0.0), self._length_m), v, acc, jerk
-
-    def _float_evaluate(self, t: float) -> 'TimeLawSample | None':
-        # evaluate on one finite float; None where float arithmetic would raise instead of
-        # returning inf/NaN as numpy does (zero or overflowing speed terms).
-        s, v, acc, jerk = self._float_arc_length(t)
-        u = self._arc.u_of_s(s)
-        _, (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = self._arc.curve.derivatives(u, 3).tolist()
-        # np.sum of three terms adds them left to right; np.float64 ** n is libm's pow, as here.
-        r1r1 = x1 * x1 + y1 * y1 + z1 * z1
-        r1r2 = x1 * x2 + y1 * y2 + z1 * z2
-        r2r2 = x2 * x2 + y2 * y2 + z2 * z2
-        r1r3 = x1 * x3 + y1 * y3 + z1 * z3
-        if not r1r1 > 0.0:
-            return None
-        try:
-            sigma = math.sqrt(r1r1)
-            u_s = 1.0 / sigma
-            u_ss = -r1r2 / r1r1 ** 2
-            u_sss = (-(r2r2 + r1r3) / (r1r1 ** 2 * sigma)
-                     + 4.0 * r1r2 ** 2 / (r1r1 ** 3 * sigma))
-        except (OverflowError, ZeroDivisionError):
-            return None
-        # The numpy path's v is a 0-d array: v ** 2 is v * v there, v ** 3 numpy's power loop.
-        if v == self._peak_m_s:
-            v_cubed = self._peak_cubed
-        else:
-            v_cubed = float(np.asarray(v) ** 3)
-        return TimeLawSample(u, np.float64(v * u_s), np.float64(acc * u_s + v * v * u_ss),
-                             np.float64(jerk * u_s + 3.0 * v * acc * u_ss + v_cubed * u_sss))
-
     def arc_length_sample(self, t: 'float | np.ndarray') -> ArcLengthSample:
         """
         Evaluate s(t) and its first three time derivatives.
@@ -327,21 +280,10 @@ class ConstantFeedTimeLaw:
         :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
         :return: the sample, arrays of shape np.shape(t).
         """
-        t = np.asarray(t, dtype=float)
-        tc = np.clip(t, 0.0, self._duration_s)
-        # The stop ramp is the start ramp run backwards from T: s = L - s_up(T - t).
-        in_down = tc > self._duration_s - self._ramp_s
-        in_up = ~in_down & (tc < self._ramp_s)
-        tau = np.where(in_down, self._duration_s - tc, np.minimum(tc, self._ramp_s))
-        s_r, v_r, a_r, j_r = self._ramp_up(tau)
-        cruise_s = s_r + self._peak_m_s * (tc - self._ramp_s)
-        s = np.where(in_down, self._length_m - s_r, np.where(in_up, s_r, cruise_s))
-        v = np.where(in_down | in_up, v_r, self._peak_m_s)
-        acc = np.where(in_down, -a_r, np.where(in_up, a_r, 0.0))
-        jerk = np.where(in_down | in_up, j_r, 0.0)
-        inside = (t >= 0.0) & (t <= self._duration_s)
-        return ArcLengthSample(np.clip(s, 0.0, self._length_m), np.where(inside, v, 0.0),
-                               np.where(inside, acc, 0.0), np.where(inside, jerk, 0.0))
+        flat, shape = _times(t)
+        out = np.empty((4, flat.size))
+        kernels.s_curve(flat, self._plan, out)
+        return ArcLengthSample(*(row.reshape(shape) for row in out))
 
     def evaluate(self, t: 'float | np.ndarray') -> TimeLawSample:
         """
@@ -350,26 +292,21 @@ class ConstantFeedTimeLaw:
         With sigma = |r'(u)|: du/ds = 1/sigma, d2u/ds2 = -(r'.r'')/sigma^4,
         d3u/ds3 = -(|r''|^2 + r'.r''')/sigma^5 + 4 (r'.r'')^2/sigma^7.
 
-        A finite float t takes the float path (see the module docstring): ~10 us instead of ~70.
-
         :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
         :return: the sample, arrays of shape np.shape(t).
+        :raises TimeLawError: for a NaN time, or where the curve's speed vanishes or overflows
+            (du/dt would not be finite).
         """
-        if isinstance(t, float) and math.isfinite(t):
-            sample = self._float_evaluate(t)
-            if sample is not None:
-                return sample
-        path = self.arc_length_sample(t)
-        u = self._arc.u_of_s(path.s_m)
-        d = self._arc.curve.derivatives(u, 3)
-        r1r1 = np.sum(d[1] * d[1], axis=-1)
-        r1r2 = np.sum(d[1] * d[2], axis=-1)
-        r2r2 = np.sum(d[2] * d[2], axis=-1)
-        r1r3 = np.sum(d[1] * d[3], axis=-1)
-        sigma = np.sqrt(r1r1)
-        u_s = 1.0 / sigma
-        u_ss = -r1r2 / r1r1 ** 2
-        u_sss = -(r2r2 + r1r3) / (r1r1 ** 2 * sigma) + 4.0 * r1r2 ** 2 / (r1r1 ** 3 * sigma)
-        v, acc, jerk = path.s_dot_m_s, path.s_ddot_m_s2, path.s_dddot_m_s3
-        return TimeLawSample(u, v * u_s, acc * u_s + v ** 2 * u_ss,
-                             jerk * u_s + 3.0 * v * acc * u_ss + v ** 3 * u_sss)
+        flat, shape = _times(t)
+        path = np.empty((4, flat.size))
+        kernels.s_curve(flat, self._plan, path)
+        out = np.empty((4, flat.size))
+        self._arc.u_of_s_into(path[0], out[0])
+        d = self._arc.curve.derivatives(out[0], 3)
+        bad = kernels.arc_length_chain_rule(path, d, out)
+        if bad >= 0:
+            raise TimeLawError(
+                f'the u derivatives are not finite at t = {float(flat[bad])!r} s '
+                f'(u = {float(out[0, bad])!r}): the parametric speed of the curve vanishes or '
+                f'overflows there')
+        return _sample(out, shape)

@@ -95,14 +95,14 @@ def test_inverse_does_not_evaluate_the_curve_and_is_vectorised():
 
 
 def test_scalar_inverse_agrees_with_vectorised_inverse():
-    """The pure-Python scalar path of u_of_s gives the vectorised result, also at stops."""
+    """A float s and the same s in an array give the same bits (one kernel), also at stops."""
     for arc in (ArcLengthMap(_SlowHelix()),
                 ArcLengthMap(RestToRestQuinticPath(lemniscate_control_points()))):
         s = np.concatenate((np.linspace(-0.01, arc.length_m + 0.01, 1001), arc.s_grid_m[::7]))
         vectorised = arc.u_of_s(s)
         scalars = np.array([arc.u_of_s(float(x)) for x in s])
         assert isinstance(arc.u_of_s(0.1), float)
-        np.testing.assert_allclose(scalars, vectorised, rtol=0.0, atol=1e-15)
+        np.testing.assert_array_equal(scalars, vectorised)
 
 
 def test_exact_lemniscate_length_against_quad():

@@ -5,6 +5,7 @@ import math
 from geomdl import NURBS
 import numpy as np
 import pytest
+from scipy.interpolate import BSpline
 
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.nurbs import NurbsCurve, NurbsDefinitionError, NurbsEvaluationError
@@ -129,22 +130,34 @@ def test_derivatives_match_finite_differences(degree, clamped):
         np.testing.assert_allclose(numeric, analytic, rtol=0, atol=1e-7 * scale)
 
 
-def test_scalar_and_vector_paths_agree_on_a_long_curve():
+def test_long_curve_matches_scipy_de_boor_and_scalars_equal_arrays():
     """
-    The local scalar path equals the scipy path on 3160 control points, everywhere.
+    On 3160 control points the kernel equals scipy's de Boor with the quotient rule.
 
-    Two algorithms (span Taylor polynomials vs scipy de Boor): 1e-12 relative to each order's
-    magnitude is rounding plus the conditioning of a cubic power basis on half a span.
+    Two algorithms (span Taylor polynomials by Horner vs scipy's de Boor on the homogeneous
+    points): 1e-12 relative to each order's magnitude is rounding plus the conditioning of a
+    cubic power basis on half a span. A float u and the same u in an array run the same
+    kernel: the same bits.
     """
     rng = np.random.default_rng(5)
     n = 3160
     knots = np.concatenate((np.zeros(3), np.linspace(0.0, 1.0, n - 2), np.ones(3)))
-    curve = NurbsCurve(3, knots, rng.uniform(-1, 1, (n, 3)), rng.uniform(0.5, 2.0, n))
+    points, weights = rng.uniform(-1, 1, (n, 3)), rng.uniform(0.5, 2.0, n)
+    curve = NurbsCurve(3, knots, points, weights)
     u = np.concatenate((rng.uniform(0.0, 1.0, 300), knots[::97], [0.0, 1.0]))
     vector = curve.derivatives(u, 3)
-    scalar = np.stack([curve.derivatives(float(x), 3) for x in u], axis=1)
+    spline = BSpline(knots, np.column_stack((points * weights[:, None], weights)), 3)
+    a = [spline(u, k) for k in range(4)]
+    c = []
+    for k in range(4):
+        acc = a[k][:, :3].copy()
+        for i in range(1, k + 1):
+            acc -= math.comb(k, i) * a[i][:, 3:] * c[k - i]
+        c.append(acc / a[0][:, 3:])
     scale = np.max(np.linalg.norm(vector, axis=2), axis=1)[:, None, None]
-    np.testing.assert_array_less(np.abs(scalar - vector) / scale, 1e-12)
+    np.testing.assert_array_less(np.abs(np.array(c) - vector) / scale, 1e-12)
+    scalar = np.stack([curve.derivatives(float(x), 3) for x in u], axis=1)
+    np.testing.assert_array_equal(scalar.view(np.int64), vector.view(np.int64))
 
 
 def test_output_shapes_and_clipping():

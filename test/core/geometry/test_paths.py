@@ -159,6 +159,17 @@ def test_exact_lemniscate_derivatives_match_finite_differences():
         np.testing.assert_allclose(fd, d[k + 1], rtol=0.0, atol=1e-5 * scale)
 
 
+def test_exact_lemniscate_float_and_array_give_the_same_bits():
+    """One kernel for both: a float u and the same u in an array agree bit for bit."""
+    curve = exact_lemniscate()
+    u = np.concatenate((np.linspace(-0.1, 1.1, 241), [0.25, 0.75, -0.0]))
+    vector = curve.derivatives(u, 3)
+    scalar = np.stack([curve.derivatives(float(x), 3) for x in u], axis=1)
+    np.testing.assert_array_equal(scalar.view(np.int64), vector.view(np.int64))
+    # Clipped to [0, 1]: the ends hold.
+    np.testing.assert_array_equal(vector[:, 0], curve.derivatives(0.0, 3))
+
+
 def test_exact_lemniscate_rejects_bad_order():
     """max_order outside 0..3 raises PathError."""
     with pytest.raises(PathError, match='max_order must be an integer in 0..3, got 4'):

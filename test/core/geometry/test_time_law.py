@@ -234,6 +234,32 @@ def test_constant_feed_rejects_bad_bounds(exact_arc, feed, accel, jerk, match):
         ConstantFeedTimeLaw(exact_arc, feed, accel, jerk)
 
 
+def test_float_and_array_times_give_the_same_bits(exact_arc, nurbs_arc):
+    """One kernel per law: a float t and the same t in an array agree bit for bit."""
+    laws = [LinearTimeLaw(3.0), LinearTimeLaw(0.25, u_start=0.9, u_end=-0.3),
+            ConstantFeedTimeLaw(nurbs_arc, FEED, ACCEL, JERK),
+            ConstantFeedTimeLaw(exact_arc, 2.0, 0.5, 5.0, reduce_feed=True)]
+    for law in laws:
+        edges = (_switch_times(law) if isinstance(law, ConstantFeedTimeLaw)
+                 else [0.0, law.duration_s])
+        t = np.concatenate((np.linspace(-0.2, law.duration_s + 0.2, 301), edges,
+                            [-0.0, math.inf, -math.inf]))
+        vector = law.evaluate(t)
+        for name in ('u', 'du_dt', 'd2u_dt2', 'd3u_dt3'):
+            scalar = np.array([float(getattr(law.evaluate(float(x)), name)) for x in t])
+            np.testing.assert_array_equal(scalar.view(np.int64),
+                                          getattr(vector, name).view(np.int64), err_msg=name)
+
+
+def test_nan_time_raises(exact_arc):
+    """A NaN time is refused by both laws, as a float and inside an array."""
+    for law in (LinearTimeLaw(1.0), ConstantFeedTimeLaw(exact_arc, FEED, ACCEL, JERK)):
+        with pytest.raises(TimeLawError, match='t must be a time in seconds, got nan'):
+            law.evaluate(math.nan)
+        with pytest.raises(TimeLawError, match='got NaN at flat index 1'):
+            law.evaluate(np.array([0.1, math.nan]))
+
+
 def test_constant_feed_rejects_stationary_curves():
     """A rest-to-rest quintic stops at every via point: constant feed is refused."""
     arc = ArcLengthMap(RestToRestQuinticPath(lemniscate_control_points()))
