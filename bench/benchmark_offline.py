@@ -59,6 +59,9 @@ RTF_RUNS = ('nurbs_realistic', 'nurbs_ideal')
 SCALING_POINTS = (316, 3160, 31600)
 SCALING_TARGET = 1.5
 RTF_TARGET = 10.0
+#: Issue 10: the offline loop's wall time per step at most this many times the floor.
+FLOOR_RATIO_TARGET = 3.0
+FLOOR_PLANTS = {'nurbs_realistic': 'realistic', 'nurbs_ideal': 'ideal'}
 
 
 # ----------------------------------------------------------------------------- timing
@@ -471,6 +474,23 @@ def print_report(results: dict[str, Any], stream=sys.stdout) -> None:
         for plant in ('ideal', 'realistic'):
             print(f"  {plant} plant: >= {floor['floor_us_per_step'][plant]:.0f} us per step, "
                   f"RTF <= {floor['rtf_bound'][plant]:.1f}", file=stream)
+    for name, ratio in floor_ratios(results).items():
+        print(f'{name}: wall time per step / floor = {ratio:.2f} (target <= '
+              f'{FLOOR_RATIO_TARGET:g})', file=stream)
+
+
+def floor_ratios(results: dict[str, Any]) -> dict[str, float]:
+    """
+    Return, per closed-loop run, its wall time per step over the floor of its plant.
+
+    :param results: the benchmark results (needs the rtf and floor sections).
+    :return: run name -> ratio (empty without both sections).
+    """
+    if 'rtf' not in results or 'floor' not in results:
+        return {}
+    floor = results['floor']['floor_us_per_step']
+    return {name: row['wall_us_per_step'] / floor[FLOOR_PLANTS[name]]
+            for name, row in results['rtf'].items() if name in FLOOR_PLANTS}
 
 
 def headline(results: dict[str, Any]) -> dict[str, float]:
@@ -491,6 +511,8 @@ def headline(results: dict[str, Any]) -> dict[str, float]:
             out[f'{name} median us'] = row['median_us']
     for name, ratio in per_call.get('ratios_to_ours', {}).items():
         out[f'NURBS {name} / ours'] = ratio
+    for name, ratio in floor_ratios(results).items():
+        out[f'{name} per step / floor'] = ratio
     scaling = results.get('scaling')
     if scaling:
         for n_points, row in scaling['rows'].items():

@@ -36,3 +36,15 @@ colcon --log-base .colcon/log build --base-paths "$ROOT" \
   --event-handlers console_cohesion- summary- >/dev/null
 # shellcheck disable=SC1091
 source "$ROOT/.colcon/install/setup.bash"
+
+# numba compiles the core's kernels at their first call and caches them in the install space:
+# compile them now (once per change of the core), not in the first node that needs them.
+kernel_stamp="$ROOT/.colcon/install/sr4c_contour/share/sr4c_contour/kernels.sha256"
+kernel_want="$(find "$ROOT/sr4c_contour/core" -name '*.py' -print0 | sort -z \
+  | xargs -0 cat | sha256sum | cut -d' ' -f1)"
+if [ "$(cat "$kernel_stamp" 2>/dev/null)" != "$kernel_want" ]; then
+  echo "[bootstrap] compiling the numba kernels into the install space's cache"
+  # From outside the source tree, so that the installed package is the one imported.
+  (cd "$ROOT/.colcon" && python3 -m sr4c_contour.core.warm_up)
+  echo "$kernel_want" > "$kernel_stamp"
+fi

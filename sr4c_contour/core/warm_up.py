@@ -1,0 +1,56 @@
+"""
+Compile the core's kernels into numba's on-disk cache by running each of them once.
+
+numba compiles a kernel at its first call (seconds per kernel on a busy 2-core machine) and
+caches the result next to the module. A fresh install space therefore pays for the compilation
+in whichever process calls a kernel first: a node that starts into a lockstep run would spend
+tens of seconds compiling while its peers wait for it. ``scripts/bootstrap.sh`` runs this module
+once after each colcon build that changed the core, so nodes find the cache warm.
+
+It runs the in-process closed loop for a few steps on both plant presets (friction substep,
+ideal substep, constant-feed law, NURBS and exact-lemniscate evaluation, arc-length inverse,
+both foot-point trackers) and the linear time law, with the same argument types the nodes use.
+"""
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+
+from sr4c_contour.core.experiment.closed_loop import build_setup, run_closed_loop
+from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.geometry.time_law import LinearTimeLaw
+
+WARM_STEPS = 3
+
+
+def warm_up() -> float:
+    """
+    Call every kernel once, with the argument types of the closed loop.
+
+    :return: wall time taken, s.
+    """
+    start = time.perf_counter()
+    for preset in ('realistic', 'ideal'):
+        config = make_run_config('warm_up', {'plant': {'preset': preset}})
+        setup = build_setup(config)
+        run_closed_loop(config, setup=dataclasses.replace(setup, n_steps=WARM_STEPS))
+    law = LinearTimeLaw(1.0)
+    law.evaluate(0.5)
+    law.evaluate(np.array([0.25, 0.5]))
+    return time.perf_counter() - start
+
+
+def main() -> int:
+    """
+    Warm the kernel cache and say how long it took.
+
+    :return: exit status 0.
+    """
+    print(f'[warm_up] numba kernels compiled or loaded in {warm_up():.1f} s', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
