@@ -97,15 +97,19 @@ def _stamp(stamp: Stamp) -> Time:
     return time_from_ns(stamp)
 
 
-def clock_msg(stamp: Stamp) -> Clock:
+def clock_msg(stamp: Stamp, *, msg: Optional[Clock] = None) -> Clock:
     """
-    Build a rosgraph_msgs/Clock.
+    Build a rosgraph_msgs/Clock (or refill ``msg``).
 
     :param stamp: the simulation time, Time or integer ns.
+    :param msg: a message to refill instead of creating one (untouched if the call fails).
     :return: the Clock message.
     :raises MessageError: if the stamp is invalid.
     """
-    return Clock(clock=_stamp(stamp))
+    time = _stamp(stamp)
+    msg = Clock() if msg is None else msg
+    msg.clock = time
+    return msg
 
 
 # ---------------------------------------------------------------------------------------------

@@ -86,6 +86,11 @@ CASES = [
      ["'path.file' = '/nonexistent.yaml'", 'No such file or directory']),
     ('robot_sim', ['-p', 'mode:=fast'], ["'mode' is 'fast'; allowed values: lockstep, realtime"]),
     ('error_logger', ['-p', 'topics:=[1.0]'], ["'topics' must be a list of strings, got [1.0]"]),
+    # rclpy declares use_sim_time itself, in Node.__init__: its refusal is reported the same way
+    ('error_logger', ['-p', 'use_sim_time:=abc'],
+     ["'use_sim_time' to 'abc' of type 'STRING', expecting type 'BOOL'"]),
+    ('trace_markers', ['-p', 'trace_period_s:=0'],
+     ["'trace_period_s' = 0.0 in s is out of range [0.001, 10.0]"]),
 ]
 
 
