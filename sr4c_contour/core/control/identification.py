@@ -13,7 +13,8 @@ feed-forward f_ff, the observer was driven without it, so the torque friction to
 fitted by linear least squares in (F_c, B) on the samples where the joint slides: |v| above
 ``min_speed_rad_s`` (at rest friction is static, anywhere in [-F_c, F_c], and says nothing
 about F_c) and at least ``guard_s`` after the last reversal (the observer needs a few of its
-time constants to follow the step of the Coulomb torque).
+time constants to follow the step of the Coulomb torque), with the torque paired with the
+velocity of a few samples before (:func:`fit_friction`, the estimate's lag).
 
 Uncertainty: the residuals of a lap are strongly correlated in time (observer dynamics,
 unmodelled inertia), so the textbook standard errors ``sqrt(diag(s^2 (A^T A)^-1))`` are too
@@ -22,6 +23,7 @@ the residuals: the variance of a mean of an AR(1) process, i.e. an effective sam
 ``n (1 - rho) / (1 + rho)``. This is a first-order correction, stated as such in the report.
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Sequence
@@ -53,6 +55,7 @@ class JointFrictionFit:
     :param residual_rms_nm: RMS of the residuals, N m.
     :param residual_autocorrelation: lag-one autocorrelation rho of the residuals.
     :param clipped: True when a parameter came out negative and was set to 0.
+    :param lag_s: lag of the torque behind the velocity the samples were paired with, s.
     """
 
     joint: str
@@ -64,6 +67,7 @@ class JointFrictionFit:
     residual_rms_nm: float
     residual_autocorrelation: float
     clipped: bool
+    lag_s: float = 0.0
 
 
 def _columns(v: np.ndarray, smoothing_velocity_rad_s: float) -> np.ndarray:
@@ -94,7 +98,7 @@ def sliding_mask(v_rad_s: np.ndarray, dt_s: float, min_speed_rad_s: float,
 
 def fit_joint_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float, *,
                        joint: str = 'joint', smoothing_velocity_rad_s: float = 1e-3,
-                       min_speed_rad_s: float = 5e-3, guard_s: float = 0.02
+                       min_speed_rad_s: float = 5e-3, guard_s: float = 0.1
                        ) -> JointFrictionFit:
     """
     Fit F_c and B of one joint by least squares on its sliding samples.
@@ -144,15 +148,23 @@ def fit_joint_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float
 
 
 def fit_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float,
-                 joints: Sequence[str] = JOINT_NAMES, **options: float
-                 ) -> tuple[JointFrictionFit, ...]:
+                 joints: Sequence[str] = JOINT_NAMES, max_lag_s: float = 0.0,
+                 **options: float) -> tuple[JointFrictionFit, ...]:
     """
-    Fit every joint (:func:`fit_joint_friction` column by column).
+    Fit every joint (:func:`fit_joint_friction` column by column), lag-aligned.
+
+    The observer's disturbance estimate trails the friction torque it estimates (its
+    correction needs a few of its time constants to follow), while its velocity estimate does
+    not. With ``max_lag_s`` > 0 the torque samples are paired with the velocity ``L`` samples
+    earlier, for the single ``L`` in 0 .. max_lag_s / dt_s that gives the smallest sum over
+    the joints of the relative residual (RMS residual over RMS torque); the same observer
+    runs on every joint, so one lag serves all of them. The lag found is in each fit.
 
     :param v_rad_s: (n, 6) velocities, rad/s.
     :param friction_nm: (n, 6) torques friction took, N m.
     :param dt_s: sample period, s.
     :param joints: joint names.
+    :param max_lag_s: longest lag tried, s (0: no alignment).
     :param options: ``smoothing_velocity_rad_s``, ``min_speed_rad_s``, ``guard_s``.
     :return: one fit per joint.
     :raises IdentificationError: see :func:`fit_joint_friction`.
@@ -162,8 +174,17 @@ def fit_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float,
     if v.ndim != 2 or v.shape != y.shape or v.shape[1] != len(joints):
         raise IdentificationError(f'velocity and friction torque must be (n, {len(joints)}) '
                                   f'arrays, got {v.shape} and {y.shape}')
-    return tuple(fit_joint_friction(v[:, i], y[:, i], dt_s, joint=name, **options)
-                 for i, name in enumerate(joints))
+    best = None
+    for lag in range(int(math.floor(max_lag_s / dt_s + 1e-9)) + 1):
+        shifted_v, shifted_y = (v, y) if lag == 0 else (v[:-lag], y[lag:])
+        fits = tuple(dataclasses.replace(
+            fit_joint_friction(shifted_v[:, i], shifted_y[:, i], dt_s, joint=name, **options),
+            lag_s=lag * dt_s) for i, name in enumerate(joints))
+        score = sum(f.residual_rms_nm / max(float(np.sqrt(np.mean(shifted_y[:, i] ** 2))),
+                                            1e-300) for i, f in enumerate(fits))
+        if best is None or score < best[0]:
+            best = (score, fits)
+    return best[1]
 
 
 def format_fits(fits: Sequence[JointFrictionFit]) -> str:
@@ -173,8 +194,9 @@ def format_fits(fits: Sequence[JointFrictionFit]) -> str:
     :param fits: the fits.
     :return: text, one line per joint.
     """
+    lag_ms = 1e3 * fits[0].lag_s if fits else 0.0
     lines = [f'{"joint":<8} {"coulomb N m":>22} {"viscous N m s/rad":>24} {"samples":>8} '
-             f'{"resid N m":>10} {"rho":>6}']
+             f'{"resid N m":>10} {"rho":>6}   (torque {lag_ms:.0f} ms behind velocity)']
     for fit in fits:
         flag = ' (clipped at 0)' if fit.clipped else ''
         lines.append(f'{fit.joint:<8} {fit.coulomb_nm:>11.5f} +- {fit.coulomb_std_nm:<8.5f}'

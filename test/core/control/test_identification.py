@@ -101,3 +101,18 @@ def test_joints_that_do_not_slide_both_ways_are_refused():
         fit_joint_friction(np.array([np.nan, 1.0]), np.zeros(2), DT)
     with pytest.raises(IdentificationError, match=r'\(n, 6\)'):
         fit_friction(np.zeros((10, 5)), np.zeros((10, 5)), DT)
+
+
+def test_a_lagging_torque_is_paired_with_the_velocity_it_lags():
+    """A torque 7 samples behind the velocity: the lag search finds 7 ms, the fit is exact."""
+    v = np.column_stack([_velocity(T + 0.3 * i) for i in range(6)])
+    y = 0.4 * np.tanh(v / 1e-3) + 0.04 * v
+    lagging = np.vstack([y[:1].repeat(7, axis=0), y[:-7]])     # y(t - 7 ms)
+    fits = fit_friction(v, lagging, DT, max_lag_s=0.02)
+    assert all(f.lag_s == pytest.approx(0.007) for f in fits)
+    np.testing.assert_allclose([f.coulomb_nm for f in fits], 0.4, rtol=1e-9)
+    np.testing.assert_allclose([f.viscous_nm_s_per_rad for f in fits], 0.04, rtol=1e-7)
+    unaligned = fit_friction(v, lagging, DT)
+    # Unaligned, the viscous part is off by B a 7 ms (the guard keeps the Coulomb steps out).
+    assert unaligned[0].lag_s == 0.0 and unaligned[0].residual_rms_nm > 1e-5
+    assert 'torque 7 ms behind velocity' in format_fits(fits)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from sr4c_contour.core.control.lap_feedforward import LapFeedforward
-from sr4c_contour.core.control.learning import LapLearning, LearningGains, LoopModel
+from sr4c_contour.core.control.learning import LearningGains, LoopModel
 
 H = 1e-3
 N = 1000                         # one lap of a 50 mm circle per second
@@ -34,8 +34,8 @@ def _run(laps: int, gain: float) -> tuple[list[float], LapFeedforward]:
     omega = 2.0 * math.pi * BANDWIDTH_HZ
     kp, kd = omega ** 2, 2.0 * omega
     model = LoopModel((kp, kp, kp), (kd, kd, kd))
-    learning = LapLearning(N, H, LearningGains(learning_gain=gain, cutoff_hz=30.0), model)
-    feedforward = LapFeedforward(learning, laps, plane_normal=np.array([1.0, 0.0, 0.0]))
+    feedforward = LapFeedforward(LearningGains(learning_gain=gain, cutoff_hz=30.0), model, H,
+                                 plane_normal=np.array([1.0, 0.0, 0.0]))
     x, v = _circle(0.0)[0].copy(), _circle(0.0)[1].copy()
     rms = []
     errors = []
@@ -43,7 +43,8 @@ def _run(laps: int, gain: float) -> tuple[list[float], LapFeedforward]:
         t = k * H
         p, pv, pa, derivatives = _circle(t)
         e, e_dot = x - p, v - pv
-        learned = feedforward.before_step(k, derivatives)
+        u = min((k % N) / (N - 1), 1.0) if k < laps * N else 1.0     # u restarts each lap
+        learned = feedforward.before_step(k, u, derivatives)
         a_cmd = pa - kd * e_dot - kp * e + (np.zeros(3) if learned is None else learned)
         feedforward.after_step(e)
         errors.append(float(e @ e))
@@ -69,16 +70,20 @@ def test_the_learned_term_removes_a_repeating_disturbance_lap_by_lap():
     ratios = np.array(rms[2:]) / np.array(rms[1:-1])
     assert np.all((ratios > 0.35) & (ratios < 0.65)), ratios
     assert rms[4] < 0.1 * rms[0]
-    # One summary per finished lap, the error the learning saw falls as the true one does.
-    assert [s.lap for s in feedforward.summaries] == [1, 2, 3, 4, 5]
+    # One summary per lap followed by another, the error the learning saw is the true one.
+    assert feedforward.learning.samples_per_lap == N and feedforward.laps_started == 5
+    assert [s.lap for s in feedforward.summaries] == [1, 2, 3, 4]
     seen = [s.eps_rms_m for s in feedforward.summaries]
-    np.testing.assert_allclose(seen[:4], rms[:4], rtol=0.05)
+    np.testing.assert_allclose(seen, rms[:4], rtol=0.05)
 
 
 def test_nothing_is_learned_with_zero_gain_and_nothing_applied_after_the_last_lap():
-    """Zero gain keeps the feed-forward at zero; past the last lap before_step returns None."""
+    """Zero gain keeps the feed-forward at zero; past the first lap's length nothing is given."""
     rms, feedforward = _run(3, 0.0)
     assert rms[2] == pytest.approx(rms[1], rel=1e-3)
     assert not feedforward.learning.learned_m_s2.any()
-    assert feedforward.before_step(3 * N + 10, _circle(0.0)[3]) is None
-    assert feedforward.before_step(-1, _circle(0.0)[3]) is None
+    # The settle samples after the last lap lie beyond a lap's length: no feed-forward.
+    assert feedforward.before_step(3 * N + 10, 1.0, _circle(0.0)[3]) is None
+    feedforward.reset()
+    assert feedforward.learning is None and feedforward.laps_started == 0
+    assert feedforward.before_step(0, 0.0, _circle(0.0)[3]) is None
