@@ -2,8 +2,9 @@
 error_logger: record contract topics into a rosbag2 bag (MCAP storage), written through.
 
 Every recorded topic gets a ``raw=True`` subscription, so the serialized CDR bytes go straight
-into ``rosbags.rosbag2.Writer`` without a deserialize/serialize round trip; the writer holds at
-most one pending 1 MiB chunk, so memory stays flat over a long run.
+into the bag without a deserialize/serialize round trip, as rosbag2 records; the writer
+(:class:`sr4c_contour.ros.bag_writer.McapBagWriter`: rosbags' rosbag2 writer with a cheaper
+per-message append) holds at most one pending 1 MiB chunk, so memory stays flat over a long run.
 
 Bag timestamps. A message is stamped with its *receive time on the node clock* (sim time under
 ``use_sim_time``), as ``ros2 bag record`` does. Sim time advances in steps and is constant while
@@ -32,7 +33,6 @@ the diagnostics (``messages_flushed``).
 
 from datetime import datetime, timezone
 from functools import partial
-import os
 from pathlib import Path
 import shutil
 from typing import Optional
@@ -46,9 +46,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.ros import qos
+from sr4c_contour.ros.bag_writer import McapBagWriter
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer, Status
 from sr4c_contour.ros.parameters import ParameterError
@@ -155,7 +155,7 @@ class ErrorLogger(Node):
         :raises ParameterError: for an unknown override or a parameter of the wrong type.
         """
         super().__init__(NODE_NAME, **kwargs)
-        self._writer: Optional[Writer] = None
+        self._writer: Optional[McapBagWriter] = None
         try:
             self._setup()
         except Exception:
@@ -171,15 +171,9 @@ class ErrorLogger(Node):
         flush_period_s = parameters['flush_period_s']
 
         typestore = get_typestore(Stores.ROS2_JAZZY)
-        self._writer = Writer(self._bag_path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
-        self._storage = self._writer.storage
-        if not (hasattr(self._storage, 'close_chunk') and hasattr(self._storage, 'bio')
-                and hasattr(getattr(self._storage, 'chunk', None), 'msgs')):
-            raise LoggerConfigError(
-                f'rosbags {type(self._storage).__name__} has no close_chunk/chunk/bio (another '
-                'rosbags version than requirements.txt pins?): the logger cannot flush chunks '
-                'and a crash would lose up to 1 MiB of messages')
+        writer = McapBagWriter(self._bag_path)
+        writer.open()
+        self._writer = writer
 
         self._topics: list[str] = []
         self._connections = []
@@ -200,6 +194,10 @@ class ErrorLogger(Node):
                 topic, spec.msgtype, typestore=typestore,
                 offered_qos_profiles=[rosbag_qos(qos.profile(spec.qos))]))
 
+        # Clock.now() wraps the reading in a Time object (its checks cost a few times the
+        # reading itself, once per recorded message); the rcl clock gives the same reading
+        clock = self.get_clock()
+        self._now = getattr(getattr(clock, 'handle', None), 'get_now', None) or clock.now
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._flush_timer = self.create_timer(flush_period_s, self.flush, clock=steady)
         self._diagnostics = DiagnosticsTimer(self, 'recorder', period_s, self._status)
@@ -272,7 +270,7 @@ class ErrorLogger(Node):
         if self._writer is None:
             self._after_close += 1
             return
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self._now().nanoseconds
         stamp_ns = now_ns if now_ns > self._last_ns else self._last_ns + 1
         self._last_ns = stamp_ns
         self._writer.write(self._connections[index], stamp_ns, data)
@@ -287,10 +285,7 @@ class ErrorLogger(Node):
         """Close the pending chunk, flush and fsync the file (the flush timer calls this)."""
         if self._writer is None:
             return
-        if self._storage.chunk.msgs:  # a chunk without messages would have no time range
-            self._storage.close_chunk()
-        self._storage.bio.flush()
-        os.fsync(self._storage.bio.fileno())
+        self._writer.flush()
         self._flushed = sum(self._counts)
 
     def _on_message_lost(self, info) -> None:
