@@ -416,16 +416,17 @@ recording_complete() {  # recording_complete BAG N_STEPS CONTROL_HZ: every step 
   "$PYTHON" - "$@" <<'PY'
 import sys
 
-from sr4c_contour.analysis.bag_reader import read_bag, stamp_ns
-from sr4c_contour.analysis.bag_records import STEP_TOPICS
+from sr4c_contour.analysis.bag_reader import read_bag
+from sr4c_contour.analysis.bag_records import message_stamps_ns, STEP_TOPICS
 from sr4c_contour.core.experiment.closed_loop import step_index
 
 bag, n_steps, control_hz = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-names = ['/' + topic for topic in STEP_TOPICS]
+names = {'/' + topic: topic for topic in STEP_TOPICS}
 data = read_bag(bag, names)
 missing = {}
-for name in names:
-    steps = {step_index(stamp_ns(msg), control_hz) for _, msg in data.get(name, [])}
+for name, topic in names.items():
+    steps = {step_index(t, control_hz) for _, msg in data.get(name, [])
+             for t in message_stamps_ns(topic, msg)}
     absent = sorted(set(range(n_steps)) - steps)
     if absent:
         missing[name] = absent

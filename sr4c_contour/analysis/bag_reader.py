@@ -188,23 +188,25 @@ def vector3_series(messages: Messages) -> tuple[np.ndarray, np.ndarray]:
 
 def setpoint_series(messages: Messages) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Stack setpoint (one-point JointTrajectory) messages into arrays.
+    Stack the points of setpoint windows (JointTrajectory, one or more points) into arrays.
 
     :param messages: [(t_ns, JointTrajectory), ...] from either reader.
-    :return: (t in s, shape (N,); positions tcp_x, tcp_y, tcp_z, path_u, shape (N, 4);
-        velocities, shape (N, 4)).
-    :raises BagError: if a message is not one point with 4 positions and 4 velocities.
+    :return: (t in s of each point, header.stamp + time_from_start, shape (N,); positions
+        tcp_x, tcp_y, tcp_z, path_u, shape (N, 4); velocities, shape (N, 4)), in bag order.
+    :raises BagError: if a point does not have 4 positions and 4 velocities.
     """
     times, pos, vel = [], [], []
     for t_bag, msg in messages:
-        if (len(msg.points) != 1 or len(msg.points[0].positions) != 4
-                or len(msg.points[0].velocities) != 4):
-            raise BagError(f'setpoint at bag time {t_bag} ns is not one point with 4 '
-                           'positions and 4 velocities')
-        times.append(stamp_ns(msg))
-        pos.append(np.asarray(msg.points[0].positions, dtype=np.float64))
-        vel.append(np.asarray(msg.points[0].velocities, dtype=np.float64))
-    if not messages:
+        start = stamp_ns(msg)
+        for i, point in enumerate(msg.points):
+            if len(point.positions) != 4 or len(point.velocities) != 4:
+                raise BagError(f'setpoint at bag time {t_bag} ns: point {i} does not have 4 '
+                               'positions and 4 velocities')
+            offset = point.time_from_start
+            times.append(start + int(offset.sec) * NS_PER_S + int(offset.nanosec))
+            pos.append(np.asarray(point.positions, dtype=np.float64))
+            vel.append(np.asarray(point.velocities, dtype=np.float64))
+    if not times:
         return np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4))
     return _seconds(times), np.vstack(pos), np.vstack(vel)
 

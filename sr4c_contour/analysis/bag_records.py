@@ -13,7 +13,9 @@ fills its arrays:
 
 - ``x_actual`` = forward kinematics of ``sim/true_joint_states`` (the simulator's truth, not the
   controller's measurement or estimate);
-- ``x_desired`` and ``u`` from ``setpoint``;
+- ``x_desired`` and ``u`` from ``setpoint`` (windows of many points published ahead: each
+  point is the setpoint of header.stamp + time_from_start; a one-point message is a window of
+  one);
 - the true contour errors, to the commanded path and to the exact lemniscate, recomputed here
   with the same :class:`~sr4c_contour.core.experiment.closed_loop.ContourEvaluator` (foot-point
   trackers
@@ -39,12 +41,13 @@ import numpy as np
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ContourEvaluator, path_from_definition, RunSetup, step_index, step_time_s)
+    build_setup, ContourEvaluator, NS_PER_S, path_from_definition, RunSetup, step_index,
+    step_time_s)
 from sr4c_contour.core.experiment.metrics import RunRecord
 from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.ros import conversions
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, MessageError, setpoint_from_msg, vector3_from_msg)
+    arrays_from_joint_state, MessageError, vector3_from_msg, window_from_msg)
 from sr4c_contour.ros.topics import (
     CONTOUR_ERROR_LOCAL, DIAGNOSTICS, EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_NAMES,
     LOCAL_TASK_FRAME, PATH_DEFINITION, SETPOINT, TRUE_JOINT_STATES)
@@ -177,34 +180,53 @@ class _StepTable:
 def _convert(table: _StepTable, messages: list, convert) -> None:
     for t_bag, msg in messages:
         try:
-            stamp, value = convert(msg)
+            entries = convert(msg)
         except MessageError as error:
             raise BagRecordError(f'{table.topic} at bag time {t_bag} ns: {error}') from None
-        table.add(stamp, value)
+        for stamp, value in entries:
+            table.add(stamp, value)
 
 
-def _truth(msg) -> tuple[int, tuple]:
+def _truth(msg) -> list[tuple[int, tuple]]:
     arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('position',))
-    return arrays.stamp_ns, (arrays.q,)
+    return [(arrays.stamp_ns, (arrays.q,))]
 
 
-def _setpoint(msg) -> tuple[int, tuple]:
-    sample = setpoint_from_msg(msg)
-    return sample.stamp_ns, (sample.p, np.float64(sample.u))
+def _setpoint(msg) -> list[tuple[int, tuple]]:
+    window = window_from_msg(msg)
+    return [(stamp, (row[0:3], np.float64(row[3])))
+            for stamp, row in zip(window.stamps_ns, window.rows)]
 
 
-def _contour(msg) -> tuple[int, tuple]:
+def _contour(msg) -> list[tuple[int, tuple]]:
     stamp, eps = vector3_from_msg(msg, expected_frame=LOCAL_TASK_FRAME)
-    return stamp, (eps,)
+    return [(stamp, (eps,))]
 
 
-def _command(msg) -> tuple[int, tuple]:
+def _command(msg) -> list[tuple[int, tuple]]:
     arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('effort',))
-    return arrays.stamp_ns, (arrays.effort,)
+    return [(arrays.stamp_ns, (arrays.effort,))]
 
 
 _CONVERTERS = {TRUE_JOINT_STATES: _truth, SETPOINT: _setpoint,
                CONTOUR_ERROR_LOCAL: _contour, JOINT_EFFORT_COMMAND: _command}
+
+
+def message_stamps_ns(topic: str, msg) -> list[int]:
+    """
+    Return the sim times a per-step message is for (a setpoint window: every point's).
+
+    :param topic: the contract name of the topic (unresolved, e.g. 'setpoint').
+    :param msg: the message, from either bag reader.
+    :return: integer ns stamps.
+    :raises BagRecordError: for a malformed setpoint window.
+    """
+    if topic != SETPOINT:
+        return [int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)]
+    try:
+        return window_from_msg(msg).stamps_ns
+    except MessageError as error:
+        raise BagRecordError(f'{topic}: {error}') from None
 
 
 def last_diagnostics(messages: list) -> dict[str, dict[str, Any]]:

@@ -7,20 +7,27 @@ frame, control law), the object the offline experiment steps, and feeds it exact
 offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
 
 Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
-(:func:`~sr4c_contour.core.experiment.closed_loop.reference_geometry`); ``setpoint`` and
-``joint_states``
-arrive once per step. The stack is created on the first valid, fresh joint state after the
+(:func:`~sr4c_contour.core.experiment.closed_loop.reference_geometry`); ``setpoint`` brings
+windows of setpoints ahead (many points, each for header.stamp + time_from_start), kept in a
+:class:`~sr4c_contour.core.experiment.setpoint_window.SetpointBuffer`; ``joint_states`` arrive
+once per step. The stack is created on the first valid, fresh joint state after the
 path definition arrived, with q0 = that measurement (the offline loop starts from its first
 measurement too). A changed path definition after that is refused (the stack's frame and
 integral belong to the first one).
 
-Pairing (doc/node_graph.md). The node holds the latest joint state and the latest setpoint by
-stamp. When both have the same stamp and that stamp was not answered yet, it steps the stack
-once and publishes ``joint_effort_command`` (stamped like the joint state it answers, effort
-only), ``tracking_error`` (e = X - X_d, base_link) and ``contour_error_local`` (eps_b, eps_n,
-eps_t in local_task_frame). A joint state repeating the answered stamp (robot_sim re-publishes
-step 0 at start-up, or a command was lost) is answered with the cached command, without
-stepping the stack again; a repeated setpoint is ignored. Older stamps are ignored.
+Pairing (doc/node_graph.md). The node samples its setpoint buffer at the stamp of each new
+joint state (the point of that stamp, bit for bit what the trajectory node computed; between
+points the quintic through both). When it has the setpoint and the stamp was not answered yet,
+it steps the stack once and publishes ``joint_effort_command`` (stamped like the joint state it
+answers, effort only), ``tracking_error`` (e = X - X_d, base_link) and ``contour_error_local``
+(eps_b, eps_n, eps_t in local_task_frame). A joint state repeating the answered stamp
+(robot_sim re-publishes step 0 at start-up, or a command was lost) is answered with the cached
+command, without stepping the stack again. Older stamps are ignored. Before the first window
+arrives a joint state is held until one does (start-up). A joint state beyond the last buffered
+point is the fault "setpoint window ran out": counted, logged as an error, reported with level
+ERROR in diagnostics, and the node sends no command from then on (the simulator times out into
+its safe state); it never holds the last setpoint. A stamp before the first buffered point
+(time went back past the buffer) is counted and not answered.
 
 Safety. No torque before a path definition, a setpoint and a joint state. A joint state whose
 stamp is more than ``stale_state_s`` behind the node's sim clock is not answered (counted,
@@ -45,13 +52,14 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.closed_loop import (
-    ControllerStack, reference_geometry, SetpointSample, stamp_time_s)
+from sr4c_contour.core.experiment.closed_loop import ControllerStack, reference_geometry
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
+from sr4c_contour.core.experiment.setpoint_window import (
+    BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, parse_path_definition,
-    setpoint_from_msg, SetpointArrays, vector3_stamped)
+    vector3_stamped, window_from_msg)
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
@@ -69,16 +77,20 @@ COUNTERS = (
     'duplicates_answered',      # cached command re-sent for a repeated joint-state stamp
     'stale_states',             # joint state older than stale_state_s on the sim clock
     'skipped_no_path',          # fresh joint state before any path definition
-    'skipped_no_setpoint',      # joint state superseded before a setpoint of its stamp came
+    'skipped_no_setpoint',      # joint state superseded before the first setpoint window came
     'old_inputs',               # joint state or setpoint older than the one held / answered
     'rejected_joint_states',    # MessageError
-    'rejected_setpoints',       # MessageError
+    'rejected_setpoints',       # MessageError (a setpoint window that breaks the contract)
+    'setpoint_windows',         # setpoint windows buffered
+    'window_ran_out',           # FAULT: a joint state beyond the last buffered setpoint
+    'before_window',            # a joint state before the first buffered setpoint
     'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
     'controller_errors',        # the stack raised, or returned a non-finite torque
     'waiting_for_subscribers',  # first command held back until a recorder has matched
 )
 _BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
-                 'rejected_path_definitions', 'controller_errors')
+                 'rejected_path_definitions', 'controller_errors', 'before_window')
+_FAULT_COUNTERS = ('window_ran_out',)
 
 
 class ControllerNode(Node):
@@ -113,7 +125,8 @@ class ControllerNode(Node):
         self._definition_text: Optional[str] = None
         self._stack: Optional[ControllerStack] = None
         self._state: Optional[tuple[int, np.ndarray, object]] = None  # (ns, q, header.stamp)
-        self._setpoint: Optional[SetpointArrays] = None
+        self._buffer = SetpointBuffer(self._control_hz)
+        self._fault: Optional[str] = None
         self._answered_ns = -1
         self._counts = dict.fromkeys(COUNTERS, 0)
 
@@ -135,7 +148,7 @@ class ControllerNode(Node):
         self._definition_sub = self.create_subscription(
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
         self._setpoint_sub = self.create_subscription(
-            JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.STATE_QOS)
+            JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
         self._state_sub = self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
         self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
@@ -168,6 +181,16 @@ class ControllerNode(Node):
     def counters(self) -> dict[str, int]:
         """Return a copy of the counts named in COUNTERS."""
         return dict(self._counts)
+
+    @property
+    def buffer(self) -> SetpointBuffer:
+        """Return the setpoint buffer: the windows received, sampled at each joint state."""
+        return self._buffer
+
+    @property
+    def fault(self) -> Optional[str]:
+        """Return why the node stopped commanding (the setpoint window ran out), or None."""
+        return self._fault
 
     @property
     def answered_stamp_ns(self) -> int:
@@ -208,23 +231,17 @@ class ControllerNode(Node):
 
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         try:
-            setpoint = setpoint_from_msg(msg)
-        except MessageError as error:
+            window = window_from_msg(msg)
+            self._buffer.insert(window.stamps_ns, window.rows)
+        except (MessageError, SetpointWindowError) as error:
             self._counts['rejected_setpoints'] += 1
-            self.get_logger().warning(f'setpoint rejected: {error}',
+            self.get_logger().warning(f'setpoint window rejected: {error}',
                                       throttle_duration_sec=WARN_THROTTLE_S)
             return
-        ns = setpoint.stamp_ns
-        if ns == self._answered_ns:
-            return
-        held = self._setpoint
-        if ns < self._answered_ns or (held is not None and ns < held.stamp_ns):
-            self._counts['old_inputs'] += 1
-            return
-        self._setpoint = setpoint
+        self._counts['setpoint_windows'] += 1
         state = self._state
-        if state is not None and state[0] == ns and not self._is_stale(ns):
-            self._step()
+        if state is not None and state[0] != self._answered_ns and not self._is_stale(state[0]):
+            self._step()  # a joint state that waited for the first window (start-up)
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -234,6 +251,8 @@ class ControllerNode(Node):
             self.get_logger().warning(f'joint_states rejected: {error}',
                                       throttle_duration_sec=WARN_THROTTLE_S)
             return
+        if self._fault is not None:
+            return  # no command after a fault (diagnostics report it)
         ns = arrays.stamp_ns
         if ns == self._answered_ns:
             self._command_pub.publish(self._command)
@@ -253,9 +272,7 @@ class ControllerNode(Node):
         if self._stack is None:
             self._create_stack(arrays.q, ns)
         self._state = (ns, arrays.q, msg.header.stamp)
-        setpoint = self._setpoint
-        if setpoint is not None and setpoint.stamp_ns == ns:
-            self._step()
+        self._step()
 
     def _is_stale(self, ns: int) -> bool:
         """Tell (and count, and drop a held state) when stamp ns is too old for a command."""
@@ -295,13 +312,23 @@ class ControllerNode(Node):
         return True
 
     def _step(self) -> None:
-        """Step the stack on the held joint state and setpoint (same stamp, not answered)."""
-        if self._subscribers_missing():
+        """Step the stack on the held joint state and the buffer's setpoint at its stamp."""
+        if self._fault is not None or self._subscribers_missing():
             return
         ns, q, stamp = self._state
-        setpoint = self._setpoint
-        sample = SetpointSample(stamp_time_s(ns, self._control_hz), setpoint.u, setpoint.du,
-                                setpoint.ddu, setpoint.p, setpoint.v, setpoint.a)
+        try:
+            sample = self._buffer.sample(ns)
+        except WindowRanOutError as error:
+            if self._counts['setpoint_windows'] == 0:
+                return  # start-up: the state waits for the first window
+            self._window_fault(ns, str(error))
+            return
+        except BeforeWindowError as error:
+            self._counts['before_window'] += 1
+            self._state = None
+            self.get_logger().warning(f'no command for t = {ns * 1e-9:.6f} s: {error}',
+                                      throttle_duration_sec=WARN_THROTTLE_S)
+            return
         try:
             output = self._stack.step(q, sample)
         except Sr4cError as error:
@@ -316,7 +343,6 @@ class ControllerNode(Node):
         self._command_pub.publish(command)
         self._answered_ns = ns
         self._state = None
-        self._setpoint = None
         self._counts['commands_sent'] += 1
         try:
             tracking = vector3_stamped(output.tracking_error_m, stamp=stamp,
@@ -329,6 +355,13 @@ class ControllerNode(Node):
         self._tracking_pub.publish(tracking)
         self._contour_pub.publish(contour)
 
+    def _window_fault(self, ns: int, reason: str) -> None:
+        self._counts['window_ran_out'] += 1
+        self._state = None
+        self._fault = f'setpoint window ran out at t = {ns * 1e-9:.6f} s'
+        self.get_logger().error(f'{self._fault} ({reason}); no command from now on: the '
+                                'simulator goes to its safe state')
+
     def _fail(self, ns: int, reason: str) -> None:
         self._counts['controller_errors'] += 1
         self._state = None
@@ -338,6 +371,8 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------------- diagnostics
 
     def _state_text(self) -> str:
+        if self._fault is not None:
+            return f'FAULT: {self._fault}'
         if self._geometry is None:
             return 'waiting for path_definition'
         if self._stack is None:
@@ -350,7 +385,15 @@ class ControllerNode(Node):
         counts = self._counts
         bad = any(counts[key] for key in _BAD_COUNTERS)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        values = {**counts, 'answered_stamp_ns': self._answered_ns,
+        if self._fault is not None or any(counts[key] for key in _FAULT_COUNTERS):
+            level = DiagnosticStatus.ERROR
+        buffer = self._buffer
+        window = buffer.counters
+        ahead = -1 if self._answered_ns < 0 else buffer.ahead_ns(self._answered_ns)
+        values = {**counts, 'setpoints_exact': window.exact,
+                  'setpoints_interpolated': window.interpolated,
+                  'setpoints_replaced': window.replaced, 'setpoint_points': window.points,
+                  'setpoint_ahead_ns': ahead, 'answered_stamp_ns': self._answered_ns,
                   'controller_type': self._config['controller.type']}
         return level, f'{self._state_text()}: {counts["commands_sent"]} commands', values
 

@@ -45,7 +45,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.experiment.closed_loop import build_setup, make_plant
+from sr4c_contour.core.experiment.closed_loop import build_setup, make_plant, step_stamp_ns
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf
@@ -131,20 +131,6 @@ def rejection_reason(msg: JointState, expected_names=topics.JOINT_NAMES) -> str:
     if not all(np.isfinite(a).all() for a in fields):
         return 'non_finite'
     return 'malformed'
-
-
-def step_stamp_ns(k: int, control_hz: int) -> int:
-    """
-    Return t_k = k / control_hz in integer nanoseconds, rounded to the nearest ns.
-
-    Exact rational arithmetic: no drift over a long run, and equal to ``k * period_ns`` for
-    every rate that divides 1 GHz.
-
-    :param k: step index, >= 0.
-    :param control_hz: control rate.
-    :return: nanoseconds.
-    """
-    return (2 * k * NS_PER_S + control_hz) // (2 * control_hz)
 
 
 class RobotSim(Node):

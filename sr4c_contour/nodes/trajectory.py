@@ -1,5 +1,5 @@
 """
-trajectory: publish the commanded path once and one setpoint per simulation step, on /clock.
+trajectory: publish the commanded path once and the setpoints ahead, as windows, on /clock.
 
 Start-up. The node declares every run setting (so ``experiment_config`` describes the whole
 run, not only the keys it uses) and builds the run with
@@ -12,22 +12,30 @@ definition, from which the controller and the analysis rebuild the curve bit for
 ``experiment_config`` (YAML: ``name`` and the nested run settings, i.e. one run entry of a
 scenario file) and ``trajectory_done`` = false.
 
-Per step. The node subscribes to ``/clock`` itself (the contract's STATE_QOS: reliable, so it
-sees every tick; the node clock's own best-effort subscription may skip ticks) and answers each
-new clock stamp with one ``setpoint`` stamped with it. The stamp is mapped to its control step
-k (integer nanoseconds, :func:`~sr4c_contour.core.experiment.closed_loop.step_index`) and the
-setpoint is
-sampled at ``t_k = k * period`` (:func:`~sr4c_contour.core.experiment.closed_loop.step_time_s`),
-the same
-float the offline loop computes as ``np.arange(n) * period``; ``ns * 1e-9`` would differ from
-it in the last bit for some k. A stamp off the control grid is sampled at its own time.
+Setpoints ahead. The node publishes the setpoints of the coming control steps as windows
+(``setpoint``: a trajectory_msgs/JointTrajectory of ``setpoint_refill_steps`` points, like a
+joint trajectory controller receives a trajectory; QoS WINDOW_QOS, transient_local so that a
+controller starting later gets the windows ahead). Point i is the setpoint of step k at
+header.stamp + time_from_start = t_k in integer ns
+(:func:`~sr4c_contour.core.experiment.closed_loop.step_stamp_ns`), computed with
+``SetpointGenerator.sample(t_k)`` at the same float t_k the offline loop uses
+(:func:`~sr4c_contour.core.experiment.closed_loop.step_time_s`), so the controller samples
+exactly the offline setpoints. The controller buffers the windows and samples them at each
+joint state's stamp: the node is off the critical path of a step.
 
-A clock message that repeats the last stamp (robot_sim re-publishes step 0 while it waits for
-the graph at start-up) is answered with the same setpoint message again, not recomputed: a
-setpoint lost to a subscriber that was not matched yet would otherwise stall the lockstep.
-Every distinct stamp is computed and published exactly once. After the setpoint of the last
-step (``RunSetup.n_steps - 1``) the node publishes ``trajectory_done`` = true; later ticks still
-get setpoints (held at the end of the path).
+The first windows (``setpoint_horizon_steps`` steps from t = 0) go out at start-up. The node
+then follows ``/clock`` (its own reliable subscription; the sim-time clock of the node only
+stamps diagnostics) and computes one step ahead per tick, publishing a window whenever
+``setpoint_refill_steps`` points are ready, so its windows always reach more than
+``setpoint_horizon_steps - setpoint_refill_steps`` steps beyond the clock
+(:class:`~sr4c_contour.core.experiment.setpoint_window.WindowSource`). A tick that repeats the
+last stamp (robot_sim re-publishes step 0 while it waits for the graph) needs nothing: the
+windows are latched. A stamp off the control grid is counted and needs nothing either (the
+controller interpolates between points). A clock that goes back starts the windows again at
+its step (the new windows replace the controller's points from there on). No point is made
+beyond the last step of the run (``RunSetup.n_steps - 1``); ``trajectory_done`` = true once the
+clock has reached that step. A setpoint that is not finite stops the windows before it (logged,
+counted): the controller's buffer then runs out, which is its fault to report.
 
 The run settings cannot change while the node runs (the path and experiment_config are
 published once): every change is refused with the reason.
@@ -42,12 +50,14 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, NS_PER_S, RunSetup, SetpointGenerator, step_index, step_time_s)
+    build_setup, NS_PER_S, RunSetup, SetpointGenerator, step_index)
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
+from sr4c_contour.core.experiment.setpoint_window import WindowSource
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    done_msg, experiment_config_msg, MessageError, path_definition_msg, path_msg, setpoint_msg)
+    done_msg, experiment_config_msg, path_definition_msg, path_msg, SetpointWindowWriter)
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
@@ -56,6 +66,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'trajectory'
 WARN_THROTTLE_S = 1.0
+
+
+class WindowParameterError(Sr4cError):
+    """setpoint_horizon_steps and setpoint_refill_steps do not fit together."""
 
 
 class TrajectoryNode(Node):
@@ -84,23 +98,33 @@ class TrajectoryNode(Node):
             config = replace(config, name=parameters['run_name'])
         samples = parameters['path_samples']
         period_s = parameters['diagnostics_period_s']
+        horizon = parameters['setpoint_horizon_steps']
+        refill = parameters['setpoint_refill_steps']
+        if refill > horizon or -(-horizon // refill) > qos.WINDOW_DEPTH:
+            raise WindowParameterError(
+                f'setpoint_refill_steps = {refill} with setpoint_horizon_steps = {horizon}: '
+                f'expected refill <= horizon and a horizon of at most {qos.WINDOW_DEPTH} windows '
+                f'(refill >= {-(-horizon // qos.WINDOW_DEPTH)} for this horizon)')
         setup = build_setup(config)
         self._config = config
         self._setup_data = setup
         self._generator = SetpointGenerator(setup.commanded_path, setup.time_law)
         self._control_hz = int(config['rates.control_hz'])
-        self._period_s = config.control_period_s
         self._last_k = setup.n_steps - 1
         self._end_time_s = setup.end_time_s
         definition = path_definition_msg(setup.definition)
 
         self._last_ns = -1
-        self._published = 0
+        self._windows = 0
+        self._points = 0
         self._repeated = 0
         self._off_grid = 0
-        self._nonfinite = 0
+        self._jumps_back = 0
         self._done = False
-        self._setpoint = JointTrajectory()  # refilled by setpoint_msg for every new stamp
+        self._source = WindowSource(self._generator, self._control_hz, setup.n_steps, horizon,
+                                    refill)
+        self._writer = SetpointWindowWriter(topics.BASE_FRAME)
+        self._horizon, self._refill = horizon, refill
 
         latched = qos.LATCHED_QOS
         self._path_pub = self.create_publisher(Path, topics.PATH, latched)
@@ -108,13 +132,15 @@ class TrajectoryNode(Node):
         self._config_pub = self.create_publisher(String, topics.EXPERIMENT_CONFIG, latched)
         self._done_pub = self.create_publisher(Bool, topics.TRAJECTORY_DONE, latched)
         self._setpoint_pub = self.create_publisher(JointTrajectory, topics.SETPOINT,
-                                                   qos.STATE_QOS)
+                                                   qos.WINDOW_QOS)
         curve = setup.commanded_path
         points = curve.derivatives(np.linspace(curve.u_start, curve.u_end, samples), 0)[0]
         self._path_pub.publish(path_msg(points, stamp=self.get_clock().now().to_msg()))
         self._definition_pub.publish(definition)
         self._config_pub.publish(experiment_config_msg(config))
         self._done_pub.publish(done_msg(False))
+
+        self._publish_windows(0)
 
         self.add_on_set_parameters_callback(self._refuse_run_changes)
         self._clock_sub = self.create_subscription(Clock, topics.CLOCK, self._on_clock,
@@ -128,7 +154,8 @@ class TrajectoryNode(Node):
             f'{config["time_law.settle_s"]} s), {setup.n_steps} steps at {self._control_hz} Hz '
             f'(last t = {self._end_time_s:.6g} s), tool pitch {config["tool.pitch_deg"]} deg, '
             f'path checked: max cond(J) {setup.feasibility.max_condition_number:.3g}; '
-            f'answering {self._clock_sub.topic_name} with {self._setpoint_pub.topic_name}')
+            f'setpoint windows of {refill} steps on {self._setpoint_pub.topic_name}, {horizon} '
+            f'steps ahead of {self._clock_sub.topic_name}')
 
     @property
     def config(self) -> RunConfig:
@@ -147,46 +174,57 @@ class TrajectoryNode(Node):
 
     @property
     def counters(self) -> dict[str, int]:
-        """Return the counts: setpoints published, repeated, off-grid stamps, non-finite."""
-        return {'setpoints_published': self._published, 'setpoints_repeated': self._repeated,
-                'off_grid_stamps': self._off_grid, 'nonfinite_setpoints': self._nonfinite}
+        """Return the counts: windows and points published, repeated, off-grid, jumps back."""
+        failed = self._source.failed_step
+        return {'windows_published': self._windows, 'points_published': self._points,
+                'repeated_ticks': self._repeated, 'off_grid_stamps': self._off_grid,
+                'clock_jumps_back': self._jumps_back,
+                'nonfinite_setpoints': 0 if failed is None else 1}
+
+    @property
+    def last_stamp_ns(self) -> int:
+        """Return the stamp of the last /clock tick taken (-1: none yet)."""
+        return self._last_ns
 
     @property
     def done(self) -> bool:
-        """Tell whether the setpoint of the last step was published."""
+        """Tell whether the clock reached the last step (all setpoints were published)."""
         return self._done
+
+    def _publish_windows(self, k: int) -> None:
+        failed = self._source.failed_step
+        for stamps, rows in self._source.advance(k):
+            self._setpoint_pub.publish(self._writer.fill(stamps, rows))
+            self._windows += 1
+            self._points += len(stamps)
+        if failed is None and self._source.failed_step is not None:
+            self.get_logger().error(
+                f'the setpoint of step {self._source.failed_step} is not finite: no window from '
+                'it on (the controller stops when its buffer runs out there)')
 
     def _on_clock(self, msg: Clock) -> None:
         stamp = msg.clock
         ns = stamp.sec * NS_PER_S + stamp.nanosec
         if ns == self._last_ns:
-            self._setpoint_pub.publish(self._setpoint)
             self._repeated += 1
             return
         k = step_index(ns, self._control_hz)
         if k is None:
-            t_s = ns / NS_PER_S
             self._off_grid += 1
-        else:
-            t_s = step_time_s(k, self._period_s)
-        sample = self._generator.sample(t_s)
-        try:
-            setpoint_msg(sample.position_m, sample.velocity_m_s, sample.acceleration_m_s2,
-                         sample.u, sample.du_dt, sample.d2u_dt2, stamp=stamp,
-                         msg=self._setpoint)
-        except MessageError as error:
-            self._nonfinite += 1
-            self.get_logger().error(f'setpoint at t = {t_s!r} s not published: {error}',
-                                    throttle_duration_sec=WARN_THROTTLE_S)
-            return
-        self._setpoint_pub.publish(self._setpoint)
+            k = ns * self._control_hz // NS_PER_S  # the step before it
+        if ns < self._last_ns:
+            self._jumps_back += 1
+            self.get_logger().warning(
+                f'/clock went back from {self._last_ns} ns to {ns} ns: setpoint windows start '
+                f'again at step {k}', throttle_duration_sec=WARN_THROTTLE_S)
+            self._source.restart(k)
         self._last_ns = ns
-        self._published += 1
-        if not self._done and (t_s >= self._end_time_s if k is None else k >= self._last_k):
+        self._publish_windows(k)
+        if not self._done and k >= self._last_k:
             self._done = True
             self._done_pub.publish(done_msg(True))
-            self.get_logger().info(f'trajectory done: setpoint of the last step published '
-                                   f'(t = {t_s:.6g} s, {self._published} setpoints)')
+            self.get_logger().info(f'trajectory done: the clock reached the last step ({k}); '
+                                   f'{self._points} setpoints in {self._windows} windows')
 
     def _refuse_run_changes(self, parameters: list[Parameter]) -> SetParametersResult:
         keys = [p.name for p in parameters if p.name in RUN_SCHEMA]
@@ -200,11 +238,14 @@ class TrajectoryNode(Node):
 
     def _status(self) -> Status:
         counters = self.counters
-        level = DiagnosticStatus.WARN if self._nonfinite else DiagnosticStatus.OK
-        state = 'done' if self._done else ('running' if self._published else 'waiting for clock')
+        level = DiagnosticStatus.WARN if counters['nonfinite_setpoints'] else DiagnosticStatus.OK
+        state = 'done' if self._done else (
+            'running' if self._last_ns >= 0 else 'waiting for clock')
+        end = self._source.published_end_step
         values = {**counters, 'trajectory_done': self._done, 'n_steps': self._last_k + 1,
-                  'last_stamp_ns': self._last_ns}
-        return level, f'{state}: {self._published} setpoints', values
+                  'last_stamp_ns': self._last_ns, 'published_end_step': end,
+                  'horizon_steps': self._horizon, 'refill_steps': self._refill}
+        return level, f'{state}: {self._points} setpoints published, up to step {end - 1}', values
 
 
 def main(args=None) -> int:

@@ -54,6 +54,12 @@ TRAJECTORY_PARAMETERS = (
     _P('path_samples', 1000, 'Number of points of the path topic (equally spaced in u)',
        'count', minimum=2, maximum=100000),
     DIAGNOSTICS_PERIOD,
+    _P('setpoint_horizon_steps', 1000, 'How far ahead of /clock the published setpoint windows '
+       f'reach (at most {qos.WINDOW_DEPTH} windows, the depth a late controller receives)',
+       'control steps', minimum=1, maximum=1000000),
+    _P('setpoint_refill_steps', 20, 'Points per setpoint window: a window goes out whenever '
+       'this many steps ahead are ready (<= setpoint_horizon_steps)', 'control steps',
+       minimum=1, maximum=1000000),
 )
 ROBOT_SIM_PARAMETERS = (
     _P('mode', 'lockstep', 'lockstep: advance one step per command stamped t_k '

@@ -4,7 +4,7 @@ The QoS profiles of sr4c_contour, defined once; node code never spells a depth i
 All profiles are RELIABLE: the graph runs in lockstep (the simulator waits for the command that
 answers each state), so a dropped sample is not a stale value to be skipped but a stalled step.
 
-- ``STATE_QOS``: state streams (``/clock``, ``joint_states``, ``setpoint``, errors). Reliable,
+- ``STATE_QOS``: state streams (``/clock``, ``joint_states``, errors). Reliable,
   keep-last, volatile. In lockstep at most one or two samples are in flight to the nodes of the
   loop, but the logger is a reader of every stream too, and a reliable writer keeps only its
   last ``STATE_DEPTH`` samples for retransmission: when the logger's process is descheduled for
@@ -25,6 +25,12 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
   ``trajectory_done``). Reliable, transient_local, depth 1 on both ends, so a subscriber that
   starts after the publisher still receives the last sample. A transient_local subscription is
   incompatible with a volatile publisher, so publishers of these topics must use it too.
+- ``WINDOW_QOS``: the setpoint windows the trajectory node publishes ahead (``setpoint``).
+  Reliable, transient_local, keep-last ``WINDOW_DEPTH`` windows: a controller that starts after
+  the trajectory node (or restarts) still receives the windows that cover the time ahead (the
+  node refuses a horizon of more than ``WINDOW_DEPTH`` windows), and the writer keeps many
+  seconds of windows for a descheduled logger. Subscribers use it too (a transient_local
+  reader needs a transient_local writer); the logger reads it with ``RECORD_LATCHED_QOS``.
 - ``DIAGNOSTICS_QOS``: diagnostic_msgs at about 1 Hz: reliable, keep-last, volatile.
 - ``MARKER_QOS``: visualization markers (``contour_trace``, a few Hz, messages of up to a
   few hundred kB): reliable, keep-last 5, volatile, as RViz's MarkerArray display subscribes;
@@ -46,6 +52,7 @@ from sr4c_contour.core.errors import Sr4cError
 STATE_DEPTH = 1000
 COMMAND_DEPTH = 1000
 LATCHED_DEPTH = 1
+WINDOW_DEPTH = 1000
 DIAGNOSTICS_DEPTH = 10
 MARKER_DEPTH = 5
 RECORD_DEPTH = 10000
@@ -59,6 +66,7 @@ def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
 STATE_QOS = _reliable(STATE_DEPTH, DurabilityPolicy.VOLATILE)
 COMMAND_QOS = _reliable(COMMAND_DEPTH, DurabilityPolicy.VOLATILE)
 LATCHED_QOS = _reliable(LATCHED_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
+WINDOW_QOS = _reliable(WINDOW_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = _reliable(DIAGNOSTICS_DEPTH, DurabilityPolicy.VOLATILE)
 MARKER_QOS = _reliable(MARKER_DEPTH, DurabilityPolicy.VOLATILE)
 RECORD_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.VOLATILE)
@@ -68,6 +76,7 @@ PROFILES: dict[str, QoSProfile] = {
     'STATE_QOS': STATE_QOS,
     'COMMAND_QOS': COMMAND_QOS,
     'LATCHED_QOS': LATCHED_QOS,
+    'WINDOW_QOS': WINDOW_QOS,
     'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS,
     'MARKER_QOS': MARKER_QOS,
     'RECORD_QOS': RECORD_QOS,

@@ -16,10 +16,16 @@ machine-readable form of this list; tests and the README are generated from it.
     publisher robot_sim; QoS STATE_QOS; once per control step; joint space; rad, rad/s, N m.
     Simulator truth: q, v and the applied effort, for analysis only (no controller reads it).
 ``setpoint`` -- trajectory_msgs/msg/JointTrajectory
-    publisher trajectory; QoS STATE_QOS; once per control step; base_link; m, m/s, m/s^2.
-    Exactly one point, joint_names ['tcp_x', 'tcp_y', 'tcp_z', 'path_u']: positions = desired
-    TCP position (m) and path parameter u; velocities m/s and du/dt (1/s); accelerations m/s^2
-    and d2u/dt2 (1/s^2); header.stamp = sim time the setpoint is for; frame_id 'base_link'.
+    publisher trajectory; QoS WINDOW_QOS; one window per ``setpoint_refill_steps`` control
+    steps, published ahead; base_link; m, m/s, m/s^2.
+    A window of setpoints for consecutive control steps, joint_names ['tcp_x', 'tcp_y',
+    'tcp_z', 'path_u']: per point, positions = desired TCP position (m) and path parameter u;
+    velocities m/s and du/dt (1/s); accelerations m/s^2 and d2u/dt2 (1/s^2); effort empty.
+    Point i is the setpoint of sim time header.stamp + points[i].time_from_start (integer ns;
+    the trajectory node puts every point on the control grid, t_k = k / control_hz, and
+    header.stamp at the first point's t_k). The node keeps its windows ``setpoint_horizon_steps``
+    ahead of /clock; the controller buffers them and samples at each joint state's stamp
+    (between points: quintic through both points). A one-point message is a window of one.
 ``path`` -- nav_msgs/msg/Path
     publisher trajectory; QoS LATCHED_QOS; once at start-up; base_link; m.
     The commanded path sampled for RViz (orientations identity).
@@ -108,8 +114,8 @@ class TopicSpec:
 
     @property
     def latched(self) -> bool:
-        """Tell whether the topic is transient_local (late subscribers get the last sample)."""
-        return self.qos == 'LATCHED_QOS'
+        """Tell whether the topic is transient_local (late subscribers get the last samples)."""
+        return self.qos in ('LATCHED_QOS', 'WINDOW_QOS')
 
 
 _STEP = 'every control step'
@@ -123,9 +129,11 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(TRUE_JOINT_STATES, 'sensor_msgs/msg/JointState', 'robot_sim', 'STATE_QOS', _STEP,
               'joint space', 'rad, rad/s, N m',
               'simulator truth q, v, applied effort; for analysis only'),
-    TopicSpec(SETPOINT, 'trajectory_msgs/msg/JointTrajectory', 'trajectory', 'STATE_QOS', _STEP,
-              BASE_FRAME, 'm, m/s, m/s^2; u, 1/s, 1/s^2',
-              'one point, joint_names tcp_x, tcp_y, tcp_z, path_u; stamp = sim time it is for'),
+    TopicSpec(SETPOINT, 'trajectory_msgs/msg/JointTrajectory', 'trajectory', 'WINDOW_QOS',
+              'one window per setpoint_refill_steps steps, ahead', BASE_FRAME,
+              'm, m/s, m/s^2; u, 1/s, 1/s^2',
+              'window of setpoints ahead, joint_names tcp_x, tcp_y, tcp_z, path_u; point i is '
+              'for header.stamp + time_from_start (on the control grid)'),
     TopicSpec(PATH, 'nav_msgs/msg/Path', 'trajectory', 'LATCHED_QOS', 'once', BASE_FRAME, 'm',
               'the path sampled for RViz'),
     TopicSpec(PATH_DEFINITION, 'std_msgs/msg/String', 'trajectory', 'LATCHED_QOS', 'once',

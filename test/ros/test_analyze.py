@@ -104,7 +104,7 @@ class Graph:
             for name in (topics.EXPERIMENT_CONFIG, topics.PATH_DEFINITION)}
         # a whole run is published as a burst: deep publishers (qos.py, STATE_DEPTH note)
         self.setpoint = self.probe.create_publisher(JointTrajectory, topics.SETPOINT,
-                                                    qos.RECORD_QOS)
+                                                    qos.RECORD_LATCHED_QOS)
         self.truth = self.probe.create_publisher(JointState, topics.TRUE_JOINT_STATES,
                                                  qos.RECORD_QOS)
         self.contour = self.probe.create_publisher(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,

@@ -20,11 +20,13 @@ from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ControllerStack, make_plant, path_definition, reference_geometry,
     run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.setpoint_window import sample_row, SetpointBuffer
 from sr4c_contour.nodes.controller import ControllerNode
 from sr4c_contour.nodes.trajectory import TrajectoryNode
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import (clock_msg, joint_state_msg, ns_from_time,
-                                          path_definition_yaml, setpoint_msg)
+from sr4c_contour.ros.conversions import (
+    clock_msg, joint_state_msg, ns_from_time, path_definition_yaml, setpoint_msg,
+    setpoint_window_msg)
 from sr4c_contour.ros.topics import JOINT_NAMES
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -60,7 +62,7 @@ class Probe:
         self.clock_pub = node.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
         self.state_pub = node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
         self.setpoint_pub = node.create_publisher(JointTrajectory, topics.SETPOINT,
-                                                  qos.STATE_QOS)
+                                                  qos.WINDOW_QOS)
         self.definition_pub = node.create_publisher(String, topics.PATH_DEFINITION,
                                                     qos.LATCHED_QOS)
         self.commands, self.tracking, self.contour, self.diagnostics = [], [], [], []
@@ -115,20 +117,23 @@ class Probe:
             sample.position_m, sample.velocity_m_s, sample.acceleration_m_s2, sample.u,
             sample.du_dt, sample.d2u_dt2, stamp=ns))
 
+    def window(self, stamps_ns, samples) -> None:
+        """Publish a setpoint window of many points from SetpointSamples."""
+        self.setpoint_pub.publish(setpoint_window_msg(
+            list(stamps_ns), [sample_row(sample) for sample in samples]))
+
     def command(self, index: int) -> JointState:
         """Wait for the command number ``index`` (0-based) and return it."""
         self.spin(lambda: len(self.commands) > index, f'no command number {index}')
         return self.commands[index]
 
-    def step(self, k: int, q, sample, setpoint_first: bool = True) -> JointState:
-        """Publish clock, setpoint and state of step k (in either order); return the command."""
+    def step(self, k: int, q, sample=None) -> JointState:
+        """Publish clock, the setpoint (a one-point window, unless None) and state of step k."""
         index = len(self.commands)
         self.clock(k * PERIOD_NS)
-        if setpoint_first:
+        if sample is not None:
             self.setpoint(k * PERIOD_NS, sample)
         self.state(k * PERIOD_NS, q)
-        if not setpoint_first:
-            self.setpoint(k * PERIOD_NS, sample)
         return self.command(index)
 
 
@@ -171,8 +176,14 @@ def bad_state(ns: int, names=JOINT_NAMES, q=None) -> JointState:
 # --------------------------------------------------------------------------- lockstep
 
 
-def test_lockstep_commands_equal_offline_stack(make_node, probe, offline):
-    """N lockstep steps on a noisy plant: command and errors equal the offline stack's."""
+@pytest.mark.parametrize('window_points', [1, 7])
+def test_lockstep_commands_equal_offline_stack(make_node, probe, offline, window_points):
+    """
+    N lockstep steps on a noisy plant: command and errors equal the offline stack's.
+
+    The setpoints come as windows of ``window_points`` points published ahead (1: one per
+    step, right before its state).
+    """
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
@@ -185,7 +196,10 @@ def test_lockstep_commands_equal_offline_stack(make_node, probe, offline):
         if k:
             q = plant.measure()
         sample = generator.sample(t[k])
-        msg = probe.step(k, q, sample, setpoint_first=k % 2 == 0)  # both pairing orders
+        if k % window_points == 0:
+            ks = range(k, k + window_points)
+            probe.window([j * PERIOD_NS for j in ks], [generator.sample(t[j]) for j in ks])
+        msg = probe.step(k, q)
         expected = stack.step(q, sample)
         assert ns_from_time(msg.header.stamp) == k * PERIOD_NS
         assert effort(msg) == expected.tau_nm.tolist(), f'torque differs at step {k}'
@@ -204,10 +218,13 @@ def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     """Trajectory + controller driven by a probe plant give run_closed_loop's torques."""
     config, setup, _ = offline
     record = run_closed_loop(config, setup=setup)
-    make_node(TrajectoryNode, **SHORT_RUN)
+    # The trajectory node publishes its first windows before the controller exists: they
+    # reach it because the windows are latched (WINDOW_QOS).
+    make_node(TrajectoryNode, **SHORT_RUN, setpoint_horizon_steps=50, setpoint_refill_steps=10)
     controller = make_node(ControllerNode)
     probe.wait_matched(setpoint_publisher=False)
     probe.spin(lambda: controller.has_path, 'no path definition from the trajectory node')
+    probe.spin(lambda: controller.counters['setpoint_windows'] == 5, 'start-up windows missing')
     plant = make_plant(config, setup.q0)
     for k in range(setup.n_steps):
         q = plant.measure()
@@ -220,33 +237,39 @@ def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     probe.spin(lambda: len(probe.contour) == setup.n_steps, 'contour errors missing')
     assert np.array_equal([vector(m) for m in probe.contour], record.eps_local_m)
     assert controller.counters['commands_sent'] == setup.n_steps
+    assert controller.counters['window_ran_out'] == 0
+    assert controller.buffer.counters.points == setup.n_steps  # every step once, none beyond
 
 
 # --------------------------------------------------------------------------- safety
 
 
 def test_no_command_before_path_setpoint_and_state(make_node, probe, offline):
-    """Without the path, or without a matching setpoint, nothing is commanded."""
+    """Without the path, or before the first setpoint window, nothing is commanded."""
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
-    sample = generator.sample(0.0)
-    probe.setpoint(0, sample)
     probe.state(0, setup.q0)
     probe.spin(lambda: controller.counters['skipped_no_path'] == 1, 'state before path')
     assert controller.stack is None
     probe.give_path(controller, path_definition(config))
-    # Step 1: the state alone creates the stack but is not answered without its setpoint.
+    # Step 1: the state alone creates the stack but waits for the first window.
     probe.state(PERIOD_NS, setup.q0)
     probe.spin(lambda: controller.stack is not None, 'stack not created')
-    probe.setpoint(2 * PERIOD_NS, generator.sample(0.002))  # another stamp: no pair
-    probe.state(3 * PERIOD_NS, setup.q0)                    # a newer state, still unmatched
+    probe.state(3 * PERIOD_NS, setup.q0)  # a newer state supersedes it, still waiting
     probe.spin(lambda: controller.counters['skipped_no_setpoint'] == 1, 'state 1 superseded')
-    # The first complete pair is the first command: nothing else was sent before it.
-    msg = probe.step(4, setup.q0, generator.sample(0.004))
+    assert probe.commands == [] and controller.fault is None  # waiting is not a fault
+    # The first window answers the state that waited: nothing else was sent before it.
+    probe.window([3 * PERIOD_NS, 4 * PERIOD_NS],
+                 [generator.sample(0.003), generator.sample(0.004)])
+    msg = probe.command(0)
+    assert ns_from_time(msg.header.stamp) == 3 * PERIOD_NS
+    assert effort(msg) == offline_stack(config, setup, setup.q0).step(
+        setup.q0, generator.sample(0.003)).tau_nm.tolist()
+    msg = probe.step(4, setup.q0)
     assert ns_from_time(msg.header.stamp) == 4 * PERIOD_NS
-    assert len(probe.commands) == 1
-    assert controller.counters['commands_sent'] == 1
+    assert len(probe.commands) == 2
+    assert controller.counters['commands_sent'] == 2
 
 
 def test_stale_joint_state_is_not_answered(make_node, probe, offline):
@@ -309,6 +332,64 @@ def test_invalid_or_changed_path_definition_is_rejected(make_node, probe, offlin
     other = path_definition(make_run_config('other', {'path.a_mm': 90.0}))
     probe.send_path(other)
     probe.spin(lambda: controller.counters['rejected_path_definitions'] == 2, 'changed path')
+
+
+# --------------------------------------------------------------------------- windows
+
+
+def latest_status(probe):
+    """Return the controller's newest diagnostics status (or None)."""
+    statuses = [m.status[0] for m in probe.diagnostics if 'controller' in m.status[0].name]
+    return statuses[-1] if statuses else None
+
+
+def test_window_that_runs_out_is_a_fault_never_a_hold(make_node, probe, offline):
+    """A state beyond the last point: no command, counted, ERROR, and none from then on."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode, diagnostics_period_s=0.05)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    t = np.arange(10) * config.control_period_s
+    probe.window([k * PERIOD_NS for k in range(5)], [generator.sample(t[k]) for k in range(5)])
+    for k in range(5):
+        probe.step(k, setup.q0)
+    probe.state(5 * PERIOD_NS, setup.q0)  # the window ended at step 4
+    probe.spin(lambda: controller.counters['window_ran_out'] == 1, 'run-out not counted')
+    assert 'ran out at t = 0.005000 s' in controller.fault
+    probe.spin(lambda: (latest_status(probe) is not None
+                        and latest_status(probe).message.startswith('FAULT')),
+               'no FAULT in diagnostics')
+    status = latest_status(probe)
+    assert status.level == b''  # ERROR
+    assert {kv.key: kv.value for kv in status.values}['window_ran_out'] == '1'
+    # A window that comes later does not revive it: the simulator must time out (safe state).
+    probe.window([k * PERIOD_NS for k in range(5, 10)],
+                 [generator.sample(t[k]) for k in range(5, 10)])
+    probe.spin(lambda: controller.counters['setpoint_windows'] == 2, 'second window')
+    probe.state(6 * PERIOD_NS, setup.q0)
+    probe.state(5 * PERIOD_NS, setup.q0)
+    executor = probe.executor
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    assert len(probe.commands) == 5
+    assert controller.counters['commands_sent'] == 5
+
+
+def test_state_between_points_gets_the_interpolated_setpoint(make_node, probe, offline):
+    """A stamp between two window points is answered with the buffer's quintic sample."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    stamps = [0, 4 * PERIOD_NS]
+    samples = [generator.sample(0.0), generator.sample(0.004)]
+    probe.window(stamps, samples)
+    oracle = SetpointBuffer(1000)
+    oracle.insert(stamps, [sample_row(s) for s in samples])
+    msg = probe.step(2, setup.q0)  # 2 ms: between the points
+    expected = offline_stack(config, setup, setup.q0).step(setup.q0, oracle.sample(2 * PERIOD_NS))
+    assert effort(msg) == expected.tau_nm.tolist()
+    assert controller.buffer.counters.interpolated == 1
 
 
 # --------------------------------------------------------------------------- pairing

@@ -11,12 +11,14 @@ from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, clock_msg, diagnostics_msg, diagnostics_values, joint_state_msg,
     MessageError, ns_from_sec, ns_from_time, path_msg, points_from_path, setpoint_from_msg,
-    setpoint_msg, time_from_ns, vector3_from_msg, vector3_stamped)
+    setpoint_msg, setpoint_window_msg, SetpointWindowWriter, time_from_ns, vector3_from_msg,
+    vector3_stamped, window_from_msg)
 from sr4c_contour.ros.topics import JOINT_NAMES
 
 Q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6])
@@ -157,6 +159,68 @@ def test_setpoint_errors():
         setpoint_msg([0, 0, 0], [0, 0], [0, 0, 0], 0.0, 0.0, 0.0, stamp=0)
 
 
+def test_setpoint_window_round_trip_is_exact():
+    """Times (ns) and all 12 values of each point come back exactly, also via CDR bytes."""
+    rng = np.random.default_rng(5)
+    rows = rng.normal(size=(9, 12)) * 10.0 ** rng.integers(-12, 3, size=(9, 12))
+    stamps = [3 * 10**9 + 999_999_000 + 1_000_000 * i for i in range(9)]  # crosses a second
+    msg = setpoint_window_msg(stamps, rows)
+    assert msg.joint_names == ['tcp_x', 'tcp_y', 'tcp_z', 'path_u']
+    assert ns_from_time(msg.header.stamp) == stamps[0]
+    assert (msg.points[1].time_from_start.sec, msg.points[1].time_from_start.nanosec) == \
+        (0, 1_000_000)
+    data = serialize_message(msg)
+    for got in (window_from_msg(msg), window_from_msg(deserialize_message(data, type(msg)))):
+        assert got.stamps_ns == stamps
+        assert got.rows.tobytes() == rows.tobytes()
+    one = window_from_msg(setpoint_msg([1, 2, 3], [4, 5, 6], [7, 8, 9], 0.5, 0.1, 0.2,
+                                       stamp=7_000_000))
+    assert one.stamps_ns == [7_000_000]  # a one-point setpoint is a window of one
+    assert one.rows.tolist() == [[1, 2, 3, 0.5, 4, 5, 6, 0.1, 7, 8, 9, 0.2]]
+
+
+def test_window_writer_reuses_its_message_and_shrinks():
+    """One preallocated message: a shorter window leaves no stale points behind."""
+    writer = SetpointWindowWriter()
+    long = writer.fill([0, 1, 2], np.ones((3, 12)))
+    assert len(long.points) == 3
+    short = writer.fill([10, 20], np.zeros((2, 12)))
+    assert short is long and len(short.points) == 2
+    assert window_from_msg(short).stamps_ns == [10, 20]
+    assert window_from_msg(short).rows.tolist() == np.zeros((2, 12)).tolist()
+
+
+def test_setpoint_window_errors():
+    """Each contract violation is refused naming the point and field."""
+    rows = np.zeros((3, 12))
+    with pytest.raises(MessageError, match='as many rows as stamps'):
+        setpoint_window_msg([0, 1], rows)
+    with pytest.raises(MessageError, match='increase strictly: point 2'):
+        setpoint_window_msg([0, 5, 5], rows)
+    bad = rows.copy()
+    bad[1, 7] = math.inf
+    with pytest.raises(MessageError, match='point 1 .* 12 finite values'):
+        setpoint_window_msg([0, 1, 2], bad)
+    msg = setpoint_window_msg([0, 1, 2], rows)
+    msg.points[2].accelerations[3] = math.nan
+    with pytest.raises(MessageError, match='point 2 accelerations is not finite at path_u'):
+        window_from_msg(msg)
+    msg = setpoint_window_msg([0, 1, 2], rows)
+    msg.points[1].velocities = [0.0, 0.0]
+    with pytest.raises(MessageError, match='point 1 has 4 positions, 2 velocities'):
+        window_from_msg(msg)
+    msg = setpoint_window_msg([0, 1, 2], rows)
+    msg.points[2].time_from_start.nanosec = 1
+    with pytest.raises(MessageError, match='point 2 is at 1 ns'):
+        window_from_msg(msg)
+    msg.points = []
+    with pytest.raises(MessageError, match='no points'):
+        window_from_msg(msg)
+    msg = setpoint_window_msg([0], rows[:1], frame_id='world')
+    with pytest.raises(MessageError, match="frame_id is 'world'"):
+        window_from_msg(msg)
+
+
 def test_vector3_round_trip_and_errors():
     """Vector3Stamped keeps x, y, z, stamp and frame; NaN is refused."""
     msg = vector3_stamped([1e-6, -2e-6, 3e-6], stamp=5, frame_id='local_task_frame')
@@ -266,7 +330,8 @@ def test_topic_table_is_documented_and_resolvable():
         assert topics.message_class(spec.msgtype).__name__ == spec.msgtype.split('/')[-1]
     assert len(set(topics.TOPIC_NAMES)) == len(topics.TOPICS)
     assert {s.name for s in topics.TOPICS if s.latched} == {
-        'path', 'path_definition', 'experiment_config', 'trajectory_done', 'robot_description'}
+        'path', 'path_definition', 'experiment_config', 'trajectory_done', 'robot_description',
+        'setpoint'}
     assert topics.markdown_table().count('\n') == len(topics.TOPICS) + 2
     with pytest.raises(topics.UnknownTopicError, match="'odom' is not in"):
         topics.topic_spec('odom')
@@ -277,10 +342,11 @@ def test_qos_profiles_match_their_documented_policies():
     for name, profile in qos.PROFILES.items():
         assert profile.reliability == ReliabilityPolicy.RELIABLE, name
         assert profile.history == HistoryPolicy.KEEP_LAST, name
-        latched = name in ('LATCHED_QOS', 'RECORD_LATCHED_QOS')
+        latched = name in ('LATCHED_QOS', 'RECORD_LATCHED_QOS', 'WINDOW_QOS')
         expected = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
         assert profile.durability == expected, name
     assert qos.LATCHED_QOS.depth == 1
+    assert qos.WINDOW_QOS.depth >= 10  # a horizon of several windows reaches a late joiner
     assert qos.RECORD_QOS.depth >= 10000 and qos.RECORD_LATCHED_QOS.depth >= 10000
     # Writers of recorded streams keep 1 s at 1 kHz for the logger to catch up (qos.py).
     assert qos.STATE_QOS.depth >= 1000 and qos.COMMAND_QOS.depth >= 1000

@@ -80,7 +80,7 @@ def test_records_exactly_the_sent_messages_with_both_readers(
     executor.add_node(logger)
     # deep publishers: a burst deeper than STATE_DEPTH may lose samples at the writer (qos.py)
     js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
-    sp_pub = probe.create_publisher(JointTrajectory, topics.SETPOINT, qos.RECORD_QOS)
+    sp_pub = probe.create_publisher(JointTrajectory, topics.SETPOINT, qos.RECORD_LATCHED_QOS)
     err_pub = probe.create_publisher(Vector3Stamped, topics.TRACKING_ERROR, qos.RECORD_QOS)
     done_pub = probe.create_publisher(Bool, topics.TRAJECTORY_DONE, qos.LATCHED_QOS)
     wait_matched(spin_until, executor, [path_pub, js_pub, sp_pub, err_pub, done_pub])
@@ -143,7 +143,7 @@ def test_records_exactly_the_sent_messages_with_both_readers(
     for entry in info['topics_with_message_count']:
         meta = entry['topic_metadata']
         assert meta['type_description_hash'] == hashes[meta['name']], meta['name']
-        latched = meta['name'] in ('/path_definition', '/trajectory_done')
+        latched = meta['name'] in ('/path_definition', '/trajectory_done', '/setpoint')
         [offered] = meta['offered_qos_profiles']
         assert offered['durability'] == ('transient_local' if latched else 'volatile')
         assert offered['reliability'] == 'reliable'

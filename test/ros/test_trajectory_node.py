@@ -11,12 +11,13 @@ from sr4c_contour.core.experiment.closed_loop import (
     stamp_time_s, step_index, step_time_s)
 from sr4c_contour.core.experiment.scenario import (make_run_config, scenario_from_mapping,
                                                    ScenarioError)
+from sr4c_contour.core.experiment.setpoint_window import sample_row
 from sr4c_contour.core.robot.kinematics import PathInfeasibleError
-from sr4c_contour.nodes.trajectory import main, TrajectoryNode
+from sr4c_contour.nodes.trajectory import main, TrajectoryNode, WindowParameterError
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import (clock_msg, DefinitionRoundTripError, ns_from_time,
-                                          parse_path_definition, path_definition_yaml,
-                                          points_from_path)
+from sr4c_contour.ros.conversions import (
+    clock_msg, DefinitionRoundTripError, ns_from_time, parse_path_definition,
+    path_definition_yaml, points_from_path, window_from_msg)
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory
 import yaml
@@ -147,83 +148,114 @@ def test_run_name_parameter_names_the_experiment(make_trajectory, probe, executo
 
 
 class ClockDriver:
-    """Publish /clock ticks and wait for the setpoint answering each."""
+    """Publish /clock ticks and collect the setpoint windows (latched: none is missed)."""
 
     def __init__(self, probe, executor, spin_until) -> None:
         """Create the clock publisher and the setpoint and done subscriptions."""
         self.executor, self.spin_until = executor, spin_until
         self.clock_pub = probe.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
-        self.setpoints = Recorder(probe, JointTrajectory, topics.SETPOINT, qos.STATE_QOS)
+        self.windows = Recorder(probe, JointTrajectory, topics.SETPOINT, qos.WINDOW_QOS)
         self.done = Recorder(probe, Bool, topics.TRAJECTORY_DONE, qos.LATCHED_QOS)
 
     def wait_matched(self) -> None:
         """Wait for the node's two /clock subscriptions (its own and the time source's)."""
         assert self.spin_until(self.executor, lambda: (
             self.clock_pub.get_subscription_count() >= 2
-            and self.setpoints.sub.get_publisher_count() >= 1
+            and self.windows.sub.get_publisher_count() >= 1
             and self.done.sub.get_publisher_count() >= 1), DISCOVERY_TIMEOUT_S)
 
-    def tick(self, ns: int) -> JointTrajectory:
-        """Publish one tick and return the next setpoint received."""
-        count = len(self.setpoints.messages)
+    def wait_windows(self, count: int) -> None:
+        """Spin until ``count`` windows arrived."""
+        assert self.spin_until(self.executor, lambda: len(self.windows.messages) >= count,
+                               DELIVERY_TIMEOUT_S), f'fewer than {count} setpoint windows'
+
+    def tick(self, node, ns: int) -> None:
+        """Publish one tick and spin until the node has taken it."""
         self.clock_pub.publish(clock_msg(ns))
-        assert self.spin_until(self.executor, lambda: len(self.setpoints.messages) > count,
-                               DELIVERY_TIMEOUT_S), f'no setpoint for the tick at {ns} ns'
-        return self.setpoints.messages[count]
+        assert self.spin_until(self.executor, lambda: node.last_stamp_ns == ns,
+                               DELIVERY_TIMEOUT_S), f'tick at {ns} ns not taken'
+
+    def points(self) -> list[tuple[int, np.ndarray]]:
+        """Return (t_ns, row) of every point received, in order."""
+        out = []
+        for msg in self.windows.messages:
+            window = window_from_msg(msg)
+            out.extend(zip(window.stamps_ns, window.rows))
+        return out
 
 
-def assert_setpoint_equals(msg: JointTrajectory, sample) -> None:
-    """Check a setpoint message against a SetpointSample, bit for bit."""
-    point = msg.points[0]
-    assert msg.joint_names == list(topics.SETPOINT_NAMES)
-    assert msg.header.frame_id == topics.BASE_FRAME
-    assert list(point.positions) == [*sample.position_m.tolist(), sample.u]
-    assert list(point.velocities) == [*sample.velocity_m_s.tolist(), sample.du_dt]
-    assert list(point.accelerations) == [*sample.acceleration_m_s2.tolist(), sample.d2u_dt2]
+def expected_row(sample) -> np.ndarray:
+    """Return a SetpointSample in the window row layout."""
+    return np.array(sample_row(sample))
 
 
-def test_one_setpoint_per_tick_equal_to_generator(make_trajectory, probe, executor, spin_until):
-    """Every tick k * period gets one setpoint equal to SetpointGenerator.sample(t_k)."""
-    node = make_trajectory(**SHORT_RUN)
+def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spin_until):
+    """Every step's setpoint once, at t_k in ns, equal to SetpointGenerator.sample(t_k)."""
+    horizon, refill = 25, 10
+    node = make_trajectory(**SHORT_RUN, setpoint_horizon_steps=horizon,
+                           setpoint_refill_steps=refill)
     driver = ClockDriver(probe, executor, spin_until)
     driver.wait_matched()
+    driver.wait_windows(2)  # start-up: 20 of the 25 steps ahead are ready
     config = offline_config(**SHORT_RUN)
     offline = build_setup(config)
     generator = SetpointGenerator(offline.commanded_path, offline.time_law)
     n = offline.n_steps
     assert node.setup.n_steps == n == 61
-    t = np.arange(n + 3) * config.control_period_s
     period_ns = NS_PER_S // config['rates.control_hz']
-    for k in range(n + 3):  # three ticks past the end: held setpoints, done stays true
-        msg = driver.tick(k * period_ns)
-        assert ns_from_time(msg.header.stamp) == k * period_ns
-        assert_setpoint_equals(msg, generator.sample(t[k]))
+    for k in range(n + 3):  # three ticks past the end: no point beyond the run
+        driver.tick(node, k * period_ns)
+        published = node.counters['points_published']
+        assert published == n or published > k + horizon - refill, (k, published)
         assert node.done is (k >= n - 1), f'trajectory_done wrong after step {k}'
-    # Later ticks are answered after earlier ones, so any duplicate would already be here.
-    assert [ns_from_time(m.header.stamp) for m in driver.setpoints.messages] == \
-        [k * period_ns for k in range(n + 3)]
+    driver.wait_windows(node.counters['windows_published'])
+    for msg in driver.windows.messages:
+        assert msg.joint_names == list(topics.SETPOINT_NAMES)
+        assert msg.header.frame_id == topics.BASE_FRAME
+        assert len(msg.points) == refill or msg is driver.windows.messages[-1]
+        assert ns_from_time(msg.points[0].time_from_start) == 0  # stamp = first point's t_k
+    points = driver.points()
+    assert [t for t, _ in points] == [k * period_ns for k in range(n)]
+    t = np.arange(n) * config.control_period_s  # what run_closed_loop uses
+    for k, (_, row) in enumerate(points):
+        assert row.tobytes() == expected_row(generator.sample(t[k])).tobytes(), k
     assert spin_until(executor, lambda: len(driver.done.messages) == 2, DELIVERY_TIMEOUT_S)
     assert [m.data for m in driver.done.messages] == [False, True]
-    assert node.counters == {'setpoints_published': n + 3, 'setpoints_repeated': 0,
-                             'off_grid_stamps': 0, 'nonfinite_setpoints': 0}
+    assert node.counters == {'windows_published': 7, 'points_published': n,
+                             'repeated_ticks': 0, 'off_grid_stamps': 0,
+                             'clock_jumps_back': 0, 'nonfinite_setpoints': 0}
 
 
-def test_repeated_and_off_grid_ticks(make_trajectory, probe, executor, spin_until):
-    """A repeated stamp re-sends the same setpoint; an off-grid stamp is sampled at itself."""
-    node = make_trajectory(**SHORT_RUN)
+def test_repeated_off_grid_and_backward_ticks(make_trajectory, probe, executor, spin_until):
+    """A repeated or off-grid tick adds nothing; a clock going back restarts the windows."""
+    node = make_trajectory(**SHORT_RUN, setpoint_horizon_steps=10, setpoint_refill_steps=5)
     driver = ClockDriver(probe, executor, spin_until)
     driver.wait_matched()
-    offline = build_setup(offline_config(**SHORT_RUN))
-    generator = SetpointGenerator(offline.commanded_path, offline.time_law)
-    first = driver.tick(0)
-    again = driver.tick(0)
-    assert again == first
-    assert node.counters['setpoints_published'] == 1
-    assert node.counters['setpoints_repeated'] == 1
-    off = driver.tick(12_345_678)  # 12.345678 ms: not a 1 kHz step
-    assert_setpoint_equals(off, generator.sample(12_345_678 / NS_PER_S))
+    driver.wait_windows(2)
+    driver.tick(node, 0)
+    driver.tick(node, 12_345_678)  # 12.345678 ms: not a 1 kHz step; counts as step 12
     assert node.counters['off_grid_stamps'] == 1
+    assert node.counters['points_published'] == 20  # steps 0..19: 12 + 10 - 2 pending
+    driver.clock_pub.publish(clock_msg(12_345_678))
+    assert spin_until(executor, lambda: node.counters['repeated_ticks'] == 1,
+                      DELIVERY_TIMEOUT_S), 'repeated tick not counted'
+    assert node.counters['points_published'] == 20
+    driver.tick(node, 3_000_000)  # back to step 3
+    assert node.counters['clock_jumps_back'] == 1
+    driver.wait_windows(node.counters['windows_published'])
+    restart = window_from_msg(driver.windows.messages[-2])
+    assert restart.stamps_ns[0] == 3_000_000  # the windows start again at the clock's step
     assert not node.done
+
+
+def test_horizon_and_refill_must_fit(ros_context):
+    """A refill above the horizon, or more windows in it than the QoS keeps, is refused."""
+    for horizon, refill, match in ((10, 20, 'refill <= horizon'),
+                                   (qos.WINDOW_DEPTH * 2 + 1, 2, 'at most')):
+        with pytest.raises(WindowParameterError, match=match):
+            TrajectoryNode(context=ros_context, parameter_overrides=[
+                Parameter('setpoint_horizon_steps', value=horizon),
+                Parameter('setpoint_refill_steps', value=refill)])
 
 
 # --------------------------------------------------------------------------- refusals

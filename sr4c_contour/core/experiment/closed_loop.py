@@ -262,6 +262,20 @@ def step_index(t_ns: int, control_hz: int,
     return k
 
 
+def step_stamp_ns(k: int, control_hz: int) -> int:
+    """
+    Return t_k = k / control_hz in integer nanoseconds, rounded to the nearest ns.
+
+    Exact rational arithmetic: no drift over a long run, and equal to ``k * period_ns`` for
+    every rate that divides 1 GHz; :func:`step_index` maps it back to k.
+
+    :param k: step index, >= 0.
+    :param control_hz: control rate.
+    :return: nanoseconds.
+    """
+    return (2 * k * NS_PER_S + control_hz) // (2 * control_hz)
+
+
 def stamp_time_s(t_ns: int, control_hz: int) -> float:
     """
     Return the time a stamp stands for: t_k of its control step, or the stamp itself.
