@@ -80,7 +80,7 @@ def _stats(samples_us: Sequence[float]) -> dict[str, float]:
 
 
 def time_batches(call: Callable[[Any], Any], inputs: Sequence[Any], number: int,
-                 repeat: int) -> list[float]:
+                 repeat: int, clock: Callable[[], float] = time.perf_counter) -> list[float]:
     """
     Time ``repeat`` batches of ``number`` consecutive calls, timeit-style (gc off).
 
@@ -91,6 +91,7 @@ def time_batches(call: Callable[[Any], Any], inputs: Sequence[Any], number: int,
     :param inputs: its arguments.
     :param number: calls per batch.
     :param repeat: batches.
+    :param clock: the clock (default wall time; ``time.process_time`` for CPU time).
     :return: per-call time of each batch, us.
     """
     per_call = []
@@ -101,10 +102,10 @@ def time_batches(call: Callable[[Any], Any], inputs: Sequence[Any], number: int,
         for _ in range(repeat):
             batch = [inputs[(index + j) % len(inputs)] for j in range(number)]
             index += number
-            start = time.perf_counter()
+            start = clock()
             for argument in batch:
                 call(argument)
-            per_call.append((time.perf_counter() - start) / number * 1e6)
+            per_call.append((clock() - start) / number * 1e6)
     finally:
         if enabled:
             gc.enable()
@@ -394,15 +395,24 @@ def floor_section(config: RunConfig, record: dict[str, list], number: int,
     }
     medians = {name: _stats(time_batches(call, q_values, number, repeat))['median_us']
                for name, call in calls.items()}
+    # The same calls in process CPU time, the floor that the loop's CPU time is compared with.
+    cpu = {name: _stats(time_batches(call, q_values, number, repeat,
+                                     time.process_time))['median_us']
+           for name, call in calls.items()}
     substeps = config.plant_substeps
-    common = medians['controller_pinocchio_calls'] + medians['framesForwardKinematics']
-    ideal = substeps * (medians['aba'] + medians['integrate']) + common
-    realistic = substeps * (medians['crba'] + medians['nonLinearEffects']
-                            + medians['dposv_6x6'] + medians['integrate']) + common
+
+    def floors(per_call: dict[str, float]) -> dict[str, float]:
+        common = per_call['controller_pinocchio_calls'] + per_call['framesForwardKinematics']
+        return {'ideal': substeps * (per_call['aba'] + per_call['integrate']) + common,
+                'realistic': substeps * (per_call['crba'] + per_call['nonLinearEffects']
+                                         + per_call['dposv_6x6'] + per_call['integrate'])
+                + common}
+
+    floor, floor_cpu = floors(medians), floors(cpu)
     period_us = config.control_period_s * 1e6
-    return {'per_call_median_us': medians,
-            'floor_us_per_step': {'ideal': ideal, 'realistic': realistic},
-            'rtf_bound': {'ideal': period_us / ideal, 'realistic': period_us / realistic}}
+    return {'per_call_median_us': medians, 'per_call_cpu_median_us': cpu,
+            'floor_us_per_step': floor, 'floor_cpu_us_per_step': floor_cpu,
+            'rtf_bound': {name: period_us / value for name, value in floor.items()}}
 
 
 def build_setup_model_xml() -> str:
@@ -473,9 +483,11 @@ def print_report(results: dict[str, Any], stream=sys.stdout) -> None:
             print(f'  {name:<30}{value:>8.2f} us', file=stream)
         for plant in ('ideal', 'realistic'):
             print(f"  {plant} plant: >= {floor['floor_us_per_step'][plant]:.0f} us per step, "
-                  f"RTF <= {floor['rtf_bound'][plant]:.1f}", file=stream)
-    for name, ratio in floor_ratios(results).items():
-        print(f'{name}: wall time per step / floor = {ratio:.2f} (target <= '
+                  f"RTF <= {floor['rtf_bound'][plant]:.1f} (CPU time: "
+                  f"{floor.get('floor_cpu_us_per_step', {}).get(plant, math.nan):.0f} us)",
+                  file=stream)
+    for name, (wall, cpu) in floor_ratios(results).items():
+        print(f'{name}: per step / floor = {wall:.2f} wall, {cpu:.2f} CPU time (target <= '
               f'{FLOOR_RATIO_TARGET:g})', file=stream)
 
 
@@ -484,13 +496,21 @@ def floor_ratios(results: dict[str, Any]) -> dict[str, float]:
     Return, per closed-loop run, its wall time per step over the floor of its plant.
 
     :param results: the benchmark results (needs the rtf and floor sections).
-    :return: run name -> ratio (empty without both sections).
+    :return: run name -> (wall time, process CPU time) per step over the floor (empty without
+        both sections). On a loaded machine the CPU-time ratio is the one to read.
     """
     if 'rtf' not in results or 'floor' not in results:
         return {}
     floor = results['floor']['floor_us_per_step']
-    return {name: row['wall_us_per_step'] / floor[FLOOR_PLANTS[name]]
-            for name, row in results['rtf'].items() if name in FLOOR_PLANTS}
+    # Older result files have no CPU-time floor: compare with the wall-time one there.
+    floor_cpu = results['floor'].get('floor_cpu_us_per_step', floor)
+    ratios = {}
+    for name, row in results['rtf'].items():
+        if name in FLOOR_PLANTS:
+            plant = FLOOR_PLANTS[name]
+            cpu_us = row['simulated_s'] / row['steps'] / row['rtf_cpu_median'] * 1e6
+            ratios[name] = (row['wall_us_per_step'] / floor[plant], cpu_us / floor_cpu[plant])
+    return ratios
 
 
 def headline(results: dict[str, Any]) -> dict[str, float]:
@@ -511,8 +531,9 @@ def headline(results: dict[str, Any]) -> dict[str, float]:
             out[f'{name} median us'] = row['median_us']
     for name, ratio in per_call.get('ratios_to_ours', {}).items():
         out[f'NURBS {name} / ours'] = ratio
-    for name, ratio in floor_ratios(results).items():
-        out[f'{name} per step / floor'] = ratio
+    for name, (wall, cpu) in floor_ratios(results).items():
+        out[f'{name} per step / floor (wall)'] = wall
+        out[f'{name} per step / floor (CPU)'] = cpu
     scaling = results.get('scaling')
     if scaling:
         for n_points, row in scaling['rows'].items():

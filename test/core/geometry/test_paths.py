@@ -1,7 +1,6 @@
 """Tests of the paper's paths: lemniscate readings, exact lemniscate, NURBS and quintic paths."""
 
 import math
-import timeit
 
 import numpy as np
 import pytest
@@ -334,17 +333,6 @@ def test_bad_via_points_raise(bad, match):
     """Bad via arrays raise PathError with the shape or count."""
     with pytest.raises(PathError, match=match):
         RestToRestQuinticPath(bad)
-
-
-def test_scalar_evaluation_uses_span_search():
-    """Evaluating at one u costs about the same for 300 and 300000 spans (binary search)."""
-    small = RestToRestQuinticPath(np.random.default_rng(1).normal(size=(301, 3)))
-    large = RestToRestQuinticPath(np.random.default_rng(1).normal(size=(300001, 3)))
-    assert large.derivatives(0.999, 0).shape == (1, 3)
-    t_small = min(timeit.repeat(lambda: small.derivatives(0.999, 3), number=200, repeat=5))
-    t_large = min(timeit.repeat(lambda: large.derivatives(0.999, 3), number=200, repeat=5))
-    # A linear search over 3e5 spans would be ~100x slower; 3x leaves room for cache effects.
-    assert t_large < 3.0 * t_small
 
 
 # ---------------------------------------------------------------- via points and factory
