@@ -37,20 +37,69 @@
     rates.plant_hz: 5000
     controller.type: local_frame_ccc
     controller.model_mass_scale: 1.0
-    controller.contour_bandwidth_hz: 20.0
-    controller.tangent_bandwidth_hz: 10.0
-    controller.damping_ratio: 1.0
-    controller.contour_integral_gain_per_s: 0.0
-    controller.orientation_bandwidth_hz: 10.0
-    controller.coupling_gain: 1.0
-    controller.joint_bandwidth_hz: 10.0
+    controller.velocity_source: filter
     controller.velocity_filter_hz: 200.0
+    controller.observer.bandwidth_hz: 200.0
+    controller.disturbance_compensation: false
+    controller.friction_feedforward: false
+    controller.actuator_delay_steps: 1
+    controller.friction_model.coulomb_nm:
+    - 0.4
+    - 0.4
+    - 0.24
+    - 0.08
+    - 0.08
+    - 0.04
+    controller.friction_model.viscous_nm_s_per_rad:
+    - 0.04
+    - 0.04
+    - 0.03
+    - 0.01
+    - 0.01
+    - 0.01
+    controller.friction_model.smoothing_velocity_rad_s: 0.001
+    controller.friction_model.file: ''
+    controller.local_frame_ccc.contour_bandwidth_hz: 20.0
+    controller.local_frame_ccc.tangent_bandwidth_hz: 10.0
+    controller.local_frame_ccc.damping_ratio: 1.0
+    controller.local_frame_ccc.contour_integral_gain_per_s: 0.0
+    controller.local_frame_ccc.tangent_integral_gain_per_s: 0.0
+    controller.local_frame_ccc.integral_limit_m: 0.001
+    controller.local_frame_ccc.orientation_bandwidth_hz: 10.0
+    controller.local_frame_ccc.orientation_damping_ratio: 1.0
+    controller.cartesian_ct.bandwidth_hz: 20.0
+    controller.cartesian_ct.damping_ratio: 1.0
+    controller.cartesian_ct.orientation_bandwidth_hz: 10.0
+    controller.cartesian_ct.orientation_damping_ratio: 1.0
+    controller.classic_ccc.axis_bandwidth_hz: 10.0
+    controller.classic_ccc.damping_ratio: 1.0
+    controller.classic_ccc.coupling_gain: 1.0
+    controller.classic_ccc.coupling_bandwidth_hz: 20.0
+    controller.classic_ccc.coupling_damping_ratio: 1.0
+    controller.classic_ccc.orientation_bandwidth_hz: 10.0
+    controller.classic_ccc.orientation_damping_ratio: 1.0
+    controller.joint_pd.bandwidth_hz: 10.0
+    controller.joint_pd.damping_ratio: 1.0
     plant.preset: realistic
     plant.friction: preset
     plant.quantisation: preset
     plant.noise: preset
     plant.actuator_delay: preset
     plant.torque_limits: preset
+    plant.coulomb_friction_nm:
+    - 0.4
+    - 0.4
+    - 0.24
+    - 0.08
+    - 0.08
+    - 0.04
+    plant.viscous_friction_nm_s_per_rad:
+    - 0.04
+    - 0.04
+    - 0.03
+    - 0.01
+    - 0.01
+    - 0.01
     plant.seed: 1
     metrics.settle_window_s: 0.0
     run_name: nurbs_realistic

@@ -38,12 +38,14 @@ defaults:
   controller:
     type: local_frame_ccc
     model_mass_scale: 1.0
-    contour_bandwidth_hz: 20.0
-    tangent_bandwidth_hz: 10.0
-    damping_ratio: 1.0
-    contour_integral_gain_per_s: 0.0
-    orientation_bandwidth_hz: 10.0
+    velocity_source: filter
     velocity_filter_hz: 200.0
+    local_frame_ccc:            # gains of the paper's law (each law has its own namespace)
+      contour_bandwidth_hz: 20.0
+      tangent_bandwidth_hz: 10.0
+      damping_ratio: 1.0
+      contour_integral_gain_per_s: 0.0
+      orientation_bandwidth_hz: 10.0
   plant:
     preset: realistic
     seed: 1
@@ -92,4 +94,69 @@ runs:
     plant: {friction: 'off'}
   - name: nurbs_realistic_integral
     path: {type: nurbs}
-    controller: {contour_integral_gain_per_s: 40.0}
+    controller: {local_frame_ccc: {contour_integral_gain_per_s: 40.0}}
+  # Friction compensation (issue 7). The plant keeps its friction (plant.coulomb_friction_nm,
+  # plant.viscous_friction_nm_s_per_rad: the preset's values); the controller has its own
+  # nominal model, here 20 % below the plant's (Coulomb and viscous), never the plant's own.
+  # The ladder, one capability at a time: + friction feed-forward (filtered velocity) ...
+  - name: nurbs_realistic_ff
+    path: {type: nurbs}
+    controller:
+      friction_feedforward: true
+      friction_model: &low_friction
+        coulomb_nm: [0.32, 0.32, 0.192, 0.064, 0.064, 0.032]
+        viscous_nm_s_per_rad: [0.032, 0.032, 0.024, 0.008, 0.008, 0.008]
+  # ... + the model-based observer as velocity source ...
+  - name: nurbs_realistic_ff_observer
+    path: {type: nurbs}
+    controller:
+      friction_feedforward: true
+      velocity_source: observer
+      friction_model: *low_friction
+  # ... + its disturbance estimate fed back (DOB): the recommended, compensated controller.
+  - name: nurbs_realistic_compensated
+    path: {type: nurbs}
+    controller: &compensated
+      friction_feedforward: true
+      velocity_source: observer
+      disturbance_compensation: true
+      friction_model: *low_friction
+  - name: nurbs_realistic_compensated_high
+    path: {type: nurbs}
+    controller:
+      friction_feedforward: true
+      velocity_source: observer
+      disturbance_compensation: true
+      friction_model:
+        coulomb_nm: [0.48, 0.48, 0.288, 0.096, 0.096, 0.048]
+        viscous_nm_s_per_rad: [0.048, 0.048, 0.036, 0.012, 0.012, 0.012]
+  - name: nurbs_realistic_compensated_mass_error
+    path: {type: nurbs}
+    controller:
+      <<: *compensated
+      model_mass_scale: 1.2
+  # A second plant: Coulomb x1.3, viscous x0.7, another noise seed; the model 20 % below it.
+  - name: nurbs_realistic_compensated_friction_b
+    path: {type: nurbs}
+    plant:
+      seed: 7
+      coulomb_friction_nm: [0.52, 0.52, 0.312, 0.104, 0.104, 0.052]
+      viscous_friction_nm_s_per_rad: [0.028, 0.028, 0.021, 0.007, 0.007, 0.007]
+    controller:
+      <<: *compensated
+      friction_model:
+        coulomb_nm: [0.416, 0.416, 0.2496, 0.0832, 0.0832, 0.0416]
+        viscous_nm_s_per_rad: [0.0224, 0.0224, 0.0168, 0.0056, 0.0056, 0.0056]
+  - name: quintic_rest_to_rest_compensated
+    path: {type: quintic_rest_to_rest}
+    time_law: {type: linear}
+    controller: *compensated
+  - name: quintic_spline_compensated
+    path: {type: quintic_spline}
+    controller: *compensated
+  # The ideal plant with the observer as velocity source: no estimator lag (and no drive
+  # delay to assume on this plant).
+  - name: nurbs_ideal_observer
+    path: {type: nurbs}
+    plant: {preset: ideal}
+    controller: {velocity_source: observer, actuator_delay_steps: 0}

@@ -77,9 +77,9 @@ CASES = [
      ["'stale_state_s' = -1.0 in s is out of range [1e-06, 3600.0]"]),
     ('controller', ['-p', 'min_error_subscribers:=abc'],
      ["'min_error_subscribers' must be an integer, got 'abc'"]),
-    ('controller', ['-p', 'controller.contour_bandwith_hz:=20.0'],
-     ["unknown parameter 'controller.contour_bandwith_hz' (given 20.0)",
-      'did you mean controller.contour_bandwidth_hz']),
+    ('controller', ['-p', 'controller.local_frame_ccc.contour_bandwith_hz:=20.0'],
+     ["unknown parameter 'controller.local_frame_ccc.contour_bandwith_hz' (given 20.0)",
+      'did you mean controller.local_frame_ccc.contour_bandwidth_hz']),
     ('trajectory', ['-p', 'path_samples:=1'],
      ["'path_samples' = 1 in count is out of range [2, 100000]"]),
     ('trajectory', ['-p', 'path.type:=file', '-p', 'path.file:=/nonexistent.yaml'],
@@ -122,12 +122,12 @@ def test_params_file_typo_exits_2(section, ros_subprocess_env, tmp_path):
 
 
 def test_integer_for_float_starts_and_stops_cleanly(ros_subprocess_env, tmp_path):
-    """``-p controller.contour_bandwidth_hz:=25`` starts (25.0 in the log) and exits 0."""
+    """``-p controller.local_frame_ccc.contour_bandwidth_hz:=25`` starts with 25.0, exits 0."""
     command, pythonpath = node_command('controller')
     log = tmp_path / 'controller.log'
     with open(log, 'w') as out:
         process = subprocess.Popen(
-            command + ['--ros-args', '-p', 'controller.contour_bandwidth_hz:=25'],
+            command + ['--ros-args', '-p', 'controller.local_frame_ccc.contour_bandwidth_hz:=25'],
             env=ros_subprocess_env(pythonpath), cwd=tmp_path, stdout=out,
             stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
@@ -143,5 +143,5 @@ def test_integer_for_float_starts_and_stops_cleanly(ros_subprocess_env, tmp_path
             os.killpg(process.pid, signal.SIGKILL)
             process.wait()
     text = log.read_text()
-    assert 'controller.contour_bandwidth_hz=25.0' in text, text
+    assert 'controller.local_frame_ccc.contour_bandwidth_hz=25.0' in text, text
     assert 'FATAL' not in text and 'Traceback' not in text, text

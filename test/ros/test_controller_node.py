@@ -39,7 +39,7 @@ SHORT_RUN = {'path.a_mm': 3.0, 'time_law.type': 'constant_feed', 'time_law.feed_
              'time_law.accel_mm_s2': 2000.0, 'time_law.jerk_mm_s3': 1e5,
              'time_law.settle_s': 0.01}
 PERIOD_NS = 1_000_000  # rates.control_hz = 1000 (the default)
-GAIN = 'controller.contour_bandwidth_hz'
+GAIN = 'controller.local_frame_ccc.contour_bandwidth_hz'
 
 
 @pytest.fixture
@@ -441,7 +441,8 @@ def test_gain_change_at_run_time(make_node, probe, offline):
 
     result, = controller.set_parameters([Parameter(GAIN, value=35.0)])
     assert result.successful, result.reason
-    changed.update_gains(config.with_values(controller__contour_bandwidth_hz=35.0))
+    changed.update_gains(config.with_values(
+        controller__local_frame_ccc__contour_bandwidth_hz=35.0))
     assert controller.config[GAIN] == 35.0
 
     refused, = controller.set_parameters([Parameter(GAIN, value=500.0)])  # range [0.1, 200]

@@ -82,8 +82,8 @@ def built(ros_context, tmp_path):
      r"'exit_when_done' must be true or false, got 1"),
     (ErrorLogger, {'topics': [1.0, 2.0]}, ParameterError,
      r"'topics' must be a list of strings, got \[1\.0, 2\.0\]"),
-    (ControllerNode, {'controller.damping_ratio': 0.1}, ScenarioError,
-     r"'controller\.damping_ratio' = 0\.1 is out of range \[0\.3, 2\.0\]"),
+    (ControllerNode, {'controller.local_frame_ccc.damping_ratio': 0.1}, ScenarioError,
+     r"'controller\.local_frame_ccc\.damping_ratio' = 0\.1 is out of range \[0\.3, 2\.0\]"),
 ])
 def test_bad_value_is_refused_with_key_value_and_rule(built, cls, overrides, error, pattern):
     """Each refusal is a Sr4cError (exit 2 in main) naming the key, the value and the rule."""
@@ -106,7 +106,8 @@ def test_a_bad_run_setting_the_node_does_not_use_is_refused_too(built):
 
 
 @pytest.mark.parametrize('cls, key, suggestion', [
-    (ControllerNode, 'controller.contour_bandwith_hz', 'controller.contour_bandwidth_hz'),
+    (ControllerNode, 'controller.local_frame_ccc.contour_bandwith_hz',
+     'controller.local_frame_ccc.contour_bandwidth_hz'),
     (ControllerNode, 'stale_state', 'stale_state_s'),
     (TrajectoryNode, 'path_sample', 'path_samples'),
     (TrajectoryNode, 'time_law.duration', 'time_law.duration_s'),
@@ -133,7 +134,7 @@ def test_parameter_of_another_node_is_accepted(built):
 
 def test_integer_for_a_float_is_accepted_as_float(built):
     """``:=25`` for a float parameter or gain starts the node with 25.0, typed double."""
-    gain = 'controller.contour_bandwidth_hz'
+    gain = 'controller.local_frame_ccc.contour_bandwidth_hz'
     node = built(ControllerNode, stale_state_s=1, **{gain: 25, 'tool.ik_seed_rad':
                                                      [0, 0, 0, 0, 1, 0]})
     for key, expected in ((gain, 25.0), ('stale_state_s', 1.0)):
@@ -200,9 +201,10 @@ def params_context(tmp_path: pathlib.Path, content: dict, *more: str) -> Context
 def test_params_file_typo_is_refused_under_wildcard_and_node_name(tmp_path, section):
     """A misspelt key of a params file, under ``/**`` or under the node's name, is refused."""
     context = params_context(tmp_path, {section: {'ros__parameters': {
-        'controller.contour_bandwith_hz': 20.0}}})
+        'controller.local_frame_ccc.contour_bandwith_hz': 20.0}}})
     try:
-        with pytest.raises(ParameterError, match='did you mean controller.contour_bandwidth_hz'):
+        with pytest.raises(ParameterError,
+                           match='did you mean controller.local_frame_ccc.contour_bandwidth_hz'):
             ControllerNode(context=context)
     finally:
         context.try_shutdown()
@@ -211,13 +213,15 @@ def test_params_file_typo_is_refused_under_wildcard_and_node_name(tmp_path, sect
 def test_params_file_values_reach_the_node_integers_as_floats(tmp_path):
     """The node-specific section and /** both apply; an integer in the file is a float."""
     context = params_context(tmp_path, {
-        '/**': {'ros__parameters': {'controller.contour_bandwidth_hz': 30, 'run_name': 'r'}},
+        '/**': {'ros__parameters': {'controller.local_frame_ccc.contour_bandwidth_hz': 30,
+                                    'run_name': 'r'}},
         'controller': {'ros__parameters': {'stale_state_s': 2}},
         'robot_sim': {'ros__parameters': {'mode': 'realtime'}}})
     try:
         node = ControllerNode(context=context)
         try:
-            assert node.get_parameter('controller.contour_bandwidth_hz').value == 30.0
+            gain = node.get_parameter('controller.local_frame_ccc.contour_bandwidth_hz')
+            assert gain.value == 30.0
             assert node.get_parameter('stale_state_s').value == 2.0
         finally:
             node.destroy_node()
@@ -228,7 +232,7 @@ def test_params_file_values_reach_the_node_integers_as_floats(tmp_path):
 @pytest.mark.parametrize('section', ['/**', 'controller'])
 def test_command_line_integer_overrides_a_float_of_the_params_file(tmp_path, section):
     """``--params-file`` with 20.0 and ``-p key:=25`` after it: the node runs with 25.0."""
-    key = 'controller.contour_bandwidth_hz'
+    key = 'controller.local_frame_ccc.contour_bandwidth_hz'
     context = params_context(tmp_path, {section: {'ros__parameters': {key: 20.0}}},
                              '-p', f'{key}:=25')
     try:

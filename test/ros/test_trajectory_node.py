@@ -284,7 +284,7 @@ def test_main_exits_2_for_an_infeasible_path(capfd):
 def test_run_settings_cannot_change_at_run_time(make_trajectory):
     """Every run-setting change is refused with the key in the reason; the value stays."""
     node = make_trajectory(**SHORT_RUN)
-    key = 'controller.contour_bandwidth_hz'
+    key = 'controller.local_frame_ccc.contour_bandwidth_hz'
     before = node.get_parameter(key).value
     result, = node.set_parameters([Parameter(key, value=before + 5.0)])
     assert not result.successful

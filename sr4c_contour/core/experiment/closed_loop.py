@@ -25,11 +25,16 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from sr4c_contour.core.control.controllers import build_controller, ControlOutput, TaskReference
 from sr4c_contour.core.control.estimation import VelocityEstimator
+from sr4c_contour.core.control.friction import FrictionModel, load_friction_model
+from sr4c_contour.core.control.observer import JointObserver
+from sr4c_contour.core.control.pipeline import ControlPipeline
+from sr4c_contour.core.control.references import ControlOutput, TaskReference
+from sr4c_contour.core.control.registry import controller_class, gains_from_values
 from sr4c_contour.core.errors import ExperimentError
+from sr4c_contour.core.experiment.controller_schema import gain_values
 from sr4c_contour.core.experiment.metrics import RunRecord
-from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
+from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.local_frame import plane_normal_of
@@ -43,7 +48,7 @@ from sr4c_contour.core.robot.kinematics import (
     check_path_feasibility, FeasibilityReport, solve_ik, tool_orientation)
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import (
-    ideal_plant_config, PlantConfig, realistic_plant_config, SimulatedPlant)
+    FrictionConfig, ideal_plant_config, PlantConfig, realistic_plant_config, SimulatedPlant)
 
 FEASIBILITY_SAMPLES = 1000
 
@@ -373,45 +378,35 @@ def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
 # ----------------------------------------------------------------------------- controller
 
 
-def controller_gains(config: RunConfig, model: RobotModel, q0: np.ndarray) -> dict[str, Any]:
+def controller_friction_model(config: RunConfig) -> FrictionModel:
     """
-    Map the run's controller settings to the keyword gains of the selected controller.
+    Return the controller's own nominal friction model of a run (never the plant's).
 
-    :param config: the run.
-    :param model: the controller's model (joint PD derives its gains from M(q0)).
-    :param q0: start configuration.
-    :return: keyword arguments for :func:`build_controller`.
+    :param config: the run (``controller.friction_model.*``).
+    :return: the model from the file if one is named, else from the two vectors.
+    :raises FrictionModelError: when the file cannot be read or is invalid.
     """
-    kind = config['controller.type']
-    zeta = config['controller.damping_ratio']
-    orientation = config['controller.orientation_bandwidth_hz']
-    if kind == 'local_frame_ccc':
-        return dict(contour_bandwidth_hz=config['controller.contour_bandwidth_hz'],
-                    tangent_bandwidth_hz=config['controller.tangent_bandwidth_hz'],
-                    damping_ratio=zeta,
-                    contour_integral_gain_per_s=config['controller.contour_integral_gain_per_s'],
-                    orientation_bandwidth_hz=orientation)
-    if kind == 'cartesian_ct':
-        return dict(bandwidth_hz=config['controller.contour_bandwidth_hz'], damping_ratio=zeta,
-                    orientation_bandwidth_hz=orientation)
-    if kind == 'classic_ccc':
-        return dict(axis_bandwidth_hz=config['controller.tangent_bandwidth_hz'],
-                    damping_ratio=zeta, coupling_gain=config['controller.coupling_gain'],
-                    coupling_bandwidth_hz=config['controller.contour_bandwidth_hz'],
-                    orientation_bandwidth_hz=orientation)
-    if kind == 'joint_pd':
-        return dict(joint_bandwidth_hz=config['controller.joint_bandwidth_hz'],
-                    damping_ratio=zeta, gain_configuration_rad=np.asarray(q0, dtype=float))
-    raise ScenarioError(f'unknown controller.type {kind!r}')
+    smoothing = config['controller.friction_model.smoothing_velocity_rad_s']
+    if config['controller.friction_model.file']:
+        return load_friction_model(config['controller.friction_model.file'], smoothing)
+    return FrictionModel(config['controller.friction_model.coulomb_nm'],
+                         config['controller.friction_model.viscous_nm_s_per_rad'], smoothing)
 
 
 class ControllerStack:
-    """Velocity estimate + reference geometry + controller (the controller node's core)."""
+    """
+    The controller of a run built from its configuration (the controller node's core).
+
+    Law (``controller.type`` from the registry, with its gains ``controller.<type>.*``),
+    velocity source, friction feed-forward and disturbance observer in a
+    :class:`~sr4c_contour.core.control.pipeline.ControlPipeline`; the reference geometry of
+    the path turns each setpoint into a :class:`TaskReference`.
+    """
 
     def __init__(self, config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
                  plane_normal: np.ndarray | None, q0: np.ndarray) -> None:
         """
-        Build the controller with its own (possibly wrong) robot model.
+        Build the controller with its own (possibly wrong) robot and friction model.
 
         :param config: the run.
         :param curve: the commanded path (for the local frame at the setpoint's u).
@@ -425,22 +420,35 @@ class ControllerStack:
         self.model = RobotModel(mass_scale=config['controller.model_mass_scale'],
                                 armature_kg_m2=config['robot.armature_kg_m2'])
         self.q0 = np.asarray(q0, dtype=float)
-        self.estimator = VelocityEstimator(config.control_period_s,
-                                           config['controller.velocity_filter_hz'], q0=self.q0)
         self.config = config
-        self.controller = build_controller(config['controller.type'], self.model,
-                                           **controller_gains(config, self.model, self.q0))
+        period = config.control_period_s
+        self.estimator = VelocityEstimator(period, config['controller.velocity_filter_hz'],
+                                           q0=self.q0)
+        kind = config['controller.type']
+        gains = gains_from_values(kind, gain_values(config, kind))
+        self.controller = controller_class(kind)(self.model, gains)
         self.controller.reset(self.q0, 0.0)
+        use_observer = config['controller.velocity_source'] == 'observer'
+        compensate = config['controller.disturbance_compensation']
+        observer = (JointObserver(self.model, period, config['controller.observer.bandwidth_hz'],
+                                  self.q0) if use_observer or compensate else None)
+        friction = (controller_friction_model(config) if config['controller.friction_feedforward']
+                    else None)
+        self.pipeline = ControlPipeline(
+            self.controller, self.model, period, self.q0, estimator=self.estimator,
+            observer=observer, observer_velocity=use_observer, friction_model=friction,
+            disturbance_compensation=compensate,
+            delay_steps=config['controller.actuator_delay_steps'])
 
     def update_gains(self, config: RunConfig) -> None:
         """
-        Apply new gains; the controller keeps its integral and frame state.
+        Apply new gains of the law in use; it keeps its integral and frame state.
 
         :param config: the run with the new gains.
+        :raises GainError: when the law refuses them (the old gains stay).
         """
-        fresh = build_controller(config['controller.type'], self.model,
-                                 **controller_gains(config, self.model, self.q0))
-        self.controller.gains = fresh.gains
+        kind = self.config['controller.type']
+        self.controller.gains = gains_from_values(kind, gain_values(config, kind))
         self.config = config
 
     def step(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
@@ -451,10 +459,8 @@ class ControllerStack:
         :param sample: the setpoint for the same time.
         :return: the controller output (torques and the errors it estimated).
         """
-        v_estimate = self.estimator.update(q_measured)
         reference = task_reference(sample, self.curve, self.rotation, self.plane_normal)
-        return self.controller.compute(q_measured, v_estimate, reference,
-                                       self.config.control_period_s)
+        return self.pipeline.step(q_measured, reference)
 
     def _step_trusted(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
         """
@@ -468,11 +474,9 @@ class ControllerStack:
         :param sample: a setpoint from this process's :class:`SetpointGenerator`.
         :return: the controller output.
         """
-        v_estimate = self.estimator.update(q_measured)
         reference = _trusted_task_reference(sample, self.curve, self.rotation,
                                             self.plane_normal)
-        return self.controller.compute(q_measured, v_estimate, reference,
-                                       self.config.control_period_s)
+        return self.pipeline.step(q_measured, reference)
 
 
 # ----------------------------------------------------------------------------- plant
@@ -505,7 +509,13 @@ def plant_config(config: RunConfig) -> PlantConfig:
         if switch != 'preset':
             source = realistic if switch == 'on' else ideal
             changes.update({name: getattr(source, name) for name in fields})
-    return dataclasses.replace(preset, **changes)
+    plant = dataclasses.replace(preset, **changes)
+    if plant.friction is None:
+        return plant
+    friction = FrictionConfig(config['plant.viscous_friction_nm_s_per_rad'],
+                              config['plant.coulomb_friction_nm'],
+                              plant.friction.smoothing_velocity_rad_s)
+    return dataclasses.replace(plant, friction=friction)
 
 
 def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:

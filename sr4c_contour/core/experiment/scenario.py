@@ -2,10 +2,12 @@
 Experiment configuration: one schema for the offline experiment and the ROS parameters.
 
 A *run* is one combination of path, time law, controller and plant. Its configuration is a
-flat mapping of dotted keys (``controller.contour_bandwidth_hz``), which is exactly how ROS 2
-names nested parameters, so the nodes declare the same keys with the same descriptions, units
-and ranges (:data:`RUN_SCHEMA`). Units are part of every key name (``_mm``, ``_hz``, ``_s``,
-``_deg``); a value given under a key without the unit is an unknown key and is refused.
+flat mapping of dotted keys (``controller.local_frame_ccc.contour_bandwidth_hz``), which is
+exactly how ROS 2 names nested parameters, so the nodes declare the same keys with the same
+descriptions, units and ranges (:data:`RUN_SCHEMA`). Units are part of every key name
+(``_mm``, ``_hz``, ``_s``, ``_deg``); a value given under a key without the unit is an
+unknown key and is refused. The controller's keys are generated from the controller registry
+(:mod:`sr4c_contour.core.experiment.controller_schema`).
 
 A *scenario file* (YAML) holds ``name``, ``description``, ``defaults`` (a nested mapping of run
 keys) and ``runs`` (a list of ``{name, <overrides>}``); :func:`load_scenario` validates every
@@ -14,114 +16,16 @@ key before anything runs and returns one :class:`RunConfig` per run.
 
 from dataclasses import dataclass, field
 import difflib
-import math
 import pathlib
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from sr4c_contour.core.errors import ExperimentError
+from sr4c_contour.core.control.registry import gains_from_values, registry_version
+from sr4c_contour.core.errors import ControlError
+from sr4c_contour.core.experiment.controller_schema import controller_settings
+from sr4c_contour.core.experiment.settings import _s, ScenarioError, Setting
+from sr4c_contour.core.sim.plant import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
 import yaml
-
-
-class ScenarioError(ExperimentError):
-    """A scenario file or run configuration is invalid; the message names the key."""
-
-
-@dataclass(frozen=True)
-class Setting:
-    """One configurable value: type, default, unit, allowed range or choices, description."""
-
-    key: str
-    default: Any
-    description: str
-    unit: str = ''
-    minimum: float | None = None
-    maximum: float | None = None
-    choices: tuple[str, ...] = ()
-    length: int | None = None  # for lists of floats
-    read_only: bool = True     # structural settings cannot change while a run is going
-
-    @property
-    def kind(self) -> type:
-        """Return the Python type of the value (bool, int, float, str or list)."""
-        return type(self.default)
-
-    def describe(self) -> str:
-        """
-        Return the description with unit and allowed values, for docs and ROS descriptors.
-
-        :return: a one-line description.
-        """
-        parts = [self.description]
-        if self.unit:
-            parts.append(f'[{self.unit}]')
-        if self.choices:
-            parts.append('one of: ' + ', '.join(self.choices))
-        if self.minimum is not None or self.maximum is not None:
-            parts.append(f'range [{self.minimum}, {self.maximum}]')
-        return ' '.join(parts)
-
-    def validate(self, value: Any, where: str = '') -> Any:
-        """
-        Check one value against the setting and return it normalised.
-
-        :param value: the value from a file or a parameter.
-        :param where: context for the error message (file, run name).
-        :return: the value with the setting's type (int given for a float is accepted).
-        :raises ScenarioError: naming the key, the value and what is allowed.
-        """
-        prefix = f'{where}: ' if where else ''
-        name = f'{prefix}{self.key!r}'
-        kind = self.kind
-        if kind is bool:
-            if not isinstance(value, bool):
-                raise ScenarioError(f'{name} must be true or false, got {value!r}')
-            return value
-        if kind is str:
-            if not isinstance(value, str):
-                raise ScenarioError(f'{name} must be a string, got {value!r}')
-            if self.choices and value not in self.choices:
-                raise ScenarioError(
-                    f'{name} is {value!r}; allowed values: {", ".join(self.choices)}')
-            return value
-        if kind is list:
-            if not isinstance(value, (list, tuple)) or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-                raise ScenarioError(f'{name} must be a list of numbers, got {value!r}')
-            if self.length is not None and len(value) != self.length:
-                raise ScenarioError(
-                    f'{name} must have {self.length} entries, got {len(value)}')
-            values = [float(v) for v in value]
-            for v in values:
-                self._check_range(v, name)
-            return values
-        if kind is int:
-            if not isinstance(value, int) or isinstance(value, bool):
-                raise ScenarioError(f'{name} must be an integer, got {value!r}')
-            self._check_range(value, name)
-            return value
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise ScenarioError(f'{name} must be a number{self._unit_hint()}, got {value!r}')
-        value = float(value)
-        self._check_range(value, name)
-        return value
-
-    def _unit_hint(self) -> str:
-        return f' in {self.unit}' if self.unit else ''
-
-    def _check_range(self, value: float, name: str) -> None:
-        if not math.isfinite(value):
-            raise ScenarioError(f'{name} must be finite, got {value!r}')
-        low = -math.inf if self.minimum is None else self.minimum
-        high = math.inf if self.maximum is None else self.maximum
-        if not low <= value <= high:
-            raise ScenarioError(
-                f'{name} = {value!r}{self._unit_hint()} is out of range '
-                f'[{self.minimum}, {self.maximum}]')
-
-
-def _s(key: str, default: Any, description: str, unit: str = '', **kw: Any) -> Setting:
-    return Setting(key, default, description, unit, **kw)
 
 
 # Not in the paper: 50:1 drives with small servo motors (rotor inertia 1e-6..4e-6 kg m^2, times
@@ -130,10 +34,9 @@ def _s(key: str, default: Any, description: str, unit: str = '', **kw: Any) -> S
 DRIVE_ARMATURE_KG_M2 = (0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025)
 
 PATH_TYPES = ('nurbs', 'quintic_rest_to_rest', 'quintic_spline', 'file')
-CONTROLLER_TYPES = ('local_frame_ccc', 'cartesian_ct', 'classic_ccc', 'joint_pd')
 PLANT_PRESETS = ('ideal', 'realistic')
 
-RUN_SETTINGS: tuple[Setting, ...] = (
+_BASE_SETTINGS: tuple[Setting, ...] = (
     # path
     _s('path.type', 'nurbs', 'Commanded path: the NURBS lemniscate, a five-order polynomial '
        'comparison path through via points, or a NURBS from a YAML file', choices=PATH_TYPES),
@@ -181,28 +84,6 @@ RUN_SETTINGS: tuple[Setting, ...] = (
        'command per period)', 'Hz', minimum=10, maximum=20000),
     _s('rates.plant_hz', 5000, 'Integration rate of the simulated plant; an integer multiple '
        'of rates.control_hz', 'Hz', minimum=10, maximum=200000),
-    # controller
-    _s('controller.type', 'local_frame_ccc', "Controller: the paper's modified cross-coupled "
-       'control in the local task frame, or a baseline', choices=CONTROLLER_TYPES),
-    _s('controller.model_mass_scale', 1.0, 'Controller model masses and inertias relative to '
-       "the plant's (model error)", minimum=0.1, maximum=10.0),
-    _s('controller.contour_bandwidth_hz', 20.0, 'Natural frequency of the contour (normal and '
-       'binormal) loop', 'Hz', minimum=0.1, maximum=200.0, read_only=False),
-    _s('controller.tangent_bandwidth_hz', 10.0, 'Natural frequency of the tangential loop',
-       'Hz', minimum=0.1, maximum=200.0, read_only=False),
-    _s('controller.damping_ratio', 1.0, 'Damping ratio of the task-space loops', minimum=0.3,
-       maximum=2.0, read_only=False),
-    _s('controller.contour_integral_gain_per_s', 0.0, 'Integral gain on the contour error '
-       '(0 = off)', '1/s', minimum=0.0, maximum=1000.0, read_only=False),
-    _s('controller.orientation_bandwidth_hz', 10.0, 'Natural frequency of the tool orientation '
-       'loop', 'Hz', minimum=0.1, maximum=200.0, read_only=False),
-    _s('controller.coupling_gain', 1.0, 'Cross-coupling gain W_c of the classic CCC baseline',
-       minimum=0.0, maximum=100.0, read_only=False),
-    _s('controller.joint_bandwidth_hz', 10.0, 'Natural frequency of the joint PD baseline '
-       '(gains from the diagonal of M at the start)', 'Hz', minimum=0.1, maximum=200.0,
-       read_only=False),
-    _s('controller.velocity_filter_hz', 200.0, 'Cut-off of the velocity estimate from '
-       'measured positions', 'Hz', minimum=1.0, maximum=10000.0),
     # plant
     _s('plant.preset', 'ideal', 'Simulated plant: ideal (no non-idealities) or realistic '
        '(friction, encoder quantisation, noise, actuator delay, torque limits)',
@@ -215,13 +96,52 @@ RUN_SETTINGS: tuple[Setting, ...] = (
                          ('noise', 'Measurement noise'),
                          ('actuator_delay', 'One-step actuator delay'),
                          ('torque_limits', 'Torque saturation'))),
+    _s('plant.coulomb_friction_nm', list(REALISTIC_COULOMB_NM), 'Coulomb friction of each '
+       'joint of the simulated plant, when its friction is on (exact stick-slip)', 'N m',
+       length=6, minimum=0.0, maximum=100.0),
+    _s('plant.viscous_friction_nm_s_per_rad', list(REALISTIC_VISCOUS_NM_S_RAD), 'Viscous '
+       'friction of each joint of the simulated plant, when its friction is on', 'N m s/rad',
+       length=6, minimum=0.0, maximum=100.0),
     _s('plant.seed', 1, 'Seed of the measurement noise', minimum=0, maximum=2**31 - 1),
     # metrics
     _s('metrics.settle_window_s', 0.0, 'Initial time excluded from the error tables', 's',
        minimum=0.0, maximum=3600.0),
 )
 
-RUN_SCHEMA: Mapping[str, Setting] = MappingProxyType({s.key: s for s in RUN_SETTINGS})
+
+class _RunSchema(Mapping):
+    """
+    Every run setting by key: the fixed ones and those generated from the controller registry.
+
+    A mapping that follows the registry: a law registered later (a user's) brings its
+    ``controller.type`` choice and its gain keys with it.
+    """
+
+    def __init__(self) -> None:
+        self._version = -1
+        self._settings: dict[str, Setting] = {}
+
+    def _current(self) -> dict[str, Setting]:
+        if self._version != registry_version():
+            settings = _BASE_SETTINGS[:_CONTROLLER_AT] + controller_settings() \
+                + _BASE_SETTINGS[_CONTROLLER_AT:]
+            self._settings = {s.key: s for s in settings}
+            self._version = registry_version()
+        return self._settings
+
+    def __getitem__(self, key: str) -> Setting:
+        return self._current()[key]
+
+    def __iter__(self):
+        return iter(self._current())
+
+    def __len__(self) -> int:
+        return len(self._current())
+
+
+_CONTROLLER_AT = next(i for i, s in enumerate(_BASE_SETTINGS) if s.key.startswith('plant.'))
+#: Every run setting by dotted key (follows the controller registry).
+RUN_SCHEMA: Mapping[str, Setting] = _RunSchema()
 
 
 def flatten(mapping: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
@@ -285,7 +205,8 @@ class RunConfig:
         """
         Return a copy with some dotted keys changed (use ``__`` for the dot in keywords).
 
-        :param overrides: new values, e.g. ``controller__contour_bandwidth_hz=30.0``.
+        :param overrides: new values, e.g.
+            ``controller__local_frame_ccc__contour_bandwidth_hz=30.0``.
         :return: the validated new configuration.
         """
         changed = dict(self.values)
@@ -331,6 +252,13 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '') -> Ru
         raise ScenarioError(
             f"{where}: 'rates.plant_hz' = {plant_hz} must be an integer multiple of "
             f"'rates.control_hz' = {control_hz}")
+    kind = checked['controller.type']
+    try:
+        gains_from_values(kind, {key[len(f'controller.{kind}.'):]: value
+                                 for key, value in checked.items()
+                                 if key.startswith(f'controller.{kind}.')})
+    except ControlError as error:
+        raise ScenarioError(f'{where}: controller.{kind}: {error}') from error
     if checked['path.type'] == 'file' and not checked['path.file']:
         raise ScenarioError(f"{where}: 'path.file' must name a file when path.type is 'file'")
     return RunConfig(name, MappingProxyType(checked))

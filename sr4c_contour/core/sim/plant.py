@@ -236,6 +236,8 @@ REALISTIC_GEAR_RATIO = 50.0
 REALISTIC_ENCODER_COUNTS = 2**17
 REALISTIC_VISCOUS_NM_S_RAD: Vector6 = (0.04, 0.04, 0.03, 0.01, 0.01, 0.01)
 REALISTIC_COULOMB_FRACTION = 0.02
+REALISTIC_COULOMB_NM: Vector6 = tuple(REALISTIC_COULOMB_FRACTION * limit
+                                      for limit in EFFORT_LIMIT_NM)
 
 
 def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
@@ -265,10 +267,9 @@ def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
     :param seed: seed of the measurement noise.
     :return: the configuration.
     """
-    coulomb = tuple(REALISTIC_COULOMB_FRACTION * limit for limit in EFFORT_LIMIT_NM)
     return PlantConfig(
         rate_hz=rate_hz,
-        friction=FrictionConfig(REALISTIC_VISCOUS_NM_S_RAD, coulomb, 0.0),
+        friction=FrictionConfig(REALISTIC_VISCOUS_NM_S_RAD, REALISTIC_COULOMB_NM, 0.0),
         encoder=EncoderConfig(REALISTIC_ENCODER_COUNTS, REALISTIC_GEAR_RATIO, 'motor'),
         noise_std_rad=1.0e-6,
         seed=seed,

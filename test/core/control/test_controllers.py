@@ -14,11 +14,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from sr4c_contour.core.control.controllers import (
-    build_controller, CartesianComputedTorqueController, CartesianGains, ClassicCccGains,
-    ContourIntegrator, CONTROLLER_NAMES, ControllerInputError, ControllerNameError,
-    frame_kinematics, GainError, JointPdGains, JointPdGravityController,
-    LocalFrameCrossCoupledController, LocalFrameGains, TaskReference)
+from sr4c_contour.core.control.frame_rates import frame_kinematics
+from sr4c_contour.core.control.gains import (
+    CartesianGains, ClassicCccGains, joint_pd_gains, JointPdGains, LocalFrameGains)
+from sr4c_contour.core.control.integral import ContourIntegrator
+from sr4c_contour.core.control.laws.cartesian_ct import CartesianComputedTorqueController
+from sr4c_contour.core.control.laws.local_frame_ccc import LocalFrameCrossCoupledController
+from sr4c_contour.core.control.references import TaskReference
+from sr4c_contour.core.control.registry import build_controller, controller_names
+from sr4c_contour.core.control.validation import (
+    ControllerInputError, ControllerNameError, GainError)
 from sr4c_contour.core.geometry.local_frame import local_frame, LocalFrameTracker
 from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q, solve_ik, tool_orientation
 from sr4c_contour.core.robot.model import RobotModel
@@ -221,7 +226,7 @@ def _rest_on_path(phi: float = 1.0):
                             path_derivatives=d[1:], plane_normal=PLANE_NORMAL)
 
 
-@pytest.mark.parametrize('name', CONTROLLER_NAMES)
+@pytest.mark.parametrize('name', controller_names())
 def test_every_controller_returns_gravity_at_rest_on_the_path(name):
     """On the path, at rest, with e = 0: every controller commands exactly g(q)."""
     q, reference = _rest_on_path()
@@ -477,6 +482,82 @@ def test_anti_windup_clamp_bounds_the_integral():
                                                   abs=0.01 * abs(steady[1]))
 
 
+def _push_run(gains: LocalFrameGains, steps: int, force_at):
+    """Hold a path point at rest under a force (t -> world force); return outputs and frame."""
+    reference = make_reference(0.0, 0.3, 0.0)
+    frame = LocalFrameTracker(PLANE_NORMAL).update(*reference.path_derivatives)
+    q0, v0 = start_state(reference)
+    outputs, _ = run_closed_loop(LocalFrameCrossCoupledController(RobotModel(), gains),
+                                 lambda t: reference, q0, v0, steps,
+                                 force_m=lambda t: force_at(t, frame))
+    return outputs, frame
+
+
+def test_tangent_integral_removes_a_constant_tangential_force():
+    """
+    A push along the tangent leaves a PD offset; the tangential integral removes it.
+
+    Oracle for the offset without integral: ``k_p,t eps_t = (Lambda^-1 f)_t`` as in the
+    normal case above (``_held_point_run``), to the same 1 % (linearisation at the start pose;
+    the tangential loop is 4x softer, so 0.1 N gives an offset of the same size as 0.5 N there).
+    """
+    force_n = 0.1
+    model = RobotModel()
+    plain, frame = _push_run(LocalFrameGains(), 300, lambda t, f: force_n * f.tangent)
+    q0 = start_state(make_reference(0.0, 0.3, 0.0))[0]
+    jacobian, mass = model.tcp_jacobian(q0), model.dynamics(q0, np.zeros(6)).mass_matrix
+    accel = jacobian @ np.linalg.solve(mass, jacobian.T) @ np.concatenate(
+        [force_n * frame.tangent, np.zeros(3)])
+    steady_t = float(frame.tangent @ accel[:3]) / LocalFrameGains().tangent_kp_per_s2
+    assert abs(steady_t) > 100e-6
+    assert plain[-1].contour_components_m[2] == pytest.approx(steady_t, rel=0.01)
+    # k_i,t = 10 1/s (below 2 zeta w_t = 126 /s): 0.8 s is 8 time constants of the slow pole
+    integral, _ = _push_run(LocalFrameGains(tangent_integral_gain_per_s=10.0), 800,
+                            lambda t, f: force_n * f.tangent)
+    assert abs(integral[-1].contour_components_m[2]) < 2e-3 * abs(steady_t)
+    # the contour integral is off: the normal-plane state stays zero
+    assert not integral[-1].contour_integral_m_s.any()
+
+
+class _WindingController(LocalFrameCrossCoupledController):
+    """The same law without anti-windup: the integrators never see the saturation."""
+
+    def _limit(self, tau):
+        clipped, saturated = super()._limit(tau)
+        self._saturated = False
+        return clipped, saturated
+
+
+def test_anti_windup_freezes_the_integral_while_saturated():
+    """
+    The windup case: a 5 cm start offset saturates the drives on purpose.
+
+    The arm starts 5 cm off the path along the normal; the PD request exceeds the rated
+    torques, so the torques saturate while the arm swings back (20 of the first steps). With
+    the integral's clamp out of the way (integral_limit_m = 0.1 m) the law without
+    anti-windup keeps integrating the large error during those steps and overshoots the path
+    by 17 mm; freezing the integral while saturated keeps it at 4.6 mm. Without the freeze the
+    two runs would be identical (ratio 1); the test asks for at least 2.
+    """
+    reference = make_reference(0.0, 0.3, 0.0)
+    frame = LocalFrameTracker(PLANE_NORMAL).update(*reference.path_derivatives)
+    q0, v0 = start_state(reference, 0.05 * frame.normal)
+    gains = LocalFrameGains(contour_integral_gain_per_s=20.0, integral_limit_m=0.1)
+    runs = {}
+    for cls in (LocalFrameCrossCoupledController, _WindingController):
+        outputs, _ = run_closed_loop(cls(RobotModel(), gains), lambda t: reference, q0, v0, 800)
+        runs[cls] = (sum(o.saturated for o in outputs),
+                     -min(o.contour_components_m[1] for o in outputs),
+                     max(np.linalg.norm(o.contour_integral_m_s) for o in outputs),
+                     outputs[-1].contour_error_m)
+    frozen, winding = runs[LocalFrameCrossCoupledController], runs[_WindingController]
+    assert frozen[0] > 10  # it does saturate on purpose
+    assert winding[1] > 2.0 * frozen[1]  # overshoot past the path
+    assert winding[2] > 2.0 * frozen[2]  # the integral wound up
+    assert frozen[3] < 1e-6  # and both still settle on the path
+    assert winding[3] < 1e-6
+
+
 def _frenet_without_memory(plane_normal):
     """Tracker factory producing the raw Frenet frame, which flips at an inflection."""
     class Naive:
@@ -556,7 +637,7 @@ def test_saturation_clips_reports_and_freezes_the_integral():
     np.testing.assert_array_equal(later[-1].contour_integral_m_s, first.contour_integral_m_s)
 
 
-@pytest.mark.parametrize('name', CONTROLLER_NAMES)
+@pytest.mark.parametrize('name', controller_names())
 @pytest.mark.parametrize('q, v, dt, match', [
     (np.array([0.0, np.nan, 0, 0, 0.6, 0]), np.zeros(6), 1e-3, 'q has non-finite'),
     (np.zeros(5), np.zeros(6), 1e-3, r'q must have shape \(6,\)'),
@@ -603,10 +684,9 @@ def test_bad_reference_is_rejected():
     (lambda: LocalFrameGains(orientation_bandwidth_hz='fast'), 'orientation_bandwidth_hz'),
     (lambda: CartesianGains(bandwidth_hz=1e3), 'bandwidth_hz'),
     (lambda: ClassicCccGains(coupling_gain=-0.5), r'coupling_gain .*\[0, 100\]'),
-    (lambda: JointPdGains(kp_nm_per_rad=(1.0,) * 5), 'kp_nm_per_rad must have 6 entries'),
-    (lambda: JointPdGains(kd_nm_s_per_rad=(1.0, 1, 1, 1, -1, 1)), r'kd_nm_s_per_rad\[4\]'),
-    (lambda: JointPdGravityController(RobotModel(), joint_bandwidth_hz=0.01),
-     'joint_bandwidth_hz'),
+    (lambda: JointPdGains(bandwidth_hz=0.01), r'bandwidth_hz .*\[0.1, 200\]'),
+    (lambda: JointPdGains(damping_ratio=True), 'damping_ratio must be a finite number'),
+    (lambda: LocalFrameGains(tangent_integral_gain_per_s=130.0), 'Routh-Hurwitz'),
 ])
 def test_gains_out_of_range_are_rejected(make, match):
     """Each gain is checked against its documented range; the message names the gain."""
@@ -617,7 +697,7 @@ def test_gains_out_of_range_are_rejected(make, match):
 def test_build_controller_names_and_keywords():
     """The factory builds every named controller, lists the names and the allowed keywords."""
     model = RobotModel()
-    for name in CONTROLLER_NAMES:
+    for name in controller_names():
         assert build_controller(name, model).name == name
     controller = build_controller('local_frame_ccc', model, contour_bandwidth_hz=30.0,
                                   frame_rate_terms=False)
@@ -629,32 +709,27 @@ def test_build_controller_names_and_keywords():
 
 
 def test_joint_pd_gains_from_the_mass_matrix():
-    """joint_bandwidth_hz derives k_p = M_ii w^2 and k_d = 2 zeta M_ii w at reset(q0)."""
-    controller = build_controller('joint_pd', RobotModel(), joint_bandwidth_hz=5.0,
-                                  damping_ratio=0.8)
+    """The bandwidth gives k_p = M_ii w^2 and k_d = 2 zeta M_ii w at reset(q0)."""
+    controller = build_controller('joint_pd', RobotModel(), bandwidth_hz=5.0, damping_ratio=0.8)
     controller.reset(DEFAULT_SEED_Q)
     inertia = np.diag(RobotModel().dynamics(DEFAULT_SEED_Q, np.zeros(6)).mass_matrix)
     omega = 2 * math.pi * 5.0
-    np.testing.assert_allclose(controller.gains.kp_nm_per_rad, inertia * omega ** 2)
-    np.testing.assert_allclose(controller.gains.kd_nm_s_per_rad, 1.6 * omega * inertia)
-    # the documented defaults are the 10 Hz, critically damped values at the seed, 3 digits
-    default = JointPdGains.from_bandwidth(RobotModel(), DEFAULT_SEED_Q, 10.0, 1.0)
-    np.testing.assert_allclose(JointPdGains().kp_nm_per_rad, default.kp_nm_per_rad, rtol=5e-3)
-    np.testing.assert_allclose(JointPdGains().kd_nm_s_per_rad, default.kd_nm_s_per_rad,
-                               rtol=5e-3)
+    np.testing.assert_allclose(controller.stiffness_nm_per_rad, inertia * omega ** 2)
+    np.testing.assert_allclose(controller.damping_nm_s_per_rad, 1.6 * omega * inertia)
+    kp, kd = joint_pd_gains(RobotModel(), DEFAULT_SEED_Q, JointPdGains(5.0, 0.8))
+    np.testing.assert_allclose(kp, inertia * omega ** 2)
+    np.testing.assert_allclose(kd, 1.6 * omega * inertia)
 
 
 def test_gain_configuration_fixes_the_joint_pd_gains():
-    """gain_configuration_rad evaluates M once there; reset(q0) then keeps those gains."""
+    """gain_configuration_rad evaluates M there; reset(q0) and new gains keep that place."""
     where = np.array([0.2, -0.3, 0.4, 0.0, 0.9, 0.0])
-    controller = build_controller('joint_pd', RobotModel(), joint_bandwidth_hz=10.0,
-                                  gain_configuration_rad=where)
-    expected = JointPdGains.from_bandwidth(RobotModel(), where, 10.0, 1.0)
+    controller = build_controller('joint_pd', RobotModel(), gain_configuration_rad=where)
+    expected, _ = joint_pd_gains(RobotModel(), where, JointPdGains())
     controller.reset(DEFAULT_SEED_Q)
-    assert controller.gains == expected
-    with pytest.raises(GainError, match='not both'):
-        build_controller('joint_pd', RobotModel(), joint_bandwidth_hz=10.0,
-                         kp_nm_per_rad=(1.0,) * 6)
+    np.testing.assert_array_equal(controller.stiffness_nm_per_rad, expected)
+    controller.gains = JointPdGains(bandwidth_hz=20.0)
+    np.testing.assert_allclose(controller.stiffness_nm_per_rad, 4.0 * expected, rtol=1e-12)
 
 
 def test_assigned_gains_take_effect_and_keep_the_integral():

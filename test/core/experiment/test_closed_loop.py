@@ -79,9 +79,9 @@ def test_ideal_loop_contour_error_is_the_velocity_estimate_lag(cutoff_hz):
         speed = np.linalg.norm(v)
         normal_acceleration.append(np.linalg.norm(np.cross(v, a)) / speed if speed else 0.0)
     delay = VelocityEstimator(config.control_period_s, cutoff_hz).group_delay_s
-    omega = 2.0 * math.pi * config['controller.contour_bandwidth_hz']
-    predicted = 2.0 * config['controller.damping_ratio'] / omega * delay * np.array(
-        normal_acceleration)
+    omega = 2.0 * math.pi * config['controller.local_frame_ccc.contour_bandwidth_hz']
+    zeta = config['controller.local_frame_ccc.damping_ratio']
+    predicted = 2.0 * zeta / omega * delay * np.array(normal_acceleration)
     record = run_closed_loop(config, setup=setup)
     assert record.n_samples == setup.n_steps
     measured = record.contour_error_commanded_m

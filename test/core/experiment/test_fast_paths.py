@@ -13,7 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from sr4c_contour.core.control.controllers import ControllerInputError, TaskReference
+from sr4c_contour.core.control.references import TaskReference
+from sr4c_contour.core.control.validation import ControllerInputError
 from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ControllerStack, make_plant, path_definition, reference_geometry,
     run_closed_loop, SetpointGenerator)

@@ -25,21 +25,25 @@ def test_defaults_fill_every_key():
 
 def test_nested_and_flat_forms_agree_and_round_trip():
     """Nested YAML and dotted keys describe the same run; nested() round-trips."""
-    nested = make_run_config('r', {'controller': {'contour_bandwidth_hz': 33.0}})
-    flat = make_run_config('r', {'controller.contour_bandwidth_hz': 33.0})
+    nested = make_run_config('r', {'controller': {'local_frame_ccc': {
+        'contour_bandwidth_hz': 33.0}}})
+    flat = make_run_config('r', {'controller.local_frame_ccc.contour_bandwidth_hz': 33.0})
     assert nested.values == flat.values
     assert make_run_config('r', nested.nested()).values == nested.values
-    assert nested.with_values(controller__damping_ratio=0.7)['controller.damping_ratio'] == 0.7
+    assert nested.with_values(controller__local_frame_ccc__damping_ratio=0.7)[
+        'controller.local_frame_ccc.damping_ratio'] == 0.7
 
 
 @pytest.mark.parametrize('run, match', [
-    ({'controller': {'contour_bandwith_hz': 20}}, r"unknown key 'controller.contour_bandwith_hz'"
-                                                  r'.*did you mean controller.contour_bandwidth'),
+    ({'controller': {'contour_bandwith_hz': 20}},
+     r"unknown key 'controller.contour_bandwith_hz'"
+     r'.*did you mean .*controller.local_frame_ccc.contour_bandwidth_hz'),
     ({'path': {'x': 420}}, r"unknown key 'path.x'.*allowed: .*path.x_mm"),
     ({'rates': {'control_hz': -5}}, r"'rates.control_hz' = -5 .* out of range"),
     ({'rates': {'control_hz': 1000, 'plant_hz': 4500}}, r'integer multiple'),
     ({'rates': {'control_hz': 1000.5}}, r"'rates.control_hz' must be an integer"),
-    ({'controller': {'contour_bandwidth_hz': 500.0}}, r'out of range \[0.1, 200.0\]'),
+    ({'controller': {'local_frame_ccc': {'contour_bandwidth_hz': 500.0}}},
+     r'out of range \[0.1, 200.0\]'),
     ({'controller': {'type': 'pid'}}, r'allowed values: local_frame_ccc'),
     ({'path': {'type': 'file'}}, r"'path.file' must name a file"),
     ({'time_law': {'duration_s': 'ten'}}, r'must be a number in s'),
