@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """
-Node-graph benchmark: lockstep real-time factor, real-time-mode deadlines, logger memory.
+Node-graph benchmark: lockstep cycle against its floor, real-time sweep, logger memory.
 
 A script, not a test (see bench/README.md). It starts the four installed executables the way
 ``scripts/run_graph.sh`` does (each in its own process group; error_logger first, trajectory and
@@ -26,15 +26,26 @@ Sections (``--sections``; numbers are medians over ``--repeat`` runs, variants a
   ``analyze`` uses (:func:`record_from_bag`: no step missing on any per-step topic) and the
   logger's ``messages_lost`` counter. Next to it, the ping-pong round trip of
   ``bench/pingpong.py`` measured in the same invocation (just before each graph run, same
-  executor), and the ratio wall time per lockstep cycle / median round trip. CPU time per
-  step of each node process (``/proc``, between robot_sim's first and last diagnostics of the
-  run) shows where the cycle goes.
+  executor), and the ratio wall time per lockstep cycle / median round trip. The floor of one
+  cycle, measured in the same invocation right before each graph run (``bench/graph_floor.py``):
+  that round trip + one ``ControllerStack.step`` + one ``SimulatedPlant.step`` (medians, timed
+  in this process in a closed loop on the same run), and the cycle / floor ratio (target
+  <= 1.5). Next to the graph's RTF, the offline loop's (``run_closed_loop`` on the same run, in
+  this process, before each graph run) and the ratio graph / offline (target >= 0.7). CPU time
+  per step of each node process (``/proc``, between robot_sim's first and last diagnostics of
+  the run) shows where the cycle goes.
 - ``realtime``: the same run with robot_sim ``mode: realtime`` (wall timer at the control
   rate): missed deadlines per step, skipped periods, steps without a fresh command, command
   latency p50/p99 (robot_sim's diagnostics: the last ``LATENCY_WINDOW`` = 10000 commands), and
   how the run ended (a plant error ends it early when commands come too late). Steps the
   controller did not answer show as missing commands in the bag; that is not a recording loss.
   ``--control-hz`` changes the rate of both sections (default: the run's 1000 Hz).
+- ``sweep``: the real-time mode at each rate of ``--sweep-hz`` (default 250, 500, 1000, 2000;
+  ``rates.plant_hz`` stays 5000 where the rate divides it, else the next multiple of the rate,
+  6000 for 2000 Hz): per rate, missed deadlines, command latency p50/p99, CPU per node, and
+  whether the bound holds (<= 0.1 % missed deadlines and latency p99 <= 2 periods); the highest
+  rate that meets it. ``--realtime-sim-s`` stretches the run (linear time law) to that many
+  simulated seconds (the issue's 60 s; default: the run's own duration).
 - ``memory``: RSS of the error_logger process against the number of control steps it has
   recorded. First the real graph for ``--memory-graph-s`` s of simulated time (the paper's run
   with a linear time law stretched to that duration), sampled about once per second; then the
@@ -44,13 +55,11 @@ Sections (``--sections``; numbers are medians over ``--repeat`` runs, variants a
   ``FEED_WINDOW`` steps in flight, well below every queue depth, so nothing can be dropped;
   checked against the closed bag's message counts and ``messages_lost``).
 
-Variants (``--variants``): ``single`` and ``events`` set ``SR4C_EXECUTOR`` for every node
-(robot_sim has a guard condition, so run_node spins it with the SingleThreadedExecutor even
-under ``events``); ``events-timer`` is ``events`` with robot_sim replaced by a subclass in this
-file whose guard condition is a one-shot timer, so that robot_sim runs on the EventsExecutor
-too. That subclass is a measurement of a proposed change to robot_sim, not the shipped node.
+Variants (``--variants``, default ``events``): ``single`` and ``events`` set ``SR4C_EXECUTOR``
+for every node (robot_sim has no guard condition any more, so ``events`` runs every node on the
+EventsExecutor; the former ``events-timer`` variant is what robot_sim now does).
 
-Usage: ``bench/benchmark_graph.py [--sections lockstep realtime memory] [--variants ...]
+Usage: ``bench/benchmark_graph.py [--sections lockstep realtime sweep memory] [--variants ...]
 [--repeat N] [--json FILE] [--keep DIR]``. The package must be built (``colcon build``
 into ``.colcon/install``, or a sourced workspace).
 """
@@ -79,7 +88,6 @@ for _path in (REPO, REPO / 'bench'):
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
-from rclpy.clock import Clock as RclpyClock, ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
@@ -91,10 +99,14 @@ import yaml  # noqa: E402
 
 DEFAULT_DOMAIN_ID = 88
 DEFAULT_RUN = 'nurbs_realistic'
-VARIANTS = ('single', 'events', 'events-timer')
-SECTIONS = ('lockstep', 'realtime', 'memory')
-PINGPONG_EXECUTOR = {'single': 'single', 'events': 'events', 'events-timer': 'events'}
-TIMER_GUARD_ROLE = 'robot-sim-timer-guard'
+VARIANTS = ('single', 'events')
+SECTIONS = ('lockstep', 'realtime', 'sweep', 'memory')
+PINGPONG_EXECUTOR = {'single': 'single', 'events': 'events'}
+SWEEP_HZ = (250, 500, 1000, 2000)
+MAX_MISSED_FRACTION = 0.001
+"""Real-time bound (issue 10): at most 0.1 % missed deadlines ..."""
+MAX_P99_PERIODS = 2.0
+"""... and a command latency p99 of at most two control periods."""
 MAX_ATTEMPTS = 3
 GATE_TIMEOUT_S = 30.0
 STARTUP_TIMEOUT_S = 60.0
@@ -461,9 +473,6 @@ class Bench:
         :param variant: one of VARIANTS.
         :return: the command (ROS arguments still to be appended).
         """
-        if name == 'robot_sim' and variant == 'events-timer':
-            return [sys.executable, str(pathlib.Path(__file__).resolve()), '--role',
-                    TIMER_GUARD_ROLE]
         if name == 'error_logger' and self.args.logger_nice:
             return ['nice', '-n', str(self.args.logger_nice), str(self.exe_dir / name)]
         return [str(self.exe_dir / name)]
@@ -859,9 +868,12 @@ def _pingpong(executor: str, bench: Bench) -> Any:
 
 
 def section_lockstep(bench: Bench, params_file: pathlib.Path, n_steps: int, sim_s: float,
-                     mode: str, control_hz: int) -> dict:
+                     mode: str, control_hz: int, config: Any = None) -> dict:
     """
-    Run the graph --repeat times per variant (alternating), with a ping-pong before each run.
+    Run the graph --repeat times per variant (alternating), with its references before each run.
+
+    In lockstep the references are a ping-pong, the step floor and the offline loop's RTF
+    (``config`` given); in real-time mode there are none.
 
     :param bench: shared state.
     :param params_file: parameter file of the run.
@@ -869,16 +881,23 @@ def section_lockstep(bench: Bench, params_file: pathlib.Path, n_steps: int, sim_
     :param sim_s: simulated seconds.
     :param mode: 'lockstep' or 'realtime'.
     :param control_hz: control rate of the run.
+    :param config: the run configuration (for the floor and the offline RTF; lockstep only).
     :return: per variant: the runs and their medians.
     """
+    import graph_floor
     args = bench.args
     runs: dict[str, list] = {v: [] for v in args.variants}
     for repeat in range(args.repeat):
         for variant in args.variants:
             rtt = _pingpong(PINGPONG_EXECUTOR[variant], bench) if mode == 'lockstep' else None
+            floor = offline = None
+            if rtt and config is not None:
+                floor = graph_floor.step_floor(config, args.floor_steps)
+                offline = graph_floor.offline_rtf(config)
             print(f'  {mode} {variant} run {repeat + 1}/{args.repeat} ...', flush=True)
             run = bench.graph_run(variant, params_file, n_steps, sim_s, mode)
             entry = {'run': run.__dict__, 'pingpong': rtt.__dict__ if rtt else None,
+                     'floor': floor, 'offline': offline,
                      'usable': run.ok if mode == 'lockstep' else run.ran}
             rtf = _float(run.sim, 'real_time_factor')
             steps = _count(run.sim, 'steps') or n_steps
@@ -889,6 +908,16 @@ def section_lockstep(bench: Bench, params_file: pathlib.Path, n_steps: int, sim_
                 entry.update(cycle_us=cycle_us, ratio=cycle_us / rtt.median_us)
                 summary += (f', cycle {cycle_us:.0f} us, ping-pong median {rtt.median_us:.0f} '
                             f'us, ratio {entry["ratio"]:.1f}')
+            if floor and offline:
+                floor_us = (rtt.median_us + floor['controller_stack_step_us']
+                            + floor['plant_step_us'])
+                entry.update(floor_us=floor_us, floor_ratio=cycle_us / floor_us,
+                             offline_rtf=offline['rtf'], rtf_ratio=rtf / offline['rtf'])
+                summary += (f'; floor {floor_us:.0f} us (RTT {rtt.median_us:.0f} + controller '
+                            f'{floor["controller_stack_step_us"]:.0f} + plant '
+                            f'{floor["plant_step_us"]:.0f}), cycle / floor '
+                            f'{entry["floor_ratio"]:.2f}; offline RTF {offline["rtf"]:.3f}, '
+                            f'graph / offline {entry["rtf_ratio"]:.2f}')
             if mode == 'realtime':
                 entry['missed_fraction'] = _count(run.sim, 'missed_deadlines') / steps
                 summary += (f', missed deadlines {_count(run.sim, "missed_deadlines")} / '
@@ -920,6 +949,10 @@ def section_lockstep(bench: Bench, params_file: pathlib.Path, n_steps: int, sim_
             med['pingpong_median_us'] = _median(e['pingpong']['median_us'] for e in good)
             med['pingpong_p99_us'] = _median(e['pingpong']['p99_us'] for e in good)
             med['ratio'] = _median(e.get('ratio') for e in good)
+            for key in ('floor_us', 'floor_ratio', 'offline_rtf', 'rtf_ratio'):
+                med[key] = _median(e.get(key, math.nan) for e in good)
+            for key in ('controller_stack_step_us', 'plant_step_us'):
+                med[key] = _median((e['floor'] or {}).get(key, math.nan) for e in good)
         else:
             med['missed_fraction'] = _median(e.get('missed_fraction') for e in good)
             for key in ('missed_deadlines', 'skipped_periods', 'steps_without_fresh_command',
@@ -928,6 +961,46 @@ def section_lockstep(bench: Bench, params_file: pathlib.Path, n_steps: int, sim_
             med['outcomes'] = [e['run']['sim'].get('_message', '') if e['run']['sim'].get(
                 'state') == 'failed' else e['run']['sim'].get('state', '?') for e in entries]
         out[variant] = {'median': med, 'runs': entries}
+    return out
+
+
+def section_sweep(bench: Bench, base_params: dict) -> dict:
+    """
+    Real-time mode at every rate of --sweep-hz: deadlines, latency, CPU, the bound.
+
+    :param bench: shared state.
+    :param base_params: the run's parameters (the rates are replaced per point).
+    :return: per rate: the section_lockstep result of the real-time runs, the bound check;
+        and the highest rate that meets the bound.
+    """
+    args = bench.args
+    out: dict[str, Any] = {'rates': {}}
+    plant_hz = int(base_params['rates.plant_hz'])
+    for hz in args.sweep_hz:
+        rate_plant = plant_hz if plant_hz % hz == 0 else hz * -(-plant_hz // hz)
+        overrides = {'rates.control_hz': hz, 'rates.plant_hz': rate_plant}
+        if args.realtime_sim_s:
+            overrides.update({'time_law.type': 'linear',
+                              'time_law.duration_s': float(args.realtime_sim_s)})
+        params_file = bench.out / f'sweep_{hz}.yaml'
+        params = emit_params(bench.env, bench.exe_dir, args.run, params_file, args.scenario,
+                             overrides)
+        n_steps, sim_s = run_steps(params)
+        print(f'  sweep: real time at {hz} Hz (plant {rate_plant} Hz), {n_steps} steps',
+              flush=True)
+        result = section_lockstep(bench, params_file, n_steps, sim_s, 'realtime', hz)
+        for variant, data in result.items():
+            med = data['median']
+            bound_ms = MAX_P99_PERIODS * 1e3 / hz
+            med['p99_bound_ms'] = bound_ms
+            med['meets_bound'] = bool(med['missed_fraction'] <= MAX_MISSED_FRACTION
+                                      and med['latency_p99_ms'] <= bound_ms
+                                      and med['safe_state_steps'] == 0)
+        out['rates'][hz] = {'plant_hz': rate_plant, 'n_steps': n_steps, 'variants': result}
+    for variant in args.variants:
+        met = [hz for hz, data in out['rates'].items()
+               if data['variants'][variant]['median']['meets_bound']]
+        out.setdefault('highest_rate_meeting_bound', {})[variant] = max(met) if met else None
     return out
 
 
@@ -1021,8 +1094,10 @@ def print_tables(results: dict) -> None:
         print(f'\n{mode} at {results["control_hz"]} Hz ({results["run"]}, {results["n_steps"]} '
               'steps)')
         if mode == 'lockstep':
-            print(f'{"variant":<13} {"RTF":>6} {"cycle us":>9} {"RTT us":>7} {"ratio":>6} '
-                  f'{"RTT p99":>8} {"bags ok":>8} {"lost":>5}  CPU us/step per node')
+            print(f'{"variant":<8} {"RTF":>6} {"offline":>7} {"g/off":>6} {"cycle us":>9} '
+                  f'{"RTT us":>7} {"ctrl us":>7} {"plant us":>8} {"floor us":>8} '
+                  f'{"cyc/flr":>7} {"cyc/RTT":>7} {"bags ok":>8} {"lost":>5}  '
+                  'CPU us/step per node')
         else:
             print(f'{"variant":<13} {"RTF":>6} {"steps":>6} {"missed":>8} {"skipped":>8} '
                   f'{"no cmd":>7} {"safe":>6} {"lat p50 ms":>10} {"lat p99 ms":>10} '
@@ -1032,9 +1107,12 @@ def print_tables(results: dict) -> None:
             bags = f'{m["bags_complete"]}/{m["runs"]}'
             cpu = ' '.join(f'{n[:5]} {v:.0f}' for n, v in m['cpu_us_per_step'].items())
             if mode == 'lockstep':
-                print(f'{variant:<13} {m["real_time_factor"]:>6.3f} {m["cycle_us"]:>9.0f} '
-                      f'{m["pingpong_median_us"]:>7.0f} {m["ratio"]:>6.1f} '
-                      f'{m["pingpong_p99_us"]:>8.0f} {bags:>8} {m["messages_lost"]:>5}  {cpu}')
+                print(f'{variant:<8} {m["real_time_factor"]:>6.3f} {m["offline_rtf"]:>7.3f} '
+                      f'{m["rtf_ratio"]:>6.2f} {m["cycle_us"]:>9.0f} '
+                      f'{m["pingpong_median_us"]:>7.0f} {m["controller_stack_step_us"]:>7.0f} '
+                      f'{m["plant_step_us"]:>8.0f} {m["floor_us"]:>8.0f} '
+                      f'{m["floor_ratio"]:>7.2f} {m["ratio"]:>7.1f} {bags:>8} '
+                      f'{m["messages_lost"]:>5}  {cpu}')
             else:
                 outcomes = sorted(set(m['outcomes']))
                 print(f'{variant:<13} {m["real_time_factor"]:>6.3f} {m["steps"]:>6.0f} '
@@ -1042,6 +1120,24 @@ def print_tables(results: dict) -> None:
                       f'{m["steps_without_fresh_command"]:>7.0f} {m["safe_state_steps"]:>6.0f} '
                       f'{m["latency_p50_ms"]:>10.3f} {m["latency_p99_ms"]:>10.3f} '
                       f'{m["latency_samples"]:>6.0f}  {"; ".join(outcomes)[:100]}')
+    if 'sweep' in results:
+        sweep = results['sweep']
+        print('\nreal-time sweep (bound: missed <= 0.1 %, latency p99 <= 2 periods, no safe '
+              'state)')
+        print(f'{"Hz":>5} {"variant":<8} {"RTF":>6} {"missed":>8} {"lat p50 ms":>10} '
+              f'{"lat p99 ms":>10} {"bound ms":>8} {"safe":>6} {"lost":>5} {"meets":>5}  '
+              'CPU us/step per node')
+        for hz, data in sweep['rates'].items():
+            for variant, vdata in data['variants'].items():
+                m = vdata['median']
+                cpu = ' '.join(f'{n[:5]} {v:.0f}' for n, v in m['cpu_us_per_step'].items())
+                print(f'{hz:>5} {variant:<8} {m["real_time_factor"]:>6.3f} '
+                      f'{m["missed_fraction"]:>8.2%} {m["latency_p50_ms"]:>10.3f} '
+                      f'{m["latency_p99_ms"]:>10.3f} {m["p99_bound_ms"]:>8.2f} '
+                      f'{m["safe_state_steps"]:>6.0f} {m["messages_lost"]:>5} '
+                      f'{"yes" if m["meets_bound"] else "no":>5}  {cpu}')
+        for variant, hz in sweep.get('highest_rate_meeting_bound', {}).items():
+            print(f'highest rate meeting the bound ({variant}): {hz if hz else "none"} Hz')
     if 'memory' in results:
         mem = results['memory']
         print('\nerror_logger RSS (MiB) against recorded steps')
@@ -1066,56 +1162,23 @@ def print_tables(results: dict) -> None:
                   f'{feed["lossless"]}, bag {feed["bag_mib"]:.0f} MiB')
 
 
-def robot_sim_timer_guard_main() -> int:
-    """
-    Run robot_sim with its guard condition replaced by a one-shot timer (events-timer).
-
-    :return: robot_sim's exit code.
-    """
-    from sr4c_contour.nodes import robot_sim
-
-    class TimerGuard:
-        """Stands in for the safe-state guard condition: trigger() starts a one-shot timer."""
-
-        def __init__(self, node, callback) -> None:
-            self._callback = callback
-            self._timer = node.create_timer(1e-6, self._fire, autostart=False,
-                                            clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
-
-        def trigger(self) -> None:
-            self._timer.reset()
-
-        def _fire(self) -> None:
-            self._timer.cancel()
-            self._callback()
-
-    class RobotSimTimerGuard(robot_sim.RobotSim):
-        """robot_sim whose guard condition is a TimerGuard."""
-
-        def create_guard_condition(self, callback, callback_group=None):
-            return TimerGuard(self, callback)
-
-    created = []
-
-    def factory():
-        node = RobotSimTimerGuard()
-        created.append(node)
-        return node
-
-    code = node_main.run_node(factory, sys.argv)
-    return created[0].exit_code if code == 0 and created else code
-
-
 def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--sections', nargs='+', choices=SECTIONS, default=list(SECTIONS))
-    parser.add_argument('--variants', nargs='+', choices=VARIANTS, default=list(VARIANTS))
+    parser.add_argument('--variants', nargs='+', choices=VARIANTS, default=['events'])
     parser.add_argument('--repeat', type=int, default=3, help='runs per variant and section')
     parser.add_argument('--run', default=DEFAULT_RUN, help='run of the scenario')
     parser.add_argument('--scenario', help='scenario file (default: the paper experiment)')
     parser.add_argument('--control-hz', type=int, default=0,
                         help='override rates.control_hz of the lockstep/realtime run (a divisor '
                         'of rates.plant_hz; default: that of the run, 1000)')
+    parser.add_argument('--sweep-hz', type=int, nargs='+', default=list(SWEEP_HZ),
+                        help='control rates of the real-time sweep')
+    parser.add_argument('--realtime-sim-s', type=float, default=0.0,
+                        help='stretch the real-time runs (sweep) to this many simulated seconds '
+                        'with a linear time law (0: the run as it is)')
+    parser.add_argument('--floor-steps', type=int, default=2000,
+                        help='closed-loop steps timed for the floor (controller and plant step)')
     parser.add_argument('--logger-nice', type=int, default=0,
                         help='start error_logger under nice -n N (graph runs)')
     parser.add_argument('--domain-id', type=int, default=DEFAULT_DOMAIN_ID)
@@ -1139,8 +1202,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     :param argv: command line arguments; None for sys.argv.
     :return: exit code: 0, 1 when a run failed, 2 when the benchmark could not start.
     """
-    if argv is None and sys.argv[1:3] == ['--role', TIMER_GUARD_ROLE]:
-        return robot_sim_timer_guard_main()
+    import graph_floor
     args = _parse(argv)
     results: dict[str, Any] = {'nproc': os.cpu_count(), 'load_average_start': os.getloadavg(),
                                'domain_id': args.domain_id, 'repeat': args.repeat,
@@ -1167,10 +1229,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if mode in args.sections:
                 print(f'{mode}: {args.run} at {control_hz} Hz, {n_steps} steps ({sim_s:.3f} s '
                       'of sim time)', flush=True)
+                config = graph_floor.run_config(params) if mode == 'lockstep' else None
                 results[mode] = section_lockstep(bench, params_file, n_steps, sim_s, mode,
-                                                 control_hz)
+                                                 control_hz, config)
                 failed |= any(d['median']['runs_usable'] < d['median']['runs']
                               for d in results[mode].values())
+        if 'sweep' in args.sections:
+            results['sweep'] = section_sweep(bench, params)
         if 'memory' in args.sections:
             results['memory'] = section_memory(bench, args.scenario)
     finally:
