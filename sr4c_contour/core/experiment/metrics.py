@@ -28,7 +28,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from sr4c_contour.core.errors import ExperimentError
+from sr4c_contour.core.errors import ExperimentError, format_value
 
 UM_PER_M = 1e6
 NPZ_FORMAT = 'sr4c_contour.run_record/1'
@@ -99,8 +99,8 @@ def _time_and_values(t: Any, values: Any) -> tuple[np.ndarray, np.ndarray]:
     if np.any(steps <= 0.0):
         k = int(np.argmax(steps <= 0.0))
         raise MetricsError(
-            f'time stamps must increase strictly: t[{k}] = {t_arr[k]!r}, '
-            f't[{k + 1}] = {t_arr[k + 1]!r}')
+            f'time stamps must increase strictly: t[{k}] = {format_value(t_arr[k])}, '
+            f't[{k + 1}] = {format_value(t_arr[k + 1])}')
     return t_arr, v_arr
 
 
@@ -242,8 +242,8 @@ class RunRecord:
         if np.any(steps <= 0.0):
             k = int(np.argmax(steps <= 0.0))
             raise RecordError(
-                f"{where}: field 't_s' must increase strictly, got t_s[{k}] = {self.t_s[k]!r}, "
-                f't_s[{k + 1}] = {self.t_s[k + 1]!r}')
+                f"{where}: field 't_s' must increase strictly, got t_s[{k}] = "
+                f'{format_value(self.t_s[k])}, t_s[{k + 1}] = {format_value(self.t_s[k + 1])}')
         if not isinstance(self.metadata, Mapping):
             raise RecordError(
                 f"{where}: field 'metadata' must be a mapping, got {type(self.metadata).__name__}")
@@ -447,12 +447,13 @@ def compute_error_table(record: RunRecord, t_from_s: float = 0.0) -> ErrorTable:
     :raises MetricsError: if ``t_from_s`` is not finite or leaves fewer than two samples.
     """
     if not math.isfinite(t_from_s):
-        raise MetricsError(f't_from_s must be finite, got {t_from_s!r}')
+        raise MetricsError(f't_from_s must be finite, got {format_value(t_from_s)}')
     keep = record.t_s >= t_from_s
     if np.count_nonzero(keep) < 2:
         raise MetricsError(
-            f't_from_s = {t_from_s!r} s leaves {np.count_nonzero(keep)} sample(s) of record '
-            f'{record.label!r} (t from {record.t_s[0]!r} to {record.t_s[-1]!r} s); need 2')
+            f't_from_s = {format_value(t_from_s)} s leaves {np.count_nonzero(keep)} sample(s) of '
+            f'record {record.label!r} (t from {format_value(record.t_s[0])} to '
+            f'{format_value(record.t_s[-1])} s); need 2')
     t = record.t_s[keep]
     tracking = record.tracking_error_m[keep]
     series: list[tuple[str, np.ndarray]] = [

@@ -220,10 +220,13 @@ def test_error_table_skips_the_settling_window():
     assert table.t_from_s == 0.5
     assert table.t_start_s >= 0.5 and table.t_start_s - 0.5 < 1.5e-3
     assert table.n_samples == int(np.count_nonzero(T_S >= 0.5))
-    with pytest.raises(MetricsError, match='leaves 1 sample'):
+    with pytest.raises(MetricsError, match='leaves 1 sample') as info:
         compute_error_table(record, t_from_s=2.0)
-    with pytest.raises(MetricsError, match='finite'):
-        compute_error_table(record, t_from_s=float('nan'))
+    # numbers written plainly (issue 9 bug 8), not as numpy reprs
+    assert f't from {float(T_S[0])!r} to {float(T_S[-1])!r} s' in str(info.value)
+    assert 'np.float64' not in str(info.value)
+    with pytest.raises(MetricsError, match='finite, got nan'):
+        compute_error_table(record, t_from_s=np.float64('nan'))
 
 
 def test_error_table_without_exact_lemniscate_omits_the_row():
