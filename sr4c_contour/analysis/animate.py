@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 import numpy as np
 
+from sr4c_contour.analysis.figure_plan import describe
 from sr4c_contour.analysis.view import RunKinematics
 from sr4c_contour.ros.markers import ERROR_COLOR_ANCHORS, nice_full_scale
 
@@ -93,7 +94,8 @@ def _segments(points: np.ndarray) -> np.ndarray:
 
 def render_animation(run: RunKinematics, out_path: 'str | pathlib.Path',
                      options: Optional[AnimationOptions] = None,
-                     frame_png: Optional['str | pathlib.Path'] = None) -> pathlib.Path:
+                     frame_png: Optional['str | pathlib.Path'] = None,
+                     frames_only: bool = False) -> pathlib.Path:
     """
     Write the animation of a run as a GIF.
 
@@ -102,7 +104,8 @@ def render_animation(run: RunKinematics, out_path: 'str | pathlib.Path',
     :param options: sampling and size (default :class:`AnimationOptions`).
     :param frame_png: if given, also write the frame at two thirds of the run as a PNG (to
         look at a frame without a GIF viewer).
-    :return: the file written.
+    :param frames_only: write only ``frame_png``, no GIF.
+    :return: the GIF written (the PNG with ``frames_only``).
     :raises AnimationError: for options out of range or an output that is not .gif.
     """
     options = AnimationOptions() if options is None else options
@@ -128,13 +131,11 @@ def render_animation(run: RunKinematics, out_path: 'str | pathlib.Path',
 
     figure = Figure(figsize=(options.width_in, options.height_in), dpi=options.dpi)
     FigureCanvasAgg(figure)
-    grid = figure.add_gridspec(1, 2, width_ratios=(1.15, 1.0), left=0.0, right=0.9,
-                               bottom=0.14, top=0.86, wspace=0.12)
+    grid = figure.add_gridspec(1, 2, width_ratios=(1.3, 1.0), left=0.0, right=0.91,
+                               bottom=0.14, top=0.88, wspace=0.24)
     arm_axes = figure.add_subplot(grid[0, 0], projection='3d')
     error_axes = figure.add_subplot(grid[0, 1])
-    config = run.info.config
-    figure.suptitle(f'{config.name}: {config["controller.type"]} controller, '
-                    f'{config["plant.preset"]} plant, {config["path.type"]} path',
+    figure.suptitle(describe(dict(run.info.config.values), ('path', 'controller', 'plant')),
                     fontsize='medium')
 
     arm_axes.plot(*path_mm.T, color='0.6', linewidth=0.8, label='commanded path')
@@ -151,8 +152,8 @@ def render_animation(run: RunKinematics, out_path: 'str | pathlib.Path',
     arm_axes.set_xlim(centre[0] - span, centre[0] + span)
     arm_axes.set_ylim(centre[1] - span, centre[1] + span)
     arm_axes.set_zlim(max(0.0, centre[2] - span), max(0.0, centre[2] - span) + 2.0 * span)
-    arm_axes.set_box_aspect((1.0, 1.0, 1.0))
-    arm_axes.view_init(elev=18.0, azim=-35.0)
+    arm_axes.set_box_aspect((1.0, 1.0, 1.0), zoom=1.15)
+    arm_axes.view_init(elev=14.0, azim=-28.0)
     arm_axes.set_xlabel('X / mm', fontsize='small', labelpad=-4)
     arm_axes.set_ylabel('Y / mm', fontsize='small', labelpad=-4)
     arm_axes.set_zlabel('Z / mm', fontsize='small', labelpad=-4)
@@ -196,6 +197,8 @@ def render_animation(run: RunKinematics, out_path: 'str | pathlib.Path',
     if frame_png is not None:
         draw(int(frames[(2 * len(frames)) // 3]))
         figure.savefig(frame_png, dpi=options.dpi)
+        if frames_only:
+            return pathlib.Path(frame_png)
     movie = animation.FuncAnimation(figure, draw, frames=[int(i) for i in frames],
                                     blit=False, repeat=False)
     movie.save(out, writer=animation.PillowWriter(fps=options.fps), dpi=options.dpi)

@@ -11,6 +11,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from sr4c_contour.analysis.figure_plan import describe, plan_figures, run_settings
 from sr4c_contour.analysis.plots import (
     plot_contour_comparison, plot_paths, plot_tracking_errors)
 from sr4c_contour.analysis.report import format_comparison, write_json
@@ -18,14 +19,6 @@ from sr4c_contour.core.experiment.lap_records import format_lap_rows, lap_rows
 from sr4c_contour.core.experiment.metrics import compute_error_table, ErrorTable, RunRecord
 
 PATH_SAMPLES = 4000
-PAPER_CONTROLLER = 'local_frame_ccc'
-
-
-def _group(records: Sequence[RunRecord], key) -> dict[str, list[RunRecord]]:
-    groups: dict[str, list[RunRecord]] = {}
-    for record in records:
-        groups.setdefault(key(record), []).append(record)
-    return groups
 
 
 @dataclass(frozen=True)
@@ -93,20 +86,18 @@ def write_results(records: Sequence[RunRecord], out_dir: 'str | pathlib.Path',
     tables_txt.write_text(text + '\n')
     results_json = write_json(out / 'results.json', tables, metadata)
     saved = tuple(record.to_npz(out / f'{record.label}.npz') for record in records)
-    figures = [plot_tracking_errors(r, out / f'tracking_error_{r.label}.png') for r in records]
-    # Fig. 9/10 per path and Fig. 13 per plant, each with the paper's controller where present
-    # (the controller baselines get a figure of their own), so that every figure stays legible.
-    paper_controller = [r for r in records if r.controller_name == PAPER_CONTROLLER] or records
+    figures = [plot_tracking_errors(r, out / f'tracking_error_{r.label}.png', label=describe(
+        run_settings(r), ('path', 'controller', 'plant'))) for r in records]
+    # One figure per question, each with the few runs it needs (analysis.figure_plan).
     exact = exact_samples if exact_samples is not None else next(iter(commanded_samples.values()))
-    for path_name, group in _group(paper_controller, lambda r: r.path_name).items():
-        figures.append(plot_paths(group, commanded_samples[group[0].label], exact,
-                                  out / f'path_{path_name}.png'))
-    for plant_name, group in _group(paper_controller, lambda r: r.plant_name).items():
-        figures.append(plot_contour_comparison(group, out / f'contour_error_{plant_name}.png'))
-    baselines = [r for r in records if r.controller_name != PAPER_CONTROLLER]
-    if baselines:
-        compared = {(b.path_name, b.plant_name) for b in baselines}
-        same_path = [r for r in paper_controller if (r.path_name, r.plant_name) in compared]
-        figures.append(plot_contour_comparison(same_path + baselines,
-                                               out / 'contour_error_controllers.png'))
+    for planned in plan_figures(records):
+        target = out / planned.filename
+        if planned.kind == 'path':
+            figures.append(plot_paths(planned.records,
+                                      commanded_samples[planned.records[0].label], exact,
+                                      target, labels=planned.labels, title=planned.title))
+        else:
+            figures.append(plot_contour_comparison(
+                planned.records, target, labels=planned.labels, title=planned.title,
+                log_scale=planned.log_scale))
     return text, ResultFiles(tables_txt, results_json, saved, tuple(figures))

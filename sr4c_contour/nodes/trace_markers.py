@@ -6,7 +6,8 @@ Subscribes to ``path_definition`` (latched) and ``sim/true_joint_states`` (remap
 samples' header stamps) it computes the TCP position with Pinocchio and its foot point on the
 commanded path with the foot-point tracker of the offline experiment, and keeps the point and
 its contour error (up to ``max_trace_points``, oldest dropped). Every ``publish_period_s`` of
-wall time, when something changed, it publishes ``contour_trace``
+wall time it publishes ``contour_trace`` (also when nothing changed, so that a viewer
+started after the run still gets the trace)
 (visualization_msgs/MarkerArray, :func:`sr4c_contour.ros.markers.trace_marker_array`): the
 trace as a coloured line strip (green at zero, red at ``color_full_scale_um`` or above; 0
 means the largest error seen so far), the latest TCP, its foot point and a text label. With
@@ -78,7 +79,6 @@ class TraceMarkers(Node):
         self.errors_m: list[float] = []
         self._last_stamp_ns = None
         self._last_point_ns = None
-        self._changed = False
         self.counters = {'samples': 0, 'samples_before_path': 0, 'rejected_samples': 0,
                          'resets': 0, 'published': 0}
 
@@ -109,7 +109,6 @@ class TraceMarkers(Node):
         for parameter in parameters:
             if parameter.name in self._live:
                 self._live[parameter.name] = float(parameter.value)
-                self._changed = True
         return SetParametersResult(successful=True)
 
     def _clear(self) -> None:
@@ -117,7 +116,6 @@ class TraceMarkers(Node):
         self.feet_m.clear()
         self.errors_m.clear()
         self._last_point_ns = None
-        self._changed = True
 
     def _on_path(self, msg: String) -> None:
         if msg.data == self._path_text:
@@ -163,7 +161,6 @@ class TraceMarkers(Node):
         self.errors_m.append(foot.distance_m)
         if len(self.points_m) > self._max_points:
             del self.points_m[0], self.feet_m[0], self.errors_m[0]
-        self._changed = True
 
     def full_scale_m(self) -> float:
         """
@@ -194,10 +191,9 @@ class TraceMarkers(Node):
         return markers
 
     def publish_markers(self) -> None:
-        """Publish contour_trace if the trace changed since the last message."""
-        if not self._changed or not self.points_m:
+        """Publish contour_trace (also when unchanged: a viewer may have joined late)."""
+        if not self.points_m:
             return
-        self._changed = False
         started = time.monotonic()
         self._publisher.publish(self.build_markers())
         self.counters['published'] += 1

@@ -239,7 +239,7 @@ def test_plots_write_non_empty_pngs_and_leave_no_figures(tmp_path):
     path = _lemniscate(np.linspace(0.0, 2.0 * math.pi, 2001))
     exact = CENTRE_M + (path - CENTRE_M) * (1.0 + 2e-4)
     outputs = {
-        plot_paths(runs, path, exact, tmp_path / 'fig' / 'paths.png'): (13.0, 7.5),
+        plot_paths(runs, path, exact, tmp_path / 'fig' / 'paths.png'): (13.0, 7.0),
         plot_tracking_errors(runs[0], tmp_path / 'tracking.png'): (10.0, 6.0),
         plot_contour_comparison(runs, tmp_path / 'contour.png'): (10.0, 5.5),
         plot_contour_comparison(runs, tmp_path / 'exact.png', kind='exact'): (10.0, 5.5),
@@ -283,7 +283,7 @@ def test_plot_paths_without_crossing_or_exact_curve(tmp_path):
                     contour_error_commanded_m=np.zeros(t.size), contour_error_exact_m=None,
                     contour_estimate_m=np.zeros(t.size))
     out = plot_paths([run], circle, None, tmp_path / 'circle.png')
-    assert _png_size(out) == (1560, 900)
+    assert _png_size(out) == (1560, 840)
 
 
 def test_error_table_of_a_record_feeds_the_report():
@@ -291,3 +291,13 @@ def test_error_table_of_a_record_feeds_the_report():
     table = compute_error_table(_record('nurbs_run', 'nurbs', 5e-6))
     text = format_comparison({table.label: table})
     assert "run 'nurbs_run'" in text and 'Table 3' in text
+
+
+def test_plot_labels_must_match_the_runs(tmp_path):
+    """One legend text per run; a wrong count is refused before anything is drawn."""
+    runs = [_record('nurbs_run', 'nurbs', 5e-6), _record('quintic_run', 'quintic', 30e-6)]
+    with pytest.raises(PlotError, match=r'one text per run \(2\), got 1'):
+        plot_contour_comparison(runs, tmp_path / 'x.png', labels=['only one'])
+    out = plot_contour_comparison(runs, tmp_path / 'y.png', labels=['NURBS', 'quintic'],
+                                  title='NURBS or quintic?', log_scale=True)
+    assert out.is_file() and not (tmp_path / 'x.png').exists()
