@@ -18,7 +18,8 @@ Questions (file names as before, so README links stay valid):
 - ``contour_error_time_law_<plant>.png``: what the paper's time law u = t / T costs;
 - ``contour_error_causes.png``: which non-ideality of the realistic plant sets the error, and
   what integral action does;
-- ``contour_error_controllers.png``: the paper's controller against the baselines.
+- ``contour_error_controllers.png``: the paper's controller against the baselines;
+- ``contour_error_compensation.png``: what each step of friction compensation buys.
 """
 
 from collections import Counter
@@ -42,8 +43,11 @@ _TIME_LAW_WORDS = {'linear': "paper's time law u = t / T",
 _SWITCH_WORDS = {'plant.friction': 'friction', 'plant.quantisation': 'encoder quantisation',
                  'plant.noise': 'measurement noise', 'plant.actuator_delay': 'actuator delay',
                  'plant.torque_limits': 'torque limits'}
-_INTEGRAL = 'controller.contour_integral_gain_per_s'
+_INTEGRAL = 'controller.local_frame_ccc.contour_integral_gain_per_s'
 _MASS = 'controller.model_mass_scale'
+_COMPENSATION = ('controller.friction_feedforward', 'controller.velocity_source',
+                 'controller.disturbance_compensation', 'controller.friction_model.coulomb_nm',
+                 'controller.friction_model.viscous_nm_s_per_rad')
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,10 @@ class PlannedFigure:
     log_scale: bool = False
 
 
+_RENAMED = {'controller.contour_integral_gain_per_s': _INTEGRAL}
+"""Keys of records written before the controller gains got their own namespace."""
+
+
 def run_settings(record: RunRecord) -> dict[str, Any]:
     """
     Return a run's configuration as flat dotted keys.
@@ -75,7 +83,7 @@ def run_settings(record: RunRecord) -> dict[str, Any]:
     :return: key -> value (lists as tuples, so values compare and count).
     """
     flat = flatten(record.metadata.get('config', {}))
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in flat.items()}
+    return {_RENAMED.get(k, k): tuple(v) if isinstance(v, list) else v for k, v in flat.items()}
 
 
 def reference_settings(settings: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -118,12 +126,29 @@ def _plant_words(settings: Mapping[str, Any]) -> str:
     return words
 
 
+def _compensation_words(settings: Mapping[str, Any]) -> str:
+    words = []
+    if settings.get('controller.friction_feedforward'):
+        words.append('friction feed-forward')
+    if settings.get('controller.velocity_source') == 'observer':
+        words.append('observer velocity')
+    if settings.get('controller.disturbance_compensation'):
+        words.append('disturbance compensation')
+    coulomb = settings.get('controller.friction_model.coulomb_nm')
+    if words and coulomb:
+        words.append(f'model Coulomb friction {coulomb[0]:g} N m on joint 1')
+    if settings.get(_MASS, 1.0) != 1.0:
+        words.append(f'model masses x{settings[_MASS]:g}')
+    return ', '.join(words) or "paper's controller, no compensation"
+
+
 def describe(settings: Mapping[str, Any], about: Sequence[str]) -> str:
     """
     Name a run in words by the settings a figure is about.
 
     :param settings: the run's flat settings.
-    :param about: which aspects to name, in order: 'path', 'time_law', 'plant', 'controller'.
+    :param about: which aspects to name, in order: 'path', 'time_law', 'plant', 'controller',
+        'compensation'.
     :return: e.g. "five-order polynomial, stopping at every via point".
     """
     parts = []
@@ -142,6 +167,8 @@ def describe(settings: Mapping[str, Any], about: Sequence[str]) -> str:
             if settings.get(_MASS, 1.0) != 1.0:
                 words += f', model masses x{settings[_MASS]:g}'
             parts.append(words)
+        elif aspect == 'compensation':
+            parts.append(_compensation_words(settings))
         if aspect in ('plant', 'controller') and settings.get(_INTEGRAL, 0.0) > 0.0 and \
                 aspect == about[-1]:
             parts.append(f'+ integral action {settings[_INTEGRAL]:g} /s')
@@ -172,6 +199,13 @@ def _quintic_time_law(settings, reference) -> bool:
         settings.get('time_law.type') == reference.get('time_law.type')
 
 
+def _compensation_or_nominal(settings, reference) -> bool:
+    # a model error without compensation belongs to the controllers figure
+    return settings.get(_MASS, 1.0) == reference.get(_MASS, 1.0) or bool(
+        settings.get('controller.friction_feedforward')
+        or settings.get('controller.disturbance_compensation'))
+
+
 QUESTIONS = (
     _Question('path', 'path_{value}.png', 'Where does the tool leave the {words} path?',
               frozenset({'plant.preset', 'time_law.type', 'time_law.duration_s'}), ('plant',),
@@ -192,6 +226,10 @@ QUESTIONS = (
               "The paper's controller against the baselines (NURBS, realistic plant)",
               frozenset({'controller.type', _MASS}), ('controller',),
               ('controller.type', _MASS), log_scale=True),
+    _Question('contour', 'contour_error_compensation.png',
+              'What friction compensation buys (NURBS, realistic plant)',
+              frozenset({*_COMPENSATION, _MASS}), ('compensation',), _COMPENSATION,
+              log_scale=True, accept=_compensation_or_nominal),
 )
 
 

@@ -28,6 +28,14 @@ def _record(name: str, config) -> RunRecord:
         eps_local_m=zeros3, tau_nm=np.zeros((n, 6)), metadata={'config': config.nested()})
 
 
+def _merge(into: dict, overrides: dict) -> None:
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = value
+
+
 @pytest.fixture(scope='module')
 def paper_runs() -> list[RunRecord]:
     """Return records (empty series) with the configurations of the paper experiment's runs."""
@@ -35,9 +43,7 @@ def paper_runs() -> list[RunRecord]:
     records = []
     for run in scenario['runs']:
         settings = yaml.safe_load(yaml.safe_dump(scenario['defaults']))
-        for group, values in run.items():
-            if group != 'name':
-                settings.setdefault(group, {}).update(values)
+        _merge(settings, {k: v for k, v in run.items() if k != 'name'})
         records.append(_record(run['name'], make_run_config(run['name'], settings)))
     return records
 
@@ -62,6 +68,10 @@ def test_each_figure_holds_the_runs_of_its_question(paper_runs):
         'contour_error_controllers.png': [
             'nurbs_realistic', 'nurbs_realistic_model_error', 'nurbs_realistic_cartesian_ct',
             'nurbs_realistic_classic_ccc', 'nurbs_realistic_joint_pd'],
+        'contour_error_compensation.png': [
+            'nurbs_realistic', 'nurbs_realistic_ff', 'nurbs_realistic_ff_observer',
+            'nurbs_realistic_compensated', 'nurbs_realistic_compensated_high',
+            'nurbs_realistic_compensated_mass_error'],
     }
     assert planned['contour_error_causes.png'].labels == (
         'realistic plant', 'ideal plant', 'ideal plant + friction',
@@ -71,6 +81,9 @@ def test_each_figure_holds_the_runs_of_its_question(paper_runs):
         'five-order spline through the via points')
     assert planned['contour_error_controllers.png'].labels[1] == \
         "paper's controller (local-frame cross-coupled), model masses x1.2"
+    assert planned['contour_error_compensation.png'].labels[3] == (
+        'friction feed-forward, observer velocity, disturbance compensation, model Coulomb '
+        'friction 0.32 N m on joint 1')
     assert planned['contour_error_causes.png'].log_scale
     assert not planned['contour_error_ideal.png'].log_scale
     for figure in planned.values():
