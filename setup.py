@@ -33,6 +33,7 @@ setup(
             'analyze = sr4c_contour.analysis.cli:main',
             'reindex = sr4c_contour.analysis.reindex:main',
             'experiment = sr4c_contour.analysis.experiment_cli:main',
+            'identify_friction = sr4c_contour.analysis.identify_cli:main',
             'generate_urdf = sr4c_contour.core.robot.urdf:main',
             'trace_markers = sr4c_contour.nodes.trace_markers:main',
         ],

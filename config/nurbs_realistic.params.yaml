@@ -18,6 +18,7 @@
     time_law.accel_mm_s2: 500.0
     time_law.jerk_mm_s3: 10000.0
     time_law.settle_s: 0.1
+    time_law.laps: 1
     tool.pitch_deg: 45.0
     tool.ik_seed_rad:
     - 0.0
@@ -59,6 +60,9 @@
     - 0.01
     controller.friction_model.smoothing_velocity_rad_s: 0.001
     controller.friction_model.file: ''
+    controller.learning.gain: 0.0
+    controller.learning.cutoff_hz: 20.0
+    controller.learning.filter_order: 2
     controller.local_frame_ccc.contour_bandwidth_hz: 20.0
     controller.local_frame_ccc.tangent_bandwidth_hz: 10.0
     controller.local_frame_ccc.damping_ratio: 1.0

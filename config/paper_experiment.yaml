@@ -160,3 +160,26 @@ runs:
     path: {type: nurbs}
     plant: {preset: ideal}
     controller: {velocity_source: observer, actuator_delay_steps: 0}
+  # Friction identification (issue 7, item 4): one lap of nurbs_realistic with a 50 Hz DOB
+  # and no feed-forward, Coulomb and viscous fitted per joint on the disturbance estimate
+  # (`identify_friction --run nurbs_realistic --observer-hz 50 --out
+  # config/identified_friction.yaml`, which wrote that file); then fed forward with the DOB.
+  - name: nurbs_realistic_identified
+    path: {type: nurbs}
+    controller:
+      <<: *compensated
+      friction_model: {file: config/identified_friction.yaml}
+  # Learning over laps (item 5): ten laps of the lemniscate, each from rest to rest, on top of
+  # the compensated controller (model 20 % below the plant's friction); the feed-forward is
+  # learned in the local frame with gamma 0.5 and a 40 Hz zero-phase Q-filter.
+  - name: nurbs_realistic_ilc
+    path: {type: nurbs}
+    time_law: {laps: 10}
+    controller:
+      <<: *compensated
+      learning: {gain: 0.5, cutoff_hz: 40.0}
+  # A non-planar path (item 6): the lemniscate wrapped onto a 150 mm cylinder (torsion up to
+  # 87 /m, config/lemniscate_cylinder.yaml), the compensated controller (model 20 % low).
+  - name: cylinder_realistic_compensated
+    path: {type: file, file: config/lemniscate_cylinder.yaml}
+    controller: *compensated

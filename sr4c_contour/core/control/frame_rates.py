@@ -6,12 +6,14 @@ time from r', r'', r''' and the time law; the task-space laws use its angular ve
 acceleration for the frame-rate terms of the error dynamics.
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 
 import numpy as np
 
 from sr4c_contour.core.control.references import ZERO3
+from sr4c_contour.core.geometry.frenet_rates import torsion_and_rate
 
 #: Below this |r'| (m per unit parameter) the path speed is treated as zero.
 _MIN_PARAMETRIC_SPEED = 1e-12
@@ -24,9 +26,9 @@ class FrameKinematics:
 
     The angular velocity is that of the rotation-minimising frame, ``w = t x t'``: it turns t
     along the path without twisting about it. For a planar path whose binormal is the plane
-    normal this *is* the local frame's angular velocity (kappa |v| b); for a Frenet frame it
-    differs by the torsion twist about t, which does not change the gain matrix
-    ``T^T diag(k, k, k_t) T`` (it depends on t only).
+    normal this *is* the local frame's angular velocity (kappa |v| b); a Frenet frame on a
+    non-planar path also twists about t with the torsion, which :func:`with_frenet_twist`
+    adds (the task-space laws do so whenever their frame is the Frenet one).
 
     :param tangent: unit tangent r'/|r'| (3,); zeros when |r'| vanishes.
     :param u_dot: du/dt.
@@ -103,3 +105,39 @@ def frame_kinematics(path_derivatives: np.ndarray, velocity_m_s: np.ndarray,
                     uuz * u_dot2 + uz * u_ddot)
     return FrameKinematics(np.array(t), u_dot, u_ddot, np.array(rate), np.array(acceleration),
                            np.array(fcross(t, rate)), np.array(fcross(t, acceleration)))
+
+
+def with_frenet_twist(rates: FrameKinematics, path_derivatives: np.ndarray,
+                      fourth_derivative: 'np.ndarray | None' = None) -> FrameKinematics:
+    """
+    Add the torsion twist of a Frenet frame to the rates of the rotation-minimising frame.
+
+    :func:`frame_kinematics` gives ``w_r = t x t' = kappa s' b`` and ``w_r' = t x t''``. The
+    Frenet frame of a non-planar path also turns about t at ``tau s'``
+    (:mod:`sr4c_contour.core.geometry.frenet_rates`), so its angular velocity and acceleration
+    are ``w = w_r + tau s' t`` and ``w' = w_r' + (tau s')' t + tau s' t'`` with
+    ``(tau s')' = (dtau/du) u' s' + tau s''``, ``s' = |r'| u'``,
+    ``s'' = (t . r'') u'^2 + |r'| u''``. The tangent rates are unchanged.
+
+    :param rates: the rates of :func:`frame_kinematics` at this point.
+    :param path_derivatives: rows r', r'', r''' (3, 3).
+    :param fourth_derivative: r'''' (3,), or None for zero (exact inside the spans of a
+        non-rational cubic B-spline).
+    :return: the rates of the Frenet frame.
+    """
+    if not rates.tangent.any():
+        return rates
+    d1, d2, d3 = np.asarray(path_derivatives, dtype=float)
+    tau, tau_u = torsion_and_rate(d1, d2, d3, fourth_derivative)
+    if tau == 0.0 and tau_u == 0.0:
+        return rates
+    sigma = float(np.linalg.norm(d1))
+    t = rates.tangent
+    s_dot = sigma * rates.u_dot
+    s_ddot = float(t @ d2) * rates.u_dot ** 2 + sigma * rates.u_ddot
+    twist = tau * s_dot
+    twist_rate = tau_u * rates.u_dot * s_dot + tau * s_ddot
+    return dataclasses.replace(
+        rates, angular_velocity=rates.angular_velocity + twist * t,
+        angular_acceleration=rates.angular_acceleration + twist_rate * t
+        + twist * rates.tangent_rate)

@@ -133,12 +133,14 @@ class ControlPipeline:
         bias = self.model.tcp_state(q, v_now).bias_acceleration
         return inverse.solve(twist + lead_s * (rate - bias))
 
-    def step(self, q_measured: np.ndarray, reference: TaskReference) -> ControlOutput:
+    def step(self, q_measured: np.ndarray, reference: TaskReference,
+             learned_acceleration_m_s2: Optional[np.ndarray] = None) -> ControlOutput:
         """
         Compute the command of one control period.
 
         :param q_measured: measured joint positions (6,), rad.
         :param reference: the setpoint of this period.
+        :param learned_acceleration_m_s2: learned linear feed-forward (3,), world, or None.
         :return: the law's output, with the friction and disturbance terms.
         """
         v = self._velocity(q_measured)
@@ -152,8 +154,11 @@ class ControlPipeline:
             disturbance = (-self.observer.disturbance_nm if self.disturbance_compensation
                            else ZERO6)
             compensation = Compensation(friction_nm=feedforward, disturbance_nm=disturbance)
+        extra = ({} if learned_acceleration_m_s2 is None
+                 else {'learned_acceleration_m_s2': learned_acceleration_m_s2})
         output = self.law.compute(q_measured, v, reference, self.dt_s,
-                                  tau_applied_nm=self._applied[0], compensation=compensation)
+                                  tau_applied_nm=self._applied[0], compensation=compensation,
+                                  **extra)
         command = (output.tau_nm, feedforward)
         if self._pending:
             self._pending.append(command)

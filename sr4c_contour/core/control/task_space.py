@@ -22,13 +22,15 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack as _lapack
 
-from sr4c_contour.core.control.frame_rates import frame_kinematics, FrameKinematics
+from sr4c_contour.core.control.frame_rates import (
+    frame_kinematics, FrameKinematics, with_frenet_twist)
 from sr4c_contour.core.control.gains import Gains
 from sr4c_contour.core.control.references import (
     Compensation, ControlOutput, TaskReference, TorqueTerms, ZERO6)
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, GainError, omega_of)
-from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError, LocalFrameTracker
+from sr4c_contour.core.geometry.local_frame import (
+    LocalFrame, LocalFrameError, LocalFrameTracker, SOURCE_FRENET)
 from sr4c_contour.core.robot.model import RobotModel
 
 #: Below this smallest singular value of the (mixed-unit) TCP Jacobian the task-space
@@ -258,6 +260,9 @@ class TaskSpaceController(ModelBasedController):
         e_dot = state.linear_velocity_m_s - reference.velocity_m_s
         rates = frame_kinematics(reference.path_derivatives, reference.velocity_m_s,
                                  reference.acceleration_m_s2)
+        if frame.source == SOURCE_FRENET:
+            # A non-planar path's Frenet frame also twists about t (torsion).
+            rates = with_frenet_twist(rates, reference.path_derivatives)
         linear, integral = self._linear_command(e, e_dot, reference, frame, rates, dt_s)
         orientation_error = pin.log3(reference.rotation @ state.rotation.T)
         angular = (reference.angular_acceleration_rad_s2 + self._kp_o * orientation_error

@@ -27,6 +27,8 @@ import numpy as np
 
 from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.control.friction import FrictionModel, load_friction_model
+from sr4c_contour.core.control.lap_feedforward import LapFeedforward
+from sr4c_contour.core.control.learning import LearningGains, LoopModel
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.pipeline import ControlPipeline
 from sr4c_contour.core.control.references import ControlOutput, TaskReference
@@ -34,16 +36,18 @@ from sr4c_contour.core.control.registry import controller_class, gains_from_valu
 from sr4c_contour.core.errors import ExperimentError
 from sr4c_contour.core.experiment.controller_schema import gain_values
 from sr4c_contour.core.experiment.metrics import RunRecord
-from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
 from sr4c_contour.core.geometry.local_frame import plane_normal_of
 from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping, PathFileError
 from sr4c_contour.core.geometry.paths import (
     exact_lemniscate, lemniscate_nurbs, LemniscateSpec, QuinticSplinePath,
     RestToRestQuinticPath, via_points)
 from sr4c_contour.core.geometry.projection import FootPointTracker, project_point
-from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw
+from sr4c_contour.core.geometry.time_law import (
+    ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
 from sr4c_contour.core.robot.kinematics import (
     check_path_feasibility, FeasibilityReport, solve_ik, tool_orientation)
 from sr4c_contour.core.robot.model import RobotModel
@@ -150,10 +154,19 @@ def build_time_law(config: RunConfig, curve: ParametricCurve) -> TimeLaw:
     :return: the time law.
     """
     if config['time_law.type'] == 'linear':
-        return LinearTimeLaw(config['time_law.duration_s'], curve.u_start, curve.u_end)
-    return ConstantFeedTimeLaw(ArcLengthMap(curve), config['time_law.feed_mm_s'] * 1e-3,
-                               config['time_law.accel_mm_s2'] * 1e-3,
-                               config['time_law.jerk_mm_s3'] * 1e-3)
+        law = LinearTimeLaw(config['time_law.duration_s'], curve.u_start, curve.u_end)
+    else:
+        law = ConstantFeedTimeLaw(ArcLengthMap(curve), config['time_law.feed_mm_s'] * 1e-3,
+                                  config['time_law.accel_mm_s2'] * 1e-3,
+                                  config['time_law.jerk_mm_s3'] * 1e-3)
+    laps = config['time_law.laps']
+    if laps == 1:
+        return law
+    try:
+        return LapTimeLaw(law, laps, lap_period_for(law.duration_s, config.control_period_s),
+                          curve)
+    except TimeLawError as error:
+        raise ScenarioError(f"run {config.name!r}: 'time_law.laps' = {laps}: {error}") from error
 
 
 # ----------------------------------------------------------------------------- run setup
@@ -393,6 +406,44 @@ def controller_friction_model(config: RunConfig) -> FrictionModel:
                          config['controller.friction_model.viscous_nm_s_per_rad'], smoothing)
 
 
+def lap_feedforward(config: RunConfig, curve: ParametricCurve,
+                    plane_normal: np.ndarray | None) -> LapFeedforward | None:
+    """
+    Return the learning over laps of a run, or None when ``controller.learning.gain`` is 0.
+
+    The learning inverts the nominal loop of the law in use: the contour and tangent gains of
+    ``local_frame_ccc``, the isotropic gains of ``cartesian_ct``.
+
+    :param config: the run.
+    :param curve: the commanded path.
+    :param plane_normal: its plane normal, or None.
+    :return: the learned feed-forward, or None.
+    :raises ScenarioError: when learning is asked of another law.
+    """
+    gain = config['controller.learning.gain']
+    if gain == 0.0:
+        return None
+    kind = config['controller.type']
+    if kind == 'local_frame_ccc':
+        prefix = 'controller.local_frame_ccc.'
+        model = LoopModel.from_bandwidths(config[prefix + 'contour_bandwidth_hz'],
+                                          config[prefix + 'tangent_bandwidth_hz'],
+                                          config[prefix + 'damping_ratio'])
+    elif kind == 'cartesian_ct':
+        prefix = 'controller.cartesian_ct.'
+        model = LoopModel.from_bandwidths(config[prefix + 'bandwidth_hz'],
+                                          config[prefix + 'bandwidth_hz'],
+                                          config[prefix + 'damping_ratio'])
+    else:
+        raise ScenarioError(f"run {config.name!r}: 'controller.learning.gain' = {gain} needs "
+                            'controller.type local_frame_ccc or cartesian_ct, got '
+                            f'{kind!r}')
+    gains = LearningGains(learning_gain=gain, cutoff_hz=config['controller.learning.cutoff_hz'],
+                          filter_order=config['controller.learning.filter_order'])
+    return LapFeedforward(gains, model, config.control_period_s, curve.u_end - curve.u_start,
+                          plane_normal)
+
+
 class ControllerStack:
     """
     The controller of a run built from its configuration (the controller node's core).
@@ -439,6 +490,7 @@ class ControllerStack:
             observer=observer, observer_velocity=use_observer, friction_model=friction,
             disturbance_compensation=compensate,
             delay_steps=config['controller.actuator_delay_steps'])
+        self.learning = lap_feedforward(config, curve, plane_normal)
 
     def update_gains(self, config: RunConfig) -> None:
         """
@@ -460,7 +512,17 @@ class ControllerStack:
         :return: the controller output (torques and the errors it estimated).
         """
         reference = task_reference(sample, self.curve, self.rotation, self.plane_normal)
-        return self.pipeline.step(q_measured, reference)
+        return self._step_reference(q_measured, reference)
+
+    def _step_reference(self, q_measured: np.ndarray, reference: TaskReference
+                        ) -> ControlOutput:
+        if self.learning is None:
+            return self.pipeline.step(q_measured, reference)
+        k = int(round(reference.t_s / self.config.control_period_s))
+        learned = self.learning.before_step(k, reference.path_u, reference.path_derivatives)
+        output = self.pipeline.step(q_measured, reference, learned)
+        self.learning.after_step(output.tracking_error_m)
+        return output
 
     def _step_trusted(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
         """
@@ -476,7 +538,7 @@ class ControllerStack:
         """
         reference = _trusted_task_reference(sample, self.curve, self.rotation,
                                             self.plane_normal)
-        return self.pipeline.step(q_measured, reference)
+        return self._step_reference(q_measured, reference)
 
 
 # ----------------------------------------------------------------------------- plant

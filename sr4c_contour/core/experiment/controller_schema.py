@@ -16,6 +16,8 @@ The controller's friction model is its own: nothing here reads the plant's frict
 
 from typing import Any
 
+from sr4c_contour.core.control.learning import (
+    CUTOFF_RANGE_HZ, FILTER_ORDER_RANGE, LEARNING_GAIN_RANGE)
 from sr4c_contour.core.control.registry import controller_class, controller_names
 from sr4c_contour.core.experiment.settings import _s, Setting
 from sr4c_contour.core.sim.plant import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
@@ -64,6 +66,15 @@ def stack_settings() -> tuple[Setting, ...]:
         _s('controller.friction_model.file', '', 'Friction model YAML written by '
            'identify_friction (per joint coulomb_nm, viscous_nm_s_per_rad); empty: use the '
            'values above'),
+        _s('controller.learning.gain', 0.0, 'Learning gain gamma of the feed-forward learned '
+           'over the laps of a closed path (fraction of the repeating error removed per lap; '
+           '0 = off); local_frame_ccc and cartesian_ct', minimum=LEARNING_GAIN_RANGE[0],
+           maximum=LEARNING_GAIN_RANGE[1]),
+        _s('controller.learning.cutoff_hz', 20.0, 'Cut-off of the zero-phase Q-filter of the '
+           'learning (-6 dB)', 'Hz', minimum=CUTOFF_RANGE_HZ[0], maximum=CUTOFF_RANGE_HZ[1]),
+        _s('controller.learning.filter_order', 2, 'Order of the Butterworth Q-filter (run '
+           'forwards and backwards)', minimum=FILTER_ORDER_RANGE[0],
+           maximum=FILTER_ORDER_RANGE[1]),
     )
 
 

@@ -24,6 +24,7 @@ from sr4c_contour.core.control.registry import gains_from_values, registry_versi
 from sr4c_contour.core.errors import ControlError
 from sr4c_contour.core.experiment.controller_schema import controller_settings
 from sr4c_contour.core.experiment.settings import _s, ScenarioError, Setting
+from sr4c_contour.core.geometry.laps import MAX_LAPS
 from sr4c_contour.core.sim.plant import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
 import yaml
 
@@ -68,6 +69,9 @@ _BASE_SETTINGS: tuple[Setting, ...] = (
        minimum=1.0, maximum=1e8),
     _s('time_law.settle_s', 0.1, 'Time the setpoint is held at the end before the run stops',
        's', minimum=0.0, maximum=60.0),
+    _s('time_law.laps', 1, 'Laps of a closed path, each the time law from rest to rest, one '
+       'after the other (a lap lasts a whole number of control periods)', 'laps', minimum=1,
+       maximum=MAX_LAPS),
     # tool and start
     _s('tool.pitch_deg', 45.0, 'Tool pitch about world y (0 = tool axis along +x, normal to the '
        'path plane, singular at the crossing; 45 keeps cond(J) small)', 'deg', minimum=-90.0,

@@ -1,0 +1,67 @@
+"""identify_friction on a plant with known friction: the command recovers it, writes the file."""
+
+import numpy as np
+from sr4c_contour.analysis.identify_cli import main
+from sr4c_contour.core.control.friction import load_friction_model
+from sr4c_contour.core.experiment.identification_run import identification_config
+from sr4c_contour.core.experiment.scenario import load_scenario
+
+# The second friction set of the issue (Coulomb x1.3, viscous x0.7 the realistic preset's) and
+# another noise seed, on a lemniscate of half the size (5.3 s a lap) to keep the test short.
+COULOMB = np.array([0.52, 0.52, 0.312, 0.104, 0.104, 0.052])
+VISCOUS = np.array([0.028, 0.028, 0.021, 0.007, 0.007, 0.007])
+SCENARIO = f"""
+name: identification_test
+defaults:
+  path: {{type: nurbs, a_mm: 50.0}}
+  time_law: {{type: constant_feed, laps: 3}}
+  plant: {{preset: realistic, seed: 2, coulomb_friction_nm: {COULOMB.tolist()},
+          viscous_friction_nm_s_per_rad: {VISCOUS.tolist()}}}
+  controller: {{observer: {{bandwidth_hz: 50.0}}, friction_feedforward: true,
+               learning: {{gain: 0.5}}}}
+runs:
+  - name: lap
+"""
+
+
+def test_identification_lap_is_one_lap_with_the_observer_and_no_feedforward(tmp_path):
+    """Whatever the run asks for, the lap has the DOB, no feed-forward and no learning."""
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(SCENARIO)
+    lap = identification_config(load_scenario(path).run('lap'))
+    assert lap['time_law.laps'] == 1 and lap['controller.velocity_source'] == 'observer'
+    assert lap['controller.disturbance_compensation'] is True
+    assert lap['controller.friction_feedforward'] is False
+    assert lap['controller.learning.gain'] == 0.0
+    assert lap['plant.coulomb_friction_nm'] == COULOMB.tolist()
+    assert lap.name == 'lap_identification'
+
+
+def test_identify_friction_recovers_a_known_friction(tmp_path, capsys):
+    """
+    One lap with a 50 Hz DOB recovers the plant's friction (which the controller never sees).
+
+    Tolerances, from what limits each estimate: Coulomb friction is the level of the
+    disturbance torque on every sliding sample, 1 % (the observer's remaining lag and the
+    quantisation noise through the model, a few 1e-3 N m against 0.05-0.5 N m); viscous
+    friction is the slope over the joint's speed range, 10 % where that range reaches
+    0.1 rad/s (joints 1, 3-6: B v there is 1e-3..4e-3 N m, the residuals 1e-4..3e-3 N m).
+    Joint 2 barely moves (0.03 rad/s at most): B v < 1e-3 N m is under its residual, so its
+    viscous friction is not identifiable, and the report must say so by its standard error.
+    """
+    path = tmp_path / 'scenario.yaml'
+    path.write_text(SCENARIO)
+    out = tmp_path / 'friction.yaml'
+    assert main([str(path), '--run', 'lap', '--out', str(out)]) == 0
+    printed = capsys.readouterr().out
+    rows = [line for line in printed.splitlines() if line.startswith('joint_')]
+    assert len(rows) == 6 and all(row.count(' +- ') == 2 for row in rows)
+    assert str(out) in printed
+    model = load_friction_model(out)
+    coulomb = np.array(model.coulomb_nm)
+    viscous = np.array(model.viscous_nm_s_per_rad)
+    np.testing.assert_allclose(coulomb, COULOMB, rtol=0.01)
+    identifiable = [0, 2, 3, 4, 5]
+    np.testing.assert_allclose(viscous[identifiable], VISCOUS[identifiable], rtol=0.10)
+    assert model.viscous_std_nm_s_per_rad[1] > 0.5 * VISCOUS[1]
+    assert all(std > 0.0 for std in model.coulomb_std_nm)
