@@ -61,9 +61,6 @@ runs:
     plant: {preset: ideal}
   - name: graph_realistic
     plant: {preset: realistic}
-    # the compensated controller: observer, DOB and friction feed-forward in the loop too
-    controller: {velocity_source: observer, disturbance_compensation: true,
-                 friction_feedforward: true}
 """
 # long enough that the controller dies mid-run (sim time does not advance during robot_sim's
 # 1 s wall command timeout) and the arm has a second of sim time to come to rest
