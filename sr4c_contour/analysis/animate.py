@@ -5,7 +5,7 @@ Left, in 3-D: the arm as a stick figure through its Pinocchio link frames
 (:meth:`~sr4c_contour.analysis.arm_frames.ArmFrames.stick_points`, from the recorded true joint
 positions), the commanded path, and the executed TCP trace growing behind the tool, each piece
 coloured by its true contour error (the colours of the RViz markers,
-:func:`sr4c_contour.ros.markers.error_colors`). Right: the contour error against time up to
+:func:`sr4c_contour.ros.conversions.error_colors`). Right: the contour error against time up to
 the current frame, so the reader sees where along the path the error grows and by how much.
 
 Frames are taken every ``1 / fps * speed`` seconds of sim time; the default plays a 10.7 s
@@ -27,7 +27,7 @@ import numpy as np
 
 from sr4c_contour.analysis.figure_plan import describe
 from sr4c_contour.analysis.view import RunKinematics
-from sr4c_contour.ros.markers import ERROR_COLOR_ANCHORS, nice_full_scale
+from sr4c_contour.ros.conversions import ERROR_COLOR_ANCHORS, nice_full_scale
 
 MM_PER_M = 1e3
 UM_PER_M = 1e6

@@ -8,7 +8,7 @@ commanded path with the foot-point tracker of the offline experiment, and keeps 
 its contour error (up to ``max_trace_points``, oldest dropped). Every ``publish_period_s`` of
 wall time it publishes ``contour_trace`` (also when nothing changed, so that a viewer
 started after the run still gets the trace)
-(visualization_msgs/MarkerArray, :func:`sr4c_contour.ros.markers.trace_marker_array`): the
+(visualization_msgs/MarkerArray, :func:`sr4c_contour.ros.conversions.trace_marker_array`): the
 trace as a coloured line strip (green at zero, red at ``color_full_scale_um`` or above; 0
 means the largest error seen so far), the latest TCP, its foot point and a text label. With
 ``deviation_magnification`` m > 1 each trace point is drawn at foot + m (x - foot), so that
@@ -34,7 +34,7 @@ from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (arrays_from_joint_state, MessageError,
                                           parse_path_definition)
-from sr4c_contour.ros.markers import nice_full_scale, trace_marker_array, UM_PER_M
+from sr4c_contour.ros.conversions import nice_full_scale, trace_marker_array, UM_PER_M
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import declare_parameters, NODE_PARAMETERS
 from sr4c_contour.ros.parameters import python_value

@@ -21,9 +21,8 @@ from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
 from sr4c_contour.nodes.trace_markers import CONTOUR_TRACE, TraceMarkers
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import joint_state_msg
-from sr4c_contour.ros.markers import (
-    error_colors, MarkerInputError, nice_full_scale, trace_marker_array)
+from sr4c_contour.ros.conversions import (
+    error_colors, joint_state_msg, MarkerInputError, nice_full_scale, trace_marker_array)
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 

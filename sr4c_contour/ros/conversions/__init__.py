@@ -14,6 +14,7 @@ integers of nanoseconds (float seconds from a parameter are rounded to the neare
 - :mod:`.setpoint`: ``trajectory_msgs/JointTrajectory`` (setpoint and setpoint windows);
 - :mod:`.geometry`: ``geometry_msgs/Vector3Stamped`` and ``nav_msgs/Path``;
 - :mod:`.diagnostics`: ``diagnostic_msgs/DiagnosticArray``;
+- :mod:`.markers`: ``visualization_msgs/MarkerArray`` (contour trace and path markers);
 - :mod:`.text`: the YAML of ``path_definition`` and ``experiment_config``, ``trajectory_done``.
 
 Import the names from here (``from sr4c_contour.ros.conversions import joint_state_msg``).
@@ -27,6 +28,9 @@ from sr4c_contour.ros.conversions.geometry import (  # noqa: F401
     path_msg, points_from_path, vector3_from_msg, vector3_stamped)
 from sr4c_contour.ros.conversions.joint_state import (  # noqa: F401
     arrays_from_joint_state, joint_state_msg, JointStateArrays)
+from sr4c_contour.ros.conversions.markers import (  # noqa: F401
+    ERROR_COLOR_ANCHORS, error_colors, EXACT_RGBA, FOOT_RGBA, MarkerInputError, nice_full_scale,
+    path_marker_array, PATH_RGBA, trace_marker_array, UM_PER_M)
 from sr4c_contour.ros.conversions.setpoint import (  # noqa: F401
     setpoint_from_msg, setpoint_msg, setpoint_window_msg, SetpointArrays, SetpointWindowArrays,
     SetpointWindowWriter, window_from_msg, WINDOW_ROW_SIZE)

@@ -1,5 +1,5 @@
 """
-RViz / Foxglove markers of a run: the executed TCP trace coloured by contour error, the foot point.
+visualization_msgs/MarkerArray: the executed TCP trace coloured by contour error, the foot point.
 
 One place builds the ``visualization_msgs/MarkerArray`` messages, for the live ``trace_markers``
 node and for the companion bag that ``analyze --view`` writes (serialised there with rclpy's
@@ -23,6 +23,7 @@ from typing import Optional, Sequence
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
 import numpy as np
+from sr4c_contour.ros.conversions.base import MessageError
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -34,7 +35,7 @@ EXACT_RGBA = (0.20, 0.60, 1.00, 0.8)
 FOOT_RGBA = (1.0, 1.0, 1.0, 1.0)
 
 
-class MarkerInputError(ValueError):
+class MarkerInputError(MessageError):
     """Marker input of the wrong shape, non-finite, or a scale that is not positive."""
 
 
