@@ -644,8 +644,10 @@ def _summary_from_log(log: pathlib.Path) -> dict:
     """Fallback: robot_sim's summary line (when its last diagnostics did not arrive)."""
     text = log.read_text(errors='replace') if log.is_file() else ''
     for line in reversed(text.splitlines()):
-        if 'run complete' in line or 'run FAILED' in line or 'interrupted:' in line:
-            out = {'state': 'done' if 'run complete' in line else 'failed', '_summary': line}
+        ended = ('run complete', 'run NOT complete')
+        if any(e in line for e in ended) or 'run FAILED' in line or 'interrupted:' in line:
+            out = {'state': 'done' if any(e in line for e in ended) else 'failed',
+                   '_summary': line}
             marker = 'real-time factor '
             if marker in line:
                 out['real_time_factor'] = line.rsplit(marker, 1)[1].split()[0].rstrip(',')

@@ -20,8 +20,9 @@ from typing import Any, Mapping
 
 import numpy as np
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, run_closed_loop, SetpointGenerator, step_time_s)
+    build_setup, ControllerStack, make_plant, run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
+from sr4c_contour.core.sim.step_time import step_time_s
 
 
 def run_config(params: Mapping[str, Any]) -> RunConfig:

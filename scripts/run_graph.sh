@@ -418,7 +418,7 @@ import sys
 
 from sr4c_contour.analysis.bag_reader import read_bag
 from sr4c_contour.analysis.bag_records import message_stamps_ns, STEP_TOPICS
-from sr4c_contour.core.experiment.closed_loop import step_index
+from sr4c_contour.core.sim.step_time import step_index
 
 bag, n_steps, control_hz = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 names = {'/' + topic: topic for topic in STEP_TOPICS}
@@ -503,7 +503,7 @@ run_once() {  # one attempt of run RUN; sets RUN_FAILED
     fi
   done
   local summary
-  summary="$(grep -E 'run (complete|FAILED)|interrupted:' "$LOGS/robot_sim.log" | tail -n 1 \
+  summary="$(grep -E 'run (complete|NOT complete|FAILED)|interrupted:' "$LOGS/robot_sim.log" | tail -n 1 \
              | sed 's/^.*\]: //' || true)"
   echo "[run_graph] run $RUN: ${summary:-no summary from robot_sim}"
   local now=$EPOCHREALTIME stepping_s

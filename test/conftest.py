@@ -15,6 +15,8 @@ Fixtures:
   create nodes with ``context=ros_context`` and executors with ``context=ros_context``.
 - ``spin_until``: the :func:`spin_until` helper, for spinning an executor until a predicate
   holds (discovery, message arrival) instead of sleeping.
+- ``spin_while_progressing``: :func:`spin_while_progressing`, for draining a backlog whose
+  duration depends on the machine's load: it gives up only when nothing happens for a while.
 - ``executor``: a ``SingleThreadedExecutor`` on ``ros_context`` (shut down afterwards).
 - ``probe``: a plain node on ``ros_context``, added to ``executor`` (test files may override it).
 - ``make_node``: ``make_node(NodeClass, **parameters)`` creates a node on ``ros_context`` with
@@ -69,6 +71,42 @@ def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: flo
             return bool(predicate())
         executor.spin_once(timeout_sec=min(step_s, remaining))
     return True
+
+
+def spin_while_progressing(executor: Executor, predicate: Callable[[], bool],
+                           progress: Callable[[], object], stall_s: float, *,
+                           step_s: float = 0.02) -> bool:
+    """
+    Spin until a predicate holds, for as long as something keeps happening.
+
+    A backlog of messages (a burst of thousands) is worked off one callback per wait by a
+    Python executor; on a loaded machine that takes seconds, and a fixed bound becomes a timed
+    assertion. This waits as long as ``progress()`` keeps changing (e.g. the number of
+    messages received) and gives up only after ``stall_s`` without a change.
+
+    :param executor: the executor to spin.
+    :param predicate: checked before every spin; spinning stops as soon as it is true.
+    :param progress: a value that changes while the awaited work goes on.
+    :param stall_s: wall time without a change of ``progress()`` after which it gives up (s).
+    :param step_s: longest single wait of the executor (s).
+    :return: the final value of the predicate (False after a stall).
+    """
+    last, since = progress(), time.monotonic()
+    while not predicate():
+        now = time.monotonic()
+        value = progress()
+        if value != last:
+            last, since = value, now
+        elif now - since > stall_s:
+            return bool(predicate())
+        executor.spin_once(timeout_sec=step_s)
+    return True
+
+
+@pytest.fixture(name='spin_while_progressing')
+def spin_while_progressing_fixture() -> Callable[..., bool]:
+    """Provide :func:`spin_while_progressing` (see its docstring)."""
+    return spin_while_progressing
 
 
 @pytest.fixture(name='spin_until')

@@ -41,10 +41,10 @@ import numpy as np
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ContourEvaluator, NS_PER_S, path_from_definition, RunSetup, step_index,
-    step_time_s)
+    build_setup, ContourEvaluator, path_from_definition, RunSetup)
 from sr4c_contour.core.experiment.metrics import RunRecord
 from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.core.sim.step_time import NS_PER_S, step_index, step_time_s
 from sr4c_contour.ros import conversions
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, MessageError, vector3_from_msg, window_from_msg)

@@ -45,9 +45,9 @@ from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.results import sample_curve
 from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message, TYPESTORE
-from sr4c_contour.core.experiment.closed_loop import step_index
 from sr4c_contour.core.geometry.projection import FootPointTracker, project_point
 from sr4c_contour.core.robot.urdf import generate_urdf
+from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError, time_from_ns
 from sr4c_contour.ros.conversions import nice_full_scale, path_marker_array, trace_marker_array
 from sr4c_contour.ros.topics import BASE_FRAME, JOINT_NAMES, TRUE_JOINT_STATES

@@ -30,11 +30,17 @@ its safe state); it never holds the last setpoint. A stamp before the first buff
 (time went back past the buffer) is counted and not answered.
 
 Safety. No torque before a path definition, a setpoint and a joint state. A joint state whose
-stamp is more than ``stale_state_s`` behind the node's sim clock is not answered (counted,
-throttled warning). A malformed joint state or setpoint (NaN/inf, wrong length, unknown,
-missing or duplicate names: :class:`~sr4c_contour.ros.conversions.MessageError`) is rejected
-and counted. A controller error or a non-finite torque sends no command (robot_sim then times
-out into its safe state) and is logged. Gains (``controller.*`` keys that are not read-only)
+stamp is more than ``stale_state_s`` behind the sim clock is not answered (counted, throttled
+warning). That clock is the node's own ``/clock`` subscription through a
+:class:`~sr4c_contour.core.sim.clock_guard.ClockGuard`: a tick that jumps (a stray message from
+a second publisher, forward or back) is counted (``clock_jumps``) and never followed, so it
+cannot make real states look old. ``joint_states`` is read with ``qos.LATEST_QOS`` (keep-last
+1): a controller that falls behind answers the newest state, not a queue of old ones (in
+lockstep one state is in flight at a time: nothing is dropped). A malformed joint state or
+setpoint (NaN/inf, wrong length, unknown, missing or duplicate names:
+:class:`~sr4c_contour.ros.conversions.MessageError`) is rejected and counted. A controller
+error or a non-finite torque sends no command (robot_sim then times out into its safe state)
+and is logged. Gains (``controller.*`` keys that are not read-only)
 can change at run time: the schema validates them and the controller rebuilds its gains; a
 refused change returns the reason and the old value stays. The effect is visible from the next
 command on. Counters go out on ``diagnostics`` about once a second (wall time).
@@ -49,13 +55,17 @@ from typing import Optional
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import ControllerStack, reference_geometry
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
+from sr4c_contour.core.sim.clock_guard import ClockGuard, REFUSED
+from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, parse_path_definition,
@@ -87,9 +97,11 @@ COUNTERS = (
     'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
     'controller_errors',        # the stack raised, or returned a non-finite torque
     'waiting_for_subscribers',  # first command held back until a recorder has matched
+    'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
 )
 _BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
-                 'rejected_path_definitions', 'controller_errors', 'before_window')
+                 'rejected_path_definitions', 'controller_errors', 'before_window',
+                 'clock_jumps')
 _FAULT_COUNTERS = ('window_ran_out',)
 
 
@@ -129,6 +141,8 @@ class ControllerNode(Node):
         self._fault: Optional[str] = None
         self._answered_ns = -1
         self._counts = dict.fromkeys(COUNTERS, 0)
+        self._clock_guard = ClockGuard(self._control_hz)
+        self._clock_publishers_max = 0
 
         # refilled by the builders every step (publishing serialises at once)
         self._command = JointState()
@@ -150,7 +164,11 @@ class ControllerNode(Node):
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
         self._state_sub = self.create_subscription(
-            JointState, topics.JOINT_STATES, self._on_joint_state, qos.STATE_QOS)
+            JointState, topics.JOINT_STATES, self._on_joint_state, qos.LATEST_QOS)
+        # Every tick (deep queue): the guard must see the sequence to tell a jump from a step.
+        self._clock_sub = self.create_subscription(
+            Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS,
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_clock_matched))
         self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
         settings = ', '.join(f'{key}={self._config[key]}' for key in CONTROLLER_KEYS)
         self.get_logger().info(
@@ -186,6 +204,11 @@ class ControllerNode(Node):
     def buffer(self) -> SetpointBuffer:
         """Return the setpoint buffer: the windows received, sampled at each joint state."""
         return self._buffer
+
+    @property
+    def sim_time_ns(self) -> Optional[int]:
+        """Return the guarded sim time (last accepted /clock tick, ns), None before one."""
+        return self._clock_guard.time_ns
 
     @property
     def fault(self) -> Optional[str]:
@@ -274,10 +297,29 @@ class ControllerNode(Node):
         self._state = (ns, arrays.q, msg.header.stamp)
         self._step()
 
+    def _on_clock(self, msg: Clock) -> None:
+        stamp = msg.clock
+        ns = stamp.sec * NS_PER_S + stamp.nanosec
+        tick = self._clock_guard.classify(ns)
+        if tick in REFUSED:
+            self._counts['clock_jumps'] += 1
+            now = self._clock_guard.time_ns
+            self.get_logger().warning(
+                f'/clock tick at {ns * 1e-9:.6f} s not followed ({tick}; the sim clock is at '
+                f'{"none" if now is None else f"{now * 1e-9:.6f} s"}): a second /clock '
+                'publisher or a jump of the clock', throttle_duration_sec=WARN_THROTTLE_S)
+
+    def _on_clock_matched(self, info) -> None:
+        count = info.current_count
+        if count > max(1, self._clock_publishers_max):
+            self.get_logger().warning(f'{count} publishers of /clock: ticks that do not follow '
+                                      'the run are ignored')
+        self._clock_publishers_max = max(self._clock_publishers_max, count)
+
     def _is_stale(self, ns: int) -> bool:
         """Tell (and count, and drop a held state) when stamp ns is too old for a command."""
-        now_ns = self.get_clock().now().nanoseconds
-        if now_ns - ns <= self._stale_ns:
+        now_ns = self._clock_guard.time_ns
+        if now_ns is None or now_ns - ns <= self._stale_ns:
             return False
         self._counts['stale_states'] += 1
         if self._state is not None and self._state[0] == ns:
@@ -383,7 +425,7 @@ class ControllerNode(Node):
 
     def _status(self) -> Status:
         counts = self._counts
-        bad = any(counts[key] for key in _BAD_COUNTERS)
+        bad = any(counts[key] for key in _BAD_COUNTERS) or self._clock_publishers_max > 1
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         if self._fault is not None or any(counts[key] for key in _FAULT_COUNTERS):
             level = DiagnosticStatus.ERROR
@@ -394,6 +436,8 @@ class ControllerNode(Node):
                   'setpoints_interpolated': window.interpolated,
                   'setpoints_replaced': window.replaced, 'setpoint_points': window.points,
                   'setpoint_ahead_ns': ahead, 'answered_stamp_ns': self._answered_ns,
+                  'sim_time_ns': self._clock_guard.time_ns,
+                  'clock_publishers_max': self._clock_publishers_max,
                   'controller_type': self._config['controller.type']}
         return level, f'{self._state_text()}: {counts["commands_sent"]} commands', values
 

@@ -1,8 +1,11 @@
 """
 robot_sim: the simulated SR4C arm, source of ``/clock`` and of the joint states.
 
-The node wraps :func:`sr4c_contour.core.experiment.closed_loop.make_plant` and runs the protocol of
-``doc/node_graph.md``, event driven on one executor:
+The node is the shell of :class:`sr4c_contour.core.sim.protocol.StepProtocol` (the stepping
+protocol of ``doc/node_graph.md``, plain code tested on its own) around the plant of
+:func:`sr4c_contour.core.experiment.closed_loop.make_plant`: it feeds the protocol the valid
+commands, watchdog and tick events with the wall time, and publishes what it returns. Event
+driven on one executor:
 
 - *lockstep* (default): step k is published (``/clock``, ``sim/true_joint_states``,
   ``joint_states``, all stamped t_k); the command subscription callback applies the command
@@ -24,15 +27,24 @@ time, so diagnostics still go out), at the control rate in real-time mode.
 Stamps are the simulated times t_k as integer nanoseconds (never float seconds times k), so
 they are exact; the node's own clock is not used for them and never follows ``/clock``.
 
+The path is not checked here: the trajectory node checks the whole path once
+(:func:`~sr4c_contour.core.experiment.closed_loop.build_setup`) and refuses to start on an
+infeasible one; robot_sim needs only q0 and the number of steps
+(:func:`~sr4c_contour.core.experiment.closed_loop.plan_run`).
+
+Other /clock publishers are not followed (robot_sim runs on wall time) but counted from the
+graph (``clock_publishers`` in the diagnostics, with a warning): the clock consumers guard
+themselves (:class:`sr4c_contour.core.sim.clock_guard.ClockGuard`).
+
 Exit: after the last step the node logs a summary and, with ``exit_when_done``, shuts its
 context down, which :func:`sr4c_contour.ros.node_main.run_node` treats as an external shutdown
-(clean-up, exit). :func:`main` returns 0 for a completed run (also one that ended in the safe
-state), 1 for a plant error or a start-up timeout, 2 for a refused configuration.
+(clean-up, exit). :func:`main` returns 0 for a completed run, 3 for a run that reached its end
+in the safe state (it was not controlled to the end: not a result), 1 for a plant error or a
+start-up timeout, 2 for a refused configuration.
 """
 
 from array import array
 from dataclasses import dataclass
-import math
 import time
 from typing import Optional
 
@@ -45,14 +57,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.experiment.closed_loop import build_setup, make_plant, step_stamp_ns
+from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf
-from sr4c_contour.core.sim.plant import brake_damping, PlantError, safe_torque
+from sr4c_contour.core.sim.plant import brake_damping, safe_torque
+from sr4c_contour.core.sim.protocol import (
+    Mode, NoticeKind, Outcome, ProtocolSettings, RunOutcome, SimState, StepProtocol)
+from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, diagnostics_msg, MessageError, NS_PER_S, time_from_ns)
+    arrays_from_joint_state, diagnostics_msg, MessageError, time_from_ns)
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
 from sr4c_contour.ros.node_support import declare_parameters, MIN_BRAKE_PERIODS
 from sr4c_contour.ros.parameters import ParameterError
@@ -72,16 +87,14 @@ SAFE_TRIGGER_S = 1e-4
 WATCHDOG_MAX_PERIOD_S = 0.05
 """Longest period of the watchdog timer (it is at most a tenth of command_timeout_s): how late
 a timeout may be detected. Every wake-up costs the lockstep a wait-set rebuild (~0.1 ms)."""
-LATENCY_WINDOW = 10000
-"""Command latencies kept for the p50/p99 in the diagnostics (the most recent ones)."""
-PUBLISH_TIMES = 1024
-"""Publication times kept in real-time mode to match late commands to their step."""
 ACK_TIMEOUT_S = 1.0
 """How long the end of the run waits for subscribers to acknowledge the last samples."""
 
 EXIT_RUN_FAILED = 1
-
-STARTUP, RUNNING, SAFE, DONE, FAILED = 'startup', 'running', 'safe_state', 'done', 'failed'
+EXIT_SAFE_STATE = 3
+"""Exit code of a run that reached its last step in the safe state (not a controlled run)."""
+EXIT_CODES = {RunOutcome.COMPLETE: EXIT_OK, RunOutcome.SAFE_STATE: EXIT_SAFE_STATE,
+              RunOutcome.FAILED: EXIT_RUN_FAILED}
 REJECTION_REASONS = ('duplicate_names', 'unknown_names', 'missing_names', 'wrong_length',
                      'non_finite', 'malformed')
 
@@ -144,7 +157,7 @@ class RobotSim(Node):
         :raises ParameterError: for an unknown override or an invalid robot_sim parameter
             (SimConfigError: parameters that do not fit together).
         :raises ScenarioError: for an invalid run setting (the message names the key).
-        :raises PathInfeasibleError: when the path cannot be followed (the message says where).
+        :raises PathInfeasibleError: when the start point of the path has no joint solution.
         """
         super().__init__(NODE_NAME, **kwargs)
         try:
@@ -161,40 +174,20 @@ class RobotSim(Node):
         self.config = parameters.run
         self.parameters = SimParameters(**parameters.node)
         self._check_brake(self.parameters.brake_time_constant_s)
-        self.setup = build_setup(self.config)
+        self.setup = plan_run(self.config)
 
         self.plant = make_plant(self.config, self.setup.q0)
         self._brake_model = RobotModel(armature_kg_m2=self.config['robot.armature_kg_m2'])
         self._brake_damping: Optional[np.ndarray] = None
         self._dt_s = self.config.control_period_s
-        self._hz = int(self.config['rates.control_hz'])
         self.n_steps = self.setup.n_steps
-        self._realtime = self.parameters.mode == 'realtime'
-        self._period_ns = NS_PER_S // self._hz
-        self._timeout_ns = int(self.parameters.command_timeout_s * NS_PER_S)
+        self._realtime = self.parameters.mode == Mode.REALTIME
 
         self._names = list(topics.JOINT_NAMES)
-        self._k = 0
-        self._stamp_ns = 0
-        self._last_applied_ns = -1
-        self._state = STARTUP
-        self.exit_code = EXIT_OK
-        self.failure: Optional[str] = None
-        self._counters = {key: 0 for key in (
-            'steps', 'command_timeouts', 'stale_commands', 'duplicate_commands',
-            'ignored_commands', 'safe_state_steps', 'missed_deadlines', 'skipped_periods',
-            'steps_without_fresh_command', 'republished_step_0')}
         self._rejected = {reason: 0 for reason in REJECTION_REASONS}
         self._rejection_logged = False
-        self._latency_ns = np.zeros(LATENCY_WINDOW, dtype=np.int64)
-        self._latency_count = 0
-        self._publish_ns = np.zeros(PUBLISH_TIMES, dtype=np.int64)
-        self._held_tau: Optional[np.ndarray] = None
-        self._held_step = -1
-        self._last_command_ns = 0
-        self._run_start_ns = 0
-        self._run_end_ns = 0
-        self._due_ns = 0
+        self._clock_publishers = 1
+        self._clock_publishers_max = 1
 
         self._clock_msg = Clock()
         self._state_msg = JointState(name=list(self._names))
@@ -210,9 +203,7 @@ class RobotSim(Node):
                                                       qos.LATCHED_QOS)
         self._description_pub.publish(String(data=generate_urdf()))
         self._command_sub = self.create_subscription(
-            JointState, topics.JOINT_EFFORT_COMMAND,
-            self._on_command_realtime if self._realtime else self._on_command_lockstep,
-            qos.COMMAND_QOS)
+            JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
         # A one-shot timer, not a guard condition: rclpy's EventsExecutor refuses guard
         # conditions, and this node then could not run on it (node_main falls back).
@@ -220,15 +211,21 @@ class RobotSim(Node):
                                              clock=self._wall, autostart=False)
         self._tick_timer = None
         self._log_configuration()
-        self._start_ns = time.monotonic_ns()
-        self._prepare_step()
-        self._publish_step()
-        watchdog_s = min(WATCHDOG_MAX_PERIOD_S, self.parameters.command_timeout_s / 10.0)
-        # re-publish on the watchdog tick closest to REPUBLISH_PERIOD_S, not the one after it
-        self._republish_ns = int((REPUBLISH_PERIOD_S - 0.5 * watchdog_s) * NS_PER_S)
+        p = self.parameters
+        watchdog_s = min(WATCHDOG_MAX_PERIOD_S, p.command_timeout_s / 10.0)
+        settings = ProtocolSettings(
+            mode=Mode(p.mode), control_hz=int(self.config['rates.control_hz']),
+            n_steps=self.n_steps, command_timeout_ns=int(p.command_timeout_s * NS_PER_S),
+            startup_timeout_ns=int(p.startup_timeout_s * NS_PER_S),
+            # re-publish on the watchdog tick closest to REPUBLISH_PERIOD_S, not the one after
+            republish_ns=int((REPUBLISH_PERIOD_S - 0.5 * watchdog_s) * NS_PER_S),
+            max_command_age_s=p.max_command_age_s)
+        self._protocol = StepProtocol(settings, self.plant, self._brake_torque,
+                                      time.monotonic_ns())
+        self._publish_new_step()
         self._watchdog = self.create_timer(watchdog_s, self._on_watchdog, clock=self._wall)
         self._diagnostics_timer = self.create_timer(
-            self.parameters.diagnostics_period_s, self.publish_diagnostics, clock=self._wall)
+            p.diagnostics_period_s, self.publish_diagnostics, clock=self._wall)
 
     def _publisher(self, msg_type: type, topic: str, profile):
         # The default QoS-event handlers (incompatible QoS / type warnings) are two waitables
@@ -272,73 +269,110 @@ class RobotSim(Node):
     # ------------------------------------------------------------------------- properties
 
     @property
-    def state(self) -> str:
-        """Return 'startup', 'running', 'safe_state', 'done' or 'failed'."""
-        return self._state
+    def protocol(self) -> StepProtocol:
+        """Return the stepping protocol this node wraps."""
+        return self._protocol
+
+    @property
+    def state(self) -> SimState:
+        """Return where the run is: a string enum ('startup', 'running', ...)."""
+        return self._protocol.state
+
+    @property
+    def outcome(self) -> Optional[RunOutcome]:
+        """Return how the run ended (None while it runs)."""
+        return self._protocol.outcome
 
     @property
     def step_index(self) -> int:
         """Return k, the index of the last published step."""
-        return self._k
+        return self._protocol.k
 
     @property
     def done(self) -> bool:
-        """Tell whether the run has ended (completed or failed)."""
-        return self._state in (DONE, FAILED)
+        """Tell whether the run has ended (completed, in the safe state, or failed)."""
+        return self._protocol.done
+
+    @property
+    def failure(self) -> Optional[str]:
+        """Return why the run failed, or None."""
+        return self._protocol.failure
+
+    @property
+    def exit_code(self) -> int:
+        """Return the exit code of the run so far: 0 until it ends (see main)."""
+        outcome = self._protocol.outcome
+        return EXIT_OK if outcome is None else EXIT_CODES[outcome]
 
     def counters(self) -> dict[str, float]:
         """
         Return the counters that the diagnostics publish.
 
-        :return: counts, ``rejected_commands`` (total) and ``rejected_commands.<reason>``,
-            latency p50/p99 in ms (NaN before the first command), wall time and real-time
-            factor since the first command.
+        :return: the protocol's counters (:meth:`StepProtocol.counters`), ``rejected_commands``
+            (total) and ``rejected_commands.<reason>``, and ``clock_publishers`` (now and the
+            most seen, this node included).
         """
-        out: dict[str, float] = dict(self._counters)
+        out = self._protocol.counters(time.monotonic_ns())
         out['rejected_commands'] = sum(self._rejected.values())
         out.update({f'rejected_commands.{r}': n for r, n in self._rejected.items()})
-        n = min(self._latency_count, LATENCY_WINDOW)
-        if n:
-            p50, p99 = np.percentile(self._latency_ns[:n], (50.0, 99.0)) * 1e-6
-        else:
-            p50 = p99 = math.nan
-        out['latency_samples'] = self._latency_count
-        out['latency_p50_ms'], out['latency_p99_ms'] = float(p50), float(p99)
-        wall_s = self._wall_time_s()
-        out['wall_time_s'] = wall_s
-        sim_s = self._counters['steps'] * self._dt_s
-        out['real_time_factor'] = sim_s / wall_s if wall_s > 0.0 else math.nan
-        out['saturated_steps'] = self.plant.saturated_steps
+        out['clock_publishers'] = self._clock_publishers
+        out['clock_publishers_max'] = self._clock_publishers_max
         return out
-
-    def _wall_time_s(self) -> float:
-        if not self._run_start_ns:
-            return 0.0
-        end = self._run_end_ns or time.monotonic_ns()
-        return (end - self._run_start_ns) * 1e-9
 
     # ------------------------------------------------------------------------- publishing
 
-    def _prepare_step(self) -> None:
-        """Fill the three messages of step k; measure() is called here, once per step."""
-        plant = self.plant
-        stamp = time_from_ns(self._stamp_ns)
+    def _publish_new_step(self) -> None:
+        """Fill the three messages of the step the protocol prepared, and publish them."""
+        sample = self._protocol.sample
+        stamp = time_from_ns(sample.stamp_ns)
         self._clock_msg.clock = stamp
         true_msg, state_msg = self._true_msg, self._state_msg
         true_msg.header.stamp = stamp
-        true_msg.position = array('d', plant.q.tobytes())
-        true_msg.velocity = array('d', plant.v.tobytes())
-        true_msg.effort = array('d', plant.applied_torque.tobytes())
+        true_msg.position = array('d', sample.q.tobytes())
+        true_msg.velocity = array('d', sample.v.tobytes())
+        true_msg.effort = array('d', sample.applied_torque_nm.tobytes())
         state_msg.header.stamp = stamp
-        state_msg.position = array('d', plant.measure().tobytes())
+        state_msg.position = array('d', sample.q_measured.tobytes())
+        self._publish_step()
 
     def _publish_step(self) -> None:
         self._clock_pub.publish(self._clock_msg)
         self._true_pub.publish(self._true_msg)
         self._state_pub.publish(self._state_msg)
-        now = time.monotonic_ns()
-        self._publish_ns[self._k % PUBLISH_TIMES] = now
-        self._wait_start_ns = now
+        self._protocol.mark_published(time.monotonic_ns())
+
+    def _handle(self, outcome: Outcome) -> None:
+        """React to the protocol's notices, then do what the outcome says."""
+        for notice in self._protocol.take_notices():
+            self._on_notice(notice)
+        if outcome is Outcome.NEW_STEP:
+            self._publish_new_step()
+        elif outcome is Outcome.REPUBLISH:
+            self._publish_step()
+        elif outcome is Outcome.ENDED:
+            self._end_run()
+
+    def _on_notice(self, notice) -> None:
+        logger = self.get_logger()
+        if notice.kind is NoticeKind.RUN_STARTED:
+            logger.info(notice.text)
+            if self._realtime:
+                self._tick_timer = self.create_timer(self._dt_s, self._on_tick,
+                                                     clock=self._wall)
+        elif notice.kind is NoticeKind.SAFE_STATE:
+            logger.error(notice.text)
+            how = ('stepping at the control rate' if self._realtime
+                   else 'stepping at full speed')
+            logger.warning(
+                f'entering the SAFE STATE at step {notice.step} (t = '
+                f'{self._protocol.stamp_ns * 1e-9:.6f} s): gravity compensation plus joint '
+                f'damping (time constant {self.parameters.brake_time_constant_s} s), {how} '
+                'without waiting for commands until the end of the run, which then does not '
+                f'count as complete (exit code {EXIT_SAFE_STATE})')
+            if not self._realtime:
+                self._safe_timer.reset()
+        elif notice.kind is NoticeKind.FAILED:
+            logger.error(notice.text)
 
     # ------------------------------------------------------------------------- commands
 
@@ -360,196 +394,58 @@ class RobotSim(Node):
             if not self._rejection_logged:
                 self._rejection_logged = True
                 self.get_logger().warning(
-                    f'rejected joint_effort_command at step {self._k} ({reason}): {error}; '
-                    'further rejections until the next valid command are only counted')
+                    f'rejected joint_effort_command at step {self._protocol.k} ({reason}): '
+                    f'{error}; further rejections until the next valid command are only '
+                    'counted')
             return None
         self._rejection_logged = False
         return tau
 
-    def _valid_command(self, msg: JointState) -> Optional[tuple[np.ndarray, int]]:
-        """Return (torque, stamp in ns) of a command the run can use, or None (counted)."""
-        if self._state not in (STARTUP, RUNNING):
-            self._counters['ignored_commands'] += 1
-            return None
+    def _on_command(self, msg: JointState) -> None:
+        now = time.monotonic_ns()
+        protocol = self._protocol
+        if not protocol.accepts_commands:
+            protocol.ignore_command()
+            return
         tau = self._command_torque(msg)
         if tau is None:
-            return None
+            return
         stamp = msg.header.stamp
-        return tau, stamp.sec * NS_PER_S + stamp.nanosec
-
-    def _on_command_lockstep(self, msg: JointState) -> None:
-        command = self._valid_command(msg)
-        if command is None:
-            return
-        tau, stamp_ns = command
-        if stamp_ns != self._stamp_ns:
-            key = 'duplicate_commands' if stamp_ns == self._last_applied_ns else 'stale_commands'
-            self._counters[key] += 1
-            return
-        now = time.monotonic_ns()
-        self._record_latency(now - self._wait_start_ns)
-        if self._state == STARTUP:
-            self._begin_run(now)
-        self._last_applied_ns = stamp_ns
-        if self._advance(tau):
-            self._publish_step()
-
-    def _on_command_realtime(self, msg: JointState) -> None:
-        command = self._valid_command(msg)
-        if command is None:
-            return
-        tau, stamp_ns = command
-        j = (stamp_ns * self._hz + NS_PER_S // 2) // NS_PER_S
-        if j <= self._held_step or j > self._k or step_stamp_ns(j, self._hz) != stamp_ns:
-            key = 'duplicate_commands' if j == self._held_step else 'stale_commands'
-            self._counters[key] += 1
-            return
-        now = time.monotonic_ns()
-        if j > self._k - PUBLISH_TIMES:
-            self._record_latency(now - int(self._publish_ns[j % PUBLISH_TIMES]))
-        self._held_tau, self._held_step = tau.copy(), j
-        self._last_command_ns = now
-        if self._state == STARTUP:
-            self._begin_run(now)
-            self._due_ns = now + self._period_ns
-            self._tick_timer = self.create_timer(self._dt_s, self._on_tick, clock=self._wall)
-
-    def _record_latency(self, latency_ns: int) -> None:
-        self._latency_ns[self._latency_count % LATENCY_WINDOW] = latency_ns
-        self._latency_count += 1
-
-    def _begin_run(self, now_ns: int) -> None:
-        self._state = RUNNING
-        self._run_start_ns = now_ns
-        self._last_command_ns = now_ns
-        self.get_logger().info(
-            f'first command after {(now_ns - self._start_ns) * 1e-9:.3f} s: running')
+        self._handle(protocol.command(tau, stamp.sec * NS_PER_S + stamp.nanosec, now))
 
     # ------------------------------------------------------------------------- stepping
 
-    def _advance(self, tau: np.ndarray) -> bool:
-        """
-        Integrate step k with tau and prepare step k + 1.
-
-        :return: True when step k + 1 is ready to publish, False when the run ended.
-        """
-        try:
-            self.plant.step(tau, self._dt_s)
-        except PlantError as error:
-            self._fail(f'plant error at step {self._k} (t = {self._stamp_ns * 1e-9:.6f} s): '
-                       f'{error}')
-            return False
-        self._counters['steps'] += 1
-        if self._k + 1 >= self.n_steps:
-            self._finish()
-            return False
-        self._k += 1
-        self._stamp_ns = step_stamp_ns(self._k, self._hz)
-        self._prepare_step()
-        return True
-
-    def _safe_tau(self) -> np.ndarray:
-        self._counters['safe_state_steps'] += 1
-        return safe_torque(self._brake_model, self.plant.q, self.plant.v, self._brake_damping)
-
-    def _enter_safe_state(self, reason: str) -> None:
-        self._counters['command_timeouts'] += 1
-        self._state = SAFE
-        self._brake_damping = brake_damping(self._brake_model, self.plant.q,
-                                            self.parameters.brake_time_constant_s)
-        self.get_logger().error(f'command timeout: {reason}')
-        how = ('stepping at full speed' if not self._realtime
-               else 'stepping at the control rate')
-        self.get_logger().warning(
-            f'entering the SAFE STATE at step {self._k} (t = {self._stamp_ns * 1e-9:.6f} s): '
-            'gravity compensation plus joint damping (time constant '
-            f'{self.parameters.brake_time_constant_s} s), {how} without waiting for commands '
-            'until the end of the run')
-        if not self._realtime:
-            self._safe_timer.reset()
+    def _brake_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        # The damping is fixed at the configuration where braking starts (brake_damping).
+        if self._brake_damping is None:
+            self._brake_damping = brake_damping(self._brake_model, q,
+                                                self.parameters.brake_time_constant_s)
+        return safe_torque(self._brake_model, q, v, self._brake_damping)
 
     def _on_safe_timer(self) -> None:
         self._safe_timer.cancel()
-        self._run_safe_chunk()
-
-    def _run_safe_chunk(self) -> None:
-        if self._state != SAFE:
-            return
         deadline = time.monotonic_ns() + int(SAFE_CHUNK_S * NS_PER_S)
-        while self._advance(self._safe_tau()):
-            self._publish_step()
-            if time.monotonic_ns() >= deadline:
+        protocol = self._protocol
+        while True:
+            now = time.monotonic_ns()
+            outcome = protocol.safe_step(now)
+            self._handle(outcome)
+            if outcome is not Outcome.NEW_STEP:
+                return
+            if now >= deadline:
                 self._safe_timer.reset()  # let diagnostics and signals through, then go on
                 return
 
     def _on_watchdog(self) -> None:
-        now = time.monotonic_ns()
-        if self._state == STARTUP:
-            if now - self._start_ns > self.parameters.startup_timeout_s * NS_PER_S:
-                self._fail(f'no valid command for step 0 within startup_timeout_s = '
-                           f'{self.parameters.startup_timeout_s} s (is the controller running '
-                           'on this ROS_DOMAIN_ID?)')
-            elif now - self._wait_start_ns >= self._republish_ns:
-                self._counters['republished_step_0'] += 1
-                self._publish_step()
-            return
-        if self._state != RUNNING:
-            return
-        if self._realtime:
-            waited = now - self._last_command_ns
-            what = 'no valid command'
-        else:
-            waited = now - self._wait_start_ns
-            what = f'no valid command for step {self._k}'
-        if waited > self._timeout_ns:
-            self._enter_safe_state(f'{what} for {waited * 1e-9:.3f} s (command_timeout_s = '
-                                   f'{self.parameters.command_timeout_s} s)')
+        self._handle(self._protocol.watchdog(time.monotonic_ns()))
 
     def _on_tick(self) -> None:
-        now = time.monotonic_ns()
-        late = now - self._due_ns
-        if late > self._period_ns:
-            # rcl skips the timer periods that passed; follow its grid.
-            periods = late // self._period_ns
-            self._counters['missed_deadlines'] += 1
-            self._counters['skipped_periods'] += periods
-            self._due_ns += periods * self._period_ns
-        self._due_ns += self._period_ns
-        if self._state == SAFE:
-            tau = self._safe_tau()
-        elif self._state == RUNNING:
-            if self._held_step != self._k:
-                self._counters['steps_without_fresh_command'] += 1
-            age_s = (self._k - self._held_step) * self._dt_s
-            if age_s > self.parameters.max_command_age_s:
-                # A late controller destabilises the loop as surely as a dead one.
-                self._enter_safe_state(
-                    f'the command held is {age_s * 1e3:.1f} ms old at step {self._k} '
-                    f'(max_command_age_s = {self.parameters.max_command_age_s} s)')
-                tau = self._safe_tau()
-            else:
-                tau = self._held_tau
-        else:
-            return
-        if self._advance(tau):
-            self._publish_step()
+        self._handle(self._protocol.tick(time.monotonic_ns()))
 
     # ------------------------------------------------------------------------- the end
 
-    def _fail(self, message: str) -> None:
-        self.failure = message
-        self.exit_code = EXIT_RUN_FAILED
-        self._state = FAILED
-        self.get_logger().error(message)
-        self._end_run()
-
-    def _finish(self) -> None:
-        self._state = DONE
-        self._end_run()
-
     def _end_run(self) -> None:
-        self._run_end_ns = time.monotonic_ns()
-        for timer in (self._tick_timer, self._watchdog):
+        for timer in (self._tick_timer, self._watchdog, self._safe_timer):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()
@@ -577,8 +473,9 @@ class RobotSim(Node):
         """
         c = self.counters()
         rejected = ', '.join(f'{r} {n}' for r, n in self._rejected.items() if n)
-        outcome = {DONE: 'run complete', FAILED: 'run FAILED'}.get(
-            self._state, f'run {self._state}')
+        outcome = {RunOutcome.COMPLETE: 'run complete',
+                   RunOutcome.SAFE_STATE: 'run NOT complete, it ended in the SAFE STATE',
+                   RunOutcome.FAILED: 'run FAILED'}.get(self.outcome, f'run {self.state}')
         return (f'{outcome}: {c["steps"]}/{self.n_steps} steps, {c["command_timeouts"]} command '
                 f'timeouts, {c["rejected_commands"]} rejected commands'
                 + (f' ({rejected})' if rejected else '')
@@ -589,20 +486,36 @@ class RobotSim(Node):
                 f'wall time {c["wall_time_s"]:.3f} s, real-time factor '
                 f'{c["real_time_factor"]:.3f}')
 
+    def _count_clock_publishers(self) -> None:
+        count = self.count_publishers(self._clock_pub.topic_name)
+        self._clock_publishers = count
+        if count > self._clock_publishers_max:
+            self._clock_publishers_max = count
+            self.get_logger().warning(
+                f'{count - 1} other publisher(s) of {self._clock_pub.topic_name}: the clock of '
+                'this run is robot_sim alone; the clock consumers ignore ticks that jump')
+
     def publish_diagnostics(self) -> None:
         """Publish the counters as one DiagnosticStatus (also called at the end of the run)."""
-        if self._state == FAILED:
-            level, message = DiagnosticStatus.ERROR, self.failure or 'failed'
+        self._count_clock_publishers()
+        protocol = self._protocol
+        state, outcome = protocol.state, protocol.outcome
+        counters = self.counters()
+        if state is SimState.FAILED:
+            level, message = DiagnosticStatus.ERROR, protocol.failure or 'failed'
         else:
-            warn = self._state == SAFE or self._counters['command_timeouts'] > 0
+            warn = (state is SimState.SAFE_STATE or counters['command_timeouts'] > 0
+                    or self._clock_publishers_max > 1)
             level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-            message = f'{self._state}, step {self._k} of {self.n_steps}'
-        values = {'mode': self.parameters.mode, 'state': self._state, 'step': self._k,
-                  'n_steps': self.n_steps, 'sim_time_s': f'{self._stamp_ns * 1e-9:.9f}',
-                  **self.counters()}
+            message = f'{state}, step {protocol.k} of {self.n_steps}'
+            if outcome is RunOutcome.SAFE_STATE:
+                message += ': ended in the safe state, not complete'
+        values = {'mode': self.parameters.mode, 'state': state, 'outcome': outcome or '',
+                  'step': protocol.k, 'n_steps': self.n_steps,
+                  'sim_time_s': f'{protocol.stamp_ns * 1e-9:.9f}', **counters}
         self._diagnostics_pub.publish(diagnostics_msg(
             f'{self.get_fully_qualified_name()}: simulation', level, message, values,
-            stamp=self._stamp_ns))
+            stamp=protocol.stamp_ns))
 
     def on_shutdown(self) -> None:
         """Log the summary if the run was interrupted (called by run_node)."""
@@ -615,8 +528,8 @@ def main(args=None) -> int:
     Run robot_sim until the run ends (or SIGINT/SIGTERM).
 
     :param args: command line arguments; None for sys.argv.
-    :return: exit code: 0 for a completed run, 1 for a plant error or no controller at
-        start-up, 2 for a refused configuration.
+    :return: exit code: 0 for a completed run, 3 for a run that ended in the safe state, 1
+        for a plant error or no controller at start-up, 2 for a refused configuration.
     """
     created: list[RobotSim] = []
 

@@ -17,11 +17,20 @@ Setpoints ahead. The node publishes the setpoints of the coming control steps as
 joint trajectory controller receives a trajectory; QoS WINDOW_QOS, transient_local so that a
 controller starting later gets the windows ahead). Point i is the setpoint of step k at
 header.stamp + time_from_start = t_k in integer ns
-(:func:`~sr4c_contour.core.experiment.closed_loop.step_stamp_ns`), computed with
+(:func:`~sr4c_contour.core.sim.step_time.step_stamp_ns`), computed with
 ``SetpointGenerator.sample(t_k)`` at the same float t_k the offline loop uses
-(:func:`~sr4c_contour.core.experiment.closed_loop.step_time_s`), so the controller samples
+(:func:`~sr4c_contour.core.sim.step_time.step_time_s`), so the controller samples
 exactly the offline setpoints. The controller buffers the windows and samples them at each
 joint state's stamp: the node is off the critical path of a step.
+
+Clock jumps. Each tick goes through a :class:`~sr4c_contour.core.sim.clock_guard.ClockGuard`:
+only the run's own sequence is followed (the next step, or the same stamp again). A tick that
+jumps forward or back, or is off the control grid (a stray ``ros2 topic pub --once /clock
+...``, a second simulator), is counted (``clock_jumps_forward``, ``clock_jumps_back``,
+``off_grid_stamps``), logged (throttled) and turns the diagnostics to WARN; no window is
+published for it and ``trajectory_done`` cannot latch on it. Two consecutive steps after a
+jump are followed (``clock_resyncs``; windows start again there after a jump back). The
+/clock publishers matched to the node's subscription are counted (``clock_publishers_max``).
 
 The first windows (``setpoint_horizon_steps`` steps from t = 0) go out at start-up. The node
 then follows ``/clock`` (its own reliable subscription; the sim-time clock of the node only
@@ -47,14 +56,17 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, NS_PER_S, RunSetup, SetpointGenerator, step_index)
+    build_setup, RunSetup, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import WindowSource
+from sr4c_contour.core.sim.clock_guard import ClockGuard, REFUSED, Tick
+from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     done_msg, experiment_config_msg, path_definition_msg, path_msg, SetpointWindowWriter)
@@ -118,9 +130,10 @@ class TrajectoryNode(Node):
         self._windows = 0
         self._points = 0
         self._repeated = 0
-        self._off_grid = 0
-        self._jumps_back = 0
+        self._clock_guard = ClockGuard(self._control_hz)
+        self._clock_publishers_max = 0
         self._done = False
+        self._done_ns = -1
         self._source = WindowSource(self._generator, self._control_hz, setup.n_steps, horizon,
                                     refill)
         self._writer = SetpointWindowWriter(topics.BASE_FRAME)
@@ -143,8 +156,9 @@ class TrajectoryNode(Node):
         self._publish_windows(0)
 
         self.add_on_set_parameters_callback(self._refuse_run_changes)
-        self._clock_sub = self.create_subscription(Clock, topics.CLOCK, self._on_clock,
-                                                   qos.STATE_QOS)
+        self._clock_sub = self.create_subscription(
+            Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS,
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_clock_matched))
         self._diagnostics = DiagnosticsTimer(self, 'setpoints', period_s, self._status)
         law = config['time_law.type']
         self.get_logger().info(
@@ -176,9 +190,13 @@ class TrajectoryNode(Node):
     def counters(self) -> dict[str, int]:
         """Return the counts: windows and points published, repeated, off-grid, jumps back."""
         failed = self._source.failed_step
+        ticks = self._clock_guard.counts
         return {'windows_published': self._windows, 'points_published': self._points,
-                'repeated_ticks': self._repeated, 'off_grid_stamps': self._off_grid,
-                'clock_jumps_back': self._jumps_back,
+                'repeated_ticks': self._repeated, 'off_grid_stamps': ticks[Tick.OFF_GRID],
+                'clock_jumps_back': ticks[Tick.JUMP_BACK],
+                'clock_jumps_forward': ticks[Tick.JUMP_FORWARD],
+                'clock_resyncs': ticks[Tick.RESYNC],
+                'clock_publishers_max': self._clock_publishers_max,
                 'nonfinite_setpoints': 0 if failed is None else 1}
 
     @property
@@ -202,26 +220,39 @@ class TrajectoryNode(Node):
                 f'the setpoint of step {self._source.failed_step} is not finite: no window from '
                 'it on (the controller stops when its buffer runs out there)')
 
+    def _on_clock_matched(self, info) -> None:
+        count = info.current_count
+        if count > max(1, self._clock_publishers_max):
+            self.get_logger().warning(f'{count} publishers of /clock: ticks that do not follow '
+                                      'the run are ignored')
+        self._clock_publishers_max = max(self._clock_publishers_max, count)
+
     def _on_clock(self, msg: Clock) -> None:
         stamp = msg.clock
         ns = stamp.sec * NS_PER_S + stamp.nanosec
+        guard = self._clock_guard
+        tick = guard.classify(ns)
+        if tick in REFUSED:
+            at = guard.time_ns
+            self.get_logger().warning(
+                f'/clock tick at {ns * 1e-9:.9f} s ignored ({tick}; the run is at '
+                f'{"no tick yet" if at is None else f"{at * 1e-9:.9f} s"}): a second /clock '
+                'publisher or a jump of the clock', throttle_duration_sec=WARN_THROTTLE_S)
+            return
         if ns == self._last_ns:
             self._repeated += 1
             return
-        k = step_index(ns, self._control_hz)
-        if k is None:
-            self._off_grid += 1
-            k = ns * self._control_hz // NS_PER_S  # the step before it
-        if ns < self._last_ns:
-            self._jumps_back += 1
+        k = guard.step
+        if tick is Tick.RESYNC and ns < self._last_ns:
             self.get_logger().warning(
-                f'/clock went back from {self._last_ns} ns to {ns} ns: setpoint windows start '
-                f'again at step {k}', throttle_duration_sec=WARN_THROTTLE_S)
+                f'/clock went back from {self._last_ns} ns to {ns} ns (two consecutive steps): '
+                f'setpoint windows start again at step {k}')
             self._source.restart(k)
         self._last_ns = ns
         self._publish_windows(k)
         if not self._done and k >= self._last_k:
             self._done = True
+            self._done_ns = ns
             self._done_pub.publish(done_msg(True))
             self.get_logger().info(f'trajectory done: the clock reached the last step ({k}); '
                                    f'{self._points} setpoints in {self._windows} windows')
@@ -238,12 +269,15 @@ class TrajectoryNode(Node):
 
     def _status(self) -> Status:
         counters = self.counters
-        level = DiagnosticStatus.WARN if counters['nonfinite_setpoints'] else DiagnosticStatus.OK
+        bad = (counters['nonfinite_setpoints'] or self._clock_guard.refused
+               or self._clock_publishers_max > 1)
+        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         state = 'done' if self._done else (
             'running' if self._last_ns >= 0 else 'waiting for clock')
         end = self._source.published_end_step
         values = {**counters, 'trajectory_done': self._done, 'n_steps': self._last_k + 1,
-                  'last_stamp_ns': self._last_ns, 'published_end_step': end,
+                  'last_stamp_ns': self._last_ns, 'done_stamp_ns': self._done_ns,
+                  'published_end_step': end,
                   'horizon_steps': self._horizon, 'refill_steps': self._refill}
         return level, f'{state}: {self._points} setpoints published, up to step {end - 1}', values
 

@@ -21,6 +21,10 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
   the state streams for the same reason (the logger records them). Depth does not make the
   simulator apply an old command: in lockstep it matches commands by stamp, in real-time mode
   it takes every queued command in order and applies the newest.
+- ``LATEST_QOS``: the controller's reader of ``joint_states``. Reliable,
+  keep-last 1, volatile (compatible with the STATE_QOS writers): a reader that falls behind
+  finds only the newest sample, so it answers the present state, not a queue of old ones. In
+  lockstep only one state is in flight at a time, so nothing is dropped there.
 - ``LATCHED_QOS``: static data (``path``, ``path_definition``, ``experiment_config``,
   ``trajectory_done``). Reliable, transient_local, depth 1 on both ends, so a subscriber that
   starts after the publisher still receives the last sample. A transient_local subscription is
@@ -51,6 +55,7 @@ from sr4c_contour.core.errors import Sr4cError
 
 STATE_DEPTH = 1000
 COMMAND_DEPTH = 1000
+LATEST_DEPTH = 1
 LATCHED_DEPTH = 1
 WINDOW_DEPTH = 1000
 DIAGNOSTICS_DEPTH = 10
@@ -65,6 +70,7 @@ def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
 
 STATE_QOS = _reliable(STATE_DEPTH, DurabilityPolicy.VOLATILE)
 COMMAND_QOS = _reliable(COMMAND_DEPTH, DurabilityPolicy.VOLATILE)
+LATEST_QOS = _reliable(LATEST_DEPTH, DurabilityPolicy.VOLATILE)
 LATCHED_QOS = _reliable(LATCHED_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 WINDOW_QOS = _reliable(WINDOW_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = _reliable(DIAGNOSTICS_DEPTH, DurabilityPolicy.VOLATILE)
@@ -75,6 +81,7 @@ RECORD_LATCHED_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 PROFILES: dict[str, QoSProfile] = {
     'STATE_QOS': STATE_QOS,
     'COMMAND_QOS': COMMAND_QOS,
+    'LATEST_QOS': LATEST_QOS,
     'LATCHED_QOS': LATCHED_QOS,
     'WINDOW_QOS': WINDOW_QOS,
     'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS,

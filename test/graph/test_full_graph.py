@@ -290,8 +290,9 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
     assert kill_run.returncode == 1, output + logs  # a node failed: the controller
     assert 'controller of run graph_kill exited with status 137' in output, output
     sim_log = (out / 'logs' / 'graph_kill' / 'robot_sim.log').read_text()
-    assert 'entering the SAFE STATE' in sim_log and 'run complete: 1601/1601 steps' in sim_log, \
-        sim_log
+    assert 'entering the SAFE STATE' in sim_log, sim_log
+    assert 'run NOT complete, it ended in the SAFE STATE: 1601/1601 steps' in sim_log, sim_log
+    assert 'robot_sim of run graph_kill exited with status 3' in output, output
 
     bag = out / 'bags' / 'graph_kill'
     for reader in (read_bag, read_bag_mcap):

@@ -1,6 +1,9 @@
 """
 Multi-process: the real robot_sim executable runs a lockstep run against a probe controller.
 
+The last test runs robot_sim, trajectory and controller, all three as executables, while a
+second /clock publisher (a node of this process) sends stray ticks into the run.
+
 The parameter file is the one the experiment command emits for ``nurbs_ideal`` (every run
 setting), shortened to a 0.3 s linear time law. robot_sim runs in its own process group with
 ROS_DOMAIN_ID set explicitly; the probe (this process, private context) answers every
@@ -21,12 +24,15 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.analysis.experiment_cli import main as experiment_main
 from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time
+from sr4c_contour.ros.conversions import clock_msg, joint_state_msg, ns_from_time
 from sr4c_contour.ros.topics import JOINT_NAMES
+from std_msgs.msg import Bool
 import yaml
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
@@ -35,6 +41,7 @@ SCENARIO = REPO / 'config' / 'paper_experiment.yaml'
 START_TIMEOUT_S = 30.0  # interpreter re-exec, imports, build_setup and discovery
 RUN_TIMEOUT_S = 60.0    # 401 lockstep steps take well under 1 s unloaded
 EXIT_TIMEOUT_S = 15.0
+STALL_S = 10.0  # the probe gives up draining a backlog after this long without a message
 DURATION_S = 0.3
 SETTLE_S = 0.1
 N_STEPS = 401  # (0.3 + 0.1) s at 1 kHz, plus step 0
@@ -51,21 +58,22 @@ def _installed_copy_is_current(site_packages: pathlib.Path) -> bool:
     return True
 
 
-def sim_command() -> tuple[list[str], list[str], str]:
+def sim_command(name: str = 'robot_sim') -> tuple[list[str], list[str], str]:
     """
-    Choose how to start robot_sim: the installed executable if there is a current one.
+    Choose how to start a node: the installed executable if there is a current one.
 
+    :param name: the executable (robot_sim, trajectory, controller).
     :return: (command, PYTHONPATH entries to prepend, description): the executable in this
         repository's .colcon/install when its sources match the checkout, else
-        ``python -m sr4c_contour.nodes.robot_sim`` with the repository on PYTHONPATH.
+        ``python -m sr4c_contour.nodes.<name>`` with the repository on PYTHONPATH.
     """
-    exe = COLCON_INSTALL / 'lib' / 'sr4c_contour' / 'robot_sim'
+    exe = COLCON_INSTALL / 'lib' / 'sr4c_contour' / name
     site = COLCON_INSTALL / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
         'site-packages'
     if exe.is_file() and _installed_copy_is_current(site):
         return [str(exe)], [str(site)], f'colcon install {exe}'
-    return ([sys.executable, '-m', 'sr4c_contour.nodes.robot_sim'], [str(REPO)],
-            'python -m sr4c_contour.nodes.robot_sim from the checkout')
+    return ([sys.executable, '-m', f'sr4c_contour.nodes.{name}'], [str(REPO)],
+            f'python -m sr4c_contour.nodes.{name} from the checkout')
 
 
 def write_params(tmp_path: pathlib.Path, **node_parameters) -> pathlib.Path:
@@ -84,11 +92,13 @@ def write_params(tmp_path: pathlib.Path, **node_parameters) -> pathlib.Path:
 
 
 class SimProcess:
-    """robot_sim started in its own process group, output to a file."""
+    """A node (robot_sim by default) started in its own process group, output to a file."""
 
-    def __init__(self, env, params: pathlib.Path, log: pathlib.Path) -> None:
+    def __init__(self, env, params: pathlib.Path, log: pathlib.Path,
+                 name: str = 'robot_sim') -> None:
         """Start the process; see sim_command for which executable."""
-        command, pythonpath, self.description = sim_command()
+        command, pythonpath, self.description = sim_command(name)
+        self.name = name
         self.log = log
         self._log_file = open(log, 'wb')
         self.process = subprocess.Popen(
@@ -110,7 +120,7 @@ class SimProcess:
         try:
             return self.process.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
-            pytest.fail(f'robot_sim did not exit within {timeout_s} s:\n{self.output()}')
+            pytest.fail(f'{self.name} did not exit within {timeout_s} s:\n{self.output()}')
 
     def close(self) -> None:
         """Kill the process group if still running, and reap it."""
@@ -124,11 +134,12 @@ class SimProcess:
 
 @pytest.fixture
 def start_sim(ros_subprocess_env, tmp_path):
-    """Provide ``start(params) -> SimProcess``; every process started is reaped afterwards."""
+    """Provide ``start(params, name) -> SimProcess``; every process started is reaped after."""
     started: list[SimProcess] = []
 
-    def start(params: pathlib.Path) -> SimProcess:
-        proc = SimProcess(ros_subprocess_env, params, tmp_path / f'sim{len(started)}.log')
+    def start(params: pathlib.Path, name: str = 'robot_sim') -> SimProcess:
+        proc = SimProcess(ros_subprocess_env, params, tmp_path / f'{name}{len(started)}.log',
+                          name)
         started.append(proc)
         return proc
 
@@ -178,8 +189,16 @@ class Controller:
                 and all(sub.get_publisher_count() >= 1 for sub in self.subs))
 
 
-def _run(ros_context, spin_until, sim: SimProcess, answer_steps: int) -> Controller:
-    """Answer until robot_sim exits; return the probe with what it saw."""
+def _run(ros_context, spin_until, sim: SimProcess, answer_steps: int,
+         spin_while_progressing) -> Controller:
+    """
+    Answer until robot_sim exits; return the probe with what it saw.
+
+    robot_sim exits once DDS acknowledged its last samples, i.e. they are in the probe's
+    reader, not yet taken: after a burst (the safe state steps at full speed) the probe works
+    the backlog off for as long as it needs (seconds on a loaded machine) up to the final
+    diagnostics.
+    """
     probe = Controller(ros_context, answer_steps)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(probe.node)
@@ -188,17 +207,20 @@ def _run(ros_context, spin_until, sim: SimProcess, answer_steps: int) -> Control
                           START_TIMEOUT_S), sim.output()
         assert sim.alive(), sim.output()
         assert spin_until(executor, lambda: not sim.alive(), RUN_TIMEOUT_S), sim.output()
-        spin_until(executor, lambda: probe.diagnostics.get('state') in ('done', 'failed'), 2.0)
+        spin_while_progressing(
+            executor, lambda: probe.diagnostics.get('state') in ('done', 'failed'),
+            lambda: len(probe.stamps), STALL_S)
     finally:
         executor.shutdown()
         probe.node.destroy_node()
     return probe
 
 
-def test_lockstep_run_completes_with_every_step(ros_context, spin_until, start_sim, tmp_path):
+def test_lockstep_run_completes_with_every_step(ros_context, spin_until, start_sim, tmp_path,
+                                                spin_while_progressing):
     """A full short run: exit 0, every step published once in order and answered."""
     sim = start_sim(write_params(tmp_path))
-    probe = _run(ros_context, spin_until, sim, answer_steps=N_STEPS)
+    probe = _run(ros_context, spin_until, sim, N_STEPS, spin_while_progressing)
     code = sim.wait(EXIT_TIMEOUT_S)
     output = sim.output()
     assert code == 0, output
@@ -214,16 +236,20 @@ def test_lockstep_run_completes_with_every_step(ros_context, spin_until, start_s
 
 
 def test_controller_that_stops_answering_leads_to_the_safe_state(ros_context, spin_until,
-                                                                 start_sim, tmp_path):
-    """The probe goes silent after 100 steps: timeout, SAFE STATE to the end, still exit 0."""
+                                                                 start_sim, tmp_path,
+                                                                 spin_while_progressing):
+    """The probe goes silent after 100 steps: timeout, SAFE STATE to the end, exit 3."""
     answered = 100
     sim = start_sim(write_params(tmp_path, command_timeout_s=0.5))
-    probe = _run(ros_context, spin_until, sim, answer_steps=answered)
+    probe = _run(ros_context, spin_until, sim, answered, spin_while_progressing)
     code = sim.wait(EXIT_TIMEOUT_S)
     output = sim.output()
-    assert code == 0, output
+    assert code == 3, output  # the run reached its end, but not under control
     assert 'command timeout' in output and 'SAFE STATE' in output, output
+    assert f'run NOT complete, it ended in the SAFE STATE: {N_STEPS}/{N_STEPS} steps' in output
+    assert 'run complete' not in output, output
     assert probe.diagnostics['state'] == 'done', probe.diagnostics
+    assert probe.diagnostics['outcome'] == 'safe_state', probe.diagnostics
     assert int(probe.diagnostics['steps']) == N_STEPS
     assert int(probe.diagnostics['command_timeouts']) == 1
     assert int(probe.diagnostics['safe_state_steps']) == N_STEPS - answered
@@ -250,3 +276,111 @@ def test_no_controller_exits_1_after_the_startup_timeout(start_sim, tmp_path):
     output = sim.output()
     assert code == 1, output
     assert 'no valid command for step 0' in output and 'Traceback' not in output, output
+
+
+class StrayClock:
+    """
+    A second /clock publisher (its own node) and an observer of the run's outcome.
+
+    It follows robot_sim's /clock, injects the stray ticks when the run reaches given steps
+    (as this observer sees it: its view lags the run), records trajectory_done and keeps the
+    last diagnostics of each node.
+    """
+
+    def __init__(self, context, strays: dict[int, int]) -> None:
+        """Create the observer and the stray publisher; ``strays``: {at step: stamp ns}."""
+        self.node = rclpy.create_node('stray_clock_observer', context=context)
+        self.stray_node = rclpy.create_node('stray_clock', context=context)
+        self.stray = self.stray_node.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
+        self.strays = dict(strays)
+        self.sent: list[int] = []
+        self.step = -1
+        self.done_at: list[int] = []
+        self.status: dict[str, dict[str, str]] = {}
+        self.subs = [
+            self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS),
+            self.node.create_subscription(Bool, topics.TRAJECTORY_DONE, self._on_done,
+                                          qos.LATCHED_QOS),
+            self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                          self._on_diagnostics, qos.DIAGNOSTICS_QOS)]
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = ns_from_time(msg.clock)
+        if ns in self.sent:
+            return  # our own stray tick
+        self.step = max(self.step, ns // PERIOD_NS)
+        for at, stamp in list(self.strays.items()):
+            if self.step >= at:
+                del self.strays[at]
+                self.sent.append(stamp)
+                self.stray.publish(clock_msg(stamp))
+
+    def _on_done(self, msg: Bool) -> None:
+        if msg.data:
+            self.done_at.append(self.step)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.status[status.name.split(':')[0]] = {kv.key: kv.value for kv in status.values}
+
+    def destroy(self) -> None:
+        """Destroy both nodes."""
+        self.stray_node.destroy_node()
+        self.node.destroy_node()
+
+
+def test_stray_clock_ticks_from_a_second_publisher_do_not_end_the_run(
+        ros_context, spin_until, start_sim, tmp_path, spin_while_progressing):
+    """
+    Issue 9, bug 4, on the real graph: /clock at 1000 s and a jump back, mid-run.
+
+    robot_sim, trajectory and controller run as processes (lockstep); a second publisher in
+    this process sends {sec: 1000} at step 100 and a tick back at step 50 when the run is at
+    step 200. Before the fix the trajectory latched trajectory_done at the stray tick, the
+    controller took every real setpoint for an old one and stopped, robot_sim braked to the end
+    and still exited 0 with 'run complete'. Now: the run completes under control (no timeout,
+    no safe-state step, every step commanded), done comes at the end, and trajectory and
+    controller report the jumps and the second publisher.
+    """
+    params = write_params(tmp_path, startup_timeout_s=START_TIMEOUT_S * 2)
+    data = yaml.safe_load(params.read_text())
+    # the 100 mm lemniscate in 0.3 s is beyond the arm under control: a 5 mm one is not
+    data['/**']['ros__parameters']['path.a_mm'] = 5.0
+    for node in ('trajectory', 'controller'):
+        data[node] = {'ros__parameters': {'diagnostics_period_s': 0.1}}
+    params.write_text(yaml.safe_dump(data))
+    observer = StrayClock(ros_context, {100: 1000 * NS_PER_S, 200: 50 * PERIOD_NS})
+    executor = SingleThreadedExecutor(context=ros_context)
+    for node in (observer.node, observer.stray_node):
+        executor.add_node(node)
+    nodes = [start_sim(params, name) for name in ('trajectory', 'controller', 'robot_sim')]
+    sim = nodes[-1]
+    logs = lambda: '\n'.join(n.output() for n in nodes)  # noqa: E731
+    try:
+        assert spin_until(executor, lambda: not sim.alive(), RUN_TIMEOUT_S + START_TIMEOUT_S), \
+            logs()
+        done = {'/robot_sim', '/trajectory', '/controller'}
+        spin_while_progressing(  # the last diagnostics of each node
+            executor, lambda: done <= set(observer.status)
+            and observer.status['/robot_sim']['state'] == 'done'
+            and int(observer.status['/controller']['commands_sent']) == N_STEPS,
+            lambda: (observer.step, len(observer.status)), STALL_S)
+    finally:
+        executor.shutdown()
+        observer.destroy()
+    code = sim.wait(EXIT_TIMEOUT_S)
+    assert code == 0, logs()
+    assert observer.sent == [1000 * NS_PER_S, 50 * PERIOD_NS], (observer.sent, logs())
+    assert f'run complete: {N_STEPS}/{N_STEPS} steps' in sim.output(), logs()
+    simulation = observer.status['/robot_sim']
+    assert simulation['outcome'] == 'complete', simulation
+    assert simulation['command_timeouts'] == '0' and simulation['safe_state_steps'] == '0'
+    trajectory = observer.status['/trajectory']
+    assert observer.done_at, logs()  # done came, and with the setpoint of the last step:
+    assert trajectory['done_stamp_ns'] == str((N_STEPS - 1) * PERIOD_NS), trajectory
+    assert trajectory['clock_jumps_forward'] == '1' and trajectory['clock_jumps_back'] == '1'
+    assert int(trajectory['clock_publishers_max']) >= 2, trajectory
+    controller = observer.status['/controller']
+    assert controller['commands_sent'] == str(N_STEPS), controller
+    assert controller['clock_jumps'] == '2' and controller['stale_states'] == '0', controller
+    assert int(controller['clock_publishers_max']) >= 2, controller

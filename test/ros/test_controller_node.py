@@ -13,6 +13,7 @@ from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 import rclpy
+from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -280,7 +281,7 @@ def test_stale_joint_state_is_not_answered(make_node, probe, offline):
     probe.give_path(controller, path_definition(config))
     now = 1_000_000_000
     probe.clock(now)
-    probe.spin(lambda: controller.get_clock().now().nanoseconds == now, 'clock not followed')
+    probe.spin(lambda: controller.sim_time_ns == now, 'clock not followed')
     old = now - 51 * PERIOD_NS  # 51 ms behind > 50 ms
     probe.setpoint(old, generator.sample(0.0))
     probe.state(old, setup.q0)
@@ -302,9 +303,13 @@ def test_malformed_inputs_are_rejected(make_node, probe, offline):
     sample = generator.sample(0.0)
     nan_q = setup.q0.tolist()
     nan_q[3] = math.nan
-    probe.state_pub.publish(bad_state(0, q=nan_q))
-    probe.state_pub.publish(bad_state(0, q=setup.q0.tolist()[:5], names=JOINT_NAMES))
-    probe.state_pub.publish(bad_state(0, names=JOINT_NAMES[:5] + ('joint_7',)))
+    # one at a time: the controller reads only the newest joint state (qos.LATEST_QOS)
+    for count, msg in enumerate((bad_state(0, q=nan_q),
+                                 bad_state(0, q=setup.q0.tolist()[:5], names=JOINT_NAMES),
+                                 bad_state(0, names=JOINT_NAMES[:5] + ('joint_7',))), 1):
+        probe.state_pub.publish(msg)
+        probe.spin(lambda: controller.counters['rejected_joint_states'] == count,
+                   f'rejection {count} not counted')
     bad_setpoint = setpoint_msg(sample.position_m, sample.velocity_m_s,
                                 sample.acceleration_m_s2, sample.u, sample.du_dt,
                                 sample.d2u_dt2, stamp=0)
@@ -474,6 +479,8 @@ def test_diagnostics_report_counters(make_node, probe, offline):
     probe.wait_matched()
     probe.give_path(controller, path_definition(config))
     probe.state_pub.publish(bad_state(0, q=[math.nan] * 6))
+    # taken before the next state replaces it (the controller reads the newest state only)
+    probe.spin(lambda: controller.counters['rejected_joint_states'] == 1, 'not rejected')
     probe.step(0, setup.q0, generator.sample(0.0))
 
     def latest():
@@ -526,3 +533,88 @@ def test_first_command_waits_for_the_recorder(make_node, probe, offline, ros_con
     finally:
         executor.remove_node(recorder)
         recorder.destroy_node()
+
+
+# --------------------------------------------------------------------------- newest state
+
+
+def test_a_backlog_of_states_is_answered_with_the_newest_only(make_node, probe, offline):
+    """
+    Issue 9, bug 5: 50 steps queued while the controller did not run: one command, the newest.
+
+    The setpoints of the 50 steps are buffered first (one window, as the trajectory node sends
+    them ahead); then the probe publishes clock and state of the 50 steps and waits until the
+    controller's readers acknowledged all of them (reliable: they are in its history, or were
+    replaced there), before the executor runs the controller again. With a queue of every state the
+    controller would step through all 50 in order (50 commands, the last one 50 steps late);
+    it must answer the newest pair and nothing older.
+    """
+    config, setup, generator = offline
+    controller = make_node(ControllerNode)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    plant = make_plant(config, setup.q0)
+    steps = 50
+    # the setpoints are ahead, as the trajectory node's windows are: buffered first
+    probe.window([k * PERIOD_NS for k in range(steps)],
+                 [generator.sample(k * config.control_period_s) for k in range(steps)])
+    probe.spin(lambda: controller.counters['setpoint_windows'] == 1, 'window not buffered')
+    for k in range(steps):
+        probe.clock(k * PERIOD_NS)
+        probe.state(k * PERIOD_NS, plant.measure())
+    for publisher in (probe.clock_pub, probe.state_pub):
+        assert publisher.wait_for_all_acked(Duration(seconds=DELIVERY_TIMEOUT_S))
+    newest = (steps - 1) * PERIOD_NS
+    probe.spin(lambda: controller.answered_stamp_ns == newest, 'the newest state not answered')
+    assert controller.counters['commands_sent'] == 1
+    probe.spin(lambda: controller.sim_time_ns == newest, 'clock ticks not all taken')
+    assert controller.counters['commands_sent'] == 1 and controller.counters['clock_jumps'] == 0
+    [msg] = probe.commands
+    assert ns_from_time(msg.header.stamp) == newest
+
+
+def test_a_stray_clock_tick_does_not_make_the_states_stale(make_node, probe, offline):
+    """
+    Issue 9, bug 4: /clock at 1000 s from a second publisher between a tick and its state.
+
+    Without the guard the controller's clock stood at 1000 s when the state of step 5 came, the
+    state was more than stale_state_s behind it and got no command (robot_sim then times out
+    into the safe state). A real second node sends the stray tick.
+    """
+    config, setup, generator = offline
+    controller = make_node(ControllerNode, diagnostics_period_s=0.05)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    plant = make_plant(config, setup.q0)
+    steps = 10
+    probe.window([k * PERIOD_NS for k in range(steps)],
+                 [generator.sample(k * config.control_period_s) for k in range(steps)])
+    stray = rclpy.create_node('stray_clock', context=probe.node.context)
+    try:
+        stray_clock = stray.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
+        probe.spin(lambda: stray_clock.get_subscription_count() >= 2, 'stray not matched')
+        q = plant.measure()
+        for k in range(steps):
+            if k == 5:
+                index = len(probe.commands)
+                probe.clock(k * PERIOD_NS)
+                probe.spin(lambda: controller.get_clock().now().nanoseconds == k * PERIOD_NS,
+                           'tick not followed')
+                stray_clock.publish(clock_msg(1000 * 10**9))
+                probe.spin(lambda: controller.get_clock().now().nanoseconds == 1000 * 10**9,
+                           'the stray tick did not arrive')
+                probe.state(k * PERIOD_NS, q)
+                msg = probe.command(index)
+            else:
+                msg = probe.step(k, q)
+            assert ns_from_time(msg.header.stamp) == k * PERIOD_NS
+            plant.step(np.array(effort(msg)), config.control_period_s)
+            q = plant.measure()
+    finally:
+        stray.destroy_node()
+    counters = controller.counters
+    assert counters['commands_sent'] == steps and counters['stale_states'] == 0
+    assert counters['clock_jumps'] == 1 and controller.sim_time_ns == (steps - 1) * PERIOD_NS
+    probe.spin(lambda: any(kv.key == 'clock_publishers_max' and int(kv.value) >= 2
+                           for m in probe.diagnostics for s in m.status for kv in s.values),
+               'the second /clock publisher was not reported')

@@ -8,7 +8,6 @@ node published bit for bit (same code, same operations, same seeded noise), whic
 that ``measure()`` is called exactly once per step. Runs are short (tens to hundreds of steps).
 """
 
-from fractions import Fraction
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -26,8 +25,7 @@ from sr4c_contour.core.robot.kinematics import PathInfeasibleError
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
 from sr4c_contour.core.sim.plant import brake_damping, safe_torque
-from sr4c_contour.nodes.robot_sim import (
-    rejection_reason, RobotSim, SimConfigError, step_stamp_ns)
+from sr4c_contour.nodes.robot_sim import rejection_reason, RobotSim, SimConfigError
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time, time_from_ns
 from sr4c_contour.ros.parameters import ParameterError
@@ -36,6 +34,7 @@ from sr4c_contour.ros.topics import JOINT_NAMES
 ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]  # paper_experiment.yaml
 DISCOVERY_TIMEOUT_S = 10.0
 RUN_TIMEOUT_S = 20.0
+STALL_S = 10.0  # a probe draining a backlog gives up after this long without a message
 PERIOD_NS = 1_000_000  # rates.control_hz 1000
 
 
@@ -156,16 +155,6 @@ def oracle_run(sim: RobotSim, torques):
 # ----------------------------------------------------------------------------- pure helpers
 
 
-@pytest.mark.parametrize('hz', [1000, 3000, 7, 20000])
-def test_step_stamps_are_exact_nearest_nanoseconds(hz):
-    """t_k in ns equals k / hz rounded to the nearest ns (Fraction oracle), without drift."""
-    for k in (0, 1, 2, 999, 10**6 + 1, 36 * 10**6):
-        exact = Fraction(k * 10**9, hz)
-        assert abs(step_stamp_ns(k, hz) - exact) <= Fraction(1, 2)
-    if 10**9 % hz == 0:
-        assert step_stamp_ns(123457, hz) == 123457 * (10**9 // hz)
-
-
 @pytest.mark.parametrize('names, effort, reason', [
     (list(JOINT_NAMES), [0.0] * 5 + [math.nan], 'non_finite'),
     (list(JOINT_NAMES), [math.inf] + [0.0] * 5, 'non_finite'),
@@ -281,9 +270,12 @@ def test_bad_and_stale_commands_are_counted_and_do_not_advance(graph, spin_until
 
 @pytest.mark.parametrize('preset', ['ideal', 'realistic'])
 def test_timeout_enters_the_safe_state_and_the_arm_comes_to_rest(graph, spin_until, capfd,
+                                                                 spin_while_progressing,
                                                                  preset):
     """
     No command for command_timeout_s: logged, safe state, stepping on, the arm stops.
+
+    The run does not count as complete: outcome 'safe_state', exit code 3.
 
     The brake must be exactly the documented one: an oracle plant continued with
     ``safe_torque(g - D v)``, ``D = brake_damping(q at entry, tau_b)`` on the true state ends
@@ -291,6 +283,11 @@ def test_timeout_enters_the_safe_state_and_the_arm_comes_to_rest(graph, spin_unt
     0.05 s; each joint alone decays with tau_b, and allowing the coupled arm's slowest mode
     to be two times slower, the speeds must fall to e^-5 of those at entry and the TCP may
     coast at most 2 tau_b |x_dot| (a single first-order mode coasts tau_b |x_dot|).
+
+    The safe state steps at full speed: ~500 steps of three messages each reach the probe as a
+    burst, which this one Python executor works off one callback per wait (1-3.5 ms each on a
+    loaded machine, measured): the last step arrives seconds after the sim is done, so the
+    wait for it lasts as long as messages keep coming, not a fixed time.
     """
     answered = 30
     model = RobotModel(armature_kg_m2=ARMATURE)
@@ -303,11 +300,13 @@ def test_timeout_enters_the_safe_state_and_the_arm_comes_to_rest(graph, spin_unt
     n = sim.n_steps
     counters = sim.counters()
     assert sim.state == 'done' and counters['steps'] == n
+    assert sim.outcome == 'safe_state' and sim.exit_code == 3
     assert counters['command_timeouts'] == 1
     assert counters['safe_state_steps'] == n - answered
     assert counters['stale_commands'] == 0 and counters['rejected_commands'] == 0
     err = capfd.readouterr().err
     assert 'command timeout' in err and 'SAFE STATE' in err, err
+    assert 'run NOT complete, it ended in the SAFE STATE' in err, err
 
     stamps = [k * PERIOD_NS for k in range(answered)]
     _, plant = oracle_run(sim, [probe.sent[s] for s in stamps])
@@ -329,8 +328,12 @@ def test_timeout_enters_the_safe_state_and_the_arm_comes_to_rest(graph, spin_unt
     coast = np.linalg.norm(model.tcp_pose(sim.plant.q)[0] - x_entry)
     assert coast <= 2.0 * 0.05 * tcp_speed, (coast, tcp_speed)
     last_stamp = (n - 1) * PERIOD_NS
-    assert spin_until(executor, lambda: ns_from_time(probe.true_states[-1].header.stamp)
-                      == last_stamp, 2.0), 'the last safe-state step was not published'
+    assert spin_while_progressing(
+        executor, lambda: ns_from_time(probe.true_states[-1].header.stamp) == last_stamp,
+        lambda: len(probe.true_states), STALL_S), \
+        f'the last safe-state step did not arrive ({len(probe.true_states)} of {n} did)'
+    assert [ns_from_time(m.header.stamp) for m in probe.true_states] == \
+        [k * PERIOD_NS for k in range(n)]  # none lost in the burst
     assert all(np.all(np.isfinite(m.position)) for m in probe.true_states)
 
 
@@ -361,7 +364,7 @@ def test_exit_when_done_shuts_the_context_down(ros_context, graph, spin_until):
     model = RobotModel(armature_kg_m2=ARMATURE)
     sim, probe, executor = graph(short_run(exit_when_done=True), answer=perturbed_gravity(model))
     assert spin_until(executor, lambda: sim.done or not ros_context.ok(), RUN_TIMEOUT_S)
-    assert sim.state == 'done' and sim.exit_code == 0
+    assert sim.state == 'done' and sim.outcome == 'complete' and sim.exit_code == 0
     assert not ros_context.ok()
 
 
@@ -375,13 +378,22 @@ def test_exit_when_done_shuts_the_context_down(ros_context, graph, spin_until):
     ({'command_timeout_s': 0.0}, ParameterError, 'command_timeout_s'),
     ({'command_timeout_s': 'long'}, ParameterError, 'command_timeout_s'),
     ({'brake_time_constant_s': 0.002}, SimConfigError, 'brake_time_constant_s'),
-    ({'path.a_mm': 400.0}, PathInfeasibleError, 'path infeasible'),
+    ({'path.x_mm': 800.0, 'path.a_mm': 400.0}, PathInfeasibleError, 'start point of the path'),
 ])
 def test_invalid_configuration_is_refused_at_construction(ros_context, overrides, error, match):
     """A bad run setting or node parameter raises a Sr4cError naming it (exit code 2)."""
     with pytest.raises(error, match=match) as info:
         RobotSim(context=ros_context, parameter_overrides=short_run(**overrides))
     assert isinstance(info.value, Sr4cError)
+
+
+def test_the_whole_path_is_not_checked_here(ros_context):
+    """The path is checked once, by the trajectory node: robot_sim needs its start only."""
+    sim = RobotSim(context=ros_context, parameter_overrides=short_run(**{'path.a_mm': 400.0}))
+    try:  # this path leaves the workspace at u = 0.021 (the trajectory node refuses it)
+        assert sim.state == 'startup' and sim.n_steps == 41
+    finally:
+        sim.destroy_node()
 
 
 def test_use_sim_time_is_switched_off(ros_context):
@@ -419,7 +431,7 @@ def test_realtime_holds_the_latest_command_and_counts_consistently(graph, spin_u
     assert spin_until(executor, lambda: probe.diagnostics.get('state') == 'done', 2.0)
     n = sim.n_steps
     c = {key: float(value) for key, value in probe.diagnostics.items()
-         if key not in ('mode', 'state')}
+         if key not in ('mode', 'state', 'outcome')}
     assert c['steps'] == n and c['command_timeouts'] == 0 and c['safe_state_steps'] == 0
     assert 1 <= c['latency_samples'] <= n
     assert c['latency_p50_ms'] <= c['latency_p99_ms']
@@ -450,6 +462,7 @@ def test_realtime_timeout_enters_the_safe_state(graph, spin_until):
     assert spin_until(executor, lambda: sim.done, RUN_TIMEOUT_S), sim.summary()
     c = sim.counters()
     assert sim.state == 'done' and c['steps'] == sim.n_steps
+    assert sim.outcome == 'safe_state' and sim.exit_code == 3
     assert c['command_timeouts'] == 1
     # 50 ms of ticks between the last command and the timeout ran on the held command
     assert 0 < c['safe_state_steps'] < sim.n_steps - 20
@@ -474,5 +487,6 @@ def test_realtime_late_commands_enter_the_safe_state(graph, spin_until):
     assert spin_until(executor, lambda: sim.done, RUN_TIMEOUT_S), sim.summary()
     c = sim.counters()
     assert sim.state == 'done' and c['steps'] == sim.n_steps
+    assert sim.outcome == 'safe_state' and sim.exit_code == 3
     assert c['command_timeouts'] == 1
     assert c['safe_state_steps'] >= sim.n_steps - 16

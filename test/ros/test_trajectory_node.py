@@ -1,18 +1,16 @@
 """In-process tests of the trajectory node (private context, probe node) and its time helpers."""
 
-from fractions import Fraction
-
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, NS_PER_S, path_definition, path_from_definition, SetpointGenerator,
-    stamp_time_s, step_index, step_time_s)
+    build_setup, path_definition, path_from_definition, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import (make_run_config, scenario_from_mapping,
                                                    ScenarioError)
 from sr4c_contour.core.experiment.setpoint_window import sample_row
 from sr4c_contour.core.robot.kinematics import PathInfeasibleError
+from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.nodes.trajectory import main, TrajectoryNode, WindowParameterError
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
@@ -56,28 +54,6 @@ def wait_publishers(spin_until, executor, recorders) -> None:
 
 
 # --------------------------------------------------------------------------- time helpers
-
-
-@pytest.mark.parametrize('control_hz', [1000, 3000, 7, 20000])
-def test_step_time_and_index_match_offline_grid(control_hz):
-    """step_time_s is np.arange(n) * period bitwise; step_index inverts rounded ns stamps."""
-    period = 1.0 / control_hz
-    n = 50000
-    grid = np.arange(n) * period  # what run_closed_loop uses
-    assert all(step_time_s(k, period) == grid[k] for k in range(n))
-    # Stamps as an exact rational k / rate rounded to ns (the oracle: Fraction arithmetic).
-    stamps = [round(Fraction(k * NS_PER_S, control_hz)) for k in range(0, n, 13)]
-    assert [step_index(ns, control_hz) for ns in stamps] == list(range(0, n, 13))
-    assert all(stamp_time_s(ns, control_hz) == grid[k]
-               for k, ns in zip(range(0, n, 13), stamps))
-
-
-def test_off_grid_stamps():
-    """A stamp more than 1 us from the grid is not a step and keeps its own exact time."""
-    assert step_index(1_001_000, 1000) == 1  # 1 us off: still step 1
-    assert step_index(1_001_001, 1000) is None
-    assert step_index(1_500_000, 1000) is None
-    assert stamp_time_s(1_500_000, 1000) == float(Fraction(1_500_000, NS_PER_S))
 
 
 def test_path_definition_yaml_round_trip_is_exact():
@@ -223,28 +199,48 @@ def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spi
     assert [m.data for m in driver.done.messages] == [False, True]
     assert node.counters == {'windows_published': 7, 'points_published': n,
                              'repeated_ticks': 0, 'off_grid_stamps': 0,
-                             'clock_jumps_back': 0, 'nonfinite_setpoints': 0}
+                             'clock_jumps_back': 0, 'nonfinite_setpoints': 0,
+                             'clock_jumps_forward': 0, 'clock_resyncs': 0,
+                             'clock_publishers_max': 1}
 
 
 def test_repeated_off_grid_and_backward_ticks(make_trajectory, probe, executor, spin_until):
-    """A repeated or off-grid tick adds nothing; a clock going back restarts the windows."""
+    """
+    Repeated, off-grid and jumping ticks add nothing; a clock that really went back restarts.
+
+    Issue 9, bug 4: a single tick that jumps (a stray {sec: 1000}, a tick back) is not
+    followed, so it can neither latch trajectory_done nor move the windows; two consecutive
+    steps after the jump are (the windows start again there).
+    """
     node = make_trajectory(**SHORT_RUN, setpoint_horizon_steps=10, setpoint_refill_steps=5)
     driver = ClockDriver(probe, executor, spin_until)
     driver.wait_matched()
     driver.wait_windows(2)
     driver.tick(node, 0)
-    driver.tick(node, 12_345_678)  # 12.345678 ms: not a 1 kHz step; counts as step 12
-    assert node.counters['off_grid_stamps'] == 1
-    assert node.counters['points_published'] == 20  # steps 0..19: 12 + 10 - 2 pending
-    driver.clock_pub.publish(clock_msg(12_345_678))
+    points = node.counters['points_published']
+
+    def ignored(ns: int, counter: str, count: int = 1) -> None:
+        driver.clock_pub.publish(clock_msg(ns))
+        assert spin_until(executor, lambda: node.counters[counter] == count,
+                          DELIVERY_TIMEOUT_S), f'tick at {ns} ns not counted as {counter}'
+
+    ignored(12_345_678, 'off_grid_stamps')  # 12.345678 ms: not a 1 kHz step
+    ignored(1000 * NS_PER_S, 'clock_jumps_forward')  # the stray tick of the issue
+    assert node.counters['points_published'] == points and node.last_stamp_ns == 0
+    assert not node.done
+    driver.clock_pub.publish(clock_msg(0))
     assert spin_until(executor, lambda: node.counters['repeated_ticks'] == 1,
                       DELIVERY_TIMEOUT_S), 'repeated tick not counted'
-    assert node.counters['points_published'] == 20
-    driver.tick(node, 3_000_000)  # back to step 3
-    assert node.counters['clock_jumps_back'] == 1
-    driver.wait_windows(node.counters['windows_published'])
-    restart = window_from_msg(driver.windows.messages[-2])
-    assert restart.stamps_ns[0] == 3_000_000  # the windows start again at the clock's step
+    for k in range(1, 7):
+        driver.tick(node, k * 1_000_000)
+    ignored(1_000_000, 'clock_jumps_back')  # back to step 1, alone: not followed
+    assert node.last_stamp_ns == 6_000_000
+    before = len(driver.windows.messages)
+    driver.tick(node, 2_000_000)  # step 2 right after step 1: the clock did go back
+    assert node.counters['clock_resyncs'] == 1
+    driver.wait_windows(before + 1)
+    starts = [window_from_msg(m).stamps_ns[0] for m in driver.windows.messages[before:]]
+    assert starts[0] == 2_000_000  # the windows start again at the clock's step
     assert not node.done
 
 

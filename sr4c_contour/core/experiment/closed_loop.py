@@ -49,10 +49,12 @@ from sr4c_contour.core.geometry.projection import FootPointTracker, project_poin
 from sr4c_contour.core.geometry.time_law import (
     ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
 from sr4c_contour.core.robot.kinematics import (
-    check_path_feasibility, FeasibilityReport, solve_ik, tool_orientation)
+    check_path_feasibility, FeasibilityReport, InverseKinematicsError, PathInfeasibleError,
+    solve_ik, tool_orientation)
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import (
     FrictionConfig, ideal_plant_config, PlantConfig, realistic_plant_config, SimulatedPlant)
+from sr4c_contour.core.sim.step_time import step_times_s
 
 FEASIBILITY_SAMPLES = 1000
 
@@ -173,8 +175,8 @@ def build_time_law(config: RunConfig, curve: ParametricCurve) -> TimeLaw:
 
 
 @dataclass(frozen=True)
-class RunSetup:
-    """Everything a run needs that does not change while it runs."""
+class RunPlan:
+    """Everything a run needs that does not change while it runs, before the path check."""
 
     config: RunConfig
     definition: Mapping[str, Any]
@@ -184,13 +186,19 @@ class RunSetup:
     tool_rotation: np.ndarray
     plane_normal: np.ndarray | None
     q0: np.ndarray
-    feasibility: FeasibilityReport
     n_steps: int
 
     @property
     def end_time_s(self) -> float:
         """Return the time of the last control step, s."""
         return (self.n_steps - 1) * self.config.control_period_s
+
+
+@dataclass(frozen=True)
+class RunSetup(RunPlan):
+    """A :class:`RunPlan` whose whole path passed the feasibility check."""
+
+    feasibility: FeasibilityReport
 
 
 def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
@@ -210,17 +218,8 @@ def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
     return curve, rotation, normal
 
 
-def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) -> RunSetup:
-    """
-    Build the path, time law, start configuration and check the whole path before any motion.
-
-    :param config: the run.
-    :param definition: a path definition to use instead of the one the config describes (the
-        controller node receives it on a topic).
-    :return: the setup.
-    :raises PathInfeasibleError: when the path leaves the workspace, passes a joint limit or
-        comes too close to a singularity (the message says where and why).
-    """
+def _plan(config: RunConfig, definition: Mapping[str, Any] | None,
+          check: bool) -> RunPlan | RunSetup:
     definition = path_definition(config) if definition is None else definition
     curve, rotation, normal = reference_geometry(config, definition)
     exact = None if config['path.type'] == 'file' else exact_lemniscate(lemniscate_spec(config))
@@ -230,84 +229,61 @@ def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) 
     u = law.evaluate(times).u
     positions = curve.derivatives(u, 0)[0]
     seed = np.asarray(config['tool.ik_seed_rad'])
-    report = check_path_feasibility(model, positions, rotation, seed, parameters=u)
-    q0 = solve_ik(model, positions[0], rotation, report.q[0]).q
     period = config.control_period_s
     n_steps = int(round((law.duration_s + config['time_law.settle_s']) / period)) + 1
-    return RunSetup(config, definition, curve, exact, law, rotation, normal, q0, report,
-                    n_steps)
+    report = None
+    try:
+        if check:
+            report = check_path_feasibility(model, positions, rotation, seed, parameters=u)
+            first = report.q[0]
+        else:
+            # the solve check_path_feasibility starts the path with (same arguments), so q0
+            # is the same whether or not the whole path is checked
+            first = solve_ik(model, positions[0], rotation, seed, joint_limits='ignore').q
+        q0 = solve_ik(model, positions[0], rotation, first).q
+    except InverseKinematicsError as error:
+        raise PathInfeasibleError(
+            f'the start point of the path {np.round(positions[0] * 1e3, 3).tolist()} mm has no '
+            f'joint solution within the limits: {error}', index=0, parameter=float(u[0]),
+            point_m=positions[0], reason=error.reason, offending_indices=[0]) from error
+    if check:
+        return RunSetup(config, definition, curve, exact, law, rotation, normal, q0, n_steps,
+                        report)
+    return RunPlan(config, definition, curve, exact, law, rotation, normal, q0, n_steps)
+
+
+def plan_run(config: RunConfig, definition: Mapping[str, Any] | None = None) -> RunPlan:
+    """
+    Build the path, time law, start configuration and step count, without the path check.
+
+    For the simulator, which needs q0 and the number of steps: the whole path is checked once,
+    by whoever publishes it (:func:`build_setup`: the trajectory node, the offline run). q0 is
+    bit for bit the one :func:`build_setup` returns.
+
+    :param config: the run.
+    :param definition: a path definition to use instead of the one the config describes.
+    :return: the plan.
+    :raises PathInfeasibleError: when the start point has no inverse kinematics solution, or
+        none within the joint limits (the message says which).
+    """
+    return _plan(config, definition, check=False)
+
+
+def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) -> RunSetup:
+    """
+    Build the path, time law, start configuration and check the whole path before any motion.
+
+    :param config: the run.
+    :param definition: a path definition to use instead of the one the config describes (the
+        analysis rebuilds a recorded run from it).
+    :return: the setup.
+    :raises PathInfeasibleError: when the path leaves the workspace, passes a joint limit or
+        comes too close to a singularity (the message says where and why).
+    """
+    return _plan(config, definition, check=True)
 
 
 # ----------------------------------------------------------------------------- setpoints
-
-NS_PER_S = 1_000_000_000
-STEP_GRID_TOLERANCE_NS = 1000
-"""Largest distance (ns) of a stamp from k / control_hz for it to count as control step k."""
-
-
-def step_time_s(k: int, period_s: float) -> float:
-    """
-    Return the time of control step k exactly as :func:`run_closed_loop` computes it.
-
-    The offline loop uses ``np.arange(n) * period``: one correctly rounded float64 product of
-    k and the period, which ``float(k) * period_s`` reproduces bit for bit (k < 2**53 converts
-    exactly). Anything else (summing periods, ``k / control_hz``, ``ns * 1e-9``) differs from
-    it in the last bit for some k, and the nodes must compute the same numbers as the offline
-    experiment.
-
-    :param k: step index.
-    :param period_s: control period (``RunConfig.control_period_s``), s.
-    :return: t_k, s.
-    """
-    return float(k) * period_s
-
-
-def step_index(t_ns: int, control_hz: int,
-               tolerance_ns: int = STEP_GRID_TOLERANCE_NS) -> int | None:
-    """
-    Return the control step whose time k / control_hz is a stamp (integer ns arithmetic).
-
-    :param t_ns: the stamp, integer ns of simulation time.
-    :param control_hz: control rate, Hz.
-    :param tolerance_ns: largest accepted |t_ns - k / control_hz| (ns); a stamp rounded to
-        the nanosecond is within 0.5 ns.
-    :return: k >= 0, or None when the stamp is not on the control grid.
-    """
-    scaled = int(t_ns) * int(control_hz)  # k * NS_PER_S when t_ns is exactly on the grid
-    k = (2 * scaled + NS_PER_S) // (2 * NS_PER_S)
-    if k < 0 or abs(scaled - k * NS_PER_S) > tolerance_ns * control_hz:
-        return None
-    return k
-
-
-def step_stamp_ns(k: int, control_hz: int) -> int:
-    """
-    Return t_k = k / control_hz in integer nanoseconds, rounded to the nearest ns.
-
-    Exact rational arithmetic: no drift over a long run, and equal to ``k * period_ns`` for
-    every rate that divides 1 GHz; :func:`step_index` maps it back to k.
-
-    :param k: step index, >= 0.
-    :param control_hz: control rate.
-    :return: nanoseconds.
-    """
-    return (2 * k * NS_PER_S + control_hz) // (2 * control_hz)
-
-
-def stamp_time_s(t_ns: int, control_hz: int) -> float:
-    """
-    Return the time a stamp stands for: t_k of its control step, or the stamp itself.
-
-    :param t_ns: the stamp, integer ns.
-    :param control_hz: control rate, Hz.
-    :return: :func:`step_time_s` of :func:`step_index` for a stamp on the control grid,
-        otherwise t_ns / 1e9 correctly rounded, s.
-    """
-    k = step_index(t_ns, control_hz)
-    if k is None:
-        return int(t_ns) / NS_PER_S  # int / int is correctly rounded in Python
-    return step_time_s(k, 1.0 / control_hz)
-
 
 @dataclass(frozen=True)
 class SetpointSample:
@@ -652,7 +628,7 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
                             setup.plane_normal, q_measured)
     evaluator = ContourEvaluator(setup)
     n, period = setup.n_steps, config.control_period_s
-    t = np.arange(n) * period
+    t = step_times_s(n, period)
     x_desired, x_actual = np.empty((n, 3)), np.empty((n, 3))
     u_desired, commanded, exact = np.empty(n), np.empty(n), np.empty(n)
     estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))

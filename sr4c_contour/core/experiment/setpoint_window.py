@@ -11,7 +11,7 @@ setpoint of one instant, stored as one row of :data:`ROW_SIZE` floats in the lay
 
 Times are integer nanoseconds of simulation time, so a stamp on the control grid finds its
 point by equality and the sample is bit for bit the one the trajectory node computed
-(:func:`sr4c_contour.core.experiment.closed_loop.stamp_time_s` gives its float time, the
+(:func:`sr4c_contour.core.sim.step_time.stamp_time_s` gives its float time, the
 offline loop's t_k). A stamp between two points (off the grid of the window) is interpolated
 with the quintic Hermite polynomial through both points' position, velocity and acceleration,
 as a joint trajectory controller interpolates; it is counted.
@@ -40,8 +40,8 @@ from typing import Sequence
 import numpy as np
 
 from sr4c_contour.core.errors import ExperimentError
-from sr4c_contour.core.experiment.closed_loop import (
-    NS_PER_S, SetpointGenerator, SetpointSample, stamp_time_s, step_stamp_ns, step_time_s)
+from sr4c_contour.core.experiment.closed_loop import SetpointGenerator, SetpointSample
+from sr4c_contour.core.sim.step_time import NS_PER_S, stamp_time_s, step_stamp_ns, step_time_s
 
 ROW_SIZE = 12
 """Floats per point: 4 positions, 4 velocities, 4 accelerations (tcp_x, tcp_y, tcp_z, path_u)."""

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, path_definition, path_from_definition, plant_config, run_closed_loop,
-    SetpointGenerator)
+    build_setup, path_definition, path_from_definition, plan_run, plant_config,
+    run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.geometry.time_law import TimeLawError
 from sr4c_contour.core.robot.kinematics import PathInfeasibleError
@@ -103,3 +103,32 @@ def test_rest_to_rest_quintic_has_no_constant_feed_law():
                                     'time_law': {'type': 'constant_feed'}})
     with pytest.raises(TimeLawError, match='rest-to-rest'):
         build_setup(config)
+
+
+@pytest.mark.parametrize('path_type', ['nurbs', 'quintic_spline'])
+def test_plan_without_the_path_check_has_the_checked_setups_start(path_type):
+    """plan_run (the simulator's) gives bitwise the q0 and step count build_setup checks."""
+    config = _config(path={'type': path_type})
+    plan, setup = plan_run(config), build_setup(config)
+    assert plan.q0.tobytes() == setup.q0.tobytes()
+    assert plan.n_steps == setup.n_steps and plan.end_time_s == setup.end_time_s
+    assert not hasattr(plan, 'feasibility')  # the path was not checked: nothing to report
+
+
+def test_the_path_is_checked_by_build_setup_only():
+    """A path that leaves the workspace after its start: the plan is made, the setup refused."""
+    config = _config(path={'a_mm': 400.0})
+    assert plan_run(config).n_steps == build_setup(_config()).n_steps
+    with pytest.raises(PathInfeasibleError, match=r'path infeasible at index 21 .*unreachable'):
+        build_setup(config)
+
+
+@pytest.mark.parametrize('overrides, reason', [
+    ({'path': {'x_mm': 800.0, 'a_mm': 400.0}}, 'unreachable'),
+    ({'tool': {'pitch_deg': -60.0}}, 'joint_limit'),
+])
+def test_plan_refuses_a_start_point_without_a_joint_solution(overrides, reason):
+    """No IK solution (within the limits) at the start: refused naming the point."""
+    with pytest.raises(PathInfeasibleError, match=r'the start point of the path \[') as info:
+        plan_run(_config(**overrides))
+    assert info.value.reason == reason and info.value.index == 0

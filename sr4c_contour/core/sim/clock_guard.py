@@ -1,0 +1,113 @@
+"""
+Guard a consumer of the simulation clock against ticks that are not the run's next step.
+
+The simulator publishes every control step once, in order: t_0, t_1, t_2, ... (step 0 may
+repeat while it waits at start-up). A tick that is anything else did not come from that
+sequence, or parts of the sequence were lost: a stray message from a second publisher (``ros2
+topic pub --once /clock ...``), a restarted simulator, a jump of the clock forwards or
+backwards. A consumer that followed such a tick would act at the wrong time, e.g. declare the
+trajectory done at t = 1000 s or take every real state for an old one.
+
+:class:`ClockGuard` classifies each tick (:class:`Tick`) against the last accepted one:
+
+- FIRST, NEXT (the step after the accepted one), REPEAT (the accepted step again): the run's
+  own sequence, accepted (REPEAT answers again what was answered);
+- JUMP_FORWARD, JUMP_BACK (a step on the grid, but not the next one) and OFF_GRID (a stamp that
+  is no control step): not accepted; the consumer reports them and leaves its time where it is;
+- RESYNC: the tick right after a jump target (the jump target plus one step): two consecutive
+  steps mean the jump was real (ticks lost by a consumer that fell behind in real-time mode),
+  so the guard follows it. A single stray tick is never followed: the run's next tick arrives
+  instead and is NEXT again.
+
+Plain code without a clock: the consumer passes the stamps in.
+"""
+
+import enum
+from typing import Optional
+
+from sr4c_contour.core.sim.step_time import step_index
+
+
+class Tick(enum.StrEnum):
+    """How a clock tick relates to the last accepted one."""
+
+    FIRST = 'first'
+    NEXT = 'next'
+    REPEAT = 'repeat'
+    RESYNC = 'resync'
+    JUMP_FORWARD = 'jump_forward'
+    JUMP_BACK = 'jump_back'
+    OFF_GRID = 'off_grid'
+
+
+ACCEPTED = frozenset({Tick.FIRST, Tick.NEXT, Tick.RESYNC})
+"""Ticks that move the guarded time to a new step (REPEAT keeps it)."""
+REFUSED = frozenset({Tick.JUMP_FORWARD, Tick.JUMP_BACK, Tick.OFF_GRID})
+"""Ticks the guarded time does not follow."""
+
+
+class ClockGuard:
+    """The last accepted step of a simulation clock, and counts of every kind of tick."""
+
+    def __init__(self, control_hz: int) -> None:
+        """
+        Start with no tick seen.
+
+        :param control_hz: the control rate: ticks are expected at k / control_hz.
+        """
+        self._hz = int(control_hz)
+        self._k: Optional[int] = None
+        self._ns: Optional[int] = None
+        self._candidate: Optional[int] = None
+        self.counts: dict[Tick, int] = dict.fromkeys(Tick, 0)
+        self.last_refused_ns: Optional[int] = None
+
+    @property
+    def step(self) -> Optional[int]:
+        """Return the accepted step k, or None before the first tick."""
+        return self._k
+
+    @property
+    def time_ns(self) -> Optional[int]:
+        """Return the stamp of the accepted step (ns), or None before the first tick."""
+        return self._ns
+
+    @property
+    def refused(self) -> int:
+        """Return how many ticks were not followed (jumps and off-grid stamps)."""
+        return sum(self.counts[tick] for tick in REFUSED)
+
+    def classify(self, stamp_ns: int) -> Tick:
+        """
+        Classify a tick and, if it is accepted, move the guarded time to it.
+
+        :param stamp_ns: the tick's stamp, ns of sim time.
+        :return: what the tick is (see the module docstring).
+        """
+        tick = self._classify(int(stamp_ns))
+        self.counts[tick] += 1
+        if tick in REFUSED:
+            self.last_refused_ns = int(stamp_ns)
+        return tick
+
+    def _classify(self, stamp_ns: int) -> Tick:
+        k = step_index(stamp_ns, self._hz)
+        if k is None:
+            return Tick.OFF_GRID
+        last = self._k
+        if last is None:
+            self._accept(k, stamp_ns)
+            return Tick.FIRST
+        if k == last:
+            return Tick.REPEAT
+        if k == last + 1:
+            self._accept(k, stamp_ns)
+            return Tick.NEXT
+        if self._candidate is not None and k == self._candidate + 1:
+            self._accept(k, stamp_ns)
+            return Tick.RESYNC
+        self._candidate = k
+        return Tick.JUMP_FORWARD if k > last else Tick.JUMP_BACK
+
+    def _accept(self, k: int, stamp_ns: int) -> None:
+        self._k, self._ns, self._candidate = k, stamp_ns, None
