@@ -61,6 +61,8 @@ runs:
     plant: {preset: ideal}
   - name: graph_realistic
     plant: {preset: realistic}
+    controller: {velocity_source: observer, disturbance_compensation: true,
+                 friction_feedforward: true}
 """
 # long enough that the controller dies mid-run (sim time does not advance during robot_sim's
 # 1 s wall command timeout) and the arm has a second of sim time to come to rest
