@@ -32,11 +32,14 @@ import tempfile
 import time
 from typing import Callable, Optional
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from sr4c_contour.core.experiment import closed_loop
+from sr4c_contour.core.experiment.scenario import make_run_config
 
 REPO_ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -198,3 +201,62 @@ def ros_subprocess_env_fixture(ros_domain_id) -> Callable[..., dict[str, str]]:
     def make_env(pythonpath: Optional[list[str]] = None) -> dict[str, str]:
         return subprocess_env(ros_domain_id, pythonpath)
     return make_env
+
+
+# A short offline run whose true joint positions are kept step by step (what ContourEvaluator
+# sees): bag and companion-bag tests publish them as the simulator would.
+SHORT_RUN_ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]  # as paper_experiment.yaml
+
+
+class RecordingPlant:
+    """Delegate to a SimulatedPlant and keep the true q of every control step before it."""
+
+    def __init__(self, plant) -> None:
+        """Wrap the plant."""
+        self._plant = plant
+        self.q_steps = []
+
+    def __getattr__(self, name):
+        """Forward everything else to the plant."""
+        return getattr(self._plant, name)
+
+    def step(self, tau_nm, duration_s) -> None:
+        """Remember q at t_k (what ContourEvaluator sees), then step the plant."""
+        self.q_steps.append(self._plant.q)
+        self._plant.step(tau_nm, duration_s)
+
+
+def run_short_offline(name: str) -> tuple:
+    """
+    Run a 0.2 s offline experiment on a 5 mm lemniscate (ideal plant, linear time law).
+
+    A 0.2 s lap of the whole 100 mm lemniscate is beyond the arm, hence the 5 mm one.
+
+    :param name: the run's name (it names the record and the bag).
+    :return: (config, record, setup, true q of every control step (n_steps, 6)).
+    """
+    config = make_run_config(name, {
+        'path': {'a_mm': 5.0}, 'robot': {'armature_kg_m2': SHORT_RUN_ARMATURE},
+        'time_law': {'type': 'linear', 'duration_s': 0.2}, 'plant': {'preset': 'ideal'}})
+    setup = closed_loop.build_setup(config)
+    plants = []
+    original = closed_loop.make_plant
+
+    def make_recording_plant(run, q0):
+        plants.append(RecordingPlant(original(run, q0)))
+        return plants[-1]
+
+    closed_loop.make_plant = make_recording_plant
+    try:
+        record = closed_loop.run_closed_loop(config, setup=setup)
+    finally:
+        closed_loop.make_plant = original
+    q_steps = np.array(plants[0].q_steps)
+    assert q_steps.shape == (setup.n_steps, 6)
+    return config, record, setup, q_steps
+
+
+@pytest.fixture(name='short_offline_run', scope='session')
+def short_offline_run_fixture() -> Callable[[str], tuple]:
+    """Provide :func:`run_short_offline` to test modules (their own module-scoped fixtures)."""
+    return run_short_offline

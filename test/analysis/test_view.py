@@ -29,10 +29,7 @@ from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message
 from sr4c_contour.analysis.view import (
     CONTOUR_ERROR_EXACT_UM, CONTOUR_ERROR_UM, CONTOUR_TRACE, PATH_MARKERS, read_run_kinematics,
     ROBOT_DESCRIPTION, TF, TF_STATIC, view_path, ViewError, write_view)
-from sr4c_contour.core.experiment import closed_loop
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, path_definition, run_closed_loop, SetpointGenerator)
-from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.closed_loop import path_definition, SetpointGenerator
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
 from sr4c_contour.ros import topics
 from sr4c_contour.ros.conversions import (
@@ -42,51 +39,16 @@ from std_msgs.msg import String
 import yaml
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 # Products of about ten unit-scale rotations and translations below 1 m: rounding ~1e-15 m;
 # quaternions round-trip through CDR as float64. 1e-12 m leaves room for the summation order.
 FK_TOLERANCE_M = 1e-12
 
 
-class RecordingPlant:
-    """Delegate to a SimulatedPlant and keep the true q of every control step before it."""
-
-    def __init__(self, plant) -> None:
-        """Wrap the plant."""
-        self._plant = plant
-        self.q_steps = []
-
-    def __getattr__(self, name):
-        """Forward everything else to the plant."""
-        return getattr(self._plant, name)
-
-    def step(self, tau_nm, duration_s) -> None:
-        """Remember q at t_k, then step the plant."""
-        self.q_steps.append(self._plant.q)
-        self._plant.step(tau_nm, duration_s)
-
-
 @pytest.fixture(scope='module')
-def offline():
+def offline(short_offline_run):
     """Run a 0.2 s offline experiment on a 5 mm lemniscate; keep the true q of every step."""
-    config = make_run_config('short_view', {
-        'path': {'a_mm': 5.0}, 'robot': {'armature_kg_m2': ARMATURE},
-        'time_law': {'type': 'linear', 'duration_s': 0.2}, 'plant': {'preset': 'ideal'}})
-    setup = build_setup(config)
-    plants = []
-    original = closed_loop.make_plant
-
-    def make_recording_plant(run, q0):
-        plants.append(RecordingPlant(original(run, q0)))
-        return plants[-1]
-
-    closed_loop.make_plant = make_recording_plant
-    try:
-        record = run_closed_loop(config, setup=setup)
-    finally:
-        closed_loop.make_plant = original
-    return config, record, setup, np.array(plants[0].q_steps)
+    return short_offline_run('short_view')
 
 
 def write_recorded_bag(bag: pathlib.Path, offline, repeat_first: int = 2) -> None:

@@ -23,9 +23,7 @@ from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import (
     BagRecordError, parse_experiment_config, record_from_bag)
 from sr4c_contour.analysis.results import sample_curve, write_results
-from sr4c_contour.core.experiment import closed_loop
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, path_definition, run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import path_definition, SetpointGenerator
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.nodes.error_logger import ErrorLogger
 from sr4c_contour.ros import qos, topics
@@ -42,53 +40,15 @@ DELIVERY_TIMEOUT_S = 10.0
 # foot points with the same code in the same order as run_closed_loop, so the records agree
 # exactly; 1e-12 m (1 pm) only leaves room for a different summation order in a library.
 TOLERANCE_M = 1e-12
-ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]  # as config/paper_experiment.yaml
 RECORDED = [topics.EXPERIMENT_CONFIG, topics.PATH_DEFINITION, topics.SETPOINT,
             topics.TRUE_JOINT_STATES, topics.CONTOUR_ERROR_LOCAL, topics.JOINT_EFFORT_COMMAND,
             topics.TRACKING_ERROR, topics.DIAGNOSTICS]
 
 
-class RecordingPlant:
-    """Delegate to a SimulatedPlant and keep the true q of every control step before it."""
-
-    def __init__(self, plant) -> None:
-        """Wrap the plant."""
-        self._plant = plant
-        self.q_steps = []
-
-    def __getattr__(self, name):
-        """Forward everything else to the plant."""
-        return getattr(self._plant, name)
-
-    def step(self, tau_nm, duration_s) -> None:
-        """Remember q at t_k (what ContourEvaluator sees), then step the plant."""
-        self.q_steps.append(self._plant.q)
-        self._plant.step(tau_nm, duration_s)
-
-
 @pytest.fixture(scope='module')
-def offline():
+def offline(short_offline_run):
     """Run the short offline experiment once; return config, record, setup, true q per step."""
-    # a 5 mm lemniscate: 0.2 s for the whole 100 mm one is beyond the arm (blow-up)
-    config = make_run_config('short_ideal', {
-        'path': {'a_mm': 5.0}, 'robot': {'armature_kg_m2': ARMATURE},
-        'time_law': {'type': 'linear', 'duration_s': 0.2}, 'plant': {'preset': 'ideal'}})
-    setup = build_setup(config)
-    plants = []
-    original = closed_loop.make_plant
-
-    def make_recording_plant(run, q0):
-        plants.append(RecordingPlant(original(run, q0)))
-        return plants[-1]
-
-    closed_loop.make_plant = make_recording_plant
-    try:
-        record = run_closed_loop(config, setup=setup)
-    finally:
-        closed_loop.make_plant = original
-    q_steps = np.array(plants[0].q_steps)
-    assert q_steps.shape == (setup.n_steps, 6)
-    return config, record, setup, q_steps
+    return short_offline_run('short_ideal')
 
 
 class Graph:
