@@ -245,9 +245,9 @@ class ErrorLogger(Node):
         Take samples already queued on the same subscription, up to TAKE_BATCH_MAX.
 
         rclpy's executor takes one sample per subscription per wait cycle and rebuilds the
-        wait set each time (~100 us per sample, measured), which caps a Python recorder at a
-        few thousand samples/s; taking the backlog here, with the same call the executor uses,
-        costs ~30 us per sample. Per-topic order is unchanged. If that call is not available
+        wait set each time, which caps a Python recorder at a few thousand samples/s; taking
+        the backlog here, with the same call the executor uses, costs a fraction of that per
+        sample (bench/README.md). Per-topic order is unchanged. If that call is not available
         (another rclpy), fall back to one sample per cycle.
         """
         sub = self._subs[index]

@@ -48,8 +48,8 @@ class FrameKinematics:
     angular_acceleration: np.ndarray
 
 
-# The per-step 3-vector algebra below runs on Python floats: numpy costs 0.4-1 us per
-# operation on a (3,) array, several times the arithmetic. The operations and their order are
+# The per-step 3-vector algebra below runs on Python floats: numpy's per-call overhead on a
+# (3,) array is several times the arithmetic. The operations and their order are
 # those of the array expressions they replace (written in the comments).
 
 def fcross(a: tuple, b: tuple) -> tuple:

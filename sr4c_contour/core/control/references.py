@@ -102,7 +102,8 @@ class TaskReference:
         first step. Only finiteness is checked, by one sum (finite only if every term is);
         when that fails the public constructor runs and raises its usual error. Everything
         else (read-only copies, zero angular terms) is as with the public constructor; it
-        saves ~14 us per step. Anything received from outside goes through the public one.
+        saves the shape checks on every step. Anything received from outside goes through the
+        public one.
 
         :param t_s: as for the public constructor.
         :param path_u: as for the public constructor.

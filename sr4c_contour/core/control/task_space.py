@@ -197,7 +197,7 @@ class ModelBasedController:
 
     def _limit(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
         limits = self.model.effort_limits_nm
-        # np.minimum/np.maximum: np.clip's Python wrapper costs 2 us on 6 values.
+        # np.minimum/np.maximum: np.clip's Python wrapper costs more than both on 6 values.
         clipped = np.minimum(np.maximum(tau, -limits), limits)
         saturated = bool((np.abs(tau) > limits).any())
         self._saturated = saturated

@@ -49,7 +49,7 @@ def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
 
 
 def all_finite(array: np.ndarray) -> bool:
-    """Tell whether every entry is finite (math.isfinite: 0.3 us for 9 values, numpy 2 us)."""
+    """Tell whether every entry is finite (math.isfinite on floats: cheaper than numpy here)."""
     return all(map(math.isfinite, array.ravel().tolist()))
 
 

@@ -3,7 +3,7 @@ Compiled kernels of the geometry: NURBS and exact-lemniscate evaluation, the arc
 
 Each formula has exactly one implementation here; the classes call it for one parameter and
 for arrays alike, so a scalar and the same value inside an array give the same bits. Kernels
-write into arrays the caller allocates (returning a new array from a kernel costs ~1 us) and
+write into arrays the caller allocates (a kernel that returns a new array allocates it) and
 take flat 1-D parameter arrays (the callers reshape).
 """
 

@@ -231,8 +231,8 @@ class LocalFrame:
         return np.asarray(eps, dtype=float) @ self._matrix
 
 
-# The frame is computed on Python floats: numpy costs about 1 us per operation on a 3-vector
-# and 15 us per np.cross, far more than the arithmetic (bench/README.md).
+# The frame is computed on Python floats: numpy's per-call overhead on a 3-vector (and
+# np.cross's) is far more than the arithmetic (bench/README.md).
 
 
 def _norm(v: Vec3) -> float:

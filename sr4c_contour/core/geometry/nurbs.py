@@ -13,9 +13,8 @@ Evaluation, for one u or an array, is one compiled kernel
 span, then the Taylor polynomial of the homogeneous curve about the span midpoint (coefficients
 from scipy's derivative splines, computed once at construction) by Horner's rule, then the
 quotient rule. Its cost does not grow with the number of control points (scipy's
-``BSpline.__call__`` searches the span linearly from the first: 4 us at 316 and 23 us at 31600
-control points near u = 1, scipy 1.17), and a scalar u gives the same bits as the same u in an
-array.
+``BSpline.__call__`` searches the span linearly from the first, scipy 1.17; bench/README.md
+has the scaling), and a scalar u gives the same bits as the same u in an array.
 """
 
 import math

@@ -117,7 +117,7 @@ class _Problem:
         :return: the Newton state at s.
         """
         d = self.curve.derivatives(self.wrap(s), 2)
-        # Python floats: numpy costs ~1 us per operation on 3-vectors, more than the maths.
+        # Python floats: numpy's per-call overhead on 3-vectors exceeds the maths.
         (x, y, z), (x1, y1, z1), (x2, y2, z2) = d[:3].tolist()
         px, py, pz = self.point_xyz
         ex, ey, ez = x - px, y - py, z - pz

@@ -246,7 +246,7 @@ def friction_substep(mass, bias, tau, state, out, constants, regions, dt, smooth
 
     ``A = sym(M) + diag(dt B)``, ``b = sym(M) v + dt (tau - h)``, :func:`friction_solve` (a
     plain Cholesky solve without Coulomb friction), then ``q + dt v_next`` (:func:`advance`).
-    Results go into ``out`` and ``regions``: returning arrays from a kernel costs ~1 us each.
+    Results go into ``out`` and ``regions``: a kernel that returns new arrays allocates them.
 
     :param mass: M (n, n) from CRBA (upper triangle filled, symmetrised here).
     :param bias: h (n,), the non-linear effects.

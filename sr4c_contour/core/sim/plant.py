@@ -15,8 +15,8 @@ undamped swinging arm as explicit Euler does, and one dynamics evaluation per su
 the substep cheap; at 5-10 kHz its error is far below the effects under study (the tests
 bound it against RK45). Friction is not treated explicitly: see :func:`solve_friction_step`.
 The substep after the Pinocchio calls (friction solve, velocity and position update, bounds
-test) is compiled once (:mod:`sr4c_contour.core.sim.friction`): a few us instead of ~25 us of
-numpy glue per substep.
+test) is compiled once (:mod:`sr4c_contour.core.sim.friction`) instead of numpy glue per
+substep (costs in bench/README.md).
 
 The plant uses its ``RobotModel``'s ``data``; give it a model of its own. Model error belongs
 to the controller's model (``RobotModel.scaled``), not to the plant.
