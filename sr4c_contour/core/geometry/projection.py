@@ -21,6 +21,7 @@ fallback evaluate arrays of samples.
 """
 
 from dataclasses import dataclass
+import enum
 import math
 
 import numpy as np
@@ -41,26 +42,31 @@ class ProjectionError(GeometryError):
     """Invalid input to a foot-point projection (point, guess, window, tolerances)."""
 
 
+class FootPointOutcome(enum.StrEnum):
+    """How a foot point was found (a ``str``: members compare equal to their values)."""
+
+    #: interior stationary point found by safeguarded Newton
+    NEWTON = 'newton'
+    #: Newton did not converge: dense sampling + Brent refinement
+    FALLBACK = 'fallback'
+    #: the closest point is an end of an open curve
+    END_POINT = 'end_point'
+    #: the minimum over the search window sits on its edge, not at a curve end: the true foot
+    #: point probably lies outside the window
+    WINDOW_EDGE = 'window_edge'
+    #: FootPointTracker only: the windowed result was too far, a global search replaced it
+    RESEED = 'reseed'
+
+
 @dataclass(frozen=True)
 class FootPoint:
-    """
-    Result of a foot-point projection.
-
-    ``converged_by`` is one of:
-    'newton' (interior stationary point found by safeguarded Newton),
-    'fallback' (Newton did not converge: dense sampling + Brent refinement),
-    'end_point' (the closest point is an end of an open curve),
-    'window_edge' (the minimum over the search window sits on its edge, not at a curve end:
-    the true foot point probably lies outside the window),
-    'reseed' (FootPointTracker only: the windowed result was too far, a global search replaced
-    it).
-    """
+    """Result of a foot-point projection; ``converged_by`` says how (:class:`FootPointOutcome`)."""
 
     u: float
     point_m: np.ndarray
     distance_m: float
     iterations: int
-    converged_by: str
+    converged_by: FootPointOutcome
 
 
 @dataclass(slots=True)
@@ -316,13 +322,13 @@ def _classify(problem: _Problem, it: _Iterate, lo: float, hi: float, tol_u: floa
     :param lo: lower window bound.
     :param hi: upper window bound.
     :param tol_u: parameter tolerance.
-    :param method: 'newton' or 'fallback'.
-    :return: one of 'newton', 'fallback', 'end_point', 'window_edge'.
+    :param method: NEWTON or FALLBACK.
+    :return: NEWTON, FALLBACK, END_POINT or WINDOW_EDGE.
     """
     for bound in (lo, hi):
         if math.isfinite(bound) and abs(it.s - bound) <= tol_u:
             is_curve_end = not problem.closed and bound in (problem.u_start, problem.u_end)
-            return 'end_point' if is_curve_end else 'window_edge'
+            return FootPointOutcome.END_POINT if is_curve_end else FootPointOutcome.WINDOW_EDGE
     return method
 
 
@@ -416,7 +422,7 @@ def _project(problem: _Problem, u_guess: 'float | None', search_window: 'float |
     if u_guess is None:
         # Global search: seed Newton at the best sample, confined to its bracket so it cannot
         # wander into another basin; the other candidate minima are tried too.
-        best, method = None, 'newton'
+        best, method = None, FootPointOutcome.NEWTON
         for s, b_lo, b_hi in _sample_minima(problem, lo, hi, samples):
             it, used, ok = _newton(problem, s, b_lo, b_hi, tol_u, max_iterations)
             iterations += used
@@ -424,15 +430,15 @@ def _project(problem: _Problem, u_guess: 'float | None', search_window: 'float |
                 it, used = _fallback(problem, b_lo, b_hi, WINDOW_SAMPLES, tol_u)
                 iterations += used
             if best is None or it.g < best.g:
-                best, method = it, 'newton' if ok else 'fallback'
+                best, method = it, FootPointOutcome.NEWTON if ok else FootPointOutcome.FALLBACK
         it = best
     else:
         it, iterations, ok = _newton(problem, start, lo, hi, tol_u, max_iterations)
-        method = 'newton'
+        method = FootPointOutcome.NEWTON
         if not ok:
             it, used = _fallback(problem, lo, hi, samples, tol_u)
             iterations += used
-            method = 'fallback'
+            method = FootPointOutcome.FALLBACK
 
     if not problem.closed:
         for end in (problem.u_start, problem.u_end):
@@ -466,8 +472,8 @@ class FootPointTracker:
     search repeated, up to ``max_window_shifts`` times, which still follows the branch. If the
     resulting distance exceeds ``reseed_distance_m`` (the point is lost, e.g. after a reset or a
     large disturbance), a global search re-seeds the tracker; that result is reported with
-    ``converged_by == 'reseed'`` and may be on another branch. The default bound is infinite:
-    never re-seed.
+    ``converged_by == FootPointOutcome.RESEED`` and may be on another branch. The default bound
+    is infinite: never re-seed.
 
     Cost per call: a few scalar curve evaluations (local for NURBS, so independent of the
     number of control points), unless Newton fails and the windowed fallback runs.
@@ -576,7 +582,7 @@ class FootPointTracker:
             foot = _project(problem, centre, self._window, self._tolerance,
                             self._max_iterations, None)
             iterations += foot.iterations
-            if foot.converged_by != 'window_edge':
+            if foot.converged_by != FootPointOutcome.WINDOW_EDGE:
                 break
             centre = foot.u
         if foot.distance_m > self._reseed_distance_m:
@@ -584,7 +590,8 @@ class FootPointTracker:
                                    max_iterations=self._max_iterations)
             iterations += seeded.iterations
             if seeded.distance_m < foot.distance_m:
-                foot = FootPoint(seeded.u, seeded.point_m, seeded.distance_m, 0, 'reseed')
+                foot = FootPoint(seeded.u, seeded.point_m, seeded.distance_m, 0,
+                                 FootPointOutcome.RESEED)
         if iterations != foot.iterations:
             foot = FootPoint(foot.u, foot.point_m, foot.distance_m, iterations,
                              foot.converged_by)
@@ -593,6 +600,7 @@ class FootPointTracker:
             period = u_end - u_start
             du -= period * round(du / period)
         # A jump (re-seed, or a hint far away) is no velocity to extrapolate.
-        self._du = du if abs(du) <= self._window and foot.converged_by != 'reseed' else 0.0
+        reseeded = foot.converged_by == FootPointOutcome.RESEED
+        self._du = du if abs(du) <= self._window and not reseeded else 0.0
         self._u = foot.u
         return foot

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from sr4c_contour.core.geometry.nurbs import NurbsCurve
 from sr4c_contour.core.geometry.path_file import clamped_uniform_knots
-from sr4c_contour.core.geometry.projection import (FootPoint, FootPointTracker, project_point,
-                                                   ProjectionError)
+from sr4c_contour.core.geometry.projection import (FootPoint, FootPointOutcome, FootPointTracker,
+                                                   project_point, ProjectionError)
 
 CENTER = np.array([0.42, 0.0, 0.715])
 RADIUS = 0.05
@@ -171,7 +171,7 @@ def test_circle_projection_matches_the_analytic_distance(circle):
             continue
         distance, foot = circle_oracle(p)
         result = project_point(circle, p)
-        assert result.converged_by == 'newton'
+        assert result.converged_by is FootPointOutcome.NEWTON
         assert abs(result.distance_m - distance) < 1e-12
         np.testing.assert_allclose(result.point_m, foot, rtol=0, atol=1e-12)
         assert 0.0 <= result.u < 1.0
@@ -285,7 +285,7 @@ def test_fallback_returns_the_true_foot_point(circle, max_iterations, guess):
     p = CENTER + np.array([0.01, 0.03, 0.035])
     distance, foot = circle_oracle(p)
     result = project_point(circle, p, guess, max_iterations=max_iterations)
-    assert result.converged_by == 'fallback'
+    assert result.converged_by is FootPointOutcome.FALLBACK
     assert abs(result.distance_m - distance) < 1e-12
     np.testing.assert_allclose(result.point_m, foot, rtol=0, atol=1e-12)
 
@@ -328,7 +328,7 @@ def test_any_parametric_curve_open_helix_and_its_ends():
         p = ends[0, k] + sign * 0.03 * tangent
         for guess in (None, 6.0, [helix.u_start, helix.u_end][k]):
             result = project_point(helix, p, guess)
-            assert result.converged_by == 'end_point'
+            assert result.converged_by is FootPointOutcome.END_POINT
             assert result.u == [helix.u_start, helix.u_end][k]
             assert abs(result.distance_m - 0.03) < 1e-15
 
