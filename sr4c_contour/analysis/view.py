@@ -22,7 +22,7 @@ storage, ``metadata.yaml`` + ``BAG_view_0.mcap``; Foxglove opens the ``.mcap`` f
 Every message is logged at the simulation time of its sample (so the companion plays at the
 arm's own speed, from t = 0); header stamps are the same times. The contour errors are
 recomputed from the true joint states with the foot-point tracker of the offline experiment
-(:class:`~sr4c_contour.core.geometry.projection.FootPointTracker`), fed with every step in
+(:class:`~sr4c_contour.core.geometry.foot_point_tracker.FootPointTracker`), fed with every step in
 order, so they are the numbers ``analyze`` reports. TF messages are built with rosbags' Jazzy
 typestore (there is no tf2_msgs for rclpy from PyPI); the others are the rclpy messages the
 live node publishes, serialised through the same typestore
@@ -45,7 +45,8 @@ from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.results import sample_curve
 from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message, TYPESTORE
-from sr4c_contour.core.geometry.projection import FootPointTracker, project_point
+from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
+from sr4c_contour.core.geometry.projection import project_point
 from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError, time_from_ns

@@ -5,10 +5,11 @@ import math
 
 import numpy as np
 import pytest
+from sr4c_contour.core.geometry.foot_point import FootPoint, FootPointOutcome, ProjectionError
+from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
 from sr4c_contour.core.geometry.nurbs import NurbsCurve
 from sr4c_contour.core.geometry.path_file import clamped_uniform_knots
-from sr4c_contour.core.geometry.projection import (FootPoint, FootPointOutcome, FootPointTracker,
-                                                   project_point, ProjectionError)
+from sr4c_contour.core.geometry.projection import project_point
 
 CENTER = np.array([0.42, 0.0, 0.715])
 RADIUS = 0.05
