@@ -11,10 +11,11 @@ after the law ran, stores the local error ``T e`` the controller measured (e fro
 positions, never from simulator truth). Steps beyond the first lap's length (the settle time
 after the last lap) get nothing and teach nothing.
 
-The frame T is this object's own :class:`~sr4c_contour.core.geometry.local_frame.LocalFrameTracker`
-on the reference's path derivatives: the error is recorded and the feed-forward applied in the
-same frame, whatever frame the law uses. On planar paths (fixed binormal) the frame has no
-history; on a non-planar path it is the sign-continuous Frenet frame, the same at every lap.
+The frame T is this object's own
+:class:`~sr4c_contour.core.geometry.local_frame_tracker.LocalFrameTracker` on the reference's path
+derivatives: the error is recorded and the feed-forward applied in the same frame, whatever
+frame the law uses. On planar paths (fixed binormal) the frame has no history; on a non-planar
+path it is the sign-continuous Frenet frame, the same at every lap.
 """
 
 from typing import Optional
@@ -23,7 +24,7 @@ import numpy as np
 
 from sr4c_contour.core.control.learning import (
     LapLearning, LapSummary, LearningError, LearningGains, LoopModel)
-from sr4c_contour.core.geometry.local_frame import LocalFrameTracker
+from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 
 
 class LapFeedforward:

@@ -29,8 +29,8 @@ from sr4c_contour.core.control.references import (
     Compensation, ControlOutput, TaskReference, TorqueTerms, ZERO6)
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, GainError, omega_of)
-from sr4c_contour.core.geometry.local_frame import (
-    LocalFrame, LocalFrameError, LocalFrameTracker, SOURCE_FRENET)
+from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError, SOURCE_FRENET
+from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.model import RobotModel
 
 #: Below this smallest singular value of the (mixed-unit) TCP Jacobian the task-space

@@ -24,7 +24,8 @@ from sr4c_contour.core.control.references import TaskReference
 from sr4c_contour.core.control.registry import build_controller, controller_names
 from sr4c_contour.core.control.validation import (
     ControllerInputError, ControllerNameError, GainError)
-from sr4c_contour.core.geometry.local_frame import local_frame, LocalFrameTracker
+from sr4c_contour.core.geometry.local_frame_rules import local_frame
+from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q, solve_ik, tool_orientation
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import ideal_plant_config, SimulatedPlant

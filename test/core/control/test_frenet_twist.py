@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 from sr4c_contour.core.control.frame_rates import frame_kinematics, with_frenet_twist
-from sr4c_contour.core.geometry.local_frame import LocalFrameTracker, SOURCE_FRENET
+from sr4c_contour.core.geometry.local_frame import SOURCE_FRENET
+from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 
 RADIUS, PITCH = 0.1, 0.04
 TORSION = PITCH / (RADIUS ** 2 + PITCH ** 2)

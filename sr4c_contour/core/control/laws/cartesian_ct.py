@@ -6,7 +6,7 @@ from sr4c_contour.core.control.gains import CartesianGains
 from sr4c_contour.core.control.references import ZERO3
 from sr4c_contour.core.control.task_space import TaskSpaceController
 from sr4c_contour.core.control.validation import omega_of
-from sr4c_contour.core.geometry.local_frame import LocalFrameTracker
+from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.model import RobotModel
 
 

@@ -8,7 +8,7 @@ from sr4c_contour.core.control.frame_rates import fcross, fdot
 from sr4c_contour.core.control.gains import INTEGRAL_LIMIT_RANGE_M, LocalFrameGains
 from sr4c_contour.core.control.integral import ContourIntegrator, TangentIntegrator
 from sr4c_contour.core.control.task_space import TaskSpaceController
-from sr4c_contour.core.geometry.local_frame import LocalFrameTracker
+from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.model import RobotModel
 
 

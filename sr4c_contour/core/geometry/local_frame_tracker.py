@@ -1,0 +1,112 @@
+"""The local task frame along a path, sample by sample, continuous with the previous one."""
+
+from typing import Optional
+
+import numpy as np
+
+from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.local_frame import (LocalFrame, LocalFrameError,
+                                                    PlaneNormalError, readonly_vector)
+from sr4c_contour.core.geometry.local_frame_rules import (
+    check_options, DEFAULT_CURVATURE_FLOOR_PER_M, DEFAULT_PARAMETER_SCALE_U,
+    DEFAULT_PLANE_TOLERANCE_RAD, DEFAULT_ZERO_DERIVATIVE_TOL, frame_from_floats,
+    unit_plane_normal, xyz_floats)
+
+
+def _vector3(value, name: str) -> np.ndarray:
+    """
+    Return ``value`` as a finite float 3-vector.
+
+    :param value: array-like of shape (3,).
+    :param name: name used in the error message.
+    :return: a new float64 array of shape (3,).
+    :raises LocalFrameError: if the shape is not (3,) or an entry is not finite.
+    """
+    vec = np.array(value, dtype=float)
+    if vec.shape != (3,):
+        raise LocalFrameError(f'{name} must have shape (3,), got shape {vec.shape}')
+    if not np.all(np.isfinite(vec)):
+        raise LocalFrameError(f'{name} must be finite, got {vec}')
+    return vec
+
+
+class LocalFrameTracker:
+    """
+    Stateful local frame along a path: remembers the previous frame for continuity.
+
+    The options are those of :func:`~sr4c_contour.core.geometry.local_frame_rules.local_frame`.
+
+    :param plane_normal: plane normal for planar paths (see
+        :func:`~sr4c_contour.core.geometry.plane_normal.plane_normal_of`), or None.
+    :param curvature_floor_per_m: see ``local_frame``.
+    :param zero_derivative_tol: see ``local_frame``.
+    :param parameter_scale_u: see ``local_frame``.
+    :param plane_tolerance_rad: see ``local_frame``.
+    """
+
+    def __init__(self, plane_normal=None, *,
+                 curvature_floor_per_m: float = DEFAULT_CURVATURE_FLOOR_PER_M,
+                 zero_derivative_tol: float = DEFAULT_ZERO_DERIVATIVE_TOL,
+                 parameter_scale_u: float = DEFAULT_PARAMETER_SCALE_U,
+                 plane_tolerance_rad: float = DEFAULT_PLANE_TOLERANCE_RAD):
+        """Store the options; the first update starts without a previous frame."""
+        if plane_normal is not None:
+            pn = _vector3(plane_normal, 'plane_normal')
+            norm = float(np.linalg.norm(pn))
+            if not norm > 0.0:
+                raise PlaneNormalError(f'plane_normal must be non-zero, got {plane_normal}')
+            plane_normal = readonly_vector(pn / norm)
+        self._plane_normal = plane_normal
+        # What local_frame would make of the stored normal on every call, computed once.
+        self._plane_floats = None if plane_normal is None else unit_plane_normal(plane_normal)
+        self._options = (curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
+                         plane_tolerance_rad)
+        # Checked at the first update (as local_frame would), then known to be valid.
+        self._options_checked = False
+        self._frame: Optional[LocalFrame] = None
+
+    @property
+    def plane_normal(self) -> Optional[np.ndarray]:
+        """Return the unit plane normal in use, or None for the Frenet rules."""
+        return self._plane_normal
+
+    @property
+    def frame(self) -> Optional[LocalFrame]:
+        """Return the most recent frame, or None before the first update."""
+        return self._frame
+
+    def reset(self) -> None:
+        """Forget the previous frame (e.g. when a new path starts)."""
+        self._frame = None
+
+    def update(self, d1, d2, d3=None) -> LocalFrame:
+        """
+        Compute the frame at the next sample, continuous with the previous one.
+
+        :param d1: r'(u) (3,).
+        :param d2: r''(u) (3,).
+        :param d3: r'''(u) (3,) or None.
+        :return: the new frame (also kept as :attr:`frame`).
+        :raises LocalFrameError: see ``local_frame``.
+        """
+        v1 = xyz_floats(d1, "r' (d1)")
+        v2 = xyz_floats(d2, "r'' (d2)")
+        v3 = None if d3 is None else xyz_floats(d3, "r''' (d3)")
+        if not self._options_checked:
+            check_options(*self._options)
+            self._options_checked = True
+        self._frame = frame_from_floats(v1, v2, v3, self._plane_floats, self._frame,
+                                        *self._options)
+        return self._frame
+
+    def update_from_curve(self, curve: ParametricCurve, u: float) -> LocalFrame:
+        """
+        Evaluate r', r'', r''' of ``curve`` at ``u`` and update.
+
+        :param curve: any :class:`ParametricCurve`.
+        :param u: parameter of the desired point.
+        :return: the new frame.
+        :raises LocalFrameError: see ``local_frame``.
+        """
+        derivs = np.asarray(curve.derivatives(float(u), 3))
+        return self.update(derivs[1], derivs[2], derivs[3])
