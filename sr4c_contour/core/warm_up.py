@@ -9,7 +9,9 @@ once after each colcon build that changed the core, so nodes find the cache warm
 
 It runs the in-process closed loop for a few steps on both plant presets (friction substep,
 ideal substep, constant-feed law, NURBS and exact-lemniscate evaluation, arc-length inverse,
-both foot-point trackers) and the linear time law, with the same argument types the nodes use.
+both foot-point trackers), the controller node's entry (``ControllerStack.step``: the public
+setpoint check and the step kernel of every task-space law, the observer and friction
+feed-forward) and the linear time law, with the same argument types the nodes use.
 """
 
 import dataclasses
@@ -18,11 +20,17 @@ import time
 
 import numpy as np
 
-from sr4c_contour.core.experiment.closed_loop import build_setup, run_closed_loop
+from sr4c_contour.core.experiment.closed_loop import (
+    build_setup, ControllerStack, run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.geometry.time_law import LinearTimeLaw
 
 WARM_STEPS = 3
+#: Controller configurations whose compiled code differs (one step kernel per law; the
+#: observer and the feed-forward add the damped inverse and the mass matrix).
+CONTROLLERS = ({}, {'type': 'cartesian_ct'}, {'type': 'classic_ccc'},
+               {'friction_feedforward': True, 'velocity_source': 'observer',
+                'disturbance_compensation': True})
 
 
 def warm_up() -> float:
@@ -36,6 +44,14 @@ def warm_up() -> float:
         config = make_run_config('warm_up', {'plant': {'preset': preset}})
         setup = build_setup(config)
         run_closed_loop(config, setup=dataclasses.replace(setup, n_steps=WARM_STEPS))
+    for controller in CONTROLLERS:
+        config = make_run_config('warm_up', {'controller': controller})
+        setup = build_setup(config)
+        stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
+                                setup.plane_normal, setup.q0)
+        generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+        for k in range(WARM_STEPS):
+            stack.step(setup.q0, generator.sample(k * config.control_period_s))
     law = LinearTimeLaw(1.0)
     law.evaluate(0.5)
     law.evaluate(np.array([0.25, 0.5]))

@@ -1,5 +1,5 @@
 """
-Rates of the desired path's unit tangent (the local frame's motion) and 3-vector helpers.
+Rates of the desired path's unit tangent: the motion of the local frame.
 
 :func:`frame_kinematics` differentiates the tangent of the commanded path with respect to
 time from r', r'', r''' and the time law; the task-space laws use its angular velocity and
@@ -8,15 +8,14 @@ acceleration for the frame-rate terms of the error dynamics.
 
 import dataclasses
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
-from sr4c_contour.core.control.references import ZERO3
+from sr4c_contour.core.control.kernels import (
+    ANGULAR_ACCELERATION, ANGULAR_VELOCITY, frame_rates, TANGENT, TANGENT_ACCELERATION,
+    TANGENT_RATE)
 from sr4c_contour.core.geometry.frenet_rates import torsion_and_rate
-
-#: Below this |r'| (m per unit parameter) the path speed is treated as zero.
-_MIN_PARAMETRIC_SPEED = 1e-12
+from sr4c_contour.core.geometry.local_frame import SOURCE_FRENET
 
 
 @dataclass(frozen=True)
@@ -48,16 +47,11 @@ class FrameKinematics:
     angular_acceleration: np.ndarray
 
 
-# The per-step 3-vector algebra below runs on Python floats: numpy's per-call overhead on a
-# (3,) array is several times the arithmetic. The operations and their order are
-# those of the array expressions they replace (written in the comments).
-
-def fcross(a: tuple, b: tuple) -> tuple:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def fdot(a: tuple, b: tuple) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+def _kinematics(rates: np.ndarray, u_dot: float, u_ddot: float) -> FrameKinematics:
+    """Return the rates row of :func:`frame_rates` as :class:`FrameKinematics` (copies)."""
+    return FrameKinematics(rates[TANGENT].copy(), u_dot, u_ddot, rates[TANGENT_RATE].copy(),
+                           rates[TANGENT_ACCELERATION].copy(), rates[ANGULAR_VELOCITY].copy(),
+                           rates[ANGULAR_ACCELERATION].copy())
 
 
 def frame_kinematics(path_derivatives: np.ndarray, velocity_m_s: np.ndarray,
@@ -70,41 +64,42 @@ def frame_kinematics(path_derivatives: np.ndarray, velocity_m_s: np.ndarray,
     ``t_u = Q r'' / s`` and ``t_uu = (Q r''' - t (t_u . r'') - 2 (t . r'') t_u) / s``; then
     ``t' = t_u u'`` and ``t'' = t_uu u'^2 + t_u u''``. (u''' is not needed: it only moves the
     point along t.) Where |r'| vanishes (rest points of rest-to-rest paths) every rate is zero.
+    One compiled kernel (:func:`sr4c_contour.core.control.kernels.frame_rates`), which the
+    laws' step uses too.
 
     :param path_derivatives: rows r', r'', r''' (3, 3).
     :param velocity_m_s: X_d' (3,).
     :param acceleration_m_s2: X_d'' (3,).
     :return: the rates.
     """
-    (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = np.asarray(path_derivatives,
-                                                          dtype=float).tolist()
-    speed = math.sqrt(x1 * x1 + y1 * y1 + z1 * z1)
-    if speed <= _MIN_PARAMETRIC_SPEED:
-        return FrameKinematics(ZERO3, 0.0, 0.0, ZERO3, ZERO3, ZERO3, ZERO3)
-    vx, vy, vz = np.asarray(velocity_m_s, dtype=float).tolist()
-    ax, ay, az = np.asarray(acceleration_m_s2, dtype=float).tolist()
-    speed2 = speed ** 2
-    tx, ty, tz = x1 / speed, y1 / speed, z1 / speed
-    u_dot = (vx * x1 + vy * y1 + vz * z1) / speed2
-    # (a_d - r'' u'^2) . r'
-    u_dot2 = u_dot ** 2
-    u_ddot = ((ax - x2 * u_dot2) * x1 + (ay - y2 * u_dot2) * y1 + (az - z2 * u_dot2) * z1) \
-        / speed2
-    t_r2 = tx * x2 + ty * y2 + tz * z2
-    ux, uy, uz = (x2 - t_r2 * tx) / speed, (y2 - t_r2 * ty) / speed, (z2 - t_r2 * tz) / speed
-    # t_uu = (r3 - (t . r3) t - t (t_u . r2) - 2 (t . r2) t_u) / s, with r2 = r'', r3 = r'''
-    t_r3 = tx * x3 + ty * y3 + tz * z3
-    tu_r2 = ux * x2 + uy * y2 + uz * z2
-    twice = 2.0 * t_r2
-    uux = (x3 - t_r3 * tx - tx * tu_r2 - twice * ux) / speed
-    uuy = (y3 - t_r3 * ty - ty * tu_r2 - twice * uy) / speed
-    uuz = (z3 - t_r3 * tz - tz * tu_r2 - twice * uz) / speed
-    t = (tx, ty, tz)
-    rate = (ux * u_dot, uy * u_dot, uz * u_dot)
-    acceleration = (uux * u_dot2 + ux * u_ddot, uuy * u_dot2 + uy * u_ddot,
-                    uuz * u_dot2 + uz * u_ddot)
-    return FrameKinematics(np.array(t), u_dot, u_ddot, np.array(rate), np.array(acceleration),
-                           np.array(fcross(t, rate)), np.array(fcross(t, acceleration)))
+    rates = np.empty((5, 3))
+    u_dot, u_ddot = frame_rates(np.ascontiguousarray(path_derivatives, dtype=float),
+                                np.ascontiguousarray(velocity_m_s, dtype=float),
+                                np.ascontiguousarray(acceleration_m_s2, dtype=float), rates)
+    return _kinematics(rates, u_dot, u_ddot)
+
+
+def frame_rates_row(reference, frame) -> np.ndarray:
+    """
+    Return the rates of the local frame of a setpoint as the (5, 3) row the step kernels read.
+
+    Rows t, t', t'', w, w' (:func:`sr4c_contour.core.control.kernels.frame_rates`); when the
+    frame is a Frenet frame (a non-planar path) w and w' include its torsion twist
+    (:func:`with_frenet_twist`).
+
+    :param reference: the setpoint (a ``TaskReference``).
+    :param frame: its local frame.
+    :return: (5, 3).
+    """
+    rates = np.empty((5, 3))
+    u_dot, u_ddot = frame_rates(reference.path_derivatives, reference.velocity_m_s,
+                                reference.acceleration_m_s2, rates)
+    if frame.source == SOURCE_FRENET:
+        twisted = with_frenet_twist(_kinematics(rates, u_dot, u_ddot),
+                                    reference.path_derivatives)
+        rates[ANGULAR_VELOCITY] = twisted.angular_velocity
+        rates[ANGULAR_ACCELERATION] = twisted.angular_acceleration
+    return rates
 
 
 def with_frenet_twist(rates: FrameKinematics, path_derivatives: np.ndarray,

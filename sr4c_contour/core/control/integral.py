@@ -3,12 +3,13 @@ Integral action in the local frame, with anti-windup: contour (normal plane) and
 
 Both integrators clamp what they command (``|k_i z| <= limit``) and freeze (skip the
 integration) while the torques saturate: conditional integration, so the integral does not
-wind up while the actuators cannot follow.
+wind up while the actuators cannot follow. The step of each is one compiled kernel
+(:mod:`~sr4c_contour.core.control.kernels`), which the local-frame law's step kernel calls too.
 """
 
-import math
-
 import numpy as np
+
+from sr4c_contour.core.control.kernels import contour_integral_step, tangent_integral_step
 
 
 class ContourIntegrator:
@@ -58,16 +59,9 @@ class ContourIntegrator:
             torques saturate); the projection still follows the tangent.
         :return: z (3,), m s, orthogonal to the tangent, with |k_i z| <= limit.
         """
-        if self.gain_per_s == 0.0:
-            return self._z
-        z = self._z
-        if not freeze:
-            z = z + (e - float(tangent @ e) * tangent) * dt_s
-        z = z - float(tangent @ z) * tangent
-        bound = self.limit_m / self.gain_per_s
-        norm = math.sqrt(float(z @ z))
-        if norm > bound:
-            z = z * (bound / norm)
+        z = self._z.copy()
+        contour_integral_step(z, np.asarray(e, dtype=float), np.asarray(tangent, dtype=float),
+                              float(dt_s), bool(freeze), self.gain_per_s, self.limit_m)
         self._z = z
         return z
 
@@ -108,9 +102,6 @@ class TangentIntegrator:
         :param freeze: True to skip the integration (torques saturated).
         :return: z_t, m s, with |k_i z_t| <= limit.
         """
-        if self.gain_per_s == 0.0:
-            return self._z
-        z = self._z if freeze else self._z + along_m * dt_s
-        bound = self.limit_m / self.gain_per_s
-        self._z = max(-bound, min(bound, z))
+        self._z = tangent_integral_step(self._z, float(along_m), float(dt_s), bool(freeze),
+                                        self.gain_per_s, self.limit_m)
         return self._z

@@ -16,8 +16,11 @@ from typing import Optional, Protocol, runtime_checkable
 
 import numpy as np
 
+from sr4c_contour.core.control.task_space_kernels import (
+    REF_ACCELERATION, REF_ANGULAR_ACCELERATION, REF_ANGULAR_VELOCITY, REF_DERIVATIVES,
+    REF_POSITION, REF_ROTATION, REF_SIZE, REF_T, REF_U, REF_VELOCITY, reference_defects)
 from sr4c_contour.core.control.validation import (
-    as_scalar, ControllerInputError, frozen_array, rotation_defects)
+    as_array, as_scalar, ControllerInputError, frozen_array)
 from sr4c_contour.core.geometry.local_frame import LocalFrame
 
 _ROTATION_TOLERANCE = 1e-6
@@ -25,6 +28,13 @@ ZERO3 = np.zeros(3)
 ZERO3.setflags(write=False)
 ZERO6 = np.zeros(6)
 ZERO6.setflags(write=False)
+# The array fields of a TaskReference: name, shape and place in its packed row.
+_PACKED_FIELDS = (
+    ('position_m', (3,), REF_POSITION), ('velocity_m_s', (3,), REF_VELOCITY),
+    ('acceleration_m_s2', (3,), REF_ACCELERATION), ('rotation', (3, 3), REF_ROTATION),
+    ('path_derivatives', (3, 3), REF_DERIVATIVES),
+    ('angular_velocity_rad_s', (3,), REF_ANGULAR_VELOCITY),
+    ('angular_acceleration_rad_s2', (3,), REF_ANGULAR_ACCELERATION))
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -33,6 +43,8 @@ class TaskReference:
     The setpoint of one control period: desired TCP motion, tool orientation and path geometry.
 
     Every array is validated (shape, finite) and stored read-only; construct it with keywords.
+    The fields are views of one read-only row, :attr:`packed` (the layout ``REF_*`` of
+    :mod:`~sr4c_contour.core.control.task_space_kernels`), which the compiled laws read.
 
     :param t_s: time of the setpoint, s.
     :param path_u: path parameter u of the desired point.
@@ -61,18 +73,26 @@ class TaskReference:
     angular_velocity_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
     angular_acceleration_rad_s2: np.ndarray = field(default_factory=lambda: np.zeros(3))
     plane_normal: Optional[np.ndarray] = None
+    packed: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        """Validate and freeze every field."""
-        object.__setattr__(self, 't_s', as_scalar(self.t_s, 'reference.t_s'))
-        object.__setattr__(self, 'path_u', as_scalar(self.path_u, 'reference.path_u'))
-        for name, shape in (('position_m', (3,)), ('velocity_m_s', (3,)),
-                            ('acceleration_m_s2', (3,)), ('rotation', (3, 3)),
-                            ('path_derivatives', (3, 3)), ('angular_velocity_rad_s', (3,)),
-                            ('angular_acceleration_rad_s2', (3,))):
-            object.__setattr__(self, name, frozen_array(getattr(self, name), shape,
-                                                        f'reference.{name}'))
-        deviation, determinant = rotation_defects(self.rotation)
+        """Validate every field and store it read-only, as a view of :attr:`packed`."""
+        packed = np.empty(REF_SIZE)
+        packed[REF_T] = as_scalar(self.t_s, 'reference.t_s')
+        packed[REF_U] = as_scalar(self.path_u, 'reference.path_u')
+        for name, shape, (start, stop) in _PACKED_FIELDS:
+            value = getattr(self, name)
+            if not (type(value) is np.ndarray and value.shape == shape
+                    and value.dtype.kind == 'f'):
+                # The checks with the message; finiteness is checked for all fields below.
+                value = as_array(value, shape, f'reference.{name}')
+            packed[start:stop] = value.ravel()
+        finite, deviation, determinant = reference_defects(packed)
+        if not finite:
+            for name, shape, _ in _PACKED_FIELDS:
+                as_array(getattr(self, name), shape, f'reference.{name}')
+        packed.setflags(write=False)
+        self._store(packed)
         if deviation > _ROTATION_TOLERANCE or determinant <= 0.0:
             raise ControllerInputError(
                 f'reference.rotation must be a rotation matrix (R^T R = I within '
@@ -85,6 +105,16 @@ class TaskReference:
                 raise ControllerInputError('reference.plane_normal must be non-zero, got '
                                            f'{normal.tolist()}')
             object.__setattr__(self, 'plane_normal', normal)
+
+    def _store(self, packed: np.ndarray) -> None:
+        """Set every field from the packed row (read-only views of it)."""
+        set_field = object.__setattr__
+        set_field(self, 'packed', packed)
+        set_field(self, 't_s', float(packed[REF_T]))
+        set_field(self, 'path_u', float(packed[REF_U]))
+        for name, shape, (start, stop) in _PACKED_FIELDS:
+            view = packed[start:stop]
+            set_field(self, name, view if len(shape) == 1 else view.reshape(shape))
 
     @classmethod
     def _trusted(cls, *, t_s: float, path_u: float, position_m: np.ndarray,
@@ -116,30 +146,27 @@ class TaskReference:
         :return: the reference.
         :raises ControllerInputError: as the public constructor, on a non-finite value.
         """
-        arrays = [position_m, velocity_m_s, acceleration_m_s2, rotation, path_derivatives]
+        packed = np.zeros(REF_SIZE)
+        packed[REF_T], packed[REF_U] = t_s, path_u
+        packed[REF_POSITION[0]:REF_POSITION[1]] = position_m
+        packed[REF_VELOCITY[0]:REF_VELOCITY[1]] = velocity_m_s
+        packed[REF_ACCELERATION[0]:REF_ACCELERATION[1]] = acceleration_m_s2
+        packed[REF_ROTATION[0]:REF_ROTATION[1]] = rotation.ravel()
+        packed[REF_DERIVATIVES[0]:REF_DERIVATIVES[1]] = path_derivatives.ravel()
+        total = sum(packed.tolist())
         if plane_normal is not None:
-            arrays.append(plane_normal)
-        total = float(t_s) + float(path_u)
-        for array in arrays:
-            total += sum(array.ravel().tolist())
+            total += sum(plane_normal.tolist())
         if not math.isfinite(total):
             return cls(t_s=t_s, path_u=path_u, position_m=position_m, velocity_m_s=velocity_m_s,
                        acceleration_m_s2=acceleration_m_s2, rotation=rotation,
                        path_derivatives=path_derivatives, plane_normal=plane_normal)
+        packed.setflags(write=False)
         reference = object.__new__(cls)
-        set_field = object.__setattr__
-        set_field(reference, 't_s', float(t_s))
-        set_field(reference, 'path_u', float(path_u))
-        for name, value in (('position_m', position_m), ('velocity_m_s', velocity_m_s),
-                            ('acceleration_m_s2', acceleration_m_s2), ('rotation', rotation),
-                            ('path_derivatives', path_derivatives),
-                            ('plane_normal', plane_normal)):
-            if value is not None:
-                value = np.array(value, dtype=float)
-                value.setflags(write=False)
-            set_field(reference, name, value)
-        set_field(reference, 'angular_velocity_rad_s', ZERO3)
-        set_field(reference, 'angular_acceleration_rad_s2', ZERO3)
+        reference._store(packed)
+        if plane_normal is not None:
+            plane_normal = np.array(plane_normal, dtype=float)
+            plane_normal.setflags(write=False)
+        object.__setattr__(reference, 'plane_normal', plane_normal)
         return reference
 
 

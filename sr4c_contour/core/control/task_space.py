@@ -20,26 +20,31 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack as _lapack
 
-from sr4c_contour.core.control.frame_rates import (
-    frame_kinematics, FrameKinematics, with_frenet_twist)
+from sr4c_contour.core.control.frame_rates import frame_rates_row
 from sr4c_contour.core.control.gains import Gains
+from sr4c_contour.core.control.kernels import (
+    damped_solve, damping_squared, jacobi_svd, limit_into, MAX_DAMPING,
+    SINGULAR_VALUE_THRESHOLD, singular_values, symmetric_from_upper)
 from sr4c_contour.core.control.references import (
     Compensation, ControlOutput, TaskReference, TorqueTerms, ZERO6)
+from sr4c_contour.core.control.task_space_kernels import (
+    OUT_CONTOUR_COMPONENTS, OUT_FEEDBACK, OUT_FEEDFORWARD, OUT_INTEGRAL, OUT_LEARNED,
+    OUT_MIN_SINGULAR_VALUE, OUT_ORIENTATION_ERROR, OUT_SIZE, OUT_TASK_COMMAND,
+    OUT_TAU_REQUESTED, OUT_TRACKING_ERROR)
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, GainError, omega_of)
-from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError, SOURCE_FRENET
+from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.model import RobotModel
 
-#: Below this smallest singular value of the (mixed-unit) TCP Jacobian the task-space
-#: controllers switch from the exact inverse to a damped least-squares inverse. Along the
-#: paper's lemniscate with the default tool pitch the smallest singular value stays above
-#: 0.156 (see :mod:`sr4c_contour.core.robot.kinematics`), so the damping never acts there.
-SINGULAR_VALUE_THRESHOLD = 0.01
-#: Largest damping of the damped least-squares inverse, reached at an exact singularity.
-MAX_DAMPING = 0.01
+__all__ = ['DampedInverse', 'damped_inverse_solve', 'mass_matrix', 'MAX_DAMPING',
+           'ModelBasedController', 'SINGULAR_VALUE_THRESHOLD', 'TaskSpaceController']
+
+_LWA = pin.LOCAL_WORLD_ALIGNED
+# Inputs of the step kernels when a law gets no learning or compensation (never written).
+_NO_LEARNING = np.zeros(3)
+_NO_COMPENSATION = np.zeros(6)
 
 
 class DampedInverse:
@@ -48,23 +53,27 @@ class DampedInverse:
 
     With the SVD ``J = U diag(s) V^T``, ``x = V diag(s / (s^2 + l^2)) U^T rhs`` where
     ``l^2 = (1 - (s_min / s0)^2) l_max^2`` below the threshold s0 and 0 above it, so away from
-    singularities this is the exact inverse.
+    singularities this is the exact inverse. The SVD is the compiled one-sided Jacobi of
+    :mod:`~sr4c_contour.core.control.kernels`, the same the task-space step kernels use.
 
     :param jacobian: (6, 6).
-    :raises ControllerInputError: when LAPACK fails.
+    :raises ControllerInputError: when the SVD does not converge (e.g. a non-finite J).
     """
 
     def __init__(self, jacobian: np.ndarray) -> None:
         """Decompose J."""
-        u, s, vt, info = _lapack.dgesdd(jacobian)
-        if info != 0:
+        jacobian = np.ascontiguousarray(jacobian, dtype=float)
+        self._av, self._v, self._s = np.empty((6, 6)), np.empty((6, 6)), np.empty(6)
+        if jacobi_svd(jacobian, self._av, self._v) < 0:
             raise ControllerInputError(
-                f'the SVD of the TCP Jacobian failed (LAPACK info {info})')
-        self._u_t, self._s, self._v = u.T, s, vt.T
-        self.s_min = float(s[-1])
-        self._damping2 = (0.0 if self.s_min >= SINGULAR_VALUE_THRESHOLD else
-                          (1.0 - (self.s_min / SINGULAR_VALUE_THRESHOLD) ** 2)
-                          * MAX_DAMPING ** 2)
+                f'the SVD of the TCP Jacobian did not converge: {jacobian.tolist()}')
+        self.s_min = singular_values(self._av, self._s)
+        self._damping2 = damping_squared(self.s_min)
+
+    @property
+    def singular_values(self) -> np.ndarray:
+        """Return the singular values of J (6,), in the order of V's columns (unsorted)."""
+        return self._s.copy()
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """
@@ -73,10 +82,10 @@ class DampedInverse:
         :param rhs: (6,).
         :return: x (6,).
         """
-        s = self._s
-        if self._damping2 == 0.0:
-            return self._v @ ((self._u_t @ rhs) / s)
-        return self._v @ ((self._u_t @ rhs) * s / (s * s + self._damping2))
+        out = np.empty(6)
+        damped_solve(self._av, self._v, self._s, self._damping2,
+                     np.ascontiguousarray(rhs, dtype=float), out)
+        return out
 
 
 def damped_inverse_solve(jacobian: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float]:
@@ -99,8 +108,9 @@ def mass_matrix(model: RobotModel, q: np.ndarray) -> np.ndarray:
     :param q: joint positions (6,), rad.
     :return: (6, 6) mass matrix, kg m^2.
     """
-    mass = pin.crba(model.model, model.data, q)
-    return np.triu(mass) + np.triu(mass, 1).T
+    mass = np.empty((6, 6))
+    symmetric_from_upper(pin.crba(model.model, model.data, q), mass)
+    return mass
 
 
 class ModelBasedController:
@@ -196,10 +206,9 @@ class ModelBasedController:
         return tau + compensation.friction_nm + compensation.disturbance_nm
 
     def _limit(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
-        limits = self.model.effort_limits_nm
-        # np.minimum/np.maximum: np.clip's Python wrapper costs more than both on 6 values.
-        clipped = np.minimum(np.maximum(tau, -limits), limits)
-        saturated = bool((np.abs(tau) > limits).any())
+        """Clip to the effort limits; the flag freezes integral action at the next step."""
+        clipped = np.empty(6)
+        saturated = limit_into(tau, self.model.effort_limits_nm, clipped)
         self._saturated = saturated
         return clipped, saturated
 
@@ -230,11 +239,13 @@ class TaskSpaceController(ModelBasedController):
     def _reset_state(self) -> None:
         """Reset controller-specific state (integrals)."""
 
-    def _linear_command(self, e: np.ndarray, e_dot: np.ndarray, reference: TaskReference,
-                        frame: LocalFrame, rates: FrameKinematics, dt_s: float
-                        ) -> tuple[np.ndarray, np.ndarray]:
-        """Return (X'' command (3,), integral state fed back (3,))."""
-        raise NotImplementedError
+    #: The law's compiled step (arguments of
+    #: :func:`~sr4c_contour.core.control.laws.local_frame_ccc.local_frame_ccc_step`).
+    _step_kernel: Callable[..., int]
+    #: The law's gains as the row its step kernel reads (set by ``_apply_gains``).
+    _gain_row: np.ndarray
+    #: The law's state that its kernel updates in place (integrals), if any.
+    _state: np.ndarray = np.zeros(0)
 
     def compute(self, q: np.ndarray, v: np.ndarray, reference: TaskReference, dt_s: float, *,
                 tau_applied_nm: Optional[np.ndarray] = None,
@@ -242,6 +253,10 @@ class TaskSpaceController(ModelBasedController):
                 learned_acceleration_m_s2: Optional[np.ndarray] = None) -> ControlOutput:
         """
         Compute the torques of one control period (see :class:`Controller`).
+
+        Python reads the inputs, updates the local frame and asks Pinocchio for the TCP
+        kinematics and the joint-space dynamics at (q, v) (``computeAllTerms``: M, h and the
+        joint Jacobians in one pass); the law's compiled step kernel does the rest.
 
         :param q: measured joint positions (6,), rad.
         :param v: joint velocities (6,), rad/s.
@@ -255,46 +270,49 @@ class TaskSpaceController(ModelBasedController):
         """
         q, v, dt_s = self._check_inputs(q, v, reference, dt_s)
         frame = self._frame(reference)
-        state = self.model.tcp_state(q, v)
-        e = state.position_m - reference.position_m
-        e_dot = state.linear_velocity_m_s - reference.velocity_m_s
-        rates = frame_kinematics(reference.path_derivatives, reference.velocity_m_s,
-                                 reference.acceleration_m_s2)
-        if frame.source == SOURCE_FRENET:
-            # A non-planar path's Frenet frame also twists about t (torsion).
-            rates = with_frenet_twist(rates, reference.path_derivatives)
-        linear, integral = self._linear_command(e, e_dot, reference, frame, rates, dt_s)
-        orientation_error = pin.log3(reference.rotation @ state.rotation.T)
-        angular = (reference.angular_acceleration_rad_s2 + self._kp_o * orientation_error
-                   + self._kd_o * (reference.angular_velocity_rad_s
-                                   - state.angular_velocity_rad_s))
-        if learned_acceleration_m_s2 is not None:
-            learned = as_array(learned_acceleration_m_s2, (3,), 'learned_acceleration_m_s2')
-            linear = linear + learned
-        task_cmd = np.concatenate([linear, angular])
-        inverse = DampedInverse(state.jacobian)
-        a = inverse.solve(task_cmd - state.bias_acceleration)
-        tau_law = self.model.inverse_dynamics(q, v, a)
-        # The terms: tau_law = M a + h is affine in a_cmd, so the feedback part is M J^-1 of
-        # the feedback acceleration; what remains of tau_law is the feed-forward.
-        mass = mass_matrix(self.model, q)
-        feedback_acceleration = np.concatenate([
-            linear - reference.acceleration_m_s2, angular - reference.angular_acceleration_rad_s2])
-        tau_learned = ZERO6
-        if learned_acceleration_m_s2 is not None:
-            feedback_acceleration[:3] -= learned
-            tau_learned = mass @ inverse.solve(np.concatenate([learned, np.zeros(3)]))
-        tau_feedback = mass @ inverse.solve(feedback_acceleration)
-        tau_requested = self._with_compensation(tau_law, compensation)
+        rates = frame_rates_row(reference, frame)
+        model, data, frame_id = self.model.model, self.model.data, self.model.tcp_frame_id
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacement(model, data, frame_id)
+        jacobian = pin.getFrameJacobian(model, data, frame_id, _LWA)
+        twist = pin.getFrameVelocity(model, data, frame_id, _LWA).vector
+        bias = pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA).vector
+        placement = data.oMf[frame_id]
+        # Writable float arrays only, of one layout each: every other combination of array
+        # types would be one more compiled specialisation of the kernel.
+        if learned_acceleration_m_s2 is None:
+            learned, has_learned = _NO_LEARNING, False
+        else:
+            learned = np.array(as_array(learned_acceleration_m_s2, (3,),
+                                        'learned_acceleration_m_s2'))
+            has_learned = True
+        if compensation is None:
+            friction, disturbance = ZERO6, ZERO6
+            joint_terms = _NO_COMPENSATION
+        else:
+            friction, disturbance = compensation.friction_nm, compensation.disturbance_nm
+            joint_terms = np.add(friction, disturbance, dtype=float)
+        out = np.empty(OUT_SIZE)
+        sweeps = self._step_kernel(
+            self._gain_row, reference.packed, frame.matrix, rates, placement.translation,
+            placement.rotation, twist, jacobian, bias, data.M, data.nle, joint_terms, learned,
+            has_learned, self._state, self._saturated, dt_s, out)
+        if sweeps < 0:
+            raise ControllerInputError(f'the SVD of the TCP Jacobian did not converge at q = '
+                                       f'{q.tolist()}')
+        tau_requested = out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]]
         tau, saturated = self._limit(tau_requested)
         terms = TorqueTerms(
-            feedback_nm=tau_feedback, feedforward_nm=tau_law - tau_feedback - tau_learned,
-            friction_nm=ZERO6 if compensation is None else compensation.friction_nm,
-            disturbance_nm=ZERO6 if compensation is None else compensation.disturbance_nm,
-            learned_nm=tau_learned)
+            feedback_nm=out[OUT_FEEDBACK[0]:OUT_FEEDBACK[1]],
+            feedforward_nm=out[OUT_FEEDFORWARD[0]:OUT_FEEDFORWARD[1]],
+            friction_nm=friction, disturbance_nm=disturbance,
+            learned_nm=out[OUT_LEARNED[0]:OUT_LEARNED[1]] if has_learned else ZERO6)
         return ControlOutput(
             tau_nm=tau, tau_requested_nm=tau_requested, saturated=saturated,
-            tracking_error_m=e, contour_components_m=frame.matrix @ e, frame=frame,
-            orientation_error_rad=orientation_error, task_acceleration_cmd=task_cmd,
-            contour_integral_m_s=np.array(integral), min_singular_value=inverse.s_min,
-            terms=terms)
+            tracking_error_m=out[OUT_TRACKING_ERROR[0]:OUT_TRACKING_ERROR[1]],
+            contour_components_m=out[OUT_CONTOUR_COMPONENTS[0]:OUT_CONTOUR_COMPONENTS[1]],
+            frame=frame,
+            orientation_error_rad=out[OUT_ORIENTATION_ERROR[0]:OUT_ORIENTATION_ERROR[1]],
+            task_acceleration_cmd=out[OUT_TASK_COMMAND[0]:OUT_TASK_COMMAND[1]],
+            contour_integral_m_s=out[OUT_INTEGRAL[0]:OUT_INTEGRAL[1]],
+            min_singular_value=float(out[OUT_MIN_SINGULAR_VALUE]), terms=terms)

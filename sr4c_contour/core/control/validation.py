@@ -53,25 +53,6 @@ def all_finite(array: np.ndarray) -> bool:
     return all(map(math.isfinite, array.ravel().tolist()))
 
 
-def rotation_defects(rotation: np.ndarray) -> tuple[float, float]:
-    """
-    Return max |R^T R - I| and det R of a 3x3 matrix, on Python floats.
-
-    :param rotation: (3, 3) finite array.
-    :return: (deviation from orthonormality, determinant).
-    """
-    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
-    columns = ((a, d, g), (b, e, h), (c, f, i))
-    deviation = 0.0
-    for j, x in enumerate(columns):
-        for k in range(j, 3):
-            y = columns[k]
-            gram = x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
-            deviation = max(deviation, abs(gram - (1.0 if j == k else 0.0)))
-    determinant = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    return deviation, determinant
-
-
 def frozen_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     """Return a validated read-only copy of ``value``."""
     array = np.array(as_array(value, shape, name), dtype=float)

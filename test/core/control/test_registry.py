@@ -40,7 +40,7 @@ class CountingCartesian(CartesianComputedTorqueController):
         # The Cartesian law's own derivation of k_p, k_d, from the test law's one field.
         self._set_orientation_gains(10.0, 1.0)
         omega = 2.0 * math.pi * gains.bandwidth_hz
-        self._kp, self._kd = omega ** 2, 2.0 * omega
+        self._set_axis_gains(omega ** 2, 2.0 * omega)
 
     def compute(self, *args, **kwargs):
         """Count and delegate."""

@@ -4,12 +4,90 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from sr4c_contour.core.control.frame_rates import fcross, fdot
-from sr4c_contour.core.control.gains import INTEGRAL_LIMIT_RANGE_M, LocalFrameGains
-from sr4c_contour.core.control.integral import ContourIntegrator, TangentIntegrator
+from sr4c_contour.core.control.gains import LocalFrameGains
+from sr4c_contour.core.control.kernels import (
+    ANGULAR_ACCELERATION, ANGULAR_VELOCITY, contour_integral_step, cross_into,
+    tangent_integral_step)
 from sr4c_contour.core.control.task_space import TaskSpaceController
+from sr4c_contour.core.control.task_space_kernels import (
+    OUT_INTEGRAL, OUT_TRACKING_ERROR, REF_ACCELERATION, task_space_tail, tracking_errors)
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
+from sr4c_contour.core.jit import kernel
 from sr4c_contour.core.robot.model import RobotModel
+
+# Entries of the law's gain row (LocalFrameCrossCoupledController._gain_row).
+(_KP_O, _KD_O, _KP_C, _KD_C, _KP_T, _KD_T, _KI_C, _KI_T, _LIMIT,
+ _FRAME_RATE_TERMS, _GAIN_ROW_SIZE) = range(11)
+
+
+@kernel
+def local_frame_ccc_step(gains, ref, frame_matrix, rates, position, rotation, twist, jacobian,
+                         bias, mass_upper, nonlinear, compensation, learned, has_learned,
+                         state, freeze, dt, out):
+    """
+    One step of the local-frame CCC law (the formulas of the class docstring).
+
+    :param gains: the gain row (``_KP_O`` ... ``_FRAME_RATE_TERMS``).
+    :param ref: packed setpoint.
+    :param frame_matrix: T (3, 3), rows b, n, t.
+    :param rates: (5, 3) frame rates (:func:`~sr4c_contour.core.control.kernels.frame_rates`).
+    :param position: TCP position (3,).
+    :param rotation: TCP rotation (3, 3).
+    :param twist: TCP twist (6,).
+    :param jacobian: TCP Jacobian (6, 6).
+    :param bias: J-dot v (6,).
+    :param mass_upper: M, upper triangle (6, 6).
+    :param nonlinear: h (6,).
+    :param compensation: joint torques added before the limits (6,) (friction feed-forward
+        plus disturbance compensation).
+    :param learned: learned linear feed-forward (3,).
+    :param has_learned: whether ``learned`` is used.
+    :param state: (4,) integral state z (world, 3) and z_t, updated in place.
+    :param freeze: the previous command saturated (the integrals hold).
+    :param dt: control period, s.
+    :param out: the output row (:mod:`~sr4c_contour.core.control.task_space_kernels`).
+    :return: the SVD's Jacobi sweeps (-1: no convergence).
+    """
+    e_dot = np.empty(3)
+    tracking_errors(ref, frame_matrix, position, twist, out, e_dot)
+    e = out[OUT_TRACKING_ERROR[0]:OUT_TRACKING_ERROR[1]]
+    t = frame_matrix[2]
+    with_rates = gains[_FRAME_RATE_TERMS] != 0.0
+    w = rates[ANGULAR_VELOCITY]
+    w_x_e, e_rel = np.empty(3), np.empty(3)
+    cross_into(w, e, w_x_e)
+    for i in range(3):
+        e_rel[i] = e_dot[i] - w_x_e[i] if with_rates else e_dot[i]
+    # T^T K T x = k_c x + (k_t - k_c) (t . x) t
+    kd_c, kp_c, ki_c = gains[_KD_C], gains[_KP_C], gains[_KI_C]
+    along_d = (gains[_KD_T] - kd_c) * (t[0] * e_rel[0] + t[1] * e_rel[1] + t[2] * e_rel[2])
+    along_e = t[0] * e[0] + t[1] * e[1] + t[2] * e[2]
+    along_p = (gains[_KP_T] - kp_c) * along_e
+    feedback = np.empty(3)
+    for i in range(3):
+        feedback[i] = -(kd_c * e_rel[i] + along_d * t[i] + kp_c * e[i] + along_p * t[i])
+    if with_rates:
+        # + w' x e + 2 w x e' - w x (w x e)
+        a, b, c = np.empty(3), np.empty(3), np.empty(3)
+        cross_into(rates[ANGULAR_ACCELERATION], e, a)
+        cross_into(w, e_dot, b)
+        cross_into(w, w_x_e, c)
+        for i in range(3):
+            feedback[i] = feedback[i] + (a[i] + 2.0 * b[i] - c[i])
+    z = state[0:3]
+    contour_integral_step(z, e, t, dt, freeze, ki_c, gains[_LIMIT])
+    ki_t = gains[_KI_T]
+    linear = np.empty(3)
+    for i in range(3):
+        linear[i] = ref[REF_ACCELERATION[0] + i] + feedback[i] - kp_c * ki_c * z[i]
+        out[OUT_INTEGRAL[0] + i] = z[i]
+    if ki_t != 0.0:
+        state[3] = tangent_integral_step(state[3], along_e, dt, freeze, ki_t, gains[_LIMIT])
+        push = gains[_KP_T] * ki_t * state[3]
+        for i in range(3):
+            linear[i] = linear[i] - push * t[i]
+    return task_space_tail(linear, ref, rotation, twist, jacobian, bias, mass_upper, nonlinear,
+                           gains[_KP_O], gains[_KD_O], learned, has_learned, compensation, out)
 
 
 class LocalFrameCrossCoupledController(TaskSpaceController):
@@ -70,63 +148,48 @@ class LocalFrameCrossCoupledController(TaskSpaceController):
                  frame_tracker_factory: Callable[..., Any] = LocalFrameTracker) -> None:
         """Store the model and gains."""
         super().__init__(model, frame_tracker_factory)
-        self.frame_rate_terms = bool(frame_rate_terms)
-        self._integrator = ContourIntegrator(0.0, INTEGRAL_LIMIT_RANGE_M[1])
-        self._tangent_integrator = TangentIntegrator(0.0, INTEGRAL_LIMIT_RANGE_M[1])
+        self._frame_rate_terms = bool(frame_rate_terms)
+        # z (world, 3) and z_t, the states of the contour and tangent integrals.
+        self._state = np.zeros(4)
         self.gains = LocalFrameGains() if gains is None else gains
+
+    @property
+    def frame_rate_terms(self) -> bool:
+        """
+        Tell whether the frame-rate terms are included (assignable; from the next step on).
+
+        :return: the switch.
+        """
+        return self._frame_rate_terms
+
+    @frame_rate_terms.setter
+    def frame_rate_terms(self, value: bool) -> None:
+        self._frame_rate_terms = bool(value)
+        self._gain_row[_FRAME_RATE_TERMS] = 1.0 if self._frame_rate_terms else 0.0
+
+    _step_kernel = staticmethod(local_frame_ccc_step)
 
     def _apply_gains(self, gains: LocalFrameGains) -> None:
         self._set_orientation_gains(gains.orientation_bandwidth_hz,
                                     gains.orientation_damping_ratio)
-        self._kp_c, self._kd_c = gains.contour_kp_per_s2, gains.contour_kd_per_s
-        self._kp_t, self._kd_t = gains.tangent_kp_per_s2, gains.tangent_kd_per_s
-        self._ki = gains.contour_integral_gain_per_s
-        self._integrator.gain_per_s = gains.contour_integral_gain_per_s
-        self._integrator.limit_m = gains.integral_limit_m
-        if self._ki == 0.0:
-            self._integrator.reset()
-        self._ki_t = gains.tangent_integral_gain_per_s
-        self._tangent_integrator.gain_per_s = self._ki_t
-        self._tangent_integrator.limit_m = gains.integral_limit_m
-        if self._ki_t == 0.0:
-            self._tangent_integrator.reset()
+        row = np.zeros(_GAIN_ROW_SIZE)
+        row[_KP_O], row[_KD_O] = self._kp_o, self._kd_o
+        row[_KP_C], row[_KD_C] = gains.contour_kp_per_s2, gains.contour_kd_per_s
+        row[_KP_T], row[_KD_T] = gains.tangent_kp_per_s2, gains.tangent_kd_per_s
+        row[_KI_C] = gains.contour_integral_gain_per_s
+        row[_KI_T] = gains.tangent_integral_gain_per_s
+        row[_LIMIT] = gains.integral_limit_m
+        row[_FRAME_RATE_TERMS] = 1.0 if self._frame_rate_terms else 0.0
+        self._gain_row = row
+        if row[_KI_C] == 0.0:
+            self._state[:3] = 0.0
+        if row[_KI_T] == 0.0:
+            self._state[3] = 0.0
 
     def _reset_state(self) -> None:
-        self._integrator.reset()
-        self._tangent_integrator.reset()
+        self._state[:] = 0.0
 
     @property
     def tangent_integral_m_s(self) -> float:
         """Return z_t, the integral of the tangential error, m s."""
-        return self._tangent_integrator.state_m_s
-
-    def _linear_command(self, e, e_dot, reference, frame, rates, dt_s):
-        t = frame.tangent.tolist()
-        ev, edv = e.tolist(), e_dot.tolist()
-        if self.frame_rate_terms:
-            w = rates.angular_velocity.tolist()
-            w_x_e = fcross(w, ev)
-            e_rel = [edv[i] - w_x_e[i] for i in range(3)]
-        else:
-            e_rel = edv
-        # T^T K T x = k_c x + (k_t - k_c) (t . x) t, i.e. the array expression
-        # -(kd_c e_rel + (kd_t - kd_c) (t . e_rel) t + kp_c e + (kp_t - kp_c) (t . e) t)
-        kd_c, kp_c = self._kd_c, self._kp_c
-        along_d = (self._kd_t - kd_c) * fdot(t, e_rel)
-        along_e = fdot(t, ev)
-        along_p = (self._kp_t - kp_c) * along_e
-        feedback = [-(kd_c * e_rel[i] + along_d * t[i] + kp_c * ev[i] + along_p * t[i])
-                    for i in range(3)]
-        if self.frame_rate_terms:
-            # + w' x e + 2 w x e' - w x (w x e)
-            a = fcross(rates.angular_acceleration.tolist(), ev)
-            b = fcross(w, edv)
-            c = fcross(w, w_x_e)
-            feedback = [feedback[i] + (a[i] + 2.0 * b[i] - c[i]) for i in range(3)]
-        z = self._integrator.update(e, frame.tangent, dt_s, freeze=self._saturated)
-        linear = reference.acceleration_m_s2 + np.array(feedback) \
-            - self._kp_c * self._ki * z
-        if self._ki_t != 0.0:
-            z_t = self._tangent_integrator.update(along_e, dt_s, freeze=self._saturated)
-            linear = linear - (self._kp_t * self._ki_t * z_t) * frame.tangent
-        return linear, z
+        return float(self._state[3])
