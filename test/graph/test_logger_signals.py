@@ -5,15 +5,11 @@ The logger runs in its own process group with ROS_DOMAIN_ID set explicitly in it
 this process publishes through a private context on the same domain, waits for discovery by
 counting matched subscriptions and for delivery by reading the logger's diagnostics counters,
 then signals the process group and checks the bag with both readers. A process still running
-at the end is killed through its process group, never by name.
+at the end is killed through its process group, never by name (``start_node`` in conftest.py).
 """
 
-import filecmp
-import os
 import pathlib
 import signal
-import subprocess
-import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
@@ -28,8 +24,6 @@ from sr4c_contour.ros.conversions import arrays_from_joint_state, joint_state_ms
 from sr4c_contour.ros.topics import JOINT_NAMES
 from std_msgs.msg import String
 
-REPO = pathlib.Path(__file__).resolve().parents[2]
-COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
 START_TIMEOUT_S = 30.0  # interpreter re-exec, rclpy, rosbags imports and discovery
 DELIVERY_TIMEOUT_S = 15.0
 EXIT_TIMEOUT_S = 15.0
@@ -37,158 +31,117 @@ N_MESSAGES = 100
 PATH_YAML = 'kind: nurbs\ndegree: 3\n'
 
 
-def _installed_copy_is_current(site_packages: pathlib.Path) -> bool:
-    """Tell whether an installed sr4c_contour has the same Python sources as this checkout."""
-    source = REPO / 'sr4c_contour'
-    for path in source.rglob('*.py'):
-        installed = site_packages / 'sr4c_contour' / path.relative_to(source)
-        if not installed.is_file() or not filecmp.cmp(path, installed, shallow=False):
-            return False
-    return True
+@pytest.fixture
+def start_logger(start_node):
+    """Provide ``start(bag, topic_names) -> NodeProcess``: error_logger recording them."""
+    def start(bag: pathlib.Path, topic_names):
+        return start_node('error_logger', [
+            '--ros-args', '-p', f'bag_path:={bag}', '-p', f'topics:=[{", ".join(topic_names)}]',
+            '-p', 'diagnostics_period_s:=0.1'])
+    return start
 
 
-def logger_command() -> tuple[list[str], list[str], str]:
+class Recording:
     """
-    Choose how to start error_logger: installed executable if there is a current one.
+    A probe that publishes joint_states to a started error_logger and reads its counters.
 
-    :return: (command, PYTHONPATH entries to prepend, description). In order of preference:
-        the executable of a sourced workspace (ament index, environment as inherited), the
-        executable in this repository's .colcon/install when its sources match the checkout,
-        else ``python -m sr4c_contour.nodes.error_logger`` with the repository on PYTHONPATH.
+    The path definition is latched before the logger starts; :meth:`start` starts the logger
+    on both topics and waits until both publishers matched its subscriptions.
     """
-    try:
-        from ament_index_python.packages import get_package_prefix
-        prefix = pathlib.Path(get_package_prefix('sr4c_contour'))
-        exe = prefix / 'lib' / 'sr4c_contour' / 'error_logger'
-        if exe.is_file():
-            return [str(exe)], [], f'installed executable {exe}'
-    except (LookupError, OSError, ValueError):
-        pass  # not in a sourced workspace
-    exe = COLCON_INSTALL / 'lib' / 'sr4c_contour' / 'error_logger'
-    site = COLCON_INSTALL / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
-        'site-packages'
-    if exe.is_file() and _installed_copy_is_current(site):
-        return [str(exe)], [str(site)], f'colcon install {exe}'
-    return ([sys.executable, '-m', 'sr4c_contour.nodes.error_logger'], [str(REPO)],
-            'python -m sr4c_contour.nodes.error_logger from the checkout')
 
+    def __init__(self, context, start_logger, bag: pathlib.Path) -> None:
+        """Create the probe, its publishers and its diagnostics subscription."""
+        self.node = rclpy.create_node('recording_probe', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.bag = bag
+        self._start_logger = start_logger
+        self.path_pub = self.node.create_publisher(String, topics.PATH_DEFINITION,
+                                                   qos.LATCHED_QOS)
+        self.path_pub.publish(String(data=PATH_YAML))  # before the logger starts
+        # a burst of N > STATE_DEPTH can overwrite unacknowledged samples in the writer's
+        # keep-last history (see qos.py); these tests are about the logger, so publish deep
+        self.js_pub = self.node.create_publisher(JointState, topics.JOINT_STATES,
+                                                 qos.RECORD_QOS)
+        self.counters: dict[str, str] = {}
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                      self._on_diagnostics, qos.DIAGNOSTICS_QOS)
+        self.logger = None
 
-class LoggerProcess:
-    """The error_logger started in its own process group, output to a file."""
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.counters.update({kv.key: kv.value for kv in status.values})
 
-    def __init__(self, env: dict, bag: pathlib.Path, log: pathlib.Path, topic_names) -> None:
-        """Start the process; see logger_command for which executable."""
-        command, self.pythonpath, self.description = logger_command()
-        args = ['--ros-args', '-p', f'bag_path:={bag}',
-                '-p', f'topics:=[{", ".join(topic_names)}]',
-                '-p', 'diagnostics_period_s:=0.1']
-        self.log = log
-        self._log_file = open(log, 'wb')
-        self.process = subprocess.Popen(command + args, env=env(self.pythonpath),
-                                        stdout=self._log_file, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, start_new_session=True)
+    def start(self, spin_until):
+        """Start the logger and wait for discovery; return the logger process."""
+        self.logger = logger = self._start_logger(
+            self.bag, [topics.JOINT_STATES, topics.PATH_DEFINITION])
+        matched = spin_until(
+            self.executor, lambda: not logger.alive() or (
+                self.js_pub.get_subscription_count() >= 1
+                and self.path_pub.get_subscription_count() >= 1), START_TIMEOUT_S)
+        assert matched and logger.alive(), logger.output()
+        return logger
 
-    def output(self) -> str:
-        """Return everything the process printed so far."""
-        self._log_file.flush()
-        return f'[{self.description}]\n' + self.log.read_text(errors='replace')
-
-    def alive(self) -> bool:
-        """Tell whether the process is still running."""
-        return self.process.poll() is None
-
-    def signal(self, signum: int) -> None:
-        """Send a signal to the process group (the logger only)."""
-        os.killpg(self.process.pid, signum)
+    def publish(self, q: np.ndarray, stamp_ns: int) -> None:
+        """Publish one joint state."""
+        self.js_pub.publish(joint_state_msg(JOINT_NAMES, q, stamp=stamp_ns))
 
     def close(self) -> None:
-        """Kill the process group if still running, and reap it."""
-        try:
-            if self.alive():
-                os.killpg(self.process.pid, signal.SIGKILL)
-            self.process.wait(timeout=EXIT_TIMEOUT_S)
-        finally:
-            self._log_file.close()
+        """Stop the executor and destroy the probe (the logger is reaped by its fixture)."""
+        self.executor.shutdown()
+        self.node.destroy_node()
 
 
 @pytest.fixture
-def start_logger(ros_subprocess_env, tmp_path):
-    """Provide ``start(bag, topic_names)``; every process started is reaped afterwards."""
-    started = []
-
-    def start(bag: pathlib.Path, topic_names) -> LoggerProcess:
-        proc = LoggerProcess(ros_subprocess_env, bag, tmp_path / f'logger{len(started)}.log',
-                             topic_names)
-        started.append(proc)
-        return proc
-
+def recording(ros_context, start_logger, tmp_path):
+    """Provide a :class:`Recording` into ``tmp_path/bag``; closed after the test."""
+    recording = Recording(ros_context, start_logger, tmp_path / 'bag')
     try:
-        yield start
+        yield recording
     finally:
-        for proc in started:
-            proc.close()
+        recording.close()
 
 
-@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM],
-                         ids=['SIGINT', 'SIGTERM'])
-def test_signal_closes_bag_with_every_acknowledged_message(signum, tmp_path, ros_context,
-                                                           start_logger, spin_until):
-    """All N messages the logger acknowledged before the signal are in the closed bag."""
-    probe = rclpy.create_node('signal_probe', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(probe)
-    try:
-        path_pub = probe.create_publisher(String, topics.PATH_DEFINITION, qos.LATCHED_QOS)
-        path_pub.publish(String(data=PATH_YAML))  # before the logger starts
-        # a burst of N > STATE_DEPTH can overwrite unacknowledged samples in the writer's
-        # keep-last history (see qos.py); this test is about the logger, so publish deep
-        js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
-        counters = {}
+def check_bag(bag: pathlib.Path, q_sent: np.ndarray, count: int) -> None:
+    """
+    Check a bag with both readers: the path definition and the first ``count`` joint states.
 
-        def on_diagnostics(msg: DiagnosticArray) -> None:
-            for status in msg.status:
-                counters.update({kv.key: kv.value for kv in status.values})
-
-        probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
-                                  qos.DIAGNOSTICS_QOS)
-
-        bag = tmp_path / 'bag'
-        logger = start_logger(bag, [topics.JOINT_STATES, topics.PATH_DEFINITION])
-        matched = spin_until(
-            executor, lambda: not logger.alive() or (js_pub.get_subscription_count() >= 1
-                                                     and path_pub.get_subscription_count() >= 1),
-            START_TIMEOUT_S)
-        assert matched and logger.alive(), logger.output()
-
-        q_sent = np.random.default_rng(3).uniform(-3.0, 3.0, size=(N_MESSAGES, 6))
-        for k in range(N_MESSAGES):
-            js_pub.publish(joint_state_msg(JOINT_NAMES, q_sent[k], stamp=k + 1))
-        acknowledged = spin_until(
-            executor, lambda: counters.get('/joint_states') == str(N_MESSAGES)
-            and counters.get('/path_definition') == '1', DELIVERY_TIMEOUT_S)
-        assert acknowledged, f'diagnostics {counters}\n{logger.output()}'
-
-        logger.signal(signum)
-        try:
-            code = logger.process.wait(timeout=EXIT_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f'logger ignored {signum.name}:\n{logger.output()}')
-        assert code == 0, logger.output()
-        output = logger.output()
-        assert f'{signum.name} received' in output and 'closed bag' in output, output
-    finally:
-        executor.shutdown()
-        probe.destroy_node()
-
+    :param bag: the bag directory.
+    :param q_sent: the positions published, in order; message k was stamped k + 1 ns.
+    :param count: how many joint states the bag must hold (a prefix of what was sent).
+    """
     for reader in (read_bag, read_bag_mcap):
         data = reader(bag)
         assert {t: len(m) for t, m in data.items()} == {
-            '/joint_states': N_MESSAGES, '/path_definition': 1}, reader.__name__
+            '/joint_states': count, '/path_definition': 1}, reader.__name__
         for k, (_, msg) in enumerate(data['/joint_states']):
             arrays = arrays_from_joint_state(msg, JOINT_NAMES)
             assert arrays.stamp_ns == k + 1
             np.testing.assert_array_equal(arrays.q, q_sent[k])
         assert data['/path_definition'][0][1].data == PATH_YAML
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM],
+                         ids=['SIGINT', 'SIGTERM'])
+def test_signal_closes_bag_with_every_acknowledged_message(signum, recording, spin_until):
+    """All N messages the logger acknowledged before the signal are in the closed bag."""
+    logger = recording.start(spin_until)
+    counters, bag = recording.counters, recording.bag
+    q_sent = np.random.default_rng(3).uniform(-3.0, 3.0, size=(N_MESSAGES, 6))
+    for k in range(N_MESSAGES):
+        recording.publish(q_sent[k], k + 1)
+    acknowledged = spin_until(
+        recording.executor, lambda: counters.get('/joint_states') == str(N_MESSAGES)
+        and counters.get('/path_definition') == '1', DELIVERY_TIMEOUT_S)
+    assert acknowledged, f'diagnostics {counters}\n{logger.output()}'
+
+    logger.signal(signum)
+    assert logger.wait(EXIT_TIMEOUT_S) == 0, logger.output()
+    output = logger.output()
+    assert f'{signum.name} received' in output and 'closed bag' in output, output
+
+    check_bag(bag, q_sent, N_MESSAGES)
 
 
 def test_existing_bag_path_makes_the_executable_exit_with_the_reason(tmp_path, start_logger):
@@ -197,10 +150,7 @@ def test_existing_bag_path_makes_the_executable_exit_with_the_reason(tmp_path, s
     bag.mkdir()
     (bag / 'keep.txt').write_text('x')
     logger = start_logger(bag, [topics.JOINT_STATES])
-    try:
-        code = logger.process.wait(timeout=START_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f'logger did not refuse the bag path:\n{logger.output()}')
+    code = logger.wait(START_TIMEOUT_S)
     output = logger.output()
     assert code == 2, output
     assert 'exists and is not empty (keep.txt)' in output, output
@@ -208,8 +158,7 @@ def test_existing_bag_path_makes_the_executable_exit_with_the_reason(tmp_path, s
     assert sorted(p.name for p in bag.iterdir()) == ['keep.txt']
 
 
-def test_sigkill_mid_run_loses_only_the_unflushed_chunk(tmp_path, ros_context, start_logger,
-                                                        spin_until):
+def test_sigkill_mid_run_loses_only_the_unflushed_chunk(recording, spin_until):
     """
     SIGKILL while messages stream in: reindex recovers every message up to the last flush.
 
@@ -219,46 +168,22 @@ def test_sigkill_mid_run_loses_only_the_unflushed_chunk(tmp_path, ros_context, s
     prefix of what was published, in order and unchanged, at least as long as the last flushed
     count the logger reported, read alike by rosbags and by the mcap ROS 2 reader.
     """
-    probe = rclpy.create_node('kill_probe', context=ros_context)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(probe)
-    try:
-        path_pub = probe.create_publisher(String, topics.PATH_DEFINITION, qos.LATCHED_QOS)
-        path_pub.publish(String(data=PATH_YAML))
-        js_pub = probe.create_publisher(JointState, topics.JOINT_STATES, qos.RECORD_QOS)
-        counters = {}
-
-        def on_diagnostics(msg: DiagnosticArray) -> None:
-            for status in msg.status:
-                counters.update({kv.key: kv.value for kv in status.values})
-
-        probe.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
-                                  qos.DIAGNOSTICS_QOS)
-        bag = tmp_path / 'bag'
-        logger = start_logger(bag, [topics.JOINT_STATES, topics.PATH_DEFINITION])
-        matched = spin_until(
-            executor, lambda: not logger.alive() or (js_pub.get_subscription_count() >= 1
-                                                     and path_pub.get_subscription_count() >= 1),
-            START_TIMEOUT_S)
-        assert matched and logger.alive(), logger.output()
-
-        n_total = 3 * N_MESSAGES
-        q_sent = np.random.default_rng(5).uniform(-3.0, 3.0, size=(n_total, 6))
-        for k in range(N_MESSAGES):
-            js_pub.publish(joint_state_msg(JOINT_NAMES, q_sent[k], stamp=k + 1))
-        flushed = spin_until(
-            executor, lambda: int(counters.get('messages_flushed', '0')) >= N_MESSAGES + 1,
-            DELIVERY_TIMEOUT_S)
-        assert flushed, f'diagnostics {counters}\n{logger.output()}'
-        for k in range(N_MESSAGES, n_total):
-            js_pub.publish(joint_state_msg(JOINT_NAMES, q_sent[k], stamp=k + 1))
-            executor.spin_once(timeout_sec=0.0)  # keep the last diagnostics current
-        last_flushed = int(counters['messages_flushed'])
-        logger.signal(signal.SIGKILL)
-        assert logger.process.wait(timeout=EXIT_TIMEOUT_S) == -signal.SIGKILL
-    finally:
-        executor.shutdown()
-        probe.destroy_node()
+    logger = recording.start(spin_until)
+    counters, bag, executor = recording.counters, recording.bag, recording.executor
+    n_total = 3 * N_MESSAGES
+    q_sent = np.random.default_rng(5).uniform(-3.0, 3.0, size=(n_total, 6))
+    for k in range(N_MESSAGES):
+        recording.publish(q_sent[k], k + 1)
+    flushed = spin_until(
+        executor, lambda: int(counters.get('messages_flushed', '0')) >= N_MESSAGES + 1,
+        DELIVERY_TIMEOUT_S)
+    assert flushed, f'diagnostics {counters}\n{logger.output()}'
+    for k in range(N_MESSAGES, n_total):
+        recording.publish(q_sent[k], k + 1)
+        executor.spin_once(timeout_sec=0.0)  # keep the last diagnostics current
+    last_flushed = int(counters['messages_flushed'])
+    logger.signal(signal.SIGKILL)
+    assert logger.wait(EXIT_TIMEOUT_S) == -signal.SIGKILL
 
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='no metadata.yaml'):
@@ -268,11 +193,4 @@ def test_sigkill_mid_run_loses_only_the_unflushed_chunk(tmp_path, ros_context, s
     recovered = result.message_counts[f'/{topics.JOINT_STATES}']
     assert result.message_counts[f'/{topics.PATH_DEFINITION}'] == 1
     assert last_flushed - 1 <= recovered <= n_total, (last_flushed, recovered)
-    for reader in (read_bag, read_bag_mcap):
-        data = reader(bag)
-        assert len(data['/joint_states']) == recovered, reader.__name__
-        for k, (_, msg) in enumerate(data['/joint_states']):
-            arrays = arrays_from_joint_state(msg, JOINT_NAMES)
-            assert arrays.stamp_ns == k + 1
-            np.testing.assert_array_equal(arrays.q, q_sent[k])
-        assert data['/path_definition'][0][1].data == PATH_YAML
+    check_bag(bag, q_sent, recovered)

@@ -1,68 +1,31 @@
 """
 The installed executables refuse bad parameters with one FATAL line and exit code 2.
 
-Each case starts the real executable (from this checkout's colcon install space when it is
-current, else ``python -m sr4c_contour.nodes.<name>``) with ``--ros-args`` as a user would type
-them, in its own process group with this session's ROS_DOMAIN_ID, and waits for it to exit.
+Each case starts the real executable (an install space whose sources are this checkout's, else
+``python -m sr4c_contour.nodes.<name>``: ``node_command`` in conftest.py) with ``--ros-args`` as
+a user would type them, in its own process group with this session's ROS_DOMAIN_ID, and waits
+for it to exit.
 The expected output is: exit code 2, ``[FATAL] [<node name>]: refusing to start:`` with the
 key, the value and what is allowed, and no Python traceback.
 """
 
-import filecmp
-import os
 import pathlib
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 import yaml
 
-REPO = pathlib.Path(__file__).resolve().parents[2]
-COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
 EXIT_TIMEOUT_S = 60.0  # interpreter re-exec, imports, build_setup on a loaded machine
 START_TIMEOUT_S = 60.0
 
 
-def _installed_copy_is_current(site_packages: pathlib.Path) -> bool:
-    source = REPO / 'sr4c_contour'
-    for path in source.rglob('*.py'):
-        installed = site_packages / 'sr4c_contour' / path.relative_to(source)
-        if not installed.is_file() or not filecmp.cmp(path, installed, shallow=False):
-            return False
-    return True
-
-
-def node_command(name: str) -> tuple[list[str], list[str]]:
-    """
-    Return how to start an executable: the installed one if current, else ``python -m``.
-
-    :param name: executable (and module) name.
-    :return: (command, PYTHONPATH entries to prepend).
-    """
-    exe = COLCON_INSTALL / 'lib' / 'sr4c_contour' / name
-    site = COLCON_INSTALL / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
-        'site-packages'
-    if exe.is_file() and _installed_copy_is_current(site):
-        return [str(exe)], [str(site)]
-    return [sys.executable, '-m', f'sr4c_contour.nodes.{name}'], [str(REPO)]
-
-
-def run_to_exit(name: str, ros_args: list[str], env_for, cwd: pathlib.Path
+def run_to_exit(name: str, ros_args: list[str], start_node, cwd: pathlib.Path
                 ) -> tuple[int, str]:
     """Run an executable until it exits; return (exit code, stdout + stderr)."""
-    command, pythonpath = node_command(name)
-    process = subprocess.Popen(command + ['--ros-args', *ros_args], env=env_for(pythonpath),
-                               cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, start_new_session=True)
-    try:
-        output, _ = process.communicate(timeout=EXIT_TIMEOUT_S)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
-    return process.returncode, output
+    process = start_node(name, ['--ros-args', *ros_args], cwd=cwd)
+    code = process.wait(EXIT_TIMEOUT_S)
+    return code, process.output()
 
 
 def params_file(tmp_path: pathlib.Path, content: dict) -> str:
@@ -96,10 +59,10 @@ CASES = [
 
 @pytest.mark.parametrize('name, ros_args, expected', CASES,
                          ids=[f'{c[0]}:{" ".join(c[1])}' for c in CASES])
-def test_bad_parameter_exits_2_with_one_fatal_line(name, ros_args, expected, ros_subprocess_env,
+def test_bad_parameter_exits_2_with_one_fatal_line(name, ros_args, expected, start_node,
                                                    tmp_path):
     """Exit code 2 and ``[FATAL] [<node>]: refusing to start: <key, value, rule>``."""
-    code, output = run_to_exit(name, ros_args, ros_subprocess_env, tmp_path)
+    code, output = run_to_exit(name, ros_args, start_node, tmp_path)
     assert code == 2, output
     fatal = [line for line in output.splitlines() if '[FATAL]' in line]
     assert len(fatal) == 1, output
@@ -110,38 +73,27 @@ def test_bad_parameter_exits_2_with_one_fatal_line(name, ros_args, expected, ros
 
 
 @pytest.mark.parametrize('section', ['/**', 'robot_sim'])
-def test_params_file_typo_exits_2(section, ros_subprocess_env, tmp_path):
+def test_params_file_typo_exits_2(section, start_node, tmp_path):
     """A misspelt key in a params file, under /** or the node's name, is refused by name."""
     path = params_file(tmp_path, {section: {'ros__parameters': {'command_timeout': 2.0}}})
-    code, output = run_to_exit('robot_sim', ['--params-file', path], ros_subprocess_env,
-                               tmp_path)
+    code, output = run_to_exit('robot_sim', ['--params-file', path], start_node, tmp_path)
     assert code == 2, output
     assert "[robot_sim]: refusing to start: unknown parameter 'command_timeout'" in output
     assert 'did you mean command_timeout_s' in output
     assert 'Traceback' not in output, output
 
 
-def test_integer_for_float_starts_and_stops_cleanly(ros_subprocess_env, tmp_path):
+def test_integer_for_float_starts_and_stops_cleanly(start_node, tmp_path):
     """``-p controller.local_frame_ccc.contour_bandwidth_hz:=25`` starts with 25.0, exits 0."""
-    command, pythonpath = node_command('controller')
-    log = tmp_path / 'controller.log'
-    with open(log, 'w') as out:
-        process = subprocess.Popen(
-            command + ['--ros-args', '-p', 'controller.local_frame_ccc.contour_bandwidth_hz:=25'],
-            env=ros_subprocess_env(pythonpath), cwd=tmp_path, stdout=out,
-            stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while 'spinning with' not in log.read_text() and process.poll() is None \
-                and time.monotonic() < deadline:
-            time.sleep(0.05)  # polls the log for a condition; nothing is timed
-        assert 'spinning with' in log.read_text(), log.read_text()
-        os.killpg(process.pid, signal.SIGINT)
-        assert process.wait(timeout=EXIT_TIMEOUT_S) == 0, log.read_text()
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait()
-    text = log.read_text()
+    process = start_node('controller', [
+        '--ros-args', '-p', 'controller.local_frame_ccc.contour_bandwidth_hz:=25'], cwd=tmp_path)
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while 'spinning with' not in process.output() and process.alive() \
+            and time.monotonic() < deadline:
+        time.sleep(0.05)  # polls the log for a condition; nothing is timed
+    assert 'spinning with' in process.output(), process.output()
+    process.signal(signal.SIGINT)
+    assert process.wait(EXIT_TIMEOUT_S) == 0, process.output()
+    text = process.output()
     assert 'controller.local_frame_ccc.contour_bandwidth_hz=25.0' in text, text
     assert 'FATAL' not in text and 'Traceback' not in text, text

@@ -12,12 +12,7 @@ reads the counters from the diagnostics. A process still running at the end is k
 its process group, never by name.
 """
 
-import filecmp
-import os
 import pathlib
-import signal
-import subprocess
-import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
@@ -36,7 +31,6 @@ from std_msgs.msg import Bool
 import yaml
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
 SCENARIO = REPO / 'config' / 'paper_experiment.yaml'
 START_TIMEOUT_S = 30.0  # interpreter re-exec, imports, build_setup and discovery
 RUN_TIMEOUT_S = 60.0    # 401 lockstep steps take well under 1 s unloaded
@@ -46,34 +40,6 @@ DURATION_S = 0.3
 SETTLE_S = 0.1
 N_STEPS = 401  # (0.3 + 0.1) s at 1 kHz, plus step 0
 PERIOD_NS = 1_000_000
-
-
-def _installed_copy_is_current(site_packages: pathlib.Path) -> bool:
-    """Tell whether an installed sr4c_contour has the same Python sources as this checkout."""
-    source = REPO / 'sr4c_contour'
-    for path in source.rglob('*.py'):
-        installed = site_packages / 'sr4c_contour' / path.relative_to(source)
-        if not installed.is_file() or not filecmp.cmp(path, installed, shallow=False):
-            return False
-    return True
-
-
-def sim_command(name: str = 'robot_sim') -> tuple[list[str], list[str], str]:
-    """
-    Choose how to start a node: the installed executable if there is a current one.
-
-    :param name: the executable (robot_sim, trajectory, controller).
-    :return: (command, PYTHONPATH entries to prepend, description): the executable in this
-        repository's .colcon/install when its sources match the checkout, else
-        ``python -m sr4c_contour.nodes.<name>`` with the repository on PYTHONPATH.
-    """
-    exe = COLCON_INSTALL / 'lib' / 'sr4c_contour' / name
-    site = COLCON_INSTALL / 'lib' / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
-        'site-packages'
-    if exe.is_file() and _installed_copy_is_current(site):
-        return [str(exe)], [str(site)], f'colcon install {exe}'
-    return ([sys.executable, '-m', f'sr4c_contour.nodes.{name}'], [str(REPO)],
-            f'python -m sr4c_contour.nodes.{name} from the checkout')
 
 
 def write_params(tmp_path: pathlib.Path, **node_parameters) -> pathlib.Path:
@@ -91,63 +57,12 @@ def write_params(tmp_path: pathlib.Path, **node_parameters) -> pathlib.Path:
     return path
 
 
-class SimProcess:
-    """A node (robot_sim by default) started in its own process group, output to a file."""
-
-    def __init__(self, env, params: pathlib.Path, log: pathlib.Path,
-                 name: str = 'robot_sim') -> None:
-        """Start the process; see sim_command for which executable."""
-        command, pythonpath, self.description = sim_command(name)
-        self.name = name
-        self.log = log
-        self._log_file = open(log, 'wb')
-        self.process = subprocess.Popen(
-            command + ['--ros-args', '--params-file', str(params)], env=env(pythonpath),
-            stdout=self._log_file, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True)
-
-    def output(self) -> str:
-        """Return everything the process printed so far."""
-        self._log_file.flush()
-        return f'[{self.description}]\n' + self.log.read_text(errors='replace')
-
-    def alive(self) -> bool:
-        """Tell whether the process is still running."""
-        return self.process.poll() is None
-
-    def wait(self, timeout_s: float) -> int:
-        """Wait for the exit code; fail the test with the output on a timeout."""
-        try:
-            return self.process.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f'{self.name} did not exit within {timeout_s} s:\n{self.output()}')
-
-    def close(self) -> None:
-        """Kill the process group if still running, and reap it."""
-        try:
-            if self.alive():
-                os.killpg(self.process.pid, signal.SIGKILL)
-            self.process.wait(timeout=EXIT_TIMEOUT_S)
-        finally:
-            self._log_file.close()
-
-
 @pytest.fixture
-def start_sim(ros_subprocess_env, tmp_path):
-    """Provide ``start(params, name) -> SimProcess``; every process started is reaped after."""
-    started: list[SimProcess] = []
-
-    def start(params: pathlib.Path, name: str = 'robot_sim') -> SimProcess:
-        proc = SimProcess(ros_subprocess_env, params, tmp_path / f'{name}{len(started)}.log',
-                          name)
-        started.append(proc)
-        return proc
-
-    try:
-        yield start
-    finally:
-        for proc in started:
-            proc.close()
+def start_sim(start_node):
+    """Provide ``start(params, name='robot_sim') -> NodeProcess`` with a params file."""
+    def start(params: pathlib.Path, name: str = 'robot_sim'):
+        return start_node(name, ['--ros-args', '--params-file', str(params)])
+    return start
 
 
 class Controller:
@@ -189,7 +104,7 @@ class Controller:
                 and all(sub.get_publisher_count() >= 1 for sub in self.subs))
 
 
-def _run(ros_context, spin_until, sim: SimProcess, answer_steps: int,
+def _run(ros_context, spin_until, sim, answer_steps: int,
          spin_while_progressing) -> Controller:
     """
     Answer until robot_sim exits; return the probe with what it saw.

@@ -1,0 +1,158 @@
+"""
+What the multi-process tests share: which executable to start, and a process started from it.
+
+:func:`node_command` chooses how a node starts: the executable of an install space whose
+Python sources equal this checkout's (a sourced workspace first, then this repository's
+``.colcon/install``), else ``python -m sr4c_contour.nodes.<name>`` from the checkout, so a
+test never runs stale code. :class:`NodeProcess` runs it in its own process group with the
+session's ROS_DOMAIN_ID, its output in a file; the ``start_node`` fixture reaps every process
+it started (SIGKILL to the process group of one still running, never by name).
+"""
+
+from dataclasses import dataclass
+import filecmp
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+from typing import Callable, Optional
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
+REAP_TIMEOUT_S = 15.0
+SITE_PACKAGES = pathlib.Path('lib') / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
+    'site-packages'
+
+
+def installed_copy_is_current(site_packages: pathlib.Path) -> bool:
+    """
+    Tell whether an installed sr4c_contour has the same Python sources as this checkout.
+
+    :param site_packages: the install space's site-packages directory.
+    :return: True when every source file of the checkout is installed with the same content.
+    """
+    source = REPO / 'sr4c_contour'
+    for path in source.rglob('*.py'):
+        installed = site_packages / 'sr4c_contour' / path.relative_to(source)
+        if not installed.is_file() or not filecmp.cmp(path, installed, shallow=False):
+            return False
+    return True
+
+
+def _install_prefixes() -> list[pathlib.Path]:
+    """Return the package prefixes to try: a sourced workspace's, then .colcon/install."""
+    prefixes = []
+    try:
+        from ament_index_python.packages import get_package_prefix
+        prefixes.append(pathlib.Path(get_package_prefix('sr4c_contour')))
+    except (ImportError, LookupError, OSError, ValueError):
+        pass  # not in a sourced workspace
+    if COLCON_INSTALL not in prefixes:
+        prefixes.append(COLCON_INSTALL)
+    return prefixes
+
+
+@dataclass(frozen=True)
+class NodeCommand:
+    """How to start one executable: the command, PYTHONPATH entries, and a description."""
+
+    command: list[str]
+    pythonpath: list[str]
+    description: str
+
+
+def node_command(name: str) -> NodeCommand:
+    """
+    Choose how to start an executable of the package.
+
+    :param name: the executable (and the module in ``sr4c_contour.nodes``).
+    :return: the installed executable of the first install space whose sources are the
+        checkout's (its site-packages in front of PYTHONPATH), else ``python -m`` with the
+        repository on PYTHONPATH.
+    """
+    for prefix in _install_prefixes():
+        exe = prefix / 'lib' / 'sr4c_contour' / name
+        site = prefix / SITE_PACKAGES
+        if exe.is_file() and installed_copy_is_current(site):
+            return NodeCommand([str(exe)], [str(site)], f'installed executable {exe}')
+    return NodeCommand([sys.executable, '-m', f'sr4c_contour.nodes.{name}'], [str(REPO)],
+                       f'python -m sr4c_contour.nodes.{name} from the checkout')
+
+
+class NodeProcess:
+    """
+    An executable of the package started in its own process group, output to a file.
+
+    :param env_for: ``env_for(pythonpath) -> environment`` (the ``ros_subprocess_env`` fixture).
+    :param name: the executable.
+    :param args: its arguments (``--ros-args ...``).
+    :param log: the file that receives stdout and stderr.
+    :param cwd: the working directory; None for this process's.
+    """
+
+    def __init__(self, env_for: Callable[[list[str]], dict], name: str, args: list[str],
+                 log: pathlib.Path, cwd: Optional[pathlib.Path] = None) -> None:
+        """Start the process; see node_command for which executable."""
+        how = node_command(name)
+        self.name = name
+        self.description = how.description
+        self.log = log
+        self._log_file = open(log, 'wb')
+        self.process = subprocess.Popen(
+            how.command + args, env=env_for(how.pythonpath), cwd=cwd, stdout=self._log_file,
+            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def output(self) -> str:
+        """Return everything the process printed so far, after which executable it was."""
+        self._log_file.flush()
+        return f'[{self.description}]\n' + self.log.read_text(errors='replace')
+
+    def alive(self) -> bool:
+        """Tell whether the process is still running."""
+        return self.process.poll() is None
+
+    def signal(self, signum: int) -> None:
+        """Send a signal to the process group (this process only: its own group)."""
+        os.killpg(self.process.pid, signum)
+
+    def wait(self, timeout_s: float) -> int:
+        """Wait for the exit code; fail the test with the output on a timeout."""
+        try:
+            return self.process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f'{self.name} did not exit within {timeout_s} s:\n{self.output()}')
+
+    def close(self) -> None:
+        """Kill the process group if still running, and reap it."""
+        try:
+            if self.alive():
+                os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait(timeout=REAP_TIMEOUT_S)
+        finally:
+            self._log_file.close()
+
+
+@pytest.fixture
+def start_node(ros_subprocess_env, tmp_path):
+    """
+    Provide ``start(name, args, cwd=None) -> NodeProcess``; every process is reaped after.
+
+    Logs go to ``tmp_path/<name><n>.log``.
+    """
+    started: list[NodeProcess] = []
+
+    def start(name: str, args: list[str],
+              cwd: Optional[pathlib.Path] = None) -> NodeProcess:
+        proc = NodeProcess(ros_subprocess_env, name, args,
+                           tmp_path / f'{name}{len(started)}.log', cwd)
+        started.append(proc)
+        return proc
+
+    try:
+        yield start
+    finally:
+        for proc in started:
+            proc.close()
