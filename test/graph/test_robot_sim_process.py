@@ -2,7 +2,8 @@
 Multi-process: the real robot_sim executable runs a lockstep run against a probe controller.
 
 The last test runs robot_sim, trajectory and controller, all three as executables, while a
-second /clock publisher (a node of this process) sends stray ticks into the run.
+second /clock publisher (a node of this process) sends stray ticks into the run; the run is
+held at step 0 until this process has matched the graph (see StrayClock).
 
 The parameter file is the one the experiment command emits for ``nurbs_ideal`` (every run
 setting), shortened to a 0.3 s linear time law. robot_sim runs in its own process group with
@@ -15,6 +16,7 @@ its process group, never by name.
 import pathlib
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 import rclpy
@@ -200,6 +202,15 @@ class StrayClock:
     It follows robot_sim's /clock, injects the stray ticks when the run reaches given steps
     (as this observer sees it: its view lags the run), records trajectory_done and keeps the
     last diagnostics of each node.
+
+    The run must not start before this process is part of the graph: DDS discovery between two
+    processes sometimes takes seconds (TOOLCHAIN.md), longer than the whole lockstep run, and
+    an observer that discovers robot_sim late sees no tick to send its strays at. So the
+    controller runs with ``min_error_subscribers: 1`` (it holds the first command until
+    tracking_error and contour_error_local each have a subscriber and joint_effort_command a
+    second one), and :meth:`open_gate` creates those subscriptions only once :meth:`ready`
+    holds: every endpoint the stray ticks and the observation use has matched, seen from both
+    ends where rclpy can tell.
     """
 
     def __init__(self, context, strays: dict[int, int]) -> None:
@@ -210,6 +221,7 @@ class StrayClock:
         self.strays = dict(strays)
         self.sent: list[int] = []
         self.step = -1
+        self.sent_at: list[int] = []
         self.done_at: list[int] = []
         self.status: dict[str, dict[str, str]] = {}
         self.subs = [
@@ -218,6 +230,7 @@ class StrayClock:
                                           qos.LATCHED_QOS),
             self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
                                           self._on_diagnostics, qos.DIAGNOSTICS_QOS)]
+        self.gate: list = []
 
     def _on_clock(self, msg: Clock) -> None:
         ns = ns_from_time(msg.clock)
@@ -228,6 +241,7 @@ class StrayClock:
             if self.step >= at:
                 del self.strays[at]
                 self.sent.append(stamp)
+                self.sent_at.append(self.step)
                 self.stray.publish(clock_msg(stamp))
 
     def _on_done(self, msg: Bool) -> None:
@@ -237,6 +251,44 @@ class StrayClock:
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             self.status[status.name.split(':')[0]] = {kv.key: kv.value for kv in status.values}
+
+    def ready(self) -> bool:
+        """
+        Tell whether the graph is complete for the stray ticks and their observation.
+
+        - the stray publisher has matched every /clock subscription of the graph, among them
+          trajectory's and controller's;
+        - trajectory and controller report a second /clock publisher matched to their
+          subscriptions (their side of the same match);
+        - robot_sim reports a second /clock publisher: it has discovered this process, whose
+          /clock subscription it must deliver to;
+        - this observer's subscriptions matched robot_sim's /clock, trajectory_done and the
+          diagnostics of all three nodes.
+        """
+        clock_subscribers = self.stray_node.get_subscriptions_info_by_topic(topics.CLOCK)
+        nodes = {info.node_name for info in clock_subscribers}
+        if not ({'trajectory', 'controller'} <= nodes
+                and self.stray.get_subscription_count() >= len(clock_subscribers)):
+            return False
+        graph = {'/robot_sim', '/trajectory', '/controller'}
+        if not graph <= set(self.status):
+            return False
+        if int(self.status['/robot_sim']['clock_publishers']) < 2 or any(
+                int(self.status[name]['clock_publishers_max']) < 2
+                for name in ('/trajectory', '/controller')):
+            return False
+        clock, done, diagnostics = self.subs
+        return (clock.get_publisher_count() >= 2 and done.get_publisher_count() >= 1
+                and diagnostics.get_publisher_count() >= len(graph))
+
+    def open_gate(self) -> None:
+        """Subscribe to what the controller waits for (the errors and its commands)."""
+        ignore = lambda msg: None  # noqa: E731
+        self.gate = [self.node.create_subscription(Vector3Stamped, topic, ignore,
+                                                   qos.RECORD_QOS)
+                     for topic in (topics.TRACKING_ERROR, topics.CONTOUR_ERROR_LOCAL)]
+        self.gate.append(self.node.create_subscription(JointState, topics.JOINT_EFFORT_COMMAND,
+                                                       ignore, qos.RECORD_QOS))
 
     def destroy(self) -> None:
         """Destroy both nodes."""
@@ -263,6 +315,7 @@ def test_stray_clock_ticks_from_a_second_publisher_do_not_end_the_run(
     data['/**']['ros__parameters']['path.a_mm'] = 5.0
     for node in ('trajectory', 'controller'):
         data[node] = {'ros__parameters': {'diagnostics_period_s': 0.1}}
+    data['controller']['ros__parameters']['min_error_subscribers'] = 1  # see StrayClock
     params.write_text(yaml.safe_dump(data))
     observer = StrayClock(ros_context, {100: 1000 * NS_PER_S, 200: 50 * PERIOD_NS})
     executor = SingleThreadedExecutor(context=ros_context)
@@ -272,8 +325,14 @@ def test_stray_clock_ticks_from_a_second_publisher_do_not_end_the_run(
     sim = nodes[-1]
     logs = lambda: '\n'.join(n.output() for n in nodes)  # noqa: E731
     try:
-        assert spin_until(executor, lambda: not sim.alive(), RUN_TIMEOUT_S + START_TIMEOUT_S), \
-            logs()
+        # robot_sim waits at step 0 (re-published) for the controller, which holds its first
+        # command until the gate opens: the run cannot begin before this process is in the graph
+        assert spin_until(executor, lambda: observer.ready() or not sim.alive(),
+                          START_TIMEOUT_S), (observer.status, logs())
+        assert sim.alive(), logs()
+        assert observer.step <= 0, observer.step  # the run had not started
+        observer.open_gate()
+        assert spin_until(executor, lambda: not sim.alive(), RUN_TIMEOUT_S), logs()
         done = {'/robot_sim', '/trajectory', '/controller'}
         spin_while_progressing(  # the last diagnostics of each node
             executor, lambda: done <= set(observer.status)
@@ -286,6 +345,8 @@ def test_stray_clock_ticks_from_a_second_publisher_do_not_end_the_run(
     code = sim.wait(EXIT_TIMEOUT_S)
     assert code == 0, logs()
     assert observer.sent == [1000 * NS_PER_S, 50 * PERIOD_NS], (observer.sent, logs())
+    # no tick lost (reliable, STATE_DEPTH > N_STEPS), none missed by a late discovery
+    assert observer.sent_at == [100, 200], observer.sent_at
     assert f'run complete: {N_STEPS}/{N_STEPS} steps' in sim.output(), logs()
     simulation = observer.status['/robot_sim']
     assert simulation['outcome'] == 'complete', simulation
