@@ -31,19 +31,22 @@ its safe state); it never holds the last setpoint. A stamp before the first buff
 
 Safety. No torque before a path definition, a setpoint and a joint state. A joint state whose
 stamp is more than ``stale_state_s`` behind the sim clock is not answered (counted, throttled
-warning). That clock is the node's own ``/clock`` subscription through a
-:class:`~sr4c_contour.core.sim.clock_guard.ClockGuard`: a tick that jumps (a stray message from
-a second publisher, forward or back) is counted (``clock_jumps``) and never followed, so it
-cannot make real states look old. ``joint_states`` is read with ``qos.LATEST_QOS`` (keep-last
-1): a controller that falls behind answers the newest state, not a queue of old ones (in
-lockstep one state is in flight at a time: nothing is dropped). A malformed joint state or
+warning). That clock is the node's one ``/clock`` subscription, through a
+:class:`~sr4c_contour.core.sim.clock_guard.ClockGuard`
+(:class:`~sr4c_contour.ros.sim_clock.GuardedSimClock`, which also drives the node clock): a
+tick that jumps (a stray message from a second publisher, forward or back) is counted
+(``clock_jumps``) and never followed, so it cannot make real states look old.
+``joint_states`` is read with ``qos.LATEST_QOS`` (keep-last 1): a controller that falls
+behind answers the newest state, not a queue of old ones (in lockstep one state is in flight
+at a time: nothing is dropped). A malformed joint state or
 setpoint (NaN/inf, wrong length, unknown, missing or duplicate names:
 :class:`~sr4c_contour.ros.conversions.MessageError`) is rejected and counted. A controller
 error or a non-finite torque sends no command (robot_sim then times out into its safe state)
 and is logged. Gains (``controller.*`` keys that are not read-only)
 can change at run time: the schema validates them and the controller rebuilds its gains; a
 refused change returns the reason and the old value stays. The effect is visible from the next
-command on. Counters go out on ``diagnostics`` about once a second (wall time).
+command on. Counters (:mod:`sr4c_contour.ros.controller_status`) go out on ``diagnostics``
+about once a second (wall time).
 
 Messages. Every message is parsed and built by :mod:`sr4c_contour.ros.conversions` (validating
 both ways); the three outgoing messages are refilled in place each step (publishing serialises
@@ -52,21 +55,18 @@ at once, so reusing the objects is safe). Nothing is logged per step.
 
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import ControllerStack, reference_geometry
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
-from sr4c_contour.core.sim.clock_guard import ClockGuard, REFUSED
-from sr4c_contour.core.sim.step_time import NS_PER_S
+from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.controller_status import controller_status, COUNTERS, state_text
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, parse_path_definition,
     vector3_stamped, window_from_msg)
@@ -74,6 +74,7 @@ from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
 from sr4c_contour.ros.parameters import gain_update_callback
+from sr4c_contour.ros.sim_clock import GuardedSimClock
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -82,27 +83,6 @@ CONTROLLER_GROUPS = ('controller', 'robot', 'rates', 'tool')
 """Run-setting groups the controller declares (ControllerStack and reference_geometry)."""
 CONTROLLER_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in CONTROLLER_GROUPS)
 WARN_THROTTLE_S = 1.0
-COUNTERS = (
-    'commands_sent',            # stack stepped, command published
-    'duplicates_answered',      # cached command re-sent for a repeated joint-state stamp
-    'stale_states',             # joint state older than stale_state_s on the sim clock
-    'skipped_no_path',          # fresh joint state before any path definition
-    'skipped_no_setpoint',      # joint state superseded before the first setpoint window came
-    'old_inputs',               # joint state or setpoint older than the one held / answered
-    'rejected_joint_states',    # MessageError
-    'rejected_setpoints',       # MessageError (a setpoint window that breaks the contract)
-    'setpoint_windows',         # setpoint windows buffered
-    'window_ran_out',           # FAULT: a joint state beyond the last buffered setpoint
-    'before_window',            # a joint state before the first buffered setpoint
-    'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
-    'controller_errors',        # the stack raised, or returned a non-finite torque
-    'waiting_for_subscribers',  # first command held back until a recorder has matched
-    'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
-)
-_BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
-                 'rejected_path_definitions', 'controller_errors', 'before_window',
-                 'clock_jumps')
-_FAULT_COUNTERS = ('window_ran_out',)
 
 
 class ControllerNode(Node):
@@ -141,8 +121,6 @@ class ControllerNode(Node):
         self._fault: Optional[str] = None
         self._answered_ns = -1
         self._counts = dict.fromkeys(COUNTERS, 0)
-        self._clock_guard = ClockGuard(self._control_hz)
-        self._clock_publishers_max = 0
 
         # refilled by the builders every step (publishing serialises at once)
         self._command = JointState()
@@ -165,10 +143,8 @@ class ControllerNode(Node):
             JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
         self._state_sub = self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_joint_state, qos.LATEST_QOS)
-        # Every tick (deep queue): the guard must see the sequence to tell a jump from a step.
-        self._clock_sub = self.create_subscription(
-            Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS,
-            event_callbacks=SubscriptionEventCallbacks(matched=self._on_clock_matched))
+        # The one /clock subscription (the guard sees every tick; it drives the node clock).
+        self._sim_clock = GuardedSimClock(self, self._control_hz, self._on_clock)
         self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
         settings = ', '.join(f'{key}={self._config[key]}' for key in CONTROLLER_KEYS)
         self.get_logger().info(
@@ -208,7 +184,7 @@ class ControllerNode(Node):
     @property
     def sim_time_ns(self) -> Optional[int]:
         """Return the guarded sim time (last accepted /clock tick, ns), None before one."""
-        return self._clock_guard.time_ns
+        return self._sim_clock.time_ns
 
     @property
     def fault(self) -> Optional[str]:
@@ -297,28 +273,18 @@ class ControllerNode(Node):
         self._state = (ns, arrays.q, msg.header.stamp)
         self._step()
 
-    def _on_clock(self, msg: Clock) -> None:
-        stamp = msg.clock
-        ns = stamp.sec * NS_PER_S + stamp.nanosec
-        tick = self._clock_guard.classify(ns)
+    def _on_clock(self, ns: int, tick: Tick) -> None:
         if tick in REFUSED:
             self._counts['clock_jumps'] += 1
-            now = self._clock_guard.time_ns
+            now = self._sim_clock.time_ns
             self.get_logger().warning(
                 f'/clock tick at {ns * 1e-9:.6f} s not followed ({tick}; the sim clock is at '
                 f'{"none" if now is None else f"{now * 1e-9:.6f} s"}): a second /clock '
                 'publisher or a jump of the clock', throttle_duration_sec=WARN_THROTTLE_S)
 
-    def _on_clock_matched(self, info) -> None:
-        count = info.current_count
-        if count > max(1, self._clock_publishers_max):
-            self.get_logger().warning(f'{count} publishers of /clock: ticks that do not follow '
-                                      'the run are ignored')
-        self._clock_publishers_max = max(self._clock_publishers_max, count)
-
     def _is_stale(self, ns: int) -> bool:
         """Tell (and count, and drop a held state) when stamp ns is too old for a command."""
-        now_ns = self._clock_guard.time_ns
+        now_ns = self._sim_clock.time_ns
         if now_ns is None or now_ns - ns <= self._stale_ns:
             return False
         self._counts['stale_states'] += 1
@@ -412,34 +378,12 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------- diagnostics
 
-    def _state_text(self) -> str:
-        if self._fault is not None:
-            return f'FAULT: {self._fault}'
-        if self._geometry is None:
-            return 'waiting for path_definition'
-        if self._stack is None:
-            return 'waiting for joint_states'
-        if self._answered_ns < 0:
-            return 'waiting for a setpoint matching a joint state'
-        return f'commanding (last answered t = {self._answered_ns * 1e-9:.6f} s)'
-
     def _status(self) -> Status:
-        counts = self._counts
-        bad = any(counts[key] for key in _BAD_COUNTERS) or self._clock_publishers_max > 1
-        level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        if self._fault is not None or any(counts[key] for key in _FAULT_COUNTERS):
-            level = DiagnosticStatus.ERROR
-        buffer = self._buffer
-        window = buffer.counters
-        ahead = -1 if self._answered_ns < 0 else buffer.ahead_ns(self._answered_ns)
-        values = {**counts, 'setpoints_exact': window.exact,
-                  'setpoints_interpolated': window.interpolated,
-                  'setpoints_replaced': window.replaced, 'setpoint_points': window.points,
-                  'setpoint_ahead_ns': ahead, 'answered_stamp_ns': self._answered_ns,
-                  'sim_time_ns': self._clock_guard.time_ns,
-                  'clock_publishers_max': self._clock_publishers_max,
-                  'controller_type': self._config['controller.type']}
-        return level, f'{self._state_text()}: {counts["commands_sent"]} commands', values
+        text = state_text(self._fault, self._geometry is not None, self._stack is not None,
+                          self._answered_ns)
+        return controller_status(self._counts, text, self._fault, self._buffer,
+                                 self._answered_ns, self._sim_clock.time_ns,
+                                 self._sim_clock.publishers_max, self._config['controller.type'])
 
 
 def main(args=None) -> int:

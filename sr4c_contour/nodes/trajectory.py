@@ -33,9 +33,10 @@ jump are followed (``clock_resyncs``; windows start again there after a jump bac
 /clock publishers matched to the node's subscription are counted (``clock_publishers_max``).
 
 The first windows (``setpoint_horizon_steps`` steps from t = 0) go out at start-up. The node
-then follows ``/clock`` (its own reliable subscription; the sim-time clock of the node only
-stamps diagnostics) and computes one step ahead per tick, publishing a window whenever
-``setpoint_refill_steps`` points are ready, so its windows always reach more than
+then follows ``/clock`` (its one reliable subscription,
+:class:`~sr4c_contour.ros.sim_clock.GuardedSimClock`, which also sets the node clock, used for
+stamps only, to each accepted tick) and computes one step ahead per tick, publishing a
+window whenever ``setpoint_refill_steps`` points are ready, so its windows always reach more than
 ``setpoint_horizon_steps - setpoint_refill_steps`` steps beyond the clock
 (:class:`~sr4c_contour.core.experiment.setpoint_window.WindowSource`). A tick that repeats the
 last stamp (robot_sim re-publishes step 0 while it waits for the graph) needs nothing: the
@@ -56,23 +57,21 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
     build_setup, RunSetup, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import WindowSource
-from sr4c_contour.core.sim.clock_guard import ClockGuard, REFUSED, Tick
-from sr4c_contour.core.sim.step_time import NS_PER_S
+from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     done_msg, experiment_config_msg, path_definition_msg, path_msg, SetpointWindowWriter)
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
+from sr4c_contour.ros.sim_clock import GuardedSimClock
 from std_msgs.msg import Bool, String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -130,8 +129,6 @@ class TrajectoryNode(Node):
         self._windows = 0
         self._points = 0
         self._repeated = 0
-        self._clock_guard = ClockGuard(self._control_hz)
-        self._clock_publishers_max = 0
         self._done = False
         self._done_ns = -1
         self._source = WindowSource(self._generator, self._control_hz, setup.n_steps, horizon,
@@ -156,9 +153,9 @@ class TrajectoryNode(Node):
         self._publish_windows(0)
 
         self.add_on_set_parameters_callback(self._refuse_run_changes)
-        self._clock_sub = self.create_subscription(
-            Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS,
-            event_callbacks=SubscriptionEventCallbacks(matched=self._on_clock_matched))
+        # The one /clock subscription (the guard sees every tick; it drives the node clock).
+        self._sim_clock = GuardedSimClock(self, self._control_hz, self._on_clock)
+        self._clock_guard = self._sim_clock.guard
         self._diagnostics = DiagnosticsTimer(self, 'setpoints', period_s, self._status)
         law = config['time_law.type']
         self.get_logger().info(
@@ -169,7 +166,7 @@ class TrajectoryNode(Node):
             f'(last t = {self._end_time_s:.6g} s), tool pitch {config["tool.pitch_deg"]} deg, '
             f'path checked: max cond(J) {setup.feasibility.max_condition_number:.3g}; '
             f'setpoint windows of {refill} steps on {self._setpoint_pub.topic_name}, {horizon} '
-            f'steps ahead of {self._clock_sub.topic_name}')
+            f'steps ahead of {self._sim_clock.subscription.topic_name}')
 
     @property
     def config(self) -> RunConfig:
@@ -196,7 +193,7 @@ class TrajectoryNode(Node):
                 'clock_jumps_back': ticks[Tick.JUMP_BACK],
                 'clock_jumps_forward': ticks[Tick.JUMP_FORWARD],
                 'clock_resyncs': ticks[Tick.RESYNC],
-                'clock_publishers_max': self._clock_publishers_max,
+                'clock_publishers_max': self._sim_clock.publishers_max,
                 'nonfinite_setpoints': 0 if failed is None else 1}
 
     @property
@@ -220,18 +217,8 @@ class TrajectoryNode(Node):
                 f'the setpoint of step {self._source.failed_step} is not finite: no window from '
                 'it on (the controller stops when its buffer runs out there)')
 
-    def _on_clock_matched(self, info) -> None:
-        count = info.current_count
-        if count > max(1, self._clock_publishers_max):
-            self.get_logger().warning(f'{count} publishers of /clock: ticks that do not follow '
-                                      'the run are ignored')
-        self._clock_publishers_max = max(self._clock_publishers_max, count)
-
-    def _on_clock(self, msg: Clock) -> None:
-        stamp = msg.clock
-        ns = stamp.sec * NS_PER_S + stamp.nanosec
+    def _on_clock(self, ns: int, tick: Tick) -> None:
         guard = self._clock_guard
-        tick = guard.classify(ns)
         if tick in REFUSED:
             at = guard.time_ns
             self.get_logger().warning(
@@ -270,7 +257,7 @@ class TrajectoryNode(Node):
     def _status(self) -> Status:
         counters = self.counters
         bad = (counters['nonfinite_setpoints'] or self._clock_guard.refused
-               or self._clock_publishers_max > 1)
+               or self._sim_clock.publishers_max > 1)
         level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
         state = 'done' if self._done else (
             'running' if self._last_ns >= 0 else 'waiting for clock')

@@ -592,7 +592,9 @@ def test_a_stray_clock_tick_does_not_make_the_states_stale(make_node, probe, off
     stray = rclpy.create_node('stray_clock', context=probe.node.context)
     try:
         stray_clock = stray.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
-        probe.spin(lambda: stray_clock.get_subscription_count() >= 2, 'stray not matched')
+        # The controller's one /clock subscription (issue 10: no second one of its TimeSource).
+        probe.spin(lambda: stray_clock.get_subscription_count() >= 1, 'stray not matched')
+        assert [s.topic_name for s in controller.subscriptions].count('/clock') == 1
         q = plant.measure()
         for k in range(steps):
             if k == 5:
@@ -601,8 +603,10 @@ def test_a_stray_clock_tick_does_not_make_the_states_stale(make_node, probe, off
                 probe.spin(lambda: controller.get_clock().now().nanoseconds == k * PERIOD_NS,
                            'tick not followed')
                 stray_clock.publish(clock_msg(1000 * 10**9))
-                probe.spin(lambda: controller.get_clock().now().nanoseconds == 1000 * 10**9,
+                probe.spin(lambda: controller.counters['clock_jumps'] == 1,
                            'the stray tick did not arrive')
+                # nor did it reach the node clock (its stamps)
+                assert controller.get_clock().now().nanoseconds == k * PERIOD_NS
                 probe.state(k * PERIOD_NS, q)
                 msg = probe.command(index)
             else:

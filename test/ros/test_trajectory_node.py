@@ -134,9 +134,9 @@ class ClockDriver:
         self.done = Recorder(probe, Bool, topics.TRAJECTORY_DONE, qos.LATCHED_QOS)
 
     def wait_matched(self) -> None:
-        """Wait for the node's two /clock subscriptions (its own and the time source's)."""
+        """Wait for the node's /clock subscription and its setpoint and done publishers."""
         assert self.spin_until(self.executor, lambda: (
-            self.clock_pub.get_subscription_count() >= 2
+            self.clock_pub.get_subscription_count() >= 1
             and self.windows.sub.get_publisher_count() >= 1
             and self.done.sub.get_publisher_count() >= 1), DISCOVERY_TIMEOUT_S)
 
@@ -202,6 +202,35 @@ def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spi
                              'clock_jumps_back': 0, 'nonfinite_setpoints': 0,
                              'clock_jumps_forward': 0, 'clock_resyncs': 0,
                              'clock_publishers_max': 1}
+
+
+def test_one_clock_subscription_drives_the_node_clock(make_trajectory, probe, executor,
+                                                      spin_until):
+    """
+    Issue 10: one /clock subscription (the guarded one), which also sets the sim-time clock.
+
+    rclpy's TimeSource would add a second one with use_sim_time: the node drops it, keeps
+    use_sim_time true (a change is refused) and the node clock stands at each accepted tick,
+    not at a stray one.
+    """
+    node = make_trajectory(**SHORT_RUN, setpoint_horizon_steps=10, setpoint_refill_steps=5)
+    assert [s.topic_name for s in node.subscriptions].count('/clock') == 1
+    assert node.get_parameter('use_sim_time').value is True
+    assert node.get_clock().ros_time_is_active
+    driver = ClockDriver(probe, executor, spin_until)
+    driver.wait_matched()
+    period_ns = NS_PER_S // 1000
+    for k in range(3):
+        driver.tick(node, k * period_ns)
+        assert node.get_clock().now().nanoseconds == k * period_ns
+    driver.clock_pub.publish(clock_msg(1000 * NS_PER_S))  # a stray tick: refused
+    assert spin_until(executor, lambda: node.counters['clock_jumps_forward'] == 1,
+                      DELIVERY_TIMEOUT_S), 'the stray tick did not arrive'
+    assert node.get_clock().now().nanoseconds == 2 * period_ns
+    result = node.set_parameters([Parameter('use_sim_time', value=False)])[0]
+    assert not result.successful and 'use_sim_time is fixed at start-up' in result.reason
+    assert node.get_clock().ros_time_is_active
+    assert [s.topic_name for s in node.subscriptions].count('/clock') == 1
 
 
 def test_repeated_off_grid_and_backward_ticks(make_trajectory, probe, executor, spin_until):

@@ -1,0 +1,89 @@
+"""
+The controller node's counters and its diagnostics status, built from them.
+
+The node counts what it did with every input (:data:`COUNTERS`); :func:`controller_status`
+turns the counts, the setpoint buffer's and the clock's state into the DiagnosticStatus level,
+summary and values the node publishes about once a second. Any of :data:`BAD_COUNTERS`
+(refused inputs, stale states, clock jumps) or a second /clock publisher makes it WARN; the
+fault (the setpoint window ran out) makes it ERROR.
+"""
+
+from typing import Optional
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
+from sr4c_contour.ros.node_support import Status
+
+COUNTERS = (
+    'commands_sent',            # stack stepped, command published
+    'duplicates_answered',      # cached command re-sent for a repeated joint-state stamp
+    'stale_states',             # joint state older than stale_state_s on the sim clock
+    'skipped_no_path',          # fresh joint state before any path definition
+    'skipped_no_setpoint',      # joint state superseded before the first setpoint window came
+    'old_inputs',               # joint state or setpoint older than the one held / answered
+    'rejected_joint_states',    # MessageError
+    'rejected_setpoints',       # MessageError (a setpoint window that breaks the contract)
+    'setpoint_windows',         # setpoint windows buffered
+    'window_ran_out',           # FAULT: a joint state beyond the last buffered setpoint
+    'before_window',            # a joint state before the first buffered setpoint
+    'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
+    'controller_errors',        # the stack raised, or returned a non-finite torque
+    'waiting_for_subscribers',  # first command held back until a recorder has matched
+    'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
+)
+BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
+                'rejected_path_definitions', 'controller_errors', 'before_window',
+                'clock_jumps')
+FAULT_COUNTERS = ('window_ran_out',)
+
+
+def state_text(fault: Optional[str], has_path: bool, has_stack: bool, answered_ns: int) -> str:
+    """
+    Say what the controller is doing, for the summary line.
+
+    :param fault: why it stopped commanding, or None.
+    :param has_path: a path definition arrived.
+    :param has_stack: the controller stack exists (a joint state came after the path).
+    :param answered_ns: stamp of the last answered joint state (-1: none).
+    :return: the text.
+    """
+    if fault is not None:
+        return f'FAULT: {fault}'
+    if not has_path:
+        return 'waiting for path_definition'
+    if not has_stack:
+        return 'waiting for joint_states'
+    if answered_ns < 0:
+        return 'waiting for a setpoint matching a joint state'
+    return f'commanding (last answered t = {answered_ns * 1e-9:.6f} s)'
+
+
+def controller_status(counts: dict[str, int], text: str, fault: Optional[str],
+                      buffer: SetpointBuffer, answered_ns: int, sim_time_ns: Optional[int],
+                      clock_publishers_max: int, controller_type: str) -> Status:
+    """
+    Return the controller's diagnostics: level, summary and values.
+
+    :param counts: the counters (:data:`COUNTERS`).
+    :param text: :func:`state_text`.
+    :param fault: the fault, or None.
+    :param buffer: the setpoint buffer.
+    :param answered_ns: stamp of the last answered joint state (-1: none).
+    :param sim_time_ns: the guarded sim time, or None before a tick.
+    :param clock_publishers_max: most /clock publishers matched at once.
+    :param controller_type: the law in use.
+    :return: (level, message, values).
+    """
+    bad = any(counts[key] for key in BAD_COUNTERS) or clock_publishers_max > 1
+    level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+    if fault is not None or any(counts[key] for key in FAULT_COUNTERS):
+        level = DiagnosticStatus.ERROR
+    window = buffer.counters
+    ahead = -1 if answered_ns < 0 else buffer.ahead_ns(answered_ns)
+    values = {**counts, 'setpoints_exact': window.exact,
+              'setpoints_interpolated': window.interpolated,
+              'setpoints_replaced': window.replaced, 'setpoint_points': window.points,
+              'setpoint_ahead_ns': ahead, 'answered_stamp_ns': answered_ns,
+              'sim_time_ns': sim_time_ns, 'clock_publishers_max': clock_publishers_max,
+              'controller_type': controller_type}
+    return level, f'{text}: {counts["commands_sent"]} commands', values
