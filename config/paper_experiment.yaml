@@ -164,11 +164,15 @@ runs:
   # and no feed-forward, Coulomb and viscous fitted per joint on the disturbance estimate
   # (`identify_friction --run nurbs_realistic --observer-hz 50 --out
   # config/identified_friction.yaml`, which wrote that file); then fed forward with the DOB.
+  # The identified model is within 1 % of the plant's, so the DOB has little left to estimate
+  # and a 50 Hz observer feeds back less measurement noise than the 200 Hz one that a model
+  # 20 % off needs (README, "Friction compensation").
   - name: nurbs_realistic_identified
     path: {type: nurbs}
     controller:
       <<: *compensated
       friction_model: {file: config/identified_friction.yaml}
+      observer: {bandwidth_hz: 50.0}
   # Learning over laps (item 5): ten laps of the lemniscate, each from rest to rest, on top of
   # the compensated controller (model 20 % below the plant's friction); the feed-forward is
   # learned in the local frame with gamma 0.5 and a 40 Hz zero-phase Q-filter.

@@ -29,6 +29,11 @@ from sr4c_contour.core.robot.tables import JOINT_NAMES
 import yaml
 
 FILE_TYPE = 'joint_friction'
+# v_s of the smooth sign. A joint that reverses slowly (joint 2 of the lemniscate: ~0.05
+# rad/s^2) spends 2 v_s / a inside the band, where the feed-forward gives less than the
+# Coulomb step the plant needs: 40 ms at 1e-3 rad/s (a 9 um contour spike at each such
+# reversal), 4 ms at 1e-4 (README, "Friction compensation").
+DEFAULT_SMOOTHING_VELOCITY_RAD_S = 1e-4
 _FIELDS = ('coulomb_nm', 'viscous_nm_s_per_rad')
 
 
@@ -63,7 +68,7 @@ class FrictionModel:
 
     coulomb_nm: Sequence[float]
     viscous_nm_s_per_rad: Sequence[float]
-    smoothing_velocity_rad_s: float = 1e-3
+    smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S
     coulomb_std_nm: Optional[Sequence[float]] = None
     viscous_std_nm_s_per_rad: Optional[Sequence[float]] = None
     _arrays: Any = field(default=None, init=False, repr=False, compare=False)
@@ -126,8 +131,9 @@ def friction_model_to_mapping(model: FrictionModel) -> dict[str, Any]:
     return {'type': FILE_TYPE, 'joints': joints}
 
 
-def friction_model_from_mapping(data: Any, smoothing_velocity_rad_s: float = 1e-3,
-                                source: str = '<mapping>') -> FrictionModel:
+def friction_model_from_mapping(
+        data: Any, smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S,
+        source: str = '<mapping>') -> FrictionModel:
     """
     Build a model from a file mapping.
 
@@ -171,8 +177,9 @@ def friction_model_from_mapping(data: Any, smoothing_velocity_rad_s: float = 1e-
         raise FrictionModelError(f'{source}: {error}') from error
 
 
-def load_friction_model(path: 'str | pathlib.Path', smoothing_velocity_rad_s: float = 1e-3
-                        ) -> FrictionModel:
+def load_friction_model(
+        path: 'str | pathlib.Path',
+        smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S) -> FrictionModel:
     """
     Read a friction model file.
 

@@ -16,6 +16,7 @@ The controller's friction model is its own: nothing here reads the plant's frict
 
 from typing import Any
 
+from sr4c_contour.core.control.friction import DEFAULT_SMOOTHING_VELOCITY_RAD_S
 from sr4c_contour.core.control.learning import (
     CUTOFF_RANGE_HZ, FILTER_ORDER_RANGE, LEARNING_GAIN_RANGE)
 from sr4c_contour.core.control.registry import controller_class, controller_names
@@ -60,9 +61,10 @@ def stack_settings() -> tuple[Setting, ...]:
            "Nominal viscous friction of the controller's model, per joint (ignored when "
            'controller.friction_model.file is set)', 'N m s/rad', length=6, minimum=0.0,
            maximum=100.0),
-        _s('controller.friction_model.smoothing_velocity_rad_s', 1e-3, 'Velocity scale of the '
-           'smooth sign tanh(v / v_s) of the Coulomb feed-forward', 'rad/s', minimum=1e-6,
-           maximum=1.0),
+        _s('controller.friction_model.smoothing_velocity_rad_s',
+           DEFAULT_SMOOTHING_VELOCITY_RAD_S, 'Velocity scale of the smooth sign tanh(v / v_s) '
+           'of the Coulomb feed-forward (small: a slowly reversing joint needs the whole '
+           'Coulomb step within a few periods)', 'rad/s', minimum=1e-6, maximum=1.0),
         _s('controller.friction_model.file', '', 'Friction model YAML written by '
            'identify_friction (per joint coulomb_nm, viscous_nm_s_per_rad); empty: use the '
            'values above'),
