@@ -133,7 +133,8 @@ def parse_experiment_config(text: str) -> RunConfig:
         raise BagRecordError(str(error)) from None
 
 
-def _resolve(namespace: str, name: str) -> str:
+def resolve_topic(namespace: str, name: str) -> str:
+    """Return a contract topic's name resolved under the graph's namespace."""
     return name if name.startswith('/') else namespace.rstrip('/') + '/' + name
 
 
@@ -142,7 +143,8 @@ def _format_steps(steps: Sequence[int]) -> str:
     return shown + (f', ... ({len(steps)} in all)' if len(steps) > MAX_LISTED_STEPS else '')
 
 
-def _latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
+def latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
+    """Return the last message of a latched String topic, or refuse naming the topic."""
     messages = data.get(topic)
     if not messages:
         state = 'is not in the bag' if messages is None else 'has no message'
@@ -153,7 +155,7 @@ def _latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
     return str(messages[-1][1].data)
 
 
-class _StepTable:
+class StepTable:
     """Per-topic messages by step index: first message kept, repeats counted and compared."""
 
     def __init__(self, topic: str, control_hz: int) -> None:
@@ -177,7 +179,8 @@ class _StepTable:
         self.values[k] = value
 
 
-def _convert(table: _StepTable, messages: list, convert) -> None:
+def convert_messages(table: StepTable, messages: list, convert) -> None:
+    """Add every message of a topic to its table, converted; a malformed one is refused."""
     for t_bag, msg in messages:
         try:
             entries = convert(msg)
@@ -268,11 +271,11 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
         configuration or path definition, malformed messages, or fewer than two complete steps.
     """
     bag = Path(bag_dir)
-    names = {topic: _resolve(namespace, topic) for topic in
+    names = {topic: resolve_topic(namespace, topic) for topic in
              (EXPERIMENT_CONFIG, PATH_DEFINITION, DIAGNOSTICS, *STEP_TOPICS)}
     data = read_bag(bag, names.values())
-    config = parse_experiment_config(_latched_text(data, names[EXPERIMENT_CONFIG], bag))
-    definition_text = _latched_text(data, names[PATH_DEFINITION], bag)
+    config = parse_experiment_config(latched_text(data, names[EXPERIMENT_CONFIG], bag))
+    definition_text = latched_text(data, names[PATH_DEFINITION], bag)
     try:
         definition = conversions.parse_path_definition(definition_text)
         path_from_definition(definition)
@@ -284,8 +287,8 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
 
     tables = {}
     for topic in STEP_TOPICS:
-        table = _StepTable(names[topic], control_hz)
-        _convert(table, data.get(names[topic], []), _CONVERTERS[topic])
+        table = StepTable(names[topic], control_hz)
+        convert_messages(table, data.get(names[topic], []), _CONVERTERS[topic])
         tables[topic] = table
 
     seen = set().union(*(t.values for t in tables.values()))

@@ -3,22 +3,28 @@
 
 Runs the identification lap of a scenario's run in process
 (:func:`sr4c_contour.core.experiment.identification_run.identify_friction`: one lap, observer
-velocity, DOB on, friction feed-forward off), prints each joint's parameters with their
-standard errors and writes the friction model file that ``controller.friction_model.file``
-loads::
+velocity, DOB on, friction feed-forward off), or reads a recorded lap from a bag (``--bag``:
+the measured ``joint_states`` and the ``joint_effort_command`` of any controller, see
+:mod:`sr4c_contour.analysis.bag_lap`), prints each joint's parameters with their standard
+errors and writes the friction model file that ``controller.friction_model.file`` loads::
 
     identify_friction [SCENARIO] --run nurbs_realistic --out identified_friction.yaml
+    identify_friction --bag bags/nurbs_realistic --observer-hz 50 --out friction.yaml
 """
 
 import argparse
 import pathlib
 import sys
 
+from sr4c_contour.analysis.bag_lap import recorded_lap
+from sr4c_contour.analysis.bag_reader import BagError
+from sr4c_contour.analysis.bag_records import BagRecordError
 from sr4c_contour.analysis.experiment_cli import default_scenario_path
 from sr4c_contour.core.control.friction import write_friction_model
 from sr4c_contour.core.control.identification import format_fits
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.identification_run import identify_friction
+from sr4c_contour.core.experiment.identification_run import (
+    identify_friction, identify_from_measurements)
 from sr4c_contour.core.experiment.scenario import load_scenario
 
 
@@ -39,17 +45,35 @@ def main(argv: 'list[str] | None' = None) -> int:
                         help='friction model file to write')
     parser.add_argument('--observer-hz', type=float, default=None,
                         help="observer pole of the lap, Hz (default: the run's)")
+    parser.add_argument('--bag', help='identify on the lap recorded in this bag instead of '
+                        'running one (scenario and --run are not used)')
+    parser.add_argument('--namespace', default='/', help='namespace the recorded graph ran in '
+                        '(with --bag; default /)')
     args = parser.parse_args(argv)
+    if args.bag and (args.scenario or args.run != parser.get_default('run')):
+        parser.error('--bag identifies on the recorded lap: give no scenario or --run with it')
     scenario_path = pathlib.Path(args.scenario) if args.scenario else default_scenario_path()
     try:
-        run = load_scenario(scenario_path).run(args.run)
-        result = identify_friction(run, observer_bandwidth_hz=args.observer_hz)
-    except Sr4cError as error:
+        if args.bag:
+            lap = recorded_lap(args.bag, namespace=args.namespace)
+            result = identify_from_measurements(lap.config, lap.q_measured_rad, lap.command_nm,
+                                                observer_bandwidth_hz=args.observer_hz)
+            source = (f'the lap recorded in {args.bag} (run {lap.config.name!r}, steps '
+                      f'{lap.first_step}..{lap.first_step + len(lap.q_measured_rad) - 1}, '
+                      'its measured positions and commands')
+        else:
+            run = load_scenario(scenario_path).run(args.run)
+            result = identify_friction(run, observer_bandwidth_hz=args.observer_hz)
+            source = f'run {args.run!r} of {scenario_path} (one lap, DOB on, no feed-forward'
+    except (Sr4cError, BagError, BagRecordError) as error:
         print(f'identify_friction: {error}', file=sys.stderr)
         return 2
-    print(f'friction identified on run {args.run!r} of {scenario_path} (one lap, observer '
-          f'{result.config["controller.observer.bandwidth_hz"]:g} Hz, DOB on, no '
-          'feed-forward); value +- standard error (residuals AR(1)-corrected):')
+    if args.bag:
+        for note in lap.notes:
+            print(f'note: {note}')
+    print(f'friction identified on {source}, observer '
+          f'{result.config["controller.observer.bandwidth_hz"]:g} Hz); value +- standard '
+          'error (residuals AR(1)-corrected):')
     print(format_fits(result.fits))
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

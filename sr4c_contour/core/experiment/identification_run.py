@@ -1,13 +1,16 @@
 """
-One identification lap: drive a run's path with the disturbance observer and fit the friction.
+Friction identification: one lap (or a recorded one) through the observer, then the fit.
 
 :func:`identification_config` turns any run into its identification lap: one lap, the
 model-based observer as velocity source with its disturbance estimate fed back (DOB), no
-friction feed-forward (so the observer's disturbance torque d is minus the friction the joint
-took, plus what the rigid-body model misses) and no learning. :func:`identify_friction` runs
-that lap in process and fits Coulomb and viscous friction per joint on the observer's velocity
-and ``-d`` (:mod:`sr4c_contour.core.control.identification`). Only what the controller knows
-enters the fit: its observer's estimates from measured positions and its own commands.
+friction feed-forward and no learning. :func:`identify_friction` runs that lap in process;
+:func:`identify_from_measurements` takes a lap that was recorded instead (measured positions
+and the controller's torque commands, e.g. from a bag, any controller). Both replay the
+controller's observer (:func:`replay_observer`) over the measured positions and the torques
+the drives applied, so its disturbance torque d is minus the friction the joint took, plus
+what the rigid-body model misses, and fit Coulomb and viscous friction per joint on the
+observer's velocity and ``-d`` (:mod:`sr4c_contour.core.control.identification`). Only what
+the controller knows enters the fit: measured positions and its own commands.
 """
 
 from dataclasses import dataclass
@@ -17,10 +20,13 @@ from typing import Callable, Optional
 import numpy as np
 
 from sr4c_contour.core.control.friction import FrictionModel
-from sr4c_contour.core.control.identification import fit_friction, JointFrictionFit
+from sr4c_contour.core.control.identification import (
+    fit_friction, IdentificationError, JointFrictionFit)
+from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ControllerStack, make_plant, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
+from sr4c_contour.core.robot.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -32,12 +38,16 @@ class FrictionIdentification:
     :param fits: one fit per joint.
     :param velocity_rad_s: (K, 6) the observer's velocity per control step.
     :param friction_nm: (K, 6) minus the observer's disturbance torque per step.
+    :param q_measured_rad: (K, 6) the measured positions the observer ran on, rad.
+    :param command_nm: (K, 6) the torque commands of the lap, N m.
     """
 
     config: RunConfig
     fits: tuple[JointFrictionFit, ...]
     velocity_rad_s: np.ndarray
     friction_nm: np.ndarray
+    q_measured_rad: np.ndarray
+    command_nm: np.ndarray
 
     def model(self, smoothing_velocity_rad_s: Optional[float] = None) -> FrictionModel:
         """
@@ -75,6 +85,79 @@ def identification_config(config: RunConfig, observer_bandwidth_hz: Optional[flo
     return make_run_config(f'{config.name}_identification', values)
 
 
+def replay_observer(config: RunConfig, q_measured_rad: np.ndarray, command_nm: np.ndarray,
+                    observer_bandwidth_hz: Optional[float] = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Run the controller's observer over a recorded lap: velocity and friction per step.
+
+    The same arithmetic as the live observer of
+    :class:`~sr4c_contour.core.control.pipeline.ControlPipeline` without feed-forward: the
+    controller's model (``controller.model_mass_scale``, ``robot.armature_kg_m2``), started at
+    rest at the first measurement, and at step k the torque applied over the last period, the
+    command of step ``k - 1 - controller.actuator_delay_steps`` (gravity at q_0 before the
+    first). The whole command is the input, whatever the recorded controller fed forward or
+    compensated, so ``-d`` is all the friction the joints took.
+
+    :param config: the recorded run (period, model, delay, observer pole).
+    :param q_measured_rad: (K, 6) measured positions of consecutive control steps, rad.
+    :param command_nm: (K, 6) the torque commands of the same steps, N m.
+    :param observer_bandwidth_hz: observer pole, Hz (default: the run's).
+    :return: (velocity (K, 6) rad/s, friction torque ``-d`` (K, 6) N m).
+    :raises IdentificationError: for arrays of other shapes or non-finite values.
+    """
+    q = np.asarray(q_measured_rad, dtype=float)
+    tau = np.asarray(command_nm, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 6 or q.shape != tau.shape or len(q) < 2:
+        raise IdentificationError(f'a recorded lap needs (K, 6) positions and commands of '
+                                  f'the same K >= 2 steps, got {q.shape} and {tau.shape}')
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(tau))):
+        raise IdentificationError('a recorded lap has non-finite positions or commands')
+    bandwidth = (config['controller.observer.bandwidth_hz'] if observer_bandwidth_hz is None
+                 else observer_bandwidth_hz)
+    model = RobotModel(mass_scale=config['controller.model_mass_scale'],
+                       armature_kg_m2=config['robot.armature_kg_m2'])
+    observer = JointObserver(model, config.control_period_s, bandwidth, q[0])
+    delay = config['controller.actuator_delay_steps']
+    resting = model.gravity(q[0])
+    velocity, friction = np.empty_like(q), np.empty_like(q)
+    velocity[0], friction[0] = observer.velocity_rad_s, -observer.disturbance_nm
+    for k in range(1, len(q)):
+        source = k - 1 - delay
+        observer.update(q[k], tau[source] if source >= 0 else resting)
+        velocity[k], friction[k] = observer.velocity_rad_s, -observer.disturbance_nm
+    return velocity, friction
+
+
+def identify_from_measurements(config: RunConfig, q_measured_rad: np.ndarray,
+                               command_nm: np.ndarray,
+                               observer_bandwidth_hz: Optional[float] = None,
+                               **fit_options: float) -> FrictionIdentification:
+    """
+    Fit the friction of every joint on a recorded lap (see :func:`replay_observer`).
+
+    :param config: the recorded run.
+    :param q_measured_rad: (K, 6) measured positions of consecutive control steps, rad.
+    :param command_nm: (K, 6) the torque commands of the same steps, N m.
+    :param observer_bandwidth_hz: observer pole, Hz (default: the run's).
+    :param fit_options: ``min_speed_rad_s``, ``guard_s``, ``max_lag_s`` for the fit.
+    :return: the fits and the data they came from (``config`` with the pole used).
+    :raises IdentificationError: for malformed arrays or a joint that does not slide enough.
+    """
+    if observer_bandwidth_hz is not None:
+        config = config.with_values(controller__observer__bandwidth_hz=observer_bandwidth_hz)
+    velocity, friction = replay_observer(config, q_measured_rad, command_nm)
+    # The lag of the disturbance estimate is searched up to five observer time constants.
+    options = {'smoothing_velocity_rad_s':
+               config['controller.friction_model.smoothing_velocity_rad_s'],
+               'max_lag_s': 5.0 / (2.0 * math.pi * config['controller.observer.bandwidth_hz']),
+               **fit_options}
+    fits = fit_friction(velocity, friction, config.control_period_s, **options)
+    return FrictionIdentification(config, fits, velocity, friction,
+                                  np.asarray(q_measured_rad, dtype=float),
+                                  np.asarray(command_nm, dtype=float))
+
+
 def identify_friction(config: RunConfig, progress: Optional[Callable[[float], None]] = None,
                       observer_bandwidth_hz: Optional[float] = None,
                       **fit_options: float) -> FrictionIdentification:
@@ -95,23 +178,15 @@ def identify_friction(config: RunConfig, progress: Optional[Callable[[float], No
     q_measured = plant.measure()
     stack = ControllerStack(lap, setup.commanded_path, setup.tool_rotation, setup.plane_normal,
                             q_measured)
-    observer = stack.pipeline.observer
     n, period = setup.n_steps, lap.control_period_s
-    velocity, friction = np.empty((n, 6)), np.empty((n, 6))
+    positions, commands = np.empty((n, 6)), np.empty((n, 6))
     report_every = max(1, n // 50)
     for k in range(n):
         if k:
             q_measured = plant.measure()
         output = stack.step(q_measured, generator.sample(float(k) * period))
-        velocity[k] = observer.velocity_rad_s
-        friction[k] = -observer.disturbance_nm
+        positions[k], commands[k] = q_measured, output.tau_nm
         plant.step(output.tau_nm, period)
         if progress is not None and (k % report_every == 0 or k == n - 1):
             progress((k + 1) / n)
-    # The lag of the disturbance estimate is searched up to five observer time constants.
-    options = {'smoothing_velocity_rad_s':
-               lap['controller.friction_model.smoothing_velocity_rad_s'],
-               'max_lag_s': 5.0 / (2.0 * math.pi * lap['controller.observer.bandwidth_hz']),
-               **fit_options}
-    return FrictionIdentification(lap, fit_friction(velocity, friction, period, **options),
-                                  velocity, friction)
+    return identify_from_measurements(lap, positions, commands, **fit_options)

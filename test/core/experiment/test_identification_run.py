@@ -1,10 +1,19 @@
-"""identify_friction on a plant with known friction: the command recovers it, writes the file."""
+"""
+identify_friction on a plant with known friction: the command recovers it, writes the file.
+
+And the observer replay it fits on is the controller's own observer, bit for bit.
+"""
 
 import numpy as np
+import pytest
 from sr4c_contour.analysis.identify_cli import main
 from sr4c_contour.core.control.friction import load_friction_model
-from sr4c_contour.core.experiment.identification_run import identification_config
-from sr4c_contour.core.experiment.scenario import load_scenario
+from sr4c_contour.core.control.identification import IdentificationError
+from sr4c_contour.core.experiment.closed_loop import (
+    build_setup, ControllerStack, make_plant, SetpointGenerator)
+from sr4c_contour.core.experiment.identification_run import (
+    identification_config, replay_observer)
+from sr4c_contour.core.experiment.scenario import load_scenario, make_run_config
 
 # The second friction set of the issue (Coulomb x1.3, viscous x0.7 the realistic preset's) and
 # another noise seed, on a lemniscate of half the size (5.3 s a lap) to keep the test short.
@@ -65,3 +74,53 @@ def test_identify_friction_recovers_a_known_friction(tmp_path, capsys):
     np.testing.assert_allclose(viscous[identifiable], VISCOUS[identifiable], rtol=0.10)
     assert model.viscous_std_nm_s_per_rad[1] > 0.5 * VISCOUS[1]
     assert all(std > 0.0 for std in model.coulomb_std_nm)
+
+
+def test_the_replayed_observer_is_the_controllers_own_bit_for_bit():
+    """
+    replay_observer on a lap's measurements and commands gives the live DOB's estimates.
+
+    The oracle is the controller itself: a lap run with the observer as velocity source and
+    its disturbance estimate fed back, on the realistic plant with its one-step drive delay.
+    The replay sees only the measured positions and the commands, as a bag holds them.
+    """
+    config = make_run_config('replay', {
+        'path': {'type': 'nurbs', 'a_mm': 10.0, 'n_points': 64},
+        'time_law': {'type': 'constant_feed', 'settle_s': 0.0},
+        'plant': {'preset': 'realistic'},
+        'controller': {'velocity_source': 'observer', 'disturbance_compensation': True,
+                       'observer': {'bandwidth_hz': 80.0}}})
+    assert config['controller.actuator_delay_steps'] == 1
+    setup = build_setup(config)
+    generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+    plant = make_plant(config, setup.q0)
+    q_measured = plant.measure()
+    stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
+                            setup.plane_normal, q_measured)
+    rows = []
+    for k in range(setup.n_steps):
+        if k:
+            q_measured = plant.measure()
+        output = stack.step(q_measured, generator.sample(k * config.control_period_s))
+        observer = stack.pipeline.observer
+        rows.append((q_measured, output.tau_nm, observer.velocity_rad_s,
+                     -observer.disturbance_nm))
+        plant.step(output.tau_nm, config.control_period_s)
+    q, tau, velocity, friction = (np.array(column) for column in zip(*rows))
+    replayed_velocity, replayed_friction = replay_observer(config, q, tau)
+    np.testing.assert_array_equal(replayed_velocity, velocity)
+    np.testing.assert_array_equal(replayed_friction, friction)
+    assert np.max(np.abs(friction)) > 0.3   # the lap did meet friction (0.4 N m on joint 1)
+
+
+@pytest.mark.parametrize('q, tau, match', [
+    (np.zeros((5, 6)), np.zeros((4, 6)), r'same K >= 2'),
+    (np.zeros((1, 6)), np.zeros((1, 6)), r'same K >= 2'),
+    (np.zeros((5, 5)), np.zeros((5, 5)), r'\(K, 6\)'),
+    (np.full((5, 6), np.nan), np.zeros((5, 6)), 'non-finite'),
+])
+def test_a_malformed_recorded_lap_is_refused(q, tau, match):
+    """Shapes and values that no lap has are refused with what was expected."""
+    config = make_run_config('bad', {})
+    with pytest.raises(IdentificationError, match=match):
+        replay_observer(config, q, tau)
