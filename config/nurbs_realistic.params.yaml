@@ -58,7 +58,7 @@
     - 0.01
     - 0.01
     - 0.01
-    controller.friction_model.smoothing_velocity_rad_s: 0.001
+    controller.friction_model.smoothing_velocity_rad_s: 0.0001
     controller.friction_model.file: ''
     controller.learning.gain: 0.0
     controller.learning.cutoff_hz: 20.0

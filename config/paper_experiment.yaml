@@ -171,7 +171,7 @@ runs:
     path: {type: nurbs}
     controller:
       <<: *compensated
-      friction_model: {file: config/identified_friction.yaml}
+      friction_model: {file: identified_friction.yaml}
       observer: {bandwidth_hz: 50.0}
   # Learning over laps (item 5): ten laps of the lemniscate, each from rest to rest, on top of
   # the compensated controller (model 20 % below the plant's friction); the feed-forward is
@@ -185,5 +185,5 @@ runs:
   # A non-planar path (item 6): the lemniscate wrapped onto a 150 mm cylinder (torsion up to
   # 87 /m, config/lemniscate_cylinder.yaml), the compensated controller (model 20 % low).
   - name: cylinder_realistic_compensated
-    path: {type: file, file: config/lemniscate_cylinder.yaml}
+    path: {type: file, file: lemniscate_cylinder.yaml}
     controller: *compensated

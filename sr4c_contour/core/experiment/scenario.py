@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import difflib
 import pathlib
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 from sr4c_contour.core.control.registry import gains_from_values, registry_version
 from sr4c_contour.core.errors import ControlError
@@ -292,12 +292,28 @@ class Scenario:
                             + ', '.join(r.name for r in self.runs))
 
 
-def scenario_from_mapping(data: Any, source: str = '<mapping>') -> Scenario:
+FILE_KEYS = ('path.file', 'controller.friction_model.file')
+"""Keys that name a file; relative names in a scenario file are relative to that file."""
+
+
+def _resolve_files(values: dict[str, Any], base_dir: Optional[pathlib.Path]) -> None:
+    if base_dir is None:
+        return
+    for key in FILE_KEYS:
+        value = values.get(key)
+        if isinstance(value, str) and value and not pathlib.Path(value).is_absolute():
+            values[key] = str(base_dir / value)
+
+
+def scenario_from_mapping(data: Any, source: str = '<mapping>',
+                          base_dir: Optional[pathlib.Path] = None) -> Scenario:
     """
     Validate a scenario mapping (the content of a scenario YAML file).
 
     :param data: the parsed YAML.
     :param source: file name for error messages.
+    :param base_dir: directory that relative file names (:data:`FILE_KEYS`) are relative to
+        (the scenario file's; None: left as given, relative to the working directory).
     :return: the scenario.
     :raises ScenarioError: naming the key and the allowed values.
     """
@@ -322,6 +338,7 @@ def scenario_from_mapping(data: Any, source: str = '<mapping>') -> Scenario:
         names.add(name)
         merged = dict(defaults)
         merged.update(flatten({k: v for k, v in run.items() if k != 'name'}))
+        _resolve_files(merged, base_dir)
         runs.append(make_run_config(name, merged, f'{source}: run {name!r}'))
     return Scenario(str(data.get('name', pathlib.Path(source).stem)),
                     str(data.get('description', '')), tuple(runs), source)
@@ -330,6 +347,9 @@ def scenario_from_mapping(data: Any, source: str = '<mapping>') -> Scenario:
 def load_scenario(path: 'str | pathlib.Path') -> Scenario:
     """
     Read and validate a scenario YAML file.
+
+    File names in it (``path.file``, ``controller.friction_model.file``) that are relative are
+    relative to the scenario file's directory, so a scenario and its files move together.
 
     :param path: scenario file.
     :return: the scenario.
@@ -342,4 +362,4 @@ def load_scenario(path: 'str | pathlib.Path') -> Scenario:
         raise ScenarioError(f'cannot read scenario file {path}: {error}') from error
     except yaml.YAMLError as error:
         raise ScenarioError(f'{path} is not valid YAML: {error}') from error
-    return scenario_from_mapping(data, str(path))
+    return scenario_from_mapping(data, str(path), path.resolve().parent)

@@ -4,7 +4,9 @@ The compensated controller of the paper experiment reaches the issue's numbers o
 These run the scenario's own runs offline (the node graph computes the same numbers bit for
 bit, test/graph/test_full_graph.py). The targets are the issue's (contour error to the
 commanded path over the full run): the compensated controller <= 9.9 um max and <= 1.5 um RMS
-(Eq. 37), the ideal plant with the observer <= 0.1 / 0.02 um. The second friction set (plant
+(Eq. 37), the identified friction model (config/identified_friction.yaml, from
+``identify_friction``) with a 50 Hz DOB <= 2.0 / 0.5 um, the ideal plant with the observer
+<= 0.1 / 0.02 um. The second friction set (plant
 Coulomb x1.3, viscous x0.7, another noise seed, the controller's model 20 % below it) checks
 that the result is not tuned to the preset's friction.
 """
@@ -22,6 +24,7 @@ SCENARIO = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'paper_exper
 
 @pytest.mark.parametrize('run, max_um, rms_um', [
     ('nurbs_realistic_compensated_friction_b', 9.9, 1.5),
+    ('nurbs_realistic_identified', 2.0, 0.5),
     ('nurbs_ideal_observer', 0.1, 0.02),
 ])
 def test_full_run_reaches_the_targets(run, max_um, rms_um):

@@ -102,3 +102,23 @@ def test_shipped_ros_parameter_file_is_in_sync_with_the_scenario():
     from sr4c_contour.analysis.experiment_cli import ros_parameters_text
     run = load_scenario(CONFIG / 'paper_experiment.yaml').run('nurbs_realistic')
     assert (CONFIG / 'nurbs_realistic.params.yaml').read_text() == ros_parameters_text(run)
+
+
+def test_file_names_in_a_scenario_are_relative_to_it(tmp_path, monkeypatch):
+    """A scenario and its path and friction files move together, whatever the working dir."""
+    folder = tmp_path / 'cell'
+    folder.mkdir()
+    (folder / 'scenario.yaml').write_text(
+        'runs:\n'
+        '  - name: relative\n'
+        '    path: {type: file, file: paths/mine.yaml}\n'
+        '    controller: {friction_model: {file: friction.yaml}}\n'
+        f'  - name: absolute\n'
+        f'    controller: {{friction_model: {{file: {tmp_path / "elsewhere.yaml"}}}}}\n')
+    monkeypatch.chdir(tmp_path)
+    scenario = load_scenario('cell/scenario.yaml')
+    relative, absolute = scenario.run('relative'), scenario.run('absolute')
+    assert relative['path.file'] == str(folder / 'paths' / 'mine.yaml')
+    assert relative['controller.friction_model.file'] == str(folder / 'friction.yaml')
+    assert absolute['controller.friction_model.file'] == str(tmp_path / 'elsewhere.yaml')
+    assert absolute['path.file'] == ''
