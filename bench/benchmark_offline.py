@@ -52,7 +52,7 @@ from sr4c_contour.core.experiment.closed_loop import (  # noqa: E402
     SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import load_scenario, RunConfig  # noqa: E402
 from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker  # noqa: E402
-from sr4c_contour.core.geometry.paths import lemniscate_nurbs, LemniscateSpec  # noqa: E402
+from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs, LemniscateSpec  # noqa: E402
 
 DEFAULT_SCENARIO = REPO / 'config' / 'paper_experiment.yaml'
 RTF_RUNS = ('nurbs_realistic', 'nurbs_ideal')

@@ -41,14 +41,15 @@ from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
 from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
+from sr4c_contour.core.geometry.lemniscate import (
+    exact_lemniscate, lemniscate_nurbs, LemniscateSpec)
 from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping, PathFileError
-from sr4c_contour.core.geometry.paths import (
-    exact_lemniscate, lemniscate_nurbs, LemniscateSpec, QuinticSplinePath,
-    RestToRestQuinticPath, via_points)
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of
 from sr4c_contour.core.geometry.projection import project_point
+from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRestQuinticPath
 from sr4c_contour.core.geometry.time_law import (
     ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
+from sr4c_contour.core.geometry.via_points import via_points
 from sr4c_contour.core.robot.kinematics import (
     check_path_feasibility, FeasibilityReport, InverseKinematicsError, PathInfeasibleError,
     solve_ik, tool_orientation)

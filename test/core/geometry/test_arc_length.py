@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import quad
 
 from sr4c_contour.core.geometry.arc_length import ArcLengthError, ArcLengthMap
-from sr4c_contour.core.geometry.paths import (exact_lemniscate, lemniscate_control_points,
-                                              QuinticSplinePath, RestToRestQuinticPath)
+from sr4c_contour.core.geometry.lemniscate import exact_lemniscate, lemniscate_control_points
+from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRestQuinticPath
 
 
 class _SlowHelix:

@@ -6,9 +6,9 @@ import pathlib
 import numpy as np
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.frenet_rates import frenet_rates
-from sr4c_contour.core.geometry.path_file import load_nurbs_path
-from sr4c_contour.core.geometry.paths import (
+from sr4c_contour.core.geometry.lemniscate import (
     lemniscate_control_points, lemniscate_nurbs, LemniscateSpec)
+from sr4c_contour.core.geometry.path_file import load_nurbs_path
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of
 
 PATH_FILE = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'lemniscate_cylinder.yaml'

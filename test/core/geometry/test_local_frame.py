@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 
 from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs
 from sr4c_contour.core.geometry.local_frame import (
     DegenerateTangentError, LocalFrame, LocalFrameError, PlaneNormalError, SOURCE_ARBITRARY,
     SOURCE_FRENET, SOURCE_PLANE, SOURCE_PREVIOUS)
 from sr4c_contour.core.geometry.local_frame_rules import local_frame
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
-from sr4c_contour.core.geometry.paths import lemniscate_nurbs, RestToRestQuinticPath, via_points
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of
+from sr4c_contour.core.geometry.quintic_paths import RestToRestQuinticPath
+from sr4c_contour.core.geometry.via_points import via_points
 
 EPS = np.finfo(float).eps
 # Orthonormality of a frame built from a few cross products and one normalisation: each entry

@@ -9,10 +9,12 @@ from scipy.optimize import minimize_scalar
 
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
-from sr4c_contour.core.geometry.paths import (build_path, exact_lemniscate, ExactLemniscate,
-                                              lemniscate_control_points, lemniscate_nurbs,
-                                              LemniscateSpec, PATH_NAMES, PathError, PathSpecError,
-                                              QuinticSplinePath, RestToRestQuinticPath, via_points)
+from sr4c_contour.core.geometry.lemniscate import (
+    exact_lemniscate, ExactLemniscate, lemniscate_control_points, lemniscate_nurbs, LemniscateSpec)
+from sr4c_contour.core.geometry.path_errors import PathError, PathSpecError
+from sr4c_contour.core.geometry.paths import build_path, PATH_NAMES
+from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRestQuinticPath
+from sr4c_contour.core.geometry.via_points import via_points
 
 SPEC = LemniscateSpec()
 

@@ -8,8 +8,9 @@ import pytest
 
 from sr4c_contour.core.experiment.closed_loop import SetpointGenerator
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
-from sr4c_contour.core.geometry.paths import (exact_lemniscate, lemniscate_control_points,
-                                              lemniscate_nurbs, RestToRestQuinticPath)
+from sr4c_contour.core.geometry.lemniscate import (
+    exact_lemniscate, lemniscate_control_points, lemniscate_nurbs)
+from sr4c_contour.core.geometry.quintic_paths import RestToRestQuinticPath
 from sr4c_contour.core.geometry.time_law import (ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw,
                                                  TimeLawError)
 
