@@ -19,8 +19,8 @@ driven on one executor:
 A wall-clock watchdog timer re-publishes step 0 every ``REPUBLISH_PERIOD_S`` during start-up,
 bounds the start-up by ``startup_timeout_s`` and detects the command timeout. After a timeout
 the node enters the SAFE STATE until the end of the run: gravity compensation plus joint
-damping (:func:`sr4c_contour.core.sim.plant.safe_torque` with
-:func:`sr4c_contour.core.sim.plant.brake_damping`, both on the simulator's true state, as a drive
+damping (:func:`sr4c_contour.core.sim.brake.safe_torque` with
+:func:`sr4c_contour.core.sim.brake.brake_damping`, both on the simulator's true state, as a drive
 level brake would act), stepping at full speed in lockstep (in chunks of ``SAFE_CHUNK_S`` wall
 time, so diagnostics still go out), at the control rate in real-time mode.
 
@@ -61,7 +61,7 @@ from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf
-from sr4c_contour.core.sim.plant import brake_damping, safe_torque
+from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.core.sim.protocol import (
     Mode, NoticeKind, Outcome, ProtocolSettings, RunOutcome, SimState, StepProtocol)
 from sr4c_contour.core.sim.step_time import NS_PER_S

@@ -24,7 +24,7 @@ from sr4c_contour.core.experiment.scenario import ScenarioError
 from sr4c_contour.core.robot.kinematics import PathInfeasibleError
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
-from sr4c_contour.core.sim.plant import brake_damping, safe_torque
+from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.nodes.robot_sim import rejection_reason, RobotSim, SimConfigError
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time, time_from_ns

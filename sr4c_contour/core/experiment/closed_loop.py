@@ -54,8 +54,9 @@ from sr4c_contour.core.robot.kinematics import (
     check_path_feasibility, FeasibilityReport, InverseKinematicsError, PathInfeasibleError,
     solve_ik, tool_orientation)
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.sim.plant import (
-    FrictionConfig, ideal_plant_config, PlantConfig, realistic_plant_config, SimulatedPlant)
+from sr4c_contour.core.sim.plant import SimulatedPlant
+from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig
+from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 from sr4c_contour.core.sim.step_time import step_times_s
 
 FEASIBILITY_SAMPLES = 1000

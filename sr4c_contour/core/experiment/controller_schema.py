@@ -21,7 +21,7 @@ from sr4c_contour.core.control.learning import (
     CUTOFF_RANGE_HZ, FILTER_ORDER_RANGE, LEARNING_GAIN_RANGE)
 from sr4c_contour.core.control.registry import controller_class, controller_names
 from sr4c_contour.core.experiment.settings import _s, Setting
-from sr4c_contour.core.sim.plant import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
+from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
 
 VELOCITY_SOURCES = ('filter', 'observer')
 

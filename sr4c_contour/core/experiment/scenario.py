@@ -25,7 +25,7 @@ from sr4c_contour.core.errors import ControlError
 from sr4c_contour.core.experiment.controller_schema import controller_settings
 from sr4c_contour.core.experiment.settings import _s, ScenarioError, Setting
 from sr4c_contour.core.geometry.laps import MAX_LAPS
-from sr4c_contour.core.sim.plant import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
+from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
 import yaml
 
 

@@ -3,9 +3,9 @@ The implicit friction step of the plant and the substep around it, compiled (num
 
 One substep of the realistic plant solves ``A v = b - p`` with ``A = M + dt B``,
 ``b = M v + dt (tau - h)`` and the Coulomb impulse ``p_i = P_i sat(v_i / v_s)`` taken at the new
-velocity (see :func:`sr4c_contour.core.sim.plant.solve_friction_step` for the reasoning). The
-active-set method, its coordinate-descent fallback, the 6x6 Cholesky solves and the
-semi-implicit Euler update are one compiled implementation each, used by every caller; only the
+velocity (see :func:`sr4c_contour.core.sim.friction_step.solve_friction_step` for the
+reasoning). The active-set method, its coordinate-descent fallback, the 6x6 Cholesky solves and
+the semi-implicit Euler update are one compiled implementation each, used by every caller; only the
 Pinocchio calls (CRBA, non-linear effects, ABA) stay outside.
 
 Status codes returned by the kernels: :data:`CONVERGED` (active sets converged),

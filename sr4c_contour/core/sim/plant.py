@@ -13,36 +13,32 @@ Integrator: semi-implicit (symplectic) Euler, ``v+ = v + dt a(q, v)`` then
 ``q+ = pin.integrate(q, dt v+)``. It is first order but does not pump energy into the
 undamped swinging arm as explicit Euler does, and one dynamics evaluation per substep keeps
 the substep cheap; at 5-10 kHz its error is far below the effects under study (the tests
-bound it against RK45). Friction is not treated explicitly: see :func:`solve_friction_step`.
+bound it against RK45). Friction is not treated explicitly: see
+:func:`~sr4c_contour.core.sim.friction_step.solve_friction_step`.
 The substep after the Pinocchio calls (friction solve, velocity and position update, bounds
 test) is compiled once (:mod:`sr4c_contour.core.sim.friction`) instead of numpy glue per
 substep (costs in bench/README.md).
 
 The plant uses its ``RobotModel``'s ``data``; give it a model of its own. Model error belongs
 to the controller's model (``RobotModel.scaled``), not to the plant.
+
+The parameters are :mod:`~sr4c_contour.core.sim.plant_config` (presets:
+:mod:`~sr4c_contour.core.sim.plant_presets`); the safe-state brake is
+:mod:`~sr4c_contour.core.sim.brake`.
 """
 
 from collections import deque
-from dataclasses import dataclass
 import math
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
 from sr4c_contour.core.errors import SimError
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
 from sr4c_contour.core.sim import friction as kernels
+from sr4c_contour.core.sim.plant_config import PlantConfig
 
-Vector6 = tuple[float, float, float, float, float, float]
-
-ENCODER_SIDES = ('motor', 'joint')
 #: Active-set iterations of one friction step before the coordinate-descent fallback.
 FRICTION_ITERATIONS = 20
-
-
-class PlantConfigError(SimError):
-    """A plant, friction or encoder parameter is outside its allowed range."""
 
 
 class PlantError(SimError, RuntimeError):
@@ -53,318 +49,7 @@ class PlantInputError(PlantError, ValueError):
     """An argument to the plant (torque, duration, state) has the wrong shape or value."""
 
 
-def _vector6(name: str, value: Sequence[float], minimum: float = 0.0,
-             strictly_positive: bool = False) -> Vector6:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise PlantConfigError(f'{name} must be 6 numbers, got {value!r}') from error
-    if array.shape != (6,):
-        raise PlantConfigError(f'{name} must have 6 entries, got shape {array.shape}')
-    bad = ~np.isfinite(array) | (array <= minimum if strictly_positive else array < minimum)
-    if bad.any():
-        relation = '>' if strictly_positive else '>='
-        raise PlantConfigError(
-            f'{name} must be finite and {relation} {minimum}, got {array.tolist()}')
-    return tuple(float(x) for x in array)
-
-
-def _number(name: str, value: float, minimum: float, maximum: float = math.inf,
-            strictly_positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise PlantConfigError(f'{name} must be a number, got {value!r}')
-    value = float(value)
-    low_ok = value > minimum if strictly_positive else value >= minimum
-    if not (math.isfinite(value) and low_ok and value <= maximum):
-        bracket = '(' if strictly_positive else '['
-        raise PlantConfigError(f'{name} = {value!r} is outside {bracket}{minimum}, {maximum}]')
-    return value
-
-
-def _integer(name: str, value: int, minimum: int, maximum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise PlantConfigError(f'{name} must be an integer, got {value!r}')
-    if not minimum <= value <= maximum:
-        raise PlantConfigError(f'{name} = {value} is outside [{minimum}, {maximum}]')
-    return int(value)
-
-
-@dataclass(frozen=True)
-class FrictionConfig:
-    """
-    Joint friction ``f_i = B_i v_i + F_c,i sat(v_i / v_s)`` at the joint (output) side.
-
-    ``sat`` is the unit saturation; ``smoothing_velocity_rad_s = 0`` gives exact set-valued
-    Coulomb friction (stiction: a joint sticks while the other torques on it are below
-    ``F_c``), a positive value replaces the jump by a linear ramp of width ``2 v_s``.
-    """
-
-    viscous_nm_s_rad: Vector6
-    coulomb_nm: Vector6
-    smoothing_velocity_rad_s: float = 0.0
-
-    def __post_init__(self) -> None:
-        """
-        Validate and normalise the fields.
-
-        :raises PlantConfigError: on negative or non-finite values or a wrong length.
-        """
-        object.__setattr__(self, 'viscous_nm_s_rad',
-                           _vector6('friction.viscous_nm_s_rad', self.viscous_nm_s_rad))
-        object.__setattr__(self, 'coulomb_nm', _vector6('friction.coulomb_nm', self.coulomb_nm))
-        object.__setattr__(self, 'smoothing_velocity_rad_s',
-                           _number('friction.smoothing_velocity_rad_s',
-                                   self.smoothing_velocity_rad_s, 0.0, 10.0))
-
-
-@dataclass(frozen=True)
-class EncoderConfig:
-    """
-    Incremental or absolute position encoder.
-
-    ``counts_per_revolution`` counts per revolution of the shaft it sits on; on the motor side
-    the joint step is ``2 pi / (counts * gear_ratio)``, on the joint side ``2 pi / counts``
-    (the gear ratio is then irrelevant). ``None`` counts means an unquantised reading.
-    """
-
-    counts_per_revolution: int | None
-    gear_ratio: float = 1.0
-    side: str = 'motor'
-
-    def __post_init__(self) -> None:
-        """
-        Validate the fields.
-
-        :raises PlantConfigError: on a count below 2, a non-positive gear ratio or an unknown
-            side.
-        """
-        if self.counts_per_revolution is not None:
-            _integer('encoder.counts_per_revolution', self.counts_per_revolution, 2, 2**40)
-        object.__setattr__(self, 'gear_ratio',
-                           _number('encoder.gear_ratio', self.gear_ratio, 0.0, 1e4,
-                                   strictly_positive=True))
-        if self.side not in ENCODER_SIDES:
-            raise PlantConfigError(
-                f'encoder.side must be one of {ENCODER_SIDES}, got {self.side!r}')
-
-    @property
-    def joint_step_rad(self) -> float:
-        """
-        Return the quantisation step on the joint angle (0 when unquantised).
-
-        :return: step in rad.
-        """
-        if self.counts_per_revolution is None:
-            return 0.0
-        gear = self.gear_ratio if self.side == 'motor' else 1.0
-        return 2.0 * math.pi / (self.counts_per_revolution * gear)
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """
-    Simulated plant parameters.
-
-    ``actuator_delay_steps`` counts control steps (calls of :meth:`SimulatedPlant.step`).
-    ``joint_limit_margin_rad`` is how far beyond the joint limits the hard stops sit: the
-    plant raises :class:`PlantError` when a joint passes its stop. ``blowup_speed_factor``
-    times a joint's velocity limit is the speed taken as a numerical blow-up.
-    """
-
-    rate_hz: float
-    friction: FrictionConfig | None = None
-    encoder: EncoderConfig | None = None
-    noise_std_rad: float = 0.0
-    seed: int = 0
-    actuator_delay_steps: int = 0
-    torque_limits_nm: Vector6 | None = None
-    joint_limit_margin_rad: float = 0.05
-    blowup_speed_factor: float = 10.0
-
-    def __post_init__(self) -> None:
-        """
-        Validate and normalise the fields.
-
-        :raises PlantConfigError: naming the field and its allowed range.
-        """
-        object.__setattr__(self, 'rate_hz', _number('rate_hz', self.rate_hz, 0.0, 1e6,
-                                                    strictly_positive=True))
-        if self.friction is not None and not isinstance(self.friction, FrictionConfig):
-            raise PlantConfigError(f'friction must be a FrictionConfig or None, '
-                                   f'got {self.friction!r}')
-        if self.encoder is not None and not isinstance(self.encoder, EncoderConfig):
-            raise PlantConfigError(f'encoder must be an EncoderConfig or None, '
-                                   f'got {self.encoder!r}')
-        object.__setattr__(self, 'noise_std_rad',
-                           _number('noise_std_rad', self.noise_std_rad, 0.0, 0.1))
-        _integer('seed', self.seed, 0, 2**63 - 1)
-        _integer('actuator_delay_steps', self.actuator_delay_steps, 0, 1000)
-        if self.torque_limits_nm is not None:
-            object.__setattr__(self, 'torque_limits_nm',
-                               _vector6('torque_limits_nm', self.torque_limits_nm,
-                                        strictly_positive=True))
-        object.__setattr__(self, 'joint_limit_margin_rad',
-                           _number('joint_limit_margin_rad', self.joint_limit_margin_rad,
-                                   0.0, 1.0))
-        object.__setattr__(self, 'blowup_speed_factor',
-                           _number('blowup_speed_factor', self.blowup_speed_factor, 1.0, 1e3))
-
-    @property
-    def dt_s(self) -> float:
-        """
-        Return the integration step.
-
-        :return: 1 / rate_hz in s.
-        """
-        return 1.0 / self.rate_hz
-
-
-def ideal_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
-    """
-    Return a plant without non-idealities: no friction, exact readings, no delay, no limits.
-
-    :param rate_hz: integration rate.
-    :param seed: noise seed (unused while the noise is zero; kept for a uniform interface).
-    :return: the configuration.
-    """
-    return PlantConfig(rate_hz=rate_hz, seed=seed)
-
-
-# Assumed values for a small 6-axis arm with 1-2 kg links (not from the paper, which gives
-# none); see realistic_plant_config for the reasoning.
-REALISTIC_GEAR_RATIO = 50.0
-REALISTIC_ENCODER_COUNTS = 2**17
-REALISTIC_VISCOUS_NM_S_RAD: Vector6 = (0.04, 0.04, 0.03, 0.01, 0.01, 0.01)
-REALISTIC_COULOMB_FRACTION = 0.02
-REALISTIC_COULOMB_NM: Vector6 = tuple(REALISTIC_COULOMB_FRACTION * limit
-                                      for limit in EFFORT_LIMIT_NM)
-
-
-def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
-    """
-    Return a plant with typical non-idealities of a small harmonic-drive arm.
-
-    All values are assumptions from typical datasheet ranges, not from the paper:
-
-    - Encoders: 17-bit (131072 counts/rev) single-turn absolute encoders on the motors, 50:1
-      harmonic drives (CSF/CSG-14..20 class units come in 50..160:1): joint step
-      ``2 pi / (131072 * 50) = 9.6e-7 rad`` (about 0.5 um at the 0.5 m reach).
-    - Measurement noise: 1.0e-6 rad standard deviation on the joint angle before the count
-      (about one count of jitter); transmission error of the drive is not modelled.
-    - Viscous friction (0.04, 0.04, 0.03, 0.01, 0.01, 0.01) N m s/rad at the joints: the
-      0.01-0.05 N m s/rad of small harmonic drives at room temperature.
-    - Coulomb friction 2 % of the rated torque (1-5 % is typical of harmonic drives):
-      (0.4, 0.4, 0.24, 0.08, 0.08, 0.04) N m, exact stick-slip (no smoothing).
-    - Actuator delay: one control step (drive bus and current loop).
-    - Torque saturation at the rated torques ``EFFORT_LIMIT_NM`` = (20, 20, 12, 4, 4, 2) N m.
-
-    The reflected rotor inertia (armature) of the drives is not part of this configuration: it
-    belongs to the robot model the plant integrates (``RobotModel(armature_kg_m2=...)``, scenario
-    key ``robot.armature_kg_m2``); without it the wrist links are very light (~5e-5 kg m^2 on
-    joint 6).
-
-    :param rate_hz: integration rate.
-    :param seed: seed of the measurement noise.
-    :return: the configuration.
-    """
-    return PlantConfig(
-        rate_hz=rate_hz,
-        friction=FrictionConfig(REALISTIC_VISCOUS_NM_S_RAD, REALISTIC_COULOMB_NM, 0.0),
-        encoder=EncoderConfig(REALISTIC_ENCODER_COUNTS, REALISTIC_GEAR_RATIO, 'motor'),
-        noise_std_rad=1.0e-6,
-        seed=seed,
-        actuator_delay_steps=1,
-        torque_limits_nm=tuple(EFFORT_LIMIT_NM),
-    )
-
-
-def solve_friction_step(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.ndarray,
-                        smoothing_velocity_rad_s: float = 0.0,
-                        regions: np.ndarray | None = None,
-                        max_iterations: int = FRICTION_ITERATIONS
-                        ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """
-    Solve one implicit step with Coulomb friction: ``A v = b - p``, ``p_i = P_i sat(v_i/v_s)``.
-
-    With ``A = M + dt B`` (viscous friction taken at the new velocity), ``b = M v + dt (tau -
-    h)`` and ``P = dt F_c``, ``v`` is the velocity after the step and ``p`` the Coulomb
-    impulse evaluated at that velocity (backward Euler). For ``v_s = 0``, ``sat`` is the set
-    valued sign: a stuck joint (``v_i = 0``) takes any ``|p_i| <= P_i``. Why implicit: on the
-    wrist (``M_66 ~ 5e-5 kg m^2``) an explicit Coulomb impulse ``dt F_c / M_66`` is about
-    0.1 rad/s per 10 kHz substep, so an explicit (or tanh-smoothed, once-linearised) model
-    flips the velocity sign every substep around zero: chatter. The implicit step is the
-    minimiser of the strictly convex ``0.5 v'A v - b'v + sum_i phi_i(v_i)`` (``phi_i`` the
-    Huber-type friction potential), unique and found exactly: a primal-dual active set method
-    on the regions {-1 sliding back, 0 stuck or on the ramp, +1 sliding forward}, warm started
-    from the previous substep's regions (one or two linear solves in practice), with a
-    coordinate-descent fallback should the active sets cycle.
-
-    :param system: ``A`` (n, n), symmetric positive definite.
-    :param rhs: ``b`` (n,).
-    :param impulse_limit: ``P`` (n,) >= 0; joints with 0 have no Coulomb friction.
-    :param smoothing_velocity_rad_s: ``v_s`` >= 0.
-    :param regions: warm start (n,) of -1/0/+1, or ``None`` (all stuck).
-    :param max_iterations: active-set iterations before the fallback.
-    :return: (velocity, regions, converged by active sets without fallback).
-    :raises PlantError: when a step matrix is not positive definite.
-    """
-    system = np.ascontiguousarray(system, dtype=float)
-    rhs = np.ascontiguousarray(rhs, dtype=float)
-    limit = np.ascontiguousarray(impulse_limit, dtype=float)
-    start = (np.zeros(rhs.size, dtype=np.int64) if regions is None
-             else np.ascontiguousarray(regions, dtype=np.int64))
-    v, new_regions, status = kernels.friction_solve(
-        system, rhs, limit, float(smoothing_velocity_rad_s), start, int(max_iterations))
-    if status == kernels.NOT_SPD:
-        raise PlantError('the step matrix is not positive definite')
-    return v, new_regions, status == kernels.CONVERGED
-
-
-def safe_torque(model: RobotModel, q: np.ndarray, v: np.ndarray,
-                damping_nm_s_rad: float | Sequence[float]) -> np.ndarray:
-    """
-    Return the brake torque ``g(q) - D v``: gravity compensation plus joint damping.
-
-    Held for ``T`` seconds per sample (a control step), explicit damping of a joint of inertia
-    ``M_ii`` is stable only for ``D_i T / M_ii < 2``; keep ``D_i T / M_ii`` well below 1 (see
-    :func:`brake_damping`). With the plant's own model the arm then loses kinetic energy at
-    the rate ``v' D v`` (the Coriolis terms do no work) and comes to rest.
-
-    :param model: model used for the gravity torques.
-    :param q: joint positions (6,) in rad.
-    :param v: joint velocities (6,) in rad/s (measured or estimated).
-    :param damping_nm_s_rad: joint damping, scalar or (6,), >= 0.
-    :return: (6,) torques in N m.
-    :raises PlantInputError: on a wrong shape, a non-finite value or negative damping.
-    """
-    q = _state_vector('q', q)
-    v = _state_vector('v', v)
-    damping = np.broadcast_to(np.asarray(damping_nm_s_rad, dtype=float), (6,))
-    if not np.all(np.isfinite(damping)) or np.any(damping < 0.0):
-        raise PlantInputError(f'damping must be finite and >= 0, got {damping.tolist()}')
-    return model.gravity(q) - damping * v
-
-
-def brake_damping(model: RobotModel, q: np.ndarray, time_constant_s: float) -> np.ndarray:
-    """
-    Return per-joint damping ``D_i = M_ii(q) / time_constant`` for :func:`safe_torque`.
-
-    Each joint alone then decays with the given time constant; choose it at least ten times
-    the hold time of the torque (the control period) for a stable, delay-tolerant brake.
-
-    :param model: model used for the mass matrix.
-    :param q: joint positions (6,) in rad.
-    :param time_constant_s: decay time constant, > 0.
-    :return: (6,) damping in N m s/rad.
-    :raises PlantInputError: on a non-positive time constant.
-    """
-    if not (math.isfinite(time_constant_s) and time_constant_s > 0.0):
-        raise PlantInputError(f'time_constant_s must be > 0, got {time_constant_s!r}')
-    return np.diag(model.dynamics(_state_vector('q', q), np.zeros(6)).mass_matrix).copy() \
-        / time_constant_s
-
-
-def _state_vector(name: str, value: np.ndarray) -> np.ndarray:
+def state_vector(name: str, value: np.ndarray) -> np.ndarray:
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -410,8 +95,8 @@ class SimulatedPlant:
             raise PlantInputError(
                 f'the plant needs a model whose configuration is a vector space (nq == nv), '
                 f'got nq = {model.model.nq}, nv = {model.model.nv}')
-        q0 = _state_vector('q0', q0)
-        v0 = np.zeros(6) if v0 is None else _state_vector('v0', v0)
+        q0 = state_vector('q0', q0)
+        v0 = np.zeros(6) if v0 is None else state_vector('v0', v0)
         if not math.isfinite(t0):
             raise PlantInputError(f't0 must be finite, got {t0!r}')
         self._check_state(q0, v0, float(t0), PlantInputError)
@@ -435,7 +120,7 @@ class SimulatedPlant:
         self._step = 0.0 if config.encoder is None else config.encoder.joint_step_rad
         self._rng = np.random.Generator(np.random.PCG64(config.seed))
         initial = (model.gravity(q0) if tau_initial_nm is None
-                   else _state_vector('tau_initial_nm', tau_initial_nm))
+                   else state_vector('tau_initial_nm', tau_initial_nm))
         self._delay_line = deque(initial.copy() for _ in range(config.actuator_delay_steps))
         self._applied = initial.copy()
         self._failure: str | None = None
@@ -514,7 +199,7 @@ class SimulatedPlant:
         """
         if self._failure is not None:
             raise PlantError(f'the plant stopped earlier: {self._failure}')
-        command = _state_vector('tau_command_nm', tau_command_nm)
+        command = state_vector('tau_command_nm', tau_command_nm)
         count = self.substeps_for(duration_s)
         if self._delay_line:
             self._delay_line.append(command)

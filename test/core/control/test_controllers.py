@@ -28,7 +28,8 @@ from sr4c_contour.core.geometry.local_frame_rules import local_frame
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q, solve_ik, tool_orientation
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.sim.plant import ideal_plant_config, SimulatedPlant
+from sr4c_contour.core.sim.plant import SimulatedPlant
+from sr4c_contour.core.sim.plant_presets import ideal_plant_config
 
 A_M, X_M, Z0_M = 0.1, 0.42, 0.715
 PLANE_NORMAL = np.array([1.0, 0.0, 0.0])

@@ -11,7 +11,8 @@ from sr4c_contour.core.control.observer import (
     JointObserver, observer_gain, observer_transition, ObserverError)
 from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.sim.plant import ideal_plant_config, SimulatedPlant
+from sr4c_contour.core.sim.plant import SimulatedPlant
+from sr4c_contour.core.sim.plant_presets import ideal_plant_config
 
 DT_S = 1e-3
 C = np.array([[1.0, 0.0, 0.0]])

@@ -11,7 +11,8 @@ from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ControllerStack, make_plant, plant_config, SetpointGenerator, task_reference)
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.robot.kinematics import solve_ik
-from sr4c_contour.core.sim.plant import FrictionConfig, PlantConfig, SimulatedPlant
+from sr4c_contour.core.sim.plant import SimulatedPlant
+from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig
 
 REALISTIC = {'plant.preset': 'realistic', 'time_law.type': 'constant_feed'}
 

@@ -1,4 +1,4 @@
-"""Simulated plant: integrator accuracy, friction, encoder, delay, saturation, failures, brake."""
+"""Simulated plant: integrator accuracy, friction, encoder, delay, saturation, failures."""
 
 import math
 
@@ -7,14 +7,10 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import eigh, expm
-from scipy.optimize import minimize
-from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
-from sr4c_contour.core.sim.plant import (
-    brake_damping, EncoderConfig, FrictionConfig, ideal_plant_config, PlantConfig,
-    PlantConfigError, PlantError, PlantInputError, realistic_plant_config, safe_torque,
-    SimulatedPlant, solve_friction_step)
+from sr4c_contour.core.sim.plant import PlantError, PlantInputError, SimulatedPlant
+from sr4c_contour.core.sim.plant_config import EncoderConfig, FrictionConfig, PlantConfig
+from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
 # A configuration well inside the limits, away from singularities, that stays inside the
 # limits for 0.5 s of free fall.
@@ -30,49 +26,6 @@ def _energy(model: RobotModel, q: np.ndarray, v: np.ndarray) -> float:
 
 def _friction_only(rate_hz: float, viscous, coulomb, smoothing: float = 0.0) -> PlantConfig:
     return PlantConfig(rate_hz=rate_hz, friction=FrictionConfig(viscous, coulomb, smoothing))
-
-
-# --- configuration -------------------------------------------------------------------------
-
-@pytest.mark.parametrize('make, match', [
-    (lambda: PlantConfig(rate_hz=0.0), r'rate_hz = 0.0 is outside \(0.0'),
-    (lambda: PlantConfig(rate_hz=1e3, noise_std_rad=-1e-6), r'noise_std_rad = -1e-06'),
-    (lambda: PlantConfig(rate_hz=1e3, actuator_delay_steps=-1), r'actuator_delay_steps = -1'),
-    (lambda: PlantConfig(rate_hz=1e3, actuator_delay_steps=1.5), r'actuator_delay_steps must'),
-    (lambda: PlantConfig(rate_hz=1e3, seed=-3), r'seed = -3'),
-    (lambda: PlantConfig(rate_hz=1e3, torque_limits_nm=(1, 1, 1, 1, 1, 0)),
-     r'torque_limits_nm must be finite and > 0'),
-    (lambda: PlantConfig(rate_hz=1e3, torque_limits_nm=(1, 1, 1)),
-     r'torque_limits_nm must have 6 entries'),
-    (lambda: PlantConfig(rate_hz=1e3, joint_limit_margin_rad=math.nan),
-     r'joint_limit_margin_rad = nan'),
-    (lambda: PlantConfig(rate_hz=1e3, friction=(0.1,) * 6), r'friction must be a Friction'),
-    (lambda: FrictionConfig((0.1,) * 5 + (-0.1,), (0.0,) * 6), r'viscous_nm_s_rad must be '
-                                                               r'finite and >= 0'),
-    (lambda: FrictionConfig((0.1,) * 6, (0.0,) * 6, -1.0), r'smoothing_velocity_rad_s'),
-    (lambda: EncoderConfig(1, 50.0), r'counts_per_revolution = 1'),
-    (lambda: EncoderConfig(4096, 0.0), r'gear_ratio = 0.0'),
-    (lambda: EncoderConfig(4096, 50.0, 'wrist'), r"side must be one of .*'wrist'"),
-])
-def test_invalid_configuration_names_field_and_range(make, match):
-    """Every invalid field raises PlantConfigError naming the field and the allowed range."""
-    with pytest.raises(PlantConfigError, match=match):
-        make()
-
-
-def test_presets():
-    """Ideal has no non-idealities; realistic has the documented, plausible values."""
-    ideal = ideal_plant_config(5000.0)
-    assert (ideal.friction, ideal.encoder, ideal.noise_std_rad, ideal.actuator_delay_steps,
-            ideal.torque_limits_nm) == (None, None, 0.0, 0, None)
-    real = realistic_plant_config(5000.0, seed=7)
-    assert real.seed == 7 and real.actuator_delay_steps == 1
-    assert real.encoder.joint_step_rad == pytest.approx(2 * math.pi / (2**17 * 50), rel=1e-15)
-    assert EncoderConfig(2**17, 50.0, 'joint').joint_step_rad == pytest.approx(
-        2 * math.pi / 2**17, rel=1e-15)
-    assert np.allclose(real.friction.coulomb_nm, 0.02 * np.array(EFFORT_LIMIT_NM))
-    assert all(0.01 <= b <= 0.05 for b in real.friction.viscous_nm_s_rad)
-    assert real.torque_limits_nm == tuple(EFFORT_LIMIT_NM)
 
 
 # --- integrator ----------------------------------------------------------------------------
@@ -291,87 +244,6 @@ def test_smoothed_coulomb_creeps_at_the_analytic_speed():
     assert wrist[-1] == pytest.approx(expected, rel=1e-6)
 
 
-def _random_step_problem(rng: np.random.Generator, dt: float = 1e-4):
-    model = RobotModel()
-    q = rng.uniform(model.lower_limits_rad, model.upper_limits_rad)
-    mass = model.dynamics(q, np.zeros(6)).mass_matrix
-    system = mass + dt * np.diag([0.04, 0.04, 0.03, 0.01, 0.01, 0.01])
-    limit = dt * 0.02 * np.array(EFFORT_LIMIT_NM) * rng.uniform(0.0, 2.0, 6)
-    limit[rng.integers(0, 6)] = 0.0
-    rhs = rng.normal(0.0, 1.0, 6) * limit * rng.choice([0.3, 1.0, 3.0], 6) + \
-        rng.normal(0.0, 1e-7, 6)
-    return system, rhs, limit
-
-
-@pytest.mark.parametrize('smoothing', [0.0, 1e-3])
-def test_friction_step_matches_dual_box_qp(smoothing):
-    """
-    The active-set step satisfies the optimality conditions and beats an L-BFGS-B oracle.
-
-    The step minimises the convex f(v) = 0.5 v'A v - b'v + sum phi_i(v_i), so the KKT
-    conditions (impulse b - A v in the friction set at v) prove optimality; they are checked
-    to rounding. Independently, L-BFGS-B on the dual box QP (min over |p_i| <= P_i of
-    0.5 (b - p)' A^-1 (b - p) + sum v_s p_i^2 / (2 P_i), v = A^-1 (b - p)) must not find a
-    lower f, and its v agrees to 1e-5 of |A^-1 b| (the dual Hessian has condition ~1e4, which
-    limits L-BFGS-B to ~1e-6 relative).
-    """
-    rng = np.random.default_rng(3)
-    for _ in range(30):
-        system, rhs, limit = _random_step_problem(rng)
-        v, regions, converged = solve_friction_step(system, rhs, limit, smoothing)
-        assert converged
-        inverse = np.linalg.inv(system)
-        scale = np.abs(inverse @ rhs).max()
-        safe = np.where(limit > 0.0, limit, 1.0)
-
-        def dual(w):
-            p = limit * w
-            r = rhs - p
-            ramp = np.sum(smoothing * limit * w**2 / 2.0)
-            return 0.5 * r @ inverse @ r + ramp, -limit * (inverse @ r) + smoothing * limit * w
-
-        result = minimize(dual, np.zeros(6), jac=True, method='L-BFGS-B',
-                          bounds=[(-1.0, 1.0)] * 6,
-                          options={'ftol': 1e-30, 'gtol': 1e-30, 'maxiter': 10000})
-        oracle = inverse @ (rhs - limit * result.x)
-        np.testing.assert_allclose(v, oracle, rtol=0.0, atol=1e-5 * scale + 1e-15)
-
-        def primal(x):
-            magnitude = np.abs(x)
-            if smoothing > 0.0:
-                potential = np.where(magnitude <= smoothing, limit * x**2 / (2 * smoothing),
-                                     limit * (magnitude - smoothing / 2))
-            else:
-                potential = limit * magnitude
-            return 0.5 * x @ system @ x - rhs @ x + potential.sum()
-
-        assert primal(v) <= primal(oracle) + 1e-12 * abs(primal(oracle))
-        # KKT: the friction impulse p = b - A v lies in the friction set at v.
-        impulse = rhs - system @ v
-        assert np.all(np.abs(impulse) <= limit * (1 + 1e-9) + 1e-15 * scale)
-        if smoothing == 0.0:
-            moving = np.abs(v) > 0.0
-            np.testing.assert_allclose(impulse[moving & (limit > 0)],
-                                       (limit * np.sign(v))[moving & (limit > 0)],
-                                       rtol=1e-9)
-        else:
-            expected = limit * np.clip(v / smoothing, -1.0, 1.0)
-            np.testing.assert_allclose(impulse, expected, rtol=1e-9, atol=1e-15 * safe.max())
-        assert np.all(regions[limit == 0.0] == 0)
-
-
-def test_friction_step_fallback_agrees_with_active_set():
-    """With no active-set iterations the coordinate-descent fallback gives the same step."""
-    rng = np.random.default_rng(11)
-    for _ in range(10):
-        system, rhs, limit = _random_step_problem(rng)
-        reference, _, _ = solve_friction_step(system, rhs, limit)
-        fallback, _, converged = solve_friction_step(system, rhs, limit, max_iterations=0)
-        assert not converged
-        np.testing.assert_allclose(fallback, reference, rtol=0.0,
-                                   atol=1e-12 * np.abs(reference).max() + 1e-18)
-
-
 # --- encoder, noise, delay, saturation -----------------------------------------------------
 
 def test_quantised_readings_are_whole_counts():
@@ -493,74 +365,3 @@ def test_velocity_blow_up_raises():
                                          r'bound 60\.000000 rad/s at t = 0\.000100 s'):
         plant.step(tau, CONTROL_S)
     assert plant.substeps == 0 and np.array_equal(plant.v, np.zeros(6))
-
-
-# --- brake ---------------------------------------------------------------------------------
-
-def test_safe_torque_brings_the_ideal_arm_to_rest_at_the_energy_bound():
-    """
-    Under g(q) - D v the kinetic energy decays at least as exp(-2 int mu dt).
-
-    dT/dt = -v' D v <= -2 mu(q) T with mu(q) the smallest generalised eigenvalue of (D, M(q))
-    (the Coriolis terms do no work). Holding the torque for a control step of 1 ms against a
-    time constant of 50 ms changes the rate by O(dt / tau) = 2 %; 20 % is allowed.
-    """
-    model = RobotModel()
-    plant = SimulatedPlant(model, ideal_plant_config(10000.0), Q_WORK,
-                           np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0]))
-    damping = brake_damping(model, Q_WORK, 0.05)
-    start = 0.5 * plant.v @ model.dynamics(plant.q, plant.v).mass_matrix @ plant.v
-    exponent = 0.0
-    for _ in range(1500):
-        q, v = plant.q, plant.v
-        mass = model.dynamics(q, v).mass_matrix
-        exponent += 2.0 * eigh(np.diag(damping), mass, eigvals_only=True).min() * CONTROL_S
-        plant.step(safe_torque(model, q, v, damping), CONTROL_S)
-        kinetic = 0.5 * plant.v @ model.dynamics(plant.q, plant.v).mass_matrix @ plant.v
-        assert kinetic <= start * math.exp(-0.8 * exponent) * (1 + 1e-9)
-    rest = plant.q
-    for _ in range(500):
-        plant.step(safe_torque(model, plant.q, plant.v, damping), CONTROL_S)
-    assert np.abs(plant.v).max() < 1e-6
-    assert np.abs(plant.q - rest).max() < 1e-6
-
-
-def test_safe_torque_stops_the_realistic_arm_from_measurements():
-    """
-    With every non-ideality, the brake on measured q and estimated v stops the arm for good.
-
-    Once the damping torque on the estimate's quantisation noise (D v_noise, ~1e-2 N m) is
-    below the stiction F_c, every joint sticks: the arm must stand still to the last bit.
-    """
-    model = RobotModel()
-    plant = SimulatedPlant(model, realistic_plant_config(10000.0, seed=2), Q_WORK,
-                           np.array([1.0, -1.0, 1.0, 2.0, -2.0, 2.0]))
-    damping = brake_damping(model, Q_WORK, 0.05)
-    estimator = VelocityEstimator(CONTROL_S, 200.0)
-    estimator.reset(plant.measure(), plant.v)
-    for _ in range(500):
-        q_measured = plant.measure()
-        plant.step(safe_torque(model, q_measured, estimator.update(q_measured), damping),
-                   CONTROL_S)
-    assert np.array_equal(plant.v, np.zeros(6)), 'stiction must have caught every joint'
-    rest = plant.q
-    for _ in range(1000):
-        q_measured = plant.measure()
-        plant.step(safe_torque(model, q_measured, estimator.update(q_measured), damping),
-                   CONTROL_S)
-    assert np.array_equal(plant.q, rest)
-    assert plant.friction_fallbacks == 0
-    assert np.all(model.within_limits(plant.q))
-
-
-def test_safe_torque_and_brake_damping_validate_inputs():
-    """Negative damping, bad shapes and non-positive time constants are refused."""
-    model = RobotModel()
-    with pytest.raises(PlantInputError, match='damping must be finite and >= 0'):
-        safe_torque(model, Q_WORK, np.zeros(6), -1.0)
-    with pytest.raises(PlantInputError, match=r'v must have shape \(6,\)'):
-        safe_torque(model, Q_WORK, np.zeros(3), 1.0)
-    with pytest.raises(PlantInputError, match='time_constant_s must be > 0'):
-        brake_damping(model, Q_WORK, 0.0)
-    np.testing.assert_allclose(safe_torque(model, Q_WORK, np.ones(6), 2.0),
-                               model.gravity(Q_WORK) - 2.0)

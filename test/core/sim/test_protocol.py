@@ -12,7 +12,7 @@ import pytest
 from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.sim.plant import brake_damping, safe_torque
+from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.core.sim.protocol import (
     Mode, NoticeKind, Outcome, ProtocolConfigError, ProtocolSettings, RunOutcome, SimState,
     StepProtocol)
