@@ -62,8 +62,9 @@ from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
-from sr4c_contour.core.sim.protocol import (
-    Mode, NoticeKind, Outcome, ProtocolSettings, RunOutcome, SimState, StepProtocol)
+from sr4c_contour.core.sim.protocol import StepProtocol
+from sr4c_contour.core.sim.protocol_settings import Mode, ProtocolSettings
+from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcome, SimState
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (

@@ -22,17 +22,20 @@ controller has one period to answer.
 
 Step k is stamped :func:`~sr4c_contour.core.sim.step_time.step_stamp_ns`; ``measure()`` of the
 plant is called exactly once per step, when the step is prepared.
+
+Its settings are :mod:`~sr4c_contour.core.sim.protocol_settings`, the states and events it
+reports :mod:`~sr4c_contour.core.sim.protocol_states`.
 """
 
-from dataclasses import dataclass
-import enum
 import math
 from typing import Callable, Optional
 
 import numpy as np
 
-from sr4c_contour.core.errors import SimError
 from sr4c_contour.core.sim.plant import PlantError, SimulatedPlant
+from sr4c_contour.core.sim.protocol_settings import Mode, ProtocolSettings
+from sr4c_contour.core.sim.protocol_states import (Notice, NoticeKind, Outcome, RunOutcome,
+                                                   SimState, StepSample)
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_stamp_ns
 
 LATENCY_WINDOW = 10000
@@ -43,104 +46,6 @@ PUBLISH_TIMES = 1024
 COUNTERS = ('steps', 'command_timeouts', 'stale_commands', 'duplicate_commands',
             'ignored_commands', 'safe_state_steps', 'missed_deadlines', 'skipped_periods',
             'steps_without_fresh_command', 'republished_step_0')
-
-
-class Mode(enum.StrEnum):
-    """How the simulator advances."""
-
-    LOCKSTEP = 'lockstep'
-    REALTIME = 'realtime'
-
-
-class SimState(enum.StrEnum):
-    """Where the simulator is in its run."""
-
-    STARTUP = 'startup'
-    RUNNING = 'running'
-    SAFE_STATE = 'safe_state'
-    DONE = 'done'
-    FAILED = 'failed'
-
-
-class RunOutcome(enum.StrEnum):
-    """How a finished run ended (None while it runs)."""
-
-    COMPLETE = 'complete'
-    SAFE_STATE = 'safe_state'
-    FAILED = 'failed'
-
-
-class Outcome(enum.Enum):
-    """What the node does after an event."""
-
-    NONE = 'none'
-    NEW_STEP = 'new_step'        # a new step is prepared: publish it
-    REPUBLISH = 'republish'      # publish step 0 again (start-up)
-    ENDED = 'ended'              # the run ended (see state and outcome)
-
-
-class NoticeKind(enum.Enum):
-    """Events the node reports or acts on."""
-
-    RUN_STARTED = 'run_started'  # first valid command; in real time: start the tick timer
-    SAFE_STATE = 'safe_state'    # entered the safe state; in lockstep: start safe stepping
-    FAILED = 'failed'            # the run failed (the text says why)
-
-
-@dataclass(frozen=True)
-class Notice:
-    """One event for the node: its kind, the step it happened at, and a sentence."""
-
-    kind: NoticeKind
-    step: int
-    text: str
-
-
-class ProtocolConfigError(SimError):
-    """A protocol setting is out of its range; the message names it."""
-
-
-@dataclass(frozen=True)
-class ProtocolSettings:
-    """The settings of one run of the protocol (times in integer ns of wall time)."""
-
-    mode: Mode
-    control_hz: int
-    n_steps: int
-    command_timeout_ns: int
-    startup_timeout_ns: int
-    republish_ns: int
-    max_command_age_s: float
-
-    def __post_init__(self) -> None:
-        """
-        Refuse settings the protocol cannot run with.
-
-        :raises ProtocolConfigError: naming the setting and its range.
-        """
-        if not isinstance(self.mode, Mode):
-            raise ProtocolConfigError(f'mode = {self.mode!r}; expected one of '
-                                      f'{", ".join(m.value for m in Mode)}')
-        for name, low in (('control_hz', 1), ('n_steps', 1), ('command_timeout_ns', 1),
-                          ('startup_timeout_ns', 1), ('republish_ns', 1)):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < low:
-                raise ProtocolConfigError(f'{name} = {value!r}; expected an integer >= {low}')
-        if not (math.isfinite(self.max_command_age_s) and self.max_command_age_s > 0.0):
-            raise ProtocolConfigError(f'max_command_age_s = {self.max_command_age_s!r}; '
-                                      'expected a finite number > 0')
-
-
-@dataclass(frozen=True)
-class StepSample:
-    """What the simulator publishes for step k (copies; SI units)."""
-
-    k: int
-    stamp_ns: int
-    q: np.ndarray
-    v: np.ndarray
-    applied_torque_nm: np.ndarray
-    q_measured: np.ndarray
 
 
 class StepProtocol:

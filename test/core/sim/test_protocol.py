@@ -13,9 +13,9 @@ from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
-from sr4c_contour.core.sim.protocol import (
-    Mode, NoticeKind, Outcome, ProtocolConfigError, ProtocolSettings, RunOutcome, SimState,
-    StepProtocol)
+from sr4c_contour.core.sim.protocol import StepProtocol
+from sr4c_contour.core.sim.protocol_settings import Mode, ProtocolConfigError, ProtocolSettings
+from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcome, SimState
 from sr4c_contour.core.sim.step_time import step_stamp_ns
 
 ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]
