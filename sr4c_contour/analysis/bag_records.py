@@ -42,7 +42,7 @@ from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import (
     build_setup, ContourEvaluator, path_from_definition, RunSetup)
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_index, step_time_s
 from sr4c_contour.ros import conversions

@@ -34,7 +34,7 @@ from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.reindex import describe, is_complete, reindex
 from sr4c_contour.analysis.results import sample_curve, write_results
 from sr4c_contour.analysis.view import read_run_kinematics, VIEW_SUFFIX, write_view
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2

@@ -26,7 +26,7 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.scenario import flatten
 
 PLANT_SWITCHES = ('plant.friction', 'plant.quantisation', 'plant.noise',

@@ -27,7 +27,8 @@ import numpy as np
 from sr4c_contour.analysis.path_geometry import (
     auto_exaggeration, check_samples, find_self_crossing, max_step, path_normal_deviation,
     PlotError, unit_tangents)
-from sr4c_contour.core.experiment.metrics import max_abs, rms_time_integral, RunRecord, UM_PER_M
+from sr4c_contour.core.experiment.metrics import max_abs, rms_time_integral, UM_PER_M
+from sr4c_contour.core.experiment.run_record import RunRecord
 
 __all__ = ['auto_exaggeration', 'find_self_crossing', 'path_normal_deviation',
            'plot_contour_comparison', 'plot_paths', 'plot_tracking_errors', 'PlotError']

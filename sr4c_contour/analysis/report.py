@@ -11,10 +11,12 @@ import os
 import pathlib
 from typing import Any, Mapping, Optional, Union
 
-from sr4c_contour.core.experiment.metrics import (
-    ErrorRow, ErrorTable, json_default, PAPER_NOTE, PAPER_ROW_CONTOUR, paper_table_for,
-    PAPER_TABLES, PaperTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
+from sr4c_contour.core.experiment.error_table import (
+    ErrorRow, ErrorTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
     ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z)
+from sr4c_contour.core.experiment.paper_tables import (
+    PAPER_NOTE, PAPER_ROW_CONTOUR, paper_table_for, PAPER_TABLES, PaperTable)
+from sr4c_contour.core.experiment.run_record import json_default
 
 RESULTS_SCHEMA = 'sr4c_contour.results/1'
 _NAME_WIDTH = 34
@@ -154,7 +156,7 @@ def format_comparison(tables: Mapping[str, ErrorTable], paper: bool = True,
     Format our tables next to the paper's values and the ratio ours / paper.
 
     Each run gets a block; with ``paper`` the published table is chosen by
-    :func:`~sr4c_contour.core.experiment.metrics.paper_table_for` from the path name unless
+    :func:`~sr4c_contour.core.experiment.paper_tables.paper_table_for` from the path name unless
     ``paper_tables`` names one (or None) for the label. With two or more runs a side-by-side
     table of our values follows. Values are in um.
 

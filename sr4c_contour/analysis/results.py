@@ -15,8 +15,9 @@ from sr4c_contour.analysis.figure_plan import describe, plan_figures, run_settin
 from sr4c_contour.analysis.plots import (
     plot_contour_comparison, plot_paths, plot_tracking_errors)
 from sr4c_contour.analysis.report import format_comparison, write_json
+from sr4c_contour.core.experiment.error_table import compute_error_table, ErrorTable
 from sr4c_contour.core.experiment.lap_records import format_lap_rows, lap_rows
-from sr4c_contour.core.experiment.metrics import compute_error_table, ErrorTable, RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 
 PATH_SAMPLES = 4000
 

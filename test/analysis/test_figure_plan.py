@@ -10,7 +10,7 @@ import pathlib
 import numpy as np
 import pytest
 from sr4c_contour.analysis.figure_plan import describe, plan_figures, run_settings
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.scenario import make_run_config
 import yaml
 

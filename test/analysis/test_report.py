@@ -15,10 +15,12 @@ from sr4c_contour.analysis.plots import (
 from sr4c_contour.analysis.report import (
     format_comparison, format_paper_table, ReportError, results_to_json, tables_from_json,
     write_json)
-from sr4c_contour.core.experiment.metrics import (
-    compute_error_table, ErrorRow, ErrorTable, PAPER_NOTE, PAPER_TABLE_3_NURBS,
-    PAPER_TABLE_4_QUINTIC, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
-    ROW_ESTIMATE_ERROR, ROW_TRACKING_Y, ROW_TRACKING_Z, RunRecord)
+from sr4c_contour.core.experiment.error_table import (
+    compute_error_table, ErrorRow, ErrorTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE,
+    ROW_CONTOUR_EXACT, ROW_ESTIMATE_ERROR, ROW_TRACKING_Y, ROW_TRACKING_Z)
+from sr4c_contour.core.experiment.paper_tables import (
+    PAPER_NOTE, PAPER_TABLE_3_NURBS, PAPER_TABLE_4_QUINTIC)
+from sr4c_contour.core.experiment.run_record import RunRecord
 
 CENTRE_M = np.array([0.42, 0.0, 0.715])
 LEMNISCATE_A_M = 0.1

@@ -30,7 +30,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.analysis.bag_reader import read_bag, read_bag_mcap
 from sr4c_contour.analysis.bag_records import record_from_bag
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import arrays_from_joint_state
 from sr4c_contour.ros.topics import JOINT_NAMES

@@ -35,7 +35,7 @@ from sr4c_contour.core.control.references import ControlOutput, TaskReference
 from sr4c_contour.core.control.registry import controller_class, gains_from_values
 from sr4c_contour.core.errors import ExperimentError
 from sr4c_contour.core.experiment.controller_schema import gain_values
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve

@@ -15,8 +15,9 @@ from typing import Optional
 
 import numpy as np
 
-from sr4c_contour.core.experiment.metrics import (
-    compute_error_table, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_EXACT, RunRecord)
+from sr4c_contour.core.experiment.error_table import (
+    compute_error_table, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_EXACT)
+from sr4c_contour.core.experiment.run_record import RunRecord
 
 
 def lap_starts(u_desired: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sr4c_contour.core.experiment.lap_records import (
     format_lap_rows, lap_rows, lap_starts, split_laps)
-from sr4c_contour.core.experiment.metrics import RunRecord
+from sr4c_contour.core.experiment.run_record import RunRecord
 
 H = 1e-3
 N = 500                       # samples per lap

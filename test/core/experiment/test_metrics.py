@@ -6,11 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from sr4c_contour.core.experiment.metrics import (
-    compute_error_table, ErrorTable, max_abs, MetricsError, PAPER_ROW_CONTOUR,
-    PAPER_TABLE_3_NURBS, PAPER_TABLE_4_QUINTIC, paper_table_for, RecordError,
-    rms_time_integral, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
-    ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z, RunRecord)
+from sr4c_contour.core.experiment.error_table import (
+    compute_error_table, ErrorTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE,
+    ROW_CONTOUR_EXACT, ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z)
+from sr4c_contour.core.experiment.metrics import max_abs, MetricsError, rms_time_integral
+from sr4c_contour.core.experiment.paper_tables import (
+    PAPER_ROW_CONTOUR, PAPER_TABLE_3_NURBS, PAPER_TABLE_4_QUINTIC, paper_table_for)
+from sr4c_contour.core.experiment.run_record import RecordError, RunRecord
 
 
 def _trapezoid_bound(t: np.ndarray, f2_max: float) -> float:
