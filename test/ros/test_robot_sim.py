@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import make_plant
 from sr4c_contour.core.experiment.scenario import ScenarioError
-from sr4c_contour.core.robot.kinematics import PathInfeasibleError
 from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.nodes.robot_sim import rejection_reason, RobotSim, SimConfigError

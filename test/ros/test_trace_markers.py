@@ -16,9 +16,10 @@ import pytest
 import rclpy
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.robot.kinematics import solve_ik, tool_orientation
+from sr4c_contour.core.robot.inverse_kinematics import solve_ik
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
+from sr4c_contour.core.robot.tool_orientation import tool_orientation
 from sr4c_contour.nodes.trace_markers import CONTOUR_TRACE, TraceMarkers
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (

@@ -9,7 +9,7 @@ from sr4c_contour.core.experiment.closed_loop import (
 from sr4c_contour.core.experiment.scenario import (make_run_config, scenario_from_mapping,
                                                    ScenarioError)
 from sr4c_contour.core.experiment.setpoint_window import sample_row
-from sr4c_contour.core.robot.kinematics import PathInfeasibleError
+from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.nodes.trajectory import main, TrajectoryNode, WindowParameterError
 from sr4c_contour.ros import qos, topics

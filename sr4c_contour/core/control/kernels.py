@@ -20,7 +20,7 @@ MIN_PARAMETRIC_SPEED = 1e-12
 #: Below this smallest singular value of the (mixed-unit) TCP Jacobian the task-space
 #: controllers switch from the exact inverse to a damped least-squares inverse. Along the
 #: paper's lemniscate with the default tool pitch the smallest singular value stays above
-#: 0.156 (see :mod:`sr4c_contour.core.robot.kinematics`), so the damping never acts there.
+#: 0.156 (see :mod:`sr4c_contour.core.robot.path_feasibility`), so the damping never acts there.
 SINGULAR_VALUE_THRESHOLD = 0.01
 #: Largest damping of the damped least-squares inverse, reached at an exact singularity.
 MAX_DAMPING = 0.01

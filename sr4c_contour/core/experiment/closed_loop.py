@@ -50,10 +50,11 @@ from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRe
 from sr4c_contour.core.geometry.time_law import (
     ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
 from sr4c_contour.core.geometry.via_points import via_points
-from sr4c_contour.core.robot.kinematics import (
-    check_path_feasibility, FeasibilityReport, InverseKinematicsError, PathInfeasibleError,
-    solve_ik, tool_orientation)
+from sr4c_contour.core.robot.inverse_kinematics import InverseKinematicsError, solve_ik
 from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.robot.path_feasibility import (
+    check_path_feasibility, FeasibilityReport, PathInfeasibleError)
+from sr4c_contour.core.robot.tool_orientation import tool_orientation
 from sr4c_contour.core.sim.plant import SimulatedPlant
 from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config

@@ -26,8 +26,9 @@ from sr4c_contour.core.control.validation import (
     ControllerInputError, ControllerNameError, GainError)
 from sr4c_contour.core.geometry.local_frame_rules import local_frame
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
-from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q, solve_ik, tool_orientation
+from sr4c_contour.core.robot.inverse_kinematics import DEFAULT_SEED_Q, solve_ik
 from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.robot.tool_orientation import tool_orientation
 from sr4c_contour.core.sim.plant import SimulatedPlant
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config
 

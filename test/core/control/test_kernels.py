@@ -17,7 +17,7 @@ from sr4c_contour.core.control.kernels import (
     limit_into, MAX_DAMPING, orientation_error, rotation_defects, SINGULAR_VALUE_THRESHOLD)
 from sr4c_contour.core.control.task_space import DampedInverse, mass_matrix
 from sr4c_contour.core.control.validation import ControllerInputError
-from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q
+from sr4c_contour.core.robot.inverse_kinematics import DEFAULT_SEED_Q
 from sr4c_contour.core.robot.model import RobotModel
 
 

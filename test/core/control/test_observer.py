@@ -9,7 +9,7 @@ from scipy import signal
 from sr4c_contour.core.control.gains import joint_pd_gains, JointPdGains
 from sr4c_contour.core.control.observer import (
     JointObserver, observer_gain, observer_transition, ObserverError)
-from sr4c_contour.core.robot.kinematics import DEFAULT_SEED_Q
+from sr4c_contour.core.robot.inverse_kinematics import DEFAULT_SEED_Q
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import SimulatedPlant
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config

@@ -10,7 +10,7 @@ from sr4c_contour.core.experiment.closed_loop import (
     run_closed_loop, SetpointGenerator)
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.geometry.time_law import TimeLawError
-from sr4c_contour.core.robot.kinematics import PathInfeasibleError
+from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 import yaml
 
 SHORT = {'time_law': {'type': 'linear', 'duration_s': 0.25, 'settle_s': 0.0}}

@@ -12,11 +12,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from sr4c_contour.core.robot.kinematics import (
-    check_path_feasibility, DEFAULT_SEED_Q, HOME_ROTATION, InverseKinematicsError,
-    KinematicsInputError, PathInfeasibleError, solve_ik, tool_orientation)
+from sr4c_contour.core.robot.inverse_kinematics import (
+    DEFAULT_SEED_Q, InverseKinematicsError, KinematicsInputError, solve_ik)
 from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.robot.path_feasibility import check_path_feasibility, PathInfeasibleError
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
+from sr4c_contour.core.robot.tool_orientation import HOME_ROTATION, tool_orientation
 
 LEMNISCATE_X_M = 0.420
 LEMNISCATE_Z0_M = 0.715

@@ -11,8 +11,8 @@ from sr4c_contour.core.control.references import (
 from sr4c_contour.core.control.task_space import damped_inverse_solve, ModelBasedController
 from sr4c_contour.core.control.validation import as_array, ControllerInputError
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
-from sr4c_contour.core.robot.kinematics import (DEFAULT_SEED_Q, InverseKinematicsError,
-                                                KinematicsInputError, solve_ik)
+from sr4c_contour.core.robot.inverse_kinematics import (
+    DEFAULT_SEED_Q, InverseKinematicsError, KinematicsInputError, solve_ik)
 from sr4c_contour.core.robot.model import RobotModel
 
 
