@@ -8,47 +8,38 @@ commands, watchdog and tick events with the wall time, and publishes what it ret
 driven on one executor:
 
 - *lockstep* (default): step k is published (``/clock``, ``sim/true_joint_states``,
-  ``joint_states``, all stamped t_k); the command subscription callback applies the command
-  stamped t_k, integrates one control period and publishes step k + 1. Nothing else advances
-  the simulation, so the run is deterministic and equal to the offline closed loop.
-- *realtime*: a wall-clock timer at the control rate. A tick integrates the current step with
-  the newest valid command received so far (zero-order hold), then publishes the next step.
-  Integrating *before* publishing gives the controller one whole period to answer each state:
-  with a controller that always answers in time the run equals the lockstep run.
+  ``joint_states``, all stamped t_k); the command stamped t_k integrates one control period
+  and publishes step k + 1. Nothing else advances the simulation: the run is deterministic
+  and equal to the offline closed loop.
+- *realtime*: a wall-clock timer at the control rate integrates the current step with the
+  newest valid command (zero-order hold), then publishes the next step, so the controller has
+  one whole period to answer each state.
 
-A wall-clock watchdog timer re-publishes step 0 every ``REPUBLISH_PERIOD_S`` during start-up,
-bounds the start-up by ``startup_timeout_s`` and detects the command timeout. After a timeout
-the node enters the SAFE STATE until the end of the run: gravity compensation plus joint
-damping (:func:`sr4c_contour.core.sim.brake.safe_torque` with
-:func:`sr4c_contour.core.sim.brake.brake_damping`, both on the simulator's true state, as a drive
-level brake would act), stepping at full speed in lockstep (in chunks of ``SAFE_CHUNK_S`` wall
-time, so diagnostics still go out), at the control rate in real-time mode.
+A wall-clock watchdog re-publishes step 0 during start-up (bounded by ``startup_timeout_s``)
+and detects the command timeout, after which the node is in the SAFE STATE to the end of the
+run: gravity compensation plus joint damping on the true state
+(:func:`sr4c_contour.core.sim.brake.safe_torque`, as a drive-level brake), stepping at full
+speed in lockstep (in chunks of ``SAFE_CHUNK_S`` wall time, so diagnostics still go out), at
+the control rate in real time.
 
-Stamps are the simulated times t_k as integer nanoseconds (never float seconds times k), so
-they are exact; the node's own clock is not used for them and never follows ``/clock``.
-
-The path is not checked here: the trajectory node checks the whole path once
-(:func:`~sr4c_contour.core.experiment.closed_loop.build_setup`) and refuses to start on an
-infeasible one; robot_sim needs only q0 and the number of steps
+Stamps are the simulated times t_k as integer nanoseconds, exact; the node's own clock is
+not used for them and never follows ``/clock``. Other /clock publishers are counted from the
+graph (``clock_publishers`` in the diagnostics, with a warning), not followed: the clock
+consumers guard themselves (:class:`sr4c_contour.core.sim.clock_guard.ClockGuard`). Messages
+are built by :mod:`sr4c_contour.ros.conversions` (one object per stream, refilled each step);
+parameters, counters beside the protocol's and reports are in :mod:`sr4c_contour.ros.sim_support`.
+The trajectory node checks the whole path; robot_sim needs only q0 and the number of steps
 (:func:`~sr4c_contour.core.experiment.closed_loop.plan_run`).
 
-Other /clock publishers are not followed (robot_sim runs on wall time) but counted from the
-graph (``clock_publishers`` in the diagnostics, with a warning): the clock consumers guard
-themselves (:class:`sr4c_contour.core.sim.clock_guard.ClockGuard`).
-
 Exit: after the last step the node logs a summary and, with ``exit_when_done``, shuts its
-context down, which :func:`sr4c_contour.ros.node_main.run_node` treats as an external shutdown
-(clean-up, exit). :func:`main` returns 0 for a completed run, 3 for a run that reached its end
-in the safe state (it was not controlled to the end: not a result), 1 for a plant error or a
-start-up timeout, 2 for a refused configuration.
+context down (:func:`sr4c_contour.ros.node_main.run_node` then cleans up). :func:`main` returns
+0 for a completed run, 3 for a run that reached its end in the safe state (not a result), 1 for
+a plant error or a start-up timeout, 2 for a refused configuration.
 """
 
-from array import array
-from dataclasses import dataclass
 import time
 from typing import Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.duration import Duration
@@ -63,15 +54,18 @@ from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.core.sim.protocol import StepProtocol
-from sr4c_contour.core.sim.protocol_settings import Mode, ProtocolSettings
+from sr4c_contour.core.sim.protocol_settings import Mode
 from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcome, SimState
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, diagnostics_msg, MessageError, time_from_ns)
+    clock_msg, command_rejection, effort_from_command, joint_state_msg, MessageError,
+    ns_from_time, robot_description_msg, time_from_ns)
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
-from sr4c_contour.ros.node_support import declare_parameters, MIN_BRAKE_PERIODS
-from sr4c_contour.ros.parameters import ParameterError
+from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer
+from sr4c_contour.ros.sim_support import (
+    check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
+    watchdog_period_s)
 from std_msgs.msg import String
 
 NODE_NAME = 'robot_sim'
@@ -79,15 +73,10 @@ RUN_GROUPS = ('path', 'time_law', 'tool', 'robot', 'rates', 'plant')
 """Run-setting groups robot_sim declares: what q0, n_steps and the plant depend on."""
 RUN_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in RUN_GROUPS)
 
-REPUBLISH_PERIOD_S = 0.1
-"""Wall time between re-publications of step 0 while waiting for the first command."""
 SAFE_CHUNK_S = 0.005
 """Wall time of safe-state stepping per callback before the executor runs other callbacks."""
 SAFE_TRIGGER_S = 1e-4
 """Delay of the one-shot timer that starts or continues safe-state stepping [s, wall]."""
-WATCHDOG_MAX_PERIOD_S = 0.05
-"""Longest period of the watchdog timer (it is at most a tenth of command_timeout_s): how late
-a timeout may be detected. Every wake-up costs the lockstep a wait-set rebuild (~0.1 ms)."""
 ACK_TIMEOUT_S = 1.0
 """How long the end of the run waits for subscribers to acknowledge the last samples."""
 
@@ -96,55 +85,14 @@ EXIT_SAFE_STATE = 3
 """Exit code of a run that reached its last step in the safe state (not a controlled run)."""
 EXIT_CODES = {RunOutcome.COMPLETE: EXIT_OK, RunOutcome.SAFE_STATE: EXIT_SAFE_STATE,
               RunOutcome.FAILED: EXIT_RUN_FAILED}
-REJECTION_REASONS = ('duplicate_names', 'unknown_names', 'missing_names', 'wrong_length',
-                     'non_finite', 'malformed')
 
 
-class SimConfigError(ParameterError):
-    """robot_sim's parameters do not fit together; the message names them and the rule."""
-
-
-@dataclass(frozen=True)
-class SimParameters:
-    """The robot_sim node parameters (the run settings are in the RunConfig)."""
-
-    mode: str
-    command_timeout_s: float
-    startup_timeout_s: float
-    brake_time_constant_s: float
-    exit_when_done: bool
-    diagnostics_period_s: float
-    max_command_age_s: float
-
-
-def rejection_reason(msg: JointState, expected_names=topics.JOINT_NAMES) -> str:
-    """
-    Classify why a command fails :func:`arrays_from_joint_state` (for the diagnostics).
-
-    :param msg: the rejected command.
-    :param expected_names: the joints a command must name.
-    :return: one of :data:`REJECTION_REASONS`.
-    """
-    names = [str(n) for n in msg.name]
-    expected = set(expected_names)
-    if len(set(names)) != len(names):
-        return 'duplicate_names'
-    if set(names) - expected:
-        return 'unknown_names'
-    if expected - set(names):
-        return 'missing_names'
-    try:
-        fields = [np.asarray(getattr(msg, f), dtype=np.float64)
-                  for f in ('position', 'velocity', 'effort')]
-    except (TypeError, ValueError):
-        return 'malformed'
-    if any(a.ndim != 1 for a in fields):
-        return 'malformed'
-    if len(fields[2]) != len(names) or any(0 < len(a) != len(names) for a in fields[:2]):
-        return 'wrong_length'
-    if not all(np.isfinite(a).all() for a in fields):
-        return 'non_finite'
-    return 'malformed'
+def _without_event_handlers() -> PublisherEventCallbacks:
+    # The default QoS-event handlers (incompatible QoS / type warnings) are two waitables per
+    # publisher that the executor rebuilds into its wait set on every wake-up; on the per-step
+    # path that costs more than the publishing. The command subscription keeps them: that is
+    # where a mismatched controller would show.
+    return PublisherEventCallbacks(use_default_callbacks=False)
 
 
 class RobotSim(Node):
@@ -174,7 +122,7 @@ class RobotSim(Node):
         parameters = declare_parameters(self, NODE_NAME, RUN_KEYS)
         self.config = parameters.run
         self.parameters = SimParameters(**parameters.node)
-        self._check_brake(self.parameters.brake_time_constant_s)
+        check_brake(self.parameters.brake_time_constant_s, self.config)
         self.setup = plan_run(self.config)
 
         self.plant = make_plant(self.config, self.setup.q0)
@@ -184,25 +132,21 @@ class RobotSim(Node):
         self.n_steps = self.setup.n_steps
         self._realtime = self.parameters.mode == Mode.REALTIME
 
-        self._names = list(topics.JOINT_NAMES)
-        self._rejected = {reason: 0 for reason in REJECTION_REASONS}
+        self._names = topics.JOINT_NAMES
         self._rejection_logged = False
-        self._clock_publishers = 1
-        self._clock_publishers_max = 1
 
+        # One message object per stream, refilled by the builders every step.
         self._clock_msg = Clock()
-        self._state_msg = JointState(name=list(self._names))
-        self._true_msg = JointState(name=list(self._names))
+        self._state_msg = JointState()
+        self._true_msg = JointState()
         self._clock_pub = self._publisher(Clock, topics.CLOCK, qos.STATE_QOS)
         self._true_pub = self._publisher(JointState, topics.TRUE_JOINT_STATES, qos.STATE_QOS)
         self._state_pub = self._publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
-        self._diagnostics_pub = self._publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                qos.DIAGNOSTICS_QOS)
         # The URDF the plant's model is built from (config/sr4c.urdf is the same text), latched
         # for RViz, Foxglove and robot_state_publisher users.
         self._description_pub = self.create_publisher(String, topics.ROBOT_DESCRIPTION,
                                                       qos.LATCHED_QOS)
-        self._description_pub.publish(String(data=generate_urdf()))
+        self._description_pub.publish(robot_description_msg(generate_urdf()))
         self._command_sub = self.create_subscription(
             JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
@@ -211,31 +155,22 @@ class RobotSim(Node):
         self._safe_timer = self.create_timer(SAFE_TRIGGER_S, self._on_safe_timer,
                                              clock=self._wall, autostart=False)
         self._tick_timer = None
-        self._log_configuration()
         p = self.parameters
-        watchdog_s = min(WATCHDOG_MAX_PERIOD_S, p.command_timeout_s / 10.0)
-        settings = ProtocolSettings(
-            mode=Mode(p.mode), control_hz=int(self.config['rates.control_hz']),
-            n_steps=self.n_steps, command_timeout_ns=int(p.command_timeout_s * NS_PER_S),
-            startup_timeout_ns=int(p.startup_timeout_s * NS_PER_S),
-            # re-publish on the watchdog tick closest to REPUBLISH_PERIOD_S, not the one after
-            republish_ns=int((REPUBLISH_PERIOD_S - 0.5 * watchdog_s) * NS_PER_S),
-            max_command_age_s=p.max_command_age_s)
-        self._protocol = StepProtocol(settings, self.plant, self._brake_torque,
-                                      time.monotonic_ns())
+        self.get_logger().info(configuration_line(p, self.config, self.setup))
+        watchdog_s = watchdog_period_s(p)
+        self._protocol = StepProtocol(protocol_settings(p, self.config, self.n_steps),
+                                      self.plant, self._brake_torque, time.monotonic_ns())
+        self._report = SimReport(self._protocol, p.mode)
         self._publish_new_step()
         self._watchdog = self.create_timer(watchdog_s, self._on_watchdog, clock=self._wall)
-        self._diagnostics_timer = self.create_timer(
-            p.diagnostics_period_s, self.publish_diagnostics, clock=self._wall)
+        self._diagnostics = DiagnosticsTimer(
+            self, 'simulation', p.diagnostics_period_s, self._status,
+            stamp=lambda: time_from_ns(self._protocol.stamp_ns),
+            publisher_options={'event_callbacks': _without_event_handlers()})
 
     def _publisher(self, msg_type: type, topic: str, profile):
-        # The default QoS-event handlers (incompatible QoS / type warnings) are two waitables
-        # per publisher that the executor rebuilds into its wait set on every wake-up; on the
-        # per-step path that costs more than the publishing. The command subscription keeps
-        # them: that is where a mismatched controller would show.
-        return self.create_publisher(
-            msg_type, topic, profile,
-            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        return self.create_publisher(msg_type, topic, profile,
+                                     event_callbacks=_without_event_handlers())
 
     def _force_wall_clock(self) -> None:
         # robot_sim *is* the clock: following its own /clock would also cost a subscription
@@ -245,34 +180,7 @@ class RobotSim(Node):
                                       'and runs on wall time: setting it to false')
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
 
-    def _check_brake(self, time_constant_s: float) -> None:
-        minimum = MIN_BRAKE_PERIODS * self.config.control_period_s
-        if time_constant_s < minimum:
-            raise SimConfigError(
-                f"parameter 'brake_time_constant_s' = {time_constant_s} s is shorter than "
-                f'{MIN_BRAKE_PERIODS} control periods ({minimum} s at rates.control_hz = '
-                f"{self.config['rates.control_hz']}): the held damping torque would be "
-                'badly discretised (see core.plant.brake_damping)')
-
-    def _log_configuration(self) -> None:
-        p, c = self.parameters, self.config
-        q0 = ', '.join(f'{x:.6f}' for x in self.setup.q0)
-        self.get_logger().info(
-            f'mode {p.mode}; {self.n_steps} steps of {c.control_period_s * 1e3:g} ms '
-            f'(rates.control_hz {c["rates.control_hz"]}, plant {c["rates.plant_hz"]} Hz), '
-            f'end time {self.setup.end_time_s:.6f} s; path {c["path.type"]}, time law '
-            f'{c["time_law.type"]} ({self.setup.time_law.duration_s:.6f} s + settle '
-            f'{c["time_law.settle_s"]} s); plant {c["plant.preset"]} (seed {c["plant.seed"]}); '
-            f'q0 [{q0}] rad; command_timeout_s {p.command_timeout_s}, startup_timeout_s '
-            f'{p.startup_timeout_s}, brake_time_constant_s {p.brake_time_constant_s}, '
-            f'exit_when_done {p.exit_when_done}, diagnostics every {p.diagnostics_period_s} s')
-
     # ------------------------------------------------------------------------- properties
-
-    @property
-    def protocol(self) -> StepProtocol:
-        """Return the stepping protocol this node wraps."""
-        return self._protocol
 
     @property
     def state(self) -> SimState:
@@ -307,33 +215,23 @@ class RobotSim(Node):
 
     def counters(self) -> dict[str, float]:
         """
-        Return the counters that the diagnostics publish.
+        Return the counters that the diagnostics publish (:meth:`SimReport.counters`).
 
-        :return: the protocol's counters (:meth:`StepProtocol.counters`), ``rejected_commands``
-            (total) and ``rejected_commands.<reason>``, and ``clock_publishers`` (now and the
-            most seen, this node included).
+        :return: the protocol's counters, ``rejected_commands`` (total and per reason) and
+            ``clock_publishers`` (now and the most seen, this node included).
         """
-        out = self._protocol.counters(time.monotonic_ns())
-        out['rejected_commands'] = sum(self._rejected.values())
-        out.update({f'rejected_commands.{r}': n for r, n in self._rejected.items()})
-        out['clock_publishers'] = self._clock_publishers
-        out['clock_publishers_max'] = self._clock_publishers_max
-        return out
+        return self._report.counters(time.monotonic_ns())
 
     # ------------------------------------------------------------------------- publishing
 
     def _publish_new_step(self) -> None:
-        """Fill the three messages of the step the protocol prepared, and publish them."""
+        """Refill the three messages with the step the protocol prepared, and publish them."""
         sample = self._protocol.sample
         stamp = time_from_ns(sample.stamp_ns)
-        self._clock_msg.clock = stamp
-        true_msg, state_msg = self._true_msg, self._state_msg
-        true_msg.header.stamp = stamp
-        true_msg.position = array('d', sample.q.tobytes())
-        true_msg.velocity = array('d', sample.v.tobytes())
-        true_msg.effort = array('d', sample.applied_torque_nm.tobytes())
-        state_msg.header.stamp = stamp
-        state_msg.position = array('d', sample.q_measured.tobytes())
+        clock_msg(stamp, msg=self._clock_msg)
+        joint_state_msg(self._names, sample.q, sample.v, sample.applied_torque_nm, stamp=stamp,
+                        msg=self._true_msg)
+        joint_state_msg(self._names, sample.q_measured, stamp=stamp, msg=self._state_msg)
         self._publish_step()
 
     def _publish_step(self) -> None:
@@ -362,14 +260,8 @@ class RobotSim(Node):
                                                      clock=self._wall)
         elif notice.kind is NoticeKind.SAFE_STATE:
             logger.error(notice.text)
-            how = ('stepping at the control rate' if self._realtime
-                   else 'stepping at full speed')
-            logger.warning(
-                f'entering the SAFE STATE at step {notice.step} (t = '
-                f'{self._protocol.stamp_ns * 1e-9:.6f} s): gravity compensation plus joint '
-                f'damping (time constant {self.parameters.brake_time_constant_s} s), {how} '
-                'without waiting for commands until the end of the run, which then does not '
-                f'count as complete (exit code {EXIT_SAFE_STATE})')
+            logger.warning(self._report.safe_state_text(
+                notice.step, self.parameters.brake_time_constant_s, EXIT_SAFE_STATE))
             if not self._realtime:
                 self._safe_timer.reset()
         elif notice.kind is NoticeKind.FAILED:
@@ -379,19 +271,11 @@ class RobotSim(Node):
 
     def _command_torque(self, msg: JointState) -> Optional[np.ndarray]:
         """Return the validated torques of a command, or None after counting a rejection."""
-        effort = msg.effort
-        # Fast path for the controller's exact layout; anything else takes the full check.
-        if (len(effort) == 6 and msg.name == self._names and not msg.position
-                and not msg.velocity):
-            tau = np.frombuffer(effort, dtype=np.float64)
-            if np.isfinite(tau).all():
-                self._rejection_logged = False
-                return tau
         try:
-            tau = arrays_from_joint_state(msg, self._names, require=('effort',)).effort
+            tau = effort_from_command(msg, self._names)
         except MessageError as error:
-            reason = rejection_reason(msg, self._names)
-            self._rejected[reason] += 1
+            reason = command_rejection(msg, self._names)
+            self._report.reject(reason)
             if not self._rejection_logged:
                 self._rejection_logged = True
                 self.get_logger().warning(
@@ -411,8 +295,7 @@ class RobotSim(Node):
         tau = self._command_torque(msg)
         if tau is None:
             return
-        stamp = msg.header.stamp
-        self._handle(protocol.command(tau, stamp.sec * NS_PER_S + stamp.nanosec, now))
+        self._handle(protocol.command(tau, ns_from_time(msg.header.stamp), now))
 
     # ------------------------------------------------------------------------- stepping
 
@@ -454,7 +337,7 @@ class RobotSim(Node):
         if self.parameters.exit_when_done:
             timeout = Duration(nanoseconds=int(ACK_TIMEOUT_S * NS_PER_S))
             for publisher in (self._clock_pub, self._true_pub, self._state_pub,
-                              self._diagnostics_pub):
+                              self._diagnostics.publisher):
                 publisher.wait_for_all_acked(timeout)
             self.request_exit()
 
@@ -468,55 +351,25 @@ class RobotSim(Node):
 
     def summary(self) -> str:
         """
-        Return the one-line run summary that is logged at the end.
+        Return the one-line run summary that is logged at the end (:meth:`SimReport.summary`).
 
         :return: the text.
         """
-        c = self.counters()
-        rejected = ', '.join(f'{r} {n}' for r, n in self._rejected.items() if n)
-        outcome = {RunOutcome.COMPLETE: 'run complete',
-                   RunOutcome.SAFE_STATE: 'run NOT complete, it ended in the SAFE STATE',
-                   RunOutcome.FAILED: 'run FAILED'}.get(self.outcome, f'run {self.state}')
-        return (f'{outcome}: {c["steps"]}/{self.n_steps} steps, {c["command_timeouts"]} command '
-                f'timeouts, {c["rejected_commands"]} rejected commands'
-                + (f' ({rejected})' if rejected else '')
-                + f', {c["stale_commands"]} stale, {c["safe_state_steps"]} safe-state steps, '
-                f'{c["missed_deadlines"]} missed deadlines, '
-                f'{c["steps_without_fresh_command"]} steps without a fresh command, '
-                f'latency p50 {c["latency_p50_ms"]:.3f} ms p99 {c["latency_p99_ms"]:.3f} ms, '
-                f'wall time {c["wall_time_s"]:.3f} s, real-time factor '
-                f'{c["real_time_factor"]:.3f}')
+        return self._report.summary(time.monotonic_ns())
 
-    def _count_clock_publishers(self) -> None:
-        count = self.count_publishers(self._clock_pub.topic_name)
-        self._clock_publishers = count
-        if count > self._clock_publishers_max:
-            self._clock_publishers_max = count
+    def _status(self):
+        """Count the /clock publishers of the graph; return the diagnostics status."""
+        topic = self._clock_pub.topic_name
+        count = self.count_publishers(topic)
+        if self._report.count_clock_publishers(count):
             self.get_logger().warning(
-                f'{count - 1} other publisher(s) of {self._clock_pub.topic_name}: the clock of '
-                'this run is robot_sim alone; the clock consumers ignore ticks that jump')
+                f'{count - 1} other publisher(s) of {topic}: the clock of this run is '
+                'robot_sim alone; the clock consumers ignore ticks that jump')
+        return self._report.status(time.monotonic_ns())
 
     def publish_diagnostics(self) -> None:
-        """Publish the counters as one DiagnosticStatus (also called at the end of the run)."""
-        self._count_clock_publishers()
-        protocol = self._protocol
-        state, outcome = protocol.state, protocol.outcome
-        counters = self.counters()
-        if state is SimState.FAILED:
-            level, message = DiagnosticStatus.ERROR, protocol.failure or 'failed'
-        else:
-            warn = (state is SimState.SAFE_STATE or counters['command_timeouts'] > 0
-                    or self._clock_publishers_max > 1)
-            level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-            message = f'{state}, step {protocol.k} of {self.n_steps}'
-            if outcome is RunOutcome.SAFE_STATE:
-                message += ': ended in the safe state, not complete'
-        values = {'mode': self.parameters.mode, 'state': state, 'outcome': outcome or '',
-                  'step': protocol.k, 'n_steps': self.n_steps,
-                  'sim_time_s': f'{protocol.stamp_ns * 1e-9:.9f}', **counters}
-        self._diagnostics_pub.publish(diagnostics_msg(
-            f'{self.get_fully_qualified_name()}: simulation', level, message, values,
-            stamp=protocol.stamp_ns))
+        """Publish the counters as one DiagnosticStatus now (the timer does it periodically)."""
+        self._diagnostics.publish()
 
     def on_shutdown(self) -> None:
         """Log the summary if the run was interrupted (called by run_node)."""

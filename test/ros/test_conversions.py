@@ -15,8 +15,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, clock_msg, diagnostics_msg, diagnostics_values, joint_state_msg,
-    MessageError, ns_from_sec, ns_from_time, path_msg, points_from_path, setpoint_from_msg,
+    arrays_from_joint_state, clock_msg, command_rejection, CommandRejection, diagnostics_msg,
+    diagnostics_values, effort_from_command, joint_state_msg, MessageError, ns_from_sec,
+    ns_from_time, path_msg, points_from_path, robot_description_msg, setpoint_from_msg,
     setpoint_msg, setpoint_window_msg, SetpointWindowWriter, time_from_ns, vector3_from_msg,
     vector3_stamped, window_from_msg)
 from sr4c_contour.ros.topics import JOINT_NAMES
@@ -389,6 +390,49 @@ def test_diagnostics_round_trip_writes_numbers_plainly():
     assert status['level'] == 1 and status['message'] == 'safe_state'
     assert status['values'] == {'latency_p50_ms': 'nan', 'steps': '12', 'mode': 'lockstep',
                                 'ratio': '0.25'}
+
+
+# ---------------------------------------------------------------------------------------------
+# torque commands: the fast path, the reasons of a refusal
+# ---------------------------------------------------------------------------------------------
+
+def test_effort_from_command_takes_the_controllers_layout_and_any_other_valid_one():
+    """The exact layout and a reordered command with positions give the same torques."""
+    exact = joint_state_msg(JOINT_NAMES, effort=Q, stamp=1)
+    np.testing.assert_array_equal(effort_from_command(exact, list(JOINT_NAMES)), Q)
+    order = [3, 0, 5, 1, 4, 2]
+    shuffled = JointState(name=[JOINT_NAMES[i] for i in order], position=Q[order].tolist(),
+                          effort=(2 * Q)[order].tolist())
+    np.testing.assert_array_equal(effort_from_command(shuffled, JOINT_NAMES), 2 * Q)
+    bad = JointState(name=list(JOINT_NAMES),
+                     effort=np.where(np.arange(6) == 2, math.nan, Q).tolist())
+    with pytest.raises(MessageError, match='effort is not finite at joint_3: nan'):
+        effort_from_command(bad, JOINT_NAMES)
+
+
+@pytest.mark.parametrize('names, effort, reason', [
+    (list(JOINT_NAMES), [0.0] * 5 + [math.nan], CommandRejection.NON_FINITE),
+    (list(JOINT_NAMES), [math.inf] + [0.0] * 5, CommandRejection.NON_FINITE),
+    (list(JOINT_NAMES), [0.0] * 5, CommandRejection.WRONG_LENGTH),
+    (list(JOINT_NAMES), [], CommandRejection.WRONG_LENGTH),
+    (list(JOINT_NAMES[:5]) + ['joint_7'], [0.0] * 6, CommandRejection.UNKNOWN_NAMES),
+    (list(JOINT_NAMES[:5]) + ['joint_1'], [0.0] * 6, CommandRejection.DUPLICATE_NAMES),
+    (list(JOINT_NAMES[:5]), [0.0] * 5, CommandRejection.MISSING_NAMES),
+])
+def test_command_rejection_names_the_defect_the_parser_refused(names, effort, reason):
+    """Each malformed command is refused by the parser, and classified by its defect."""
+    msg = JointState(name=names, effort=effort)
+    with pytest.raises(MessageError):
+        effort_from_command(msg, JOINT_NAMES)
+    assert command_rejection(msg, JOINT_NAMES) is reason
+
+
+def test_robot_description_carries_the_urdf_and_refuses_other_text():
+    """The URDF goes out unchanged; text without a <robot> element is refused."""
+    urdf = '<?xml version="1.0"?>\n<robot name="sr4c"></robot>\n'
+    assert robot_description_msg(urdf).data == urdf
+    with pytest.raises(MessageError, match='must be URDF text with a <robot> element'):
+        robot_description_msg('kind: nurbs')
 
 
 def test_no_node_imports_another_node():

@@ -25,10 +25,11 @@ from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
-from sr4c_contour.nodes.robot_sim import rejection_reason, RobotSim, SimConfigError
+from sr4c_contour.nodes.robot_sim import RobotSim
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time, time_from_ns
 from sr4c_contour.ros.parameters import ParameterError
+from sr4c_contour.ros.sim_support import SimConfigError
 from sr4c_contour.ros.topics import JOINT_NAMES
 
 ARMATURE = [0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025]  # paper_experiment.yaml
@@ -150,24 +151,6 @@ def oracle_run(sim: RobotSim, torques):
         out.append((plant.measure(), plant.q, plant.v, plant.applied_torque))
         plant.step(tau, sim.config.control_period_s)
     return out, plant
-
-
-# ----------------------------------------------------------------------------- pure helpers
-
-
-@pytest.mark.parametrize('names, effort, reason', [
-    (list(JOINT_NAMES), [0.0] * 5 + [math.nan], 'non_finite'),
-    (list(JOINT_NAMES), [math.inf] + [0.0] * 5, 'non_finite'),
-    (list(JOINT_NAMES), [0.0] * 5, 'wrong_length'),
-    (list(JOINT_NAMES), [], 'wrong_length'),
-    (list(JOINT_NAMES[:5]) + ['joint_7'], [0.0] * 6, 'unknown_names'),
-    (list(JOINT_NAMES[:5]) + ['joint_1'], [0.0] * 6, 'duplicate_names'),
-    (list(JOINT_NAMES[:5]), [0.0] * 5, 'missing_names'),
-])
-def test_rejection_reason_classifies_what_the_converter_rejects(names, effort, reason):
-    """Each malformed command gets the reason its defect names."""
-    msg = JointState(name=names, effort=effort)
-    assert rejection_reason(msg) == reason
 
 
 # ----------------------------------------------------------------------------- lockstep

@@ -15,7 +15,8 @@ integers of nanoseconds (float seconds from a parameter are rounded to the neare
 - :mod:`.geometry`: ``geometry_msgs/Vector3Stamped`` and ``nav_msgs/Path``;
 - :mod:`.diagnostics`: ``diagnostic_msgs/DiagnosticArray``;
 - :mod:`.markers`: ``visualization_msgs/MarkerArray`` (contour trace and path markers);
-- :mod:`.text`: the YAML of ``path_definition`` and ``experiment_config``, ``trajectory_done``.
+- :mod:`.text`: the YAML of ``path_definition`` and ``experiment_config``, ``robot_description``,
+  ``trajectory_done``.
 
 Import the names from here (``from sr4c_contour.ros.conversions import joint_state_msg``).
 """
@@ -27,7 +28,8 @@ from sr4c_contour.ros.conversions.diagnostics import (  # noqa: F401
 from sr4c_contour.ros.conversions.geometry import (  # noqa: F401
     path_msg, points_from_path, vector3_from_msg, vector3_stamped)
 from sr4c_contour.ros.conversions.joint_state import (  # noqa: F401
-    arrays_from_joint_state, joint_state_msg, JointStateArrays)
+    arrays_from_joint_state, command_rejection, CommandRejection, effort_from_command,
+    joint_state_msg, JointStateArrays)
 from sr4c_contour.ros.conversions.markers import (  # noqa: F401
     ERROR_COLOR_ANCHORS, error_colors, EXACT_RGBA, FOOT_RGBA, MarkerInputError, nice_full_scale,
     path_marker_array, PATH_RGBA, trace_marker_array, UM_PER_M)
@@ -36,4 +38,5 @@ from sr4c_contour.ros.conversions.setpoint import (  # noqa: F401
     SetpointWindowWriter, window_from_msg, WINDOW_ROW_SIZE)
 from sr4c_contour.ros.conversions.text import (  # noqa: F401
     DefinitionRoundTripError, done_msg, experiment_config_msg, experiment_config_yaml,
-    parse_experiment_config, parse_path_definition, path_definition_msg, path_definition_yaml)
+    parse_experiment_config, parse_path_definition, path_definition_msg, path_definition_yaml,
+    robot_description_msg)

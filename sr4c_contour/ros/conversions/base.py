@@ -114,11 +114,19 @@ def _finite_vector(what: str, values, length: Optional[int] = None,
     return array
 
 
+_CHECKED_NAMES: set[tuple[str, ...]] = set()
+"""Tuples of names that passed _check_names (a node refills its messages with one of them)."""
+
+
 def _check_names(what: str, names: Sequence[str]) -> tuple[str, ...]:
+    if type(names) is tuple and names in _CHECKED_NAMES:
+        return names  # a refill with the names checked before: no copies, no loop
     names = tuple(str(n) for n in names)
     seen: set[str] = set()
     for name in names:
         if name in seen:
             raise MessageError(f'{what} has the duplicate name {name!r}')
         seen.add(name)
+    if len(_CHECKED_NAMES) < 64:  # bounded: names from incoming messages vary
+        _CHECKED_NAMES.add(names)
     return names

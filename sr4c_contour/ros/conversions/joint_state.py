@@ -2,6 +2,8 @@
 
 from array import array
 from dataclasses import dataclass
+import enum
+import math
 from typing import Optional, Sequence
 
 import numpy as np
@@ -49,22 +51,27 @@ def joint_state_msg(names: Sequence[str], q=None, v=None, effort=None, *, stamp:
     :raises MessageError: on duplicate names, a wrong length, or a non-finite value.
     """
     names = _check_names('joint names', names)
-    fields = [array('d') if values is None else _double_array(field, values, names)
-              for field, values in zip(_JOINT_FIELDS, (q, v, effort))]
+    position = array('d') if q is None else _double_array('position', q, names)
+    velocity = array('d') if v is None else _double_array('velocity', v, names)
+    efforts = array('d') if effort is None else _double_array('effort', effort, names)
     time = _stamp(stamp)
     msg = JointState() if msg is None else msg
     msg.header.stamp = time
     msg.header.frame_id = frame_id
-    msg.name = list(names)
-    msg.position, msg.velocity, msg.effort = fields
+    if msg.name != list(names):  # a refill keeps its names
+        msg.name = list(names)
+    msg.position, msg.velocity, msg.effort = position, velocity, efforts
     return msg
 
 
 def _double_array(what: str, values, labels: Sequence[str]) -> array:
     """Return values as array('d') after checking length and finiteness (fast for ndarrays)."""
-    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 1 \
-            and values.shape[0] == len(labels) and np.isfinite(values).all():
-        return array('d', values.tobytes())
+    if type(values) is np.ndarray and values.dtype == np.float64 and values.ndim == 1 \
+            and values.shape[0] == len(labels):
+        out = array('d', values.tobytes())
+        # math.isfinite over a handful of floats costs a tenth of np.isfinite's call overhead
+        if all(map(math.isfinite, out)):
+            return out
     return array('d', _finite_vector(what, values, len(labels), labels).tobytes())
 
 
@@ -107,3 +114,67 @@ def arrays_from_joint_state(msg: JointState, expected_names: Sequence[str], *,
         out[field] = array[order]
     return JointStateArrays(stamp_ns=ns_from_time(msg.header.stamp), q=out['position'],
                             v=out['velocity'], effort=out['effort'])
+
+
+def effort_from_command(msg: JointState, expected_names: Sequence[str]) -> np.ndarray:
+    """
+    Return the validated efforts of a torque command, in the order of the expected names.
+
+    The layout the controller sends (the expected names in order, efforts only, all finite)
+    takes a fast path without copies; anything else is checked by
+    :func:`arrays_from_joint_state` (``require=('effort',)``).
+
+    :param msg: the command.
+    :param expected_names: the joints wanted (a list is compared as it is on the fast path).
+    :return: the efforts (N m); on the fast path a read-only view of the message's buffer.
+    :raises MessageError: as :func:`arrays_from_joint_state`.
+    """
+    names = expected_names if isinstance(expected_names, list) else list(expected_names)
+    effort = msg.effort
+    if (len(effort) == len(names) and not msg.position and not msg.velocity
+            and msg.name == names):
+        tau = np.frombuffer(effort, dtype=np.float64)
+        if np.isfinite(tau).all():
+            return tau
+    return arrays_from_joint_state(msg, names, require=('effort',)).effort
+
+
+class CommandRejection(enum.StrEnum):
+    """Why a torque command fails :func:`arrays_from_joint_state` (a closed set, for counters)."""
+
+    DUPLICATE_NAMES = 'duplicate_names'
+    UNKNOWN_NAMES = 'unknown_names'
+    MISSING_NAMES = 'missing_names'
+    WRONG_LENGTH = 'wrong_length'
+    NON_FINITE = 'non_finite'
+    MALFORMED = 'malformed'
+
+
+def command_rejection(msg: JointState, expected_names: Sequence[str]) -> CommandRejection:
+    """
+    Classify why a command that :func:`arrays_from_joint_state` refused was refused.
+
+    :param msg: the refused command (``require=('effort',)``).
+    :param expected_names: the joints a command must name.
+    :return: the first defect found, in the order of the members of :class:`CommandRejection`;
+        MALFORMED when the defect is none of the others.
+    """
+    names = [str(n) for n in msg.name]
+    expected = set(expected_names)
+    if len(set(names)) != len(names):
+        return CommandRejection.DUPLICATE_NAMES
+    if set(names) - expected:
+        return CommandRejection.UNKNOWN_NAMES
+    if expected - set(names):
+        return CommandRejection.MISSING_NAMES
+    try:
+        fields = [np.asarray(getattr(msg, f), dtype=np.float64) for f in _JOINT_FIELDS]
+    except (TypeError, ValueError):
+        return CommandRejection.MALFORMED
+    if any(a.ndim != 1 for a in fields):
+        return CommandRejection.MALFORMED
+    if len(fields[2]) != len(names) or any(0 < len(a) != len(names) for a in fields[:2]):
+        return CommandRejection.WRONG_LENGTH
+    if not all(np.isfinite(a).all() for a in fields):
+        return CommandRejection.NON_FINITE
+    return CommandRejection.MALFORMED

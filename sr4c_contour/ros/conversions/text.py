@@ -1,4 +1,4 @@
-"""std_msgs/String and Bool: path_definition and experiment_config (YAML), trajectory_done."""
+"""std_msgs/String and Bool: path_definition, experiment_config (YAML), robot_description, done."""
 
 from typing import Any, Mapping
 
@@ -126,3 +126,17 @@ def done_msg(done: bool) -> Bool:
     :return: the message.
     """
     return Bool(data=bool(done))
+
+
+def robot_description_msg(urdf: str) -> String:
+    """
+    Build the latched ``robot_description`` message.
+
+    :param urdf: the URDF text (:func:`sr4c_contour.core.robot.urdf.generate_urdf`).
+    :return: the message.
+    :raises MessageError: if the text does not look like a URDF (no ``<robot`` element).
+    """
+    if not isinstance(urdf, str) or '<robot' not in urdf:
+        raise MessageError('robot_description must be URDF text with a <robot> element, got '
+                           f'{urdf!r:.60}')
+    return String(data=urdf)
