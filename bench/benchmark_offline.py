@@ -353,8 +353,10 @@ def floor_section(config: RunConfig, record: dict[str, list], number: int,
 
     Per step: the plant's dynamics per substep (ABA for the ideal plant; CRBA, non-linear
     effects and a Cholesky solve for the realistic one) and one integrate; the controller's
-    forward kinematics with velocities, frame Jacobian, frame velocity and classical
-    acceleration, an SVD, log3 and RNEA; the evaluator's frame placement.
+    Pinocchio calls (``computeAllTerms`` at (q, v): kinematics with velocities, joint
+    Jacobians, M and h; the TCP frame placement, Jacobian, velocity and classical
+    acceleration; its SVD, log3 and M a + h are compiled code of the package since the step
+    kernels, not library calls); the evaluator's frame placement.
 
     :param config: the run (for the substep count).
     :param record: a recorded run (states for the calls).
@@ -369,20 +371,16 @@ def floor_section(config: RunConfig, record: dict[str, list], number: int,
     v = np.full(6, 0.1)
     tau = np.asarray(record['tau'][0], dtype=float)
     dt = 1.0 / config['rates.plant_hz']
-    zero = np.zeros(6)
     matrix = np.eye(6) * 2.0
     rhs = np.ones(6)
-    rotation = np.eye(3)
 
     def controller_calls(q):
-        pin.forwardKinematics(model, data, q, v, zero)
+        # What TaskSpaceController.compute asks Pinocchio for (the rest is its step kernel).
+        pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacement(model, data, frame)
-        jacobian = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
+        pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        lapack.dgesdd(jacobian)
-        pin.log3(rotation)
-        pin.rnea(model, data, q, v, zero)
 
     calls = {
         'aba': lambda q: pin.aba(model, data, q, v, tau),
