@@ -4,10 +4,12 @@ Shared plumbing of the model-based laws and the task-space inverse dynamics they
 :class:`ModelBasedController` owns a robot model, its gains (a :class:`Gains` dataclass,
 assignable live), a local-frame tracker, the input checks and the torque limits.
 :class:`TaskSpaceController` adds the task-space inverse dynamics
-``tau = M J^-1 (a_cmd - J-dot v) + h(q, v)`` (by RNEA) and the orientation task; subclasses
-choose the linear acceleration command. Both split the requested torque into its terms
-(:class:`TorqueTerms`) and add the joint-space compensation they are given before the limits,
-so the saturation flag (which freezes integral action) sees the whole command.
+``tau = M J^-1 (a_cmd - J-dot v) + h(q, v)`` (as ``M a + h``) and the orientation task;
+subclasses choose the linear acceleration command, in a compiled step kernel that ends
+with :func:`~sr4c_contour.core.control.task_space_kernels.task_space_tail`. Both split the
+requested torque into its terms (:class:`TorqueTerms`) and add the joint-space compensation
+they are given before the limits, so the saturation flag (which freezes integral action) sees
+the whole command.
 
 Conventions (shared with :mod:`sr4c_contour.core.geometry.local_frame`): e = X - X_d (actual
 minus desired, the paper's Section 3); T has rows (b, n, t) and eps = T e = (eps_b, eps_n,
@@ -215,9 +217,14 @@ class ModelBasedController:
 
 class TaskSpaceController(ModelBasedController):
     """
-    Task-space inverse dynamics: tau = M J^-1 (a_cmd - J-dot v) + h(q, v), by RNEA.
+    Task-space inverse dynamics: tau = M J^-1 (a_cmd - J-dot v) + h(q, v), as M a + h.
 
-    Subclasses choose the linear acceleration command; the orientation command is shared.
+    Subclasses choose the linear acceleration command: they set ``_step_kernel`` (a compiled
+    function with the arguments of
+    :func:`~sr4c_contour.core.control.laws.local_frame_ccc.local_frame_ccc_step` that computes
+    the command and returns ``task_space_tail(...)``) and, in ``_apply_gains``, ``_gain_row``
+    (the float array that kernel reads; the orientation gains first). The orientation command
+    is shared.
     """
 
     def _set_orientation_gains(self, bandwidth_hz: float, damping_ratio: float) -> None:
