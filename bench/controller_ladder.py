@@ -6,7 +6,7 @@ A script, not a test. It runs the ladder's runs of ``config/paper_experiment.yam
 (the same code as the node graph; see README, "Controller ladder"), prints a Markdown table of
 the contour error to the commanded path (max, and RMS by Eq. 37) and draws it against time on
 a log scale. Extra rows (``--extra-runs``) come from other runs of the same scenario, e.g.
-the identified or learning runs when they exist.
+the learning run.
 
 Usage: ``bench/controller_ladder.py [--out doc/figures/controller_ladder.png]``.
 """
@@ -33,6 +33,7 @@ LADDER = (
     ('nurbs_realistic_ff', '+ friction feed-forward (model 20 % low)'),
     ('nurbs_realistic_ff_observer', '+ model-based observer as velocity source'),
     ('nurbs_realistic_compensated', '+ disturbance observer (DOB)'),
+    ('nurbs_realistic_identified', 'identified friction model, 50 Hz DOB'),
 )
 
 
