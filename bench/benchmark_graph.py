@@ -201,7 +201,7 @@ def run_steps(params: dict) -> tuple[int, float]:
     :param params: the run parameters (dotted keys).
     :return: (n_steps, seconds).
     """
-    from sr4c_contour.core.experiment.closed_loop import build_setup
+    from sr4c_contour.core.experiment.run_setup import build_setup
     from sr4c_contour.core.experiment.scenario import make_run_config
     flat = {key: value for key, value in params.items() if '.' in key}
     setup = build_setup(make_run_config(str(params.get('run_name', 'run')), flat))

@@ -48,9 +48,12 @@ from scipy.interpolate import BSpline  # noqa: E402
 from scipy.linalg import lapack  # noqa: E402
 
 from sr4c_contour.core.experiment.closed_loop import (  # noqa: E402
-    build_setup, ContourEvaluator, ControllerStack, make_plant, run_closed_loop,
-    SetpointGenerator)
+    ContourEvaluator, run_closed_loop)
+from sr4c_contour.core.experiment.controller_stack import ControllerStack  # noqa: E402
+from sr4c_contour.core.experiment.plant_setup import make_plant  # noqa: E402
+from sr4c_contour.core.experiment.run_setup import build_setup  # noqa: E402
 from sr4c_contour.core.experiment.scenario import load_scenario, RunConfig  # noqa: E402
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator  # noqa: E402
 from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker  # noqa: E402
 from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs, LemniscateSpec  # noqa: E402
 

@@ -19,9 +19,12 @@ import time
 from typing import Any, Mapping
 
 import numpy as np
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.sim.step_time import step_time_s
 
 

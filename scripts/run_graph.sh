@@ -152,7 +152,7 @@ fi
 if ! PLAN="$("$PYTHON" - "$SCENARIO" "$RUNS" "$STARTUP_TIMEOUT_S" <<'PY'
 import sys
 from sr4c_contour.analysis.experiment_cli import default_scenario_path
-from sr4c_contour.core.experiment.closed_loop import build_setup
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import load_scenario
 scenario_path, runs = sys.argv[1] or str(default_scenario_path()), sys.argv[2]
 try:

@@ -4,7 +4,7 @@ Turn a bag recorded by error_logger into the :class:`RunRecord` the offline expe
 The bag alone defines the run: ``experiment_config`` (YAML, see
 :func:`sr4c_contour.ros.conversions.experiment_config_yaml`)
 gives the run configuration and ``path_definition`` the exact commanded curve, from which
-:func:`sr4c_contour.core.experiment.closed_loop.build_setup` rebuilds the time law, the exact
+:func:`sr4c_contour.core.experiment.run_setup.build_setup` rebuilds the time law, the exact
 lemniscate
 and the number of steps. Each control step k is then assembled from the messages stamped
 t_k = k / rates.control_hz, in the same way
@@ -40,9 +40,10 @@ import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ContourEvaluator, path_from_definition, RunSetup)
+from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
+from sr4c_contour.core.experiment.run_path import path_from_definition
 from sr4c_contour.core.experiment.run_record import RunRecord
+from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
 from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_index, step_time_s
 from sr4c_contour.ros import conversions

@@ -16,7 +16,8 @@ import sys
 import time
 
 from sr4c_contour.analysis.results import sample_curve, write_results
-from sr4c_contour.core.experiment.closed_loop import build_setup, run_closed_loop
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import (load_scenario, RUN_SCHEMA, RunConfig,
                                                    ScenarioError)
 import yaml

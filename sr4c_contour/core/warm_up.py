@@ -20,9 +20,11 @@ import time
 
 import numpy as np
 
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.time_law import LinearTimeLaw
 
 WARM_STEPS = 3

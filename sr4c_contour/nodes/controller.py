@@ -1,13 +1,13 @@
 """
 controller: answer each joint state with a torque command, in lockstep with robot_sim.
 
-The node wraps :class:`sr4c_contour.core.experiment.closed_loop.ControllerStack` (velocity
+The node wraps :class:`sr4c_contour.core.experiment.controller_stack.ControllerStack` (velocity
 estimate, local
 frame, control law), the object the offline experiment steps, and feeds it exactly what the
 offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
 
 Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
-(:func:`~sr4c_contour.core.experiment.closed_loop.reference_geometry`); ``setpoint`` brings
+(:func:`~sr4c_contour.core.experiment.run_setup.reference_geometry`); ``setpoint`` brings
 windows of setpoints ahead (many points, each for header.stamp + time_from_start), kept in a
 :class:`~sr4c_contour.core.experiment.setpoint_window.SetpointBuffer`; ``joint_states`` arrive
 once per step. The stack is created on the first valid, fresh joint state after the
@@ -60,7 +60,8 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.closed_loop import ControllerStack, reference_geometry
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.run_setup import reference_geometry
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)

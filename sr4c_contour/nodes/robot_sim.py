@@ -3,7 +3,7 @@ robot_sim: the simulated SR4C arm, source of ``/clock`` and of the joint states.
 
 The node is the shell of :class:`sr4c_contour.core.sim.protocol.StepProtocol` (the stepping
 protocol of ``doc/node_graph.md``, plain code tested on its own) around the plant of
-:func:`sr4c_contour.core.experiment.closed_loop.make_plant`: it feeds the protocol the valid
+:func:`sr4c_contour.core.experiment.plant_setup.make_plant`: it feeds the protocol the valid
 commands, watchdog and tick events with the wall time, and publishes what it returns. Event
 driven on one executor:
 
@@ -29,7 +29,7 @@ consumers guard themselves (:class:`sr4c_contour.core.sim.clock_guard.ClockGuard
 are built by :mod:`sr4c_contour.ros.conversions` (one object per stream, refilled each step);
 parameters, counters beside the protocol's and reports are in :mod:`sr4c_contour.ros.sim_support`.
 The trajectory node checks the whole path; robot_sim needs only q0 and the number of steps
-(:func:`~sr4c_contour.core.experiment.closed_loop.plan_run`).
+(:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
 
 Exit: after the last step the node logs a summary and, with ``exit_when_done``, shuts its
 context down (:func:`sr4c_contour.ros.node_main.run_node` then cleans up). :func:`main` returns
@@ -48,7 +48,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_setup import plan_run
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf

@@ -28,7 +28,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.closed_loop import path_from_definition
+from sr4c_contour.core.experiment.run_path import path_from_definition
 from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.ros import qos, topics

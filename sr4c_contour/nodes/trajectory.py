@@ -3,7 +3,7 @@ trajectory: publish the commanded path once and the setpoints ahead, as windows,
 
 Start-up. The node declares every run setting (so ``experiment_config`` describes the whole
 run, not only the keys it uses) and builds the run with
-:func:`sr4c_contour.core.experiment.closed_loop.build_setup`, which checks the whole path
+:func:`sr4c_contour.core.experiment.run_setup.build_setup`, which checks the whole path
 (workspace,
 joint limits, singularities) before anything moves: an infeasible path or an invalid setting
 makes the constructor raise, and ``main()`` exits with code 2 and the reason. It then publishes,
@@ -60,10 +60,10 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, RunSetup, SetpointGenerator)
+from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import WindowSource
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (

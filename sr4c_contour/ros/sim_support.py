@@ -221,7 +221,7 @@ def configuration_line(parameters: SimParameters, config, setup) -> str:
 
     :param parameters: robot_sim's own parameters.
     :param config: the run settings (a RunConfig).
-    :param setup: the planned run (:func:`~sr4c_contour.core.experiment.closed_loop.plan_run`).
+    :param setup: the planned run (:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
     :return: the text.
     """
     p, c = parameters, config

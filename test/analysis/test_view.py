@@ -29,7 +29,8 @@ from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message
 from sr4c_contour.analysis.view import (
     CONTOUR_ERROR_EXACT_UM, CONTOUR_ERROR_UM, CONTOUR_TRACE, PATH_MARKERS, read_run_kinematics,
     ROBOT_DESCRIPTION, TF, TF_STATIC, view_path, ViewError, write_view)
-from sr4c_contour.core.experiment.closed_loop import path_definition, SetpointGenerator
+from sr4c_contour.core.experiment.run_path import path_definition
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.robot.tables import dh_forward_kinematics
 from sr4c_contour.ros import topics
 from sr4c_contour.ros.conversions import (

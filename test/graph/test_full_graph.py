@@ -328,7 +328,16 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
     [(name, status)] = info.graph_diagnostics.items()
     values = status['values']
     assert values['command_timeouts'] == '1', values
-    assert int(values['safe_state_steps']) > 1600 - info.last_step - 2, values
+    # The safe state began after the last command robot_sim applied, and that is at or after
+    # the last complete step of the bag: the logger may lag the controller, and what a
+    # SIGKILLed controller had published but not yet delivered dies with it. It also began
+    # after the kill (robot_sim was at least at the step the probe saw then), and it lasted
+    # to the end of the run (1601 steps, checked above).
+    safe_steps = int(values['safe_state_steps'])
+    killed_at_step = killed_at_ns // 1_000_000
+    assert 0 < safe_steps <= 1600 - info.last_step, (values, info.last_step)
+    assert safe_steps <= 1601 - killed_at_step, (values, killed_at_step)
+    assert int(values['steps']) - safe_steps >= info.last_step, values
     assert 'TRUNCATED' in output  # analyze said so
 
 

@@ -23,8 +23,9 @@ from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import (
     BagRecordError, parse_experiment_config, record_from_bag)
 from sr4c_contour.analysis.results import sample_curve, write_results
-from sr4c_contour.core.experiment.closed_loop import path_definition, SetpointGenerator
+from sr4c_contour.core.experiment.run_path import path_definition
 from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.nodes.error_logger import ErrorLogger
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (experiment_config_yaml, joint_state_msg, setpoint_msg,

@@ -17,11 +17,14 @@ from rclpy.duration import Duration
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, path_definition, reference_geometry,
-    run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_path import path_definition
+from sr4c_contour.core.experiment.run_setup import build_setup, reference_geometry
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.experiment.setpoint_window import sample_row, SetpointBuffer
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.nodes.controller import ControllerNode
 from sr4c_contour.nodes.trajectory import TrajectoryNode
 from sr4c_contour.ros import qos, topics

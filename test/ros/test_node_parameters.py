@@ -17,7 +17,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from sr4c_contour.core.errors import format_value, Sr4cError
-from sr4c_contour.core.experiment.closed_loop import PathDefinitionError
+from sr4c_contour.core.experiment.run_path import PathDefinitionError
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, ScenarioError
 from sr4c_contour.nodes.controller import CONTROLLER_KEYS, ControllerNode
 from sr4c_contour.nodes.error_logger import ErrorLogger

@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.closed_loop import make_plant
+from sr4c_contour.core.experiment.plant_setup import make_plant
 from sr4c_contour.core.experiment.scenario import ScenarioError
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError

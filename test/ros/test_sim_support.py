@@ -11,7 +11,8 @@ import dataclasses
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
-from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_setup import plan_run
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.sim.protocol import StepProtocol
 from sr4c_contour.core.sim.step_time import NS_PER_S

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, path_definition, path_from_definition, SetpointGenerator)
+from sr4c_contour.core.experiment.run_path import path_definition, path_from_definition
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import (make_run_config, scenario_from_mapping,
                                                    ScenarioError)
 from sr4c_contour.core.experiment.setpoint_window import sample_row
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.nodes.trajectory import main, TrajectoryNode, WindowParameterError

@@ -2,7 +2,7 @@
 One control period end to end: velocity source, friction feed-forward, disturbance observer, law.
 
 :class:`ControlPipeline` is what runs per step in the offline loop and in the controller node
-(both through :class:`~sr4c_contour.core.experiment.closed_loop.ControllerStack`). It knows
+(both through :class:`~sr4c_contour.core.experiment.controller_stack.ControllerStack`). It knows
 only what a real controller knows: measured positions, its own commands, the setpoint and its
 own model (rigid body, nominal friction, assumed drive delay). Per step k:
 

@@ -23,9 +23,11 @@ from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.identification import (
     fit_friction, IdentificationError, JointFrictionFit)
 from sr4c_contour.core.control.observer import JointObserver
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, SetpointGenerator)
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.robot.model import RobotModel
 
 

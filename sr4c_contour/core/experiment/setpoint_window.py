@@ -40,7 +40,7 @@ from typing import Sequence
 import numpy as np
 
 from sr4c_contour.core.errors import ExperimentError
-from sr4c_contour.core.experiment.closed_loop import SetpointGenerator, SetpointSample
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator, SetpointSample
 from sr4c_contour.core.sim.step_time import NS_PER_S, stamp_time_s, step_stamp_ns, step_time_s
 
 ROW_SIZE = 12

@@ -23,7 +23,7 @@ def path_definition_yaml(definition: Mapping[str, Any]) -> str:
     exponent so the reader still sees a float), so the check is an equality, not a tolerance.
 
     :param definition: the mapping of
-        :func:`sr4c_contour.core.experiment.closed_loop.path_definition`.
+        :func:`sr4c_contour.core.experiment.run_path.path_definition`.
     :return: the YAML text.
     :raises DefinitionRoundTripError: if the text does not read back equal (e.g. a type that
         YAML cannot represent exactly).

@@ -7,9 +7,11 @@ import pytest
 
 from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.pipeline import ControlPipeline, PipelineError
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, plant_config, SetpointGenerator, task_reference)
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.plant_setup import make_plant, plant_config
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator, task_reference
 from sr4c_contour.core.robot.inverse_kinematics import solve_ik
 from sr4c_contour.core.sim.plant import SimulatedPlant
 from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig

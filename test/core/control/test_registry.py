@@ -12,9 +12,11 @@ from sr4c_contour.core.control.registry import (
     build_controller, controller_class, controller_names, gains_from_values,
     register_controller, unregister_controller)
 from sr4c_contour.core.control.validation import ControllerNameError, GainError
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config, RUN_SCHEMA, ScenarioError
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.robot.model import RobotModel
 
 

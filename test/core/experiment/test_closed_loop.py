@@ -5,10 +5,12 @@ import math
 import numpy as np
 import pytest
 from sr4c_contour.core.control.estimation import VelocityEstimator
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, path_definition, path_from_definition, plan_run, plant_config,
-    run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.plant_setup import plant_config
+from sr4c_contour.core.experiment.run_path import path_definition, path_from_definition
+from sr4c_contour.core.experiment.run_setup import build_setup, plan_run
 from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.time_law import TimeLawError
 from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 import yaml

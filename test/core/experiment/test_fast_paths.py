@@ -15,10 +15,13 @@ import pytest
 
 from sr4c_contour.core.control.references import TaskReference
 from sr4c_contour.core.control.validation import ControllerInputError
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, path_definition, reference_geometry,
-    run_closed_loop, SetpointGenerator)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_path import path_definition
+from sr4c_contour.core.experiment.run_setup import build_setup, reference_geometry
 from sr4c_contour.core.experiment.scenario import make_run_config
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.time_law import LinearTimeLaw
 from sr4c_contour.core.robot.model import RobotModel
 

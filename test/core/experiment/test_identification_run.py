@@ -9,11 +9,13 @@ import pytest
 from sr4c_contour.analysis.identify_cli import main
 from sr4c_contour.core.control.friction import load_friction_model
 from sr4c_contour.core.control.identification import IdentificationError
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, ControllerStack, make_plant, SetpointGenerator)
+from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.identification_run import (
     identification_config, replay_observer)
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import load_scenario, make_run_config
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 
 # The second friction set of the issue (Coulomb x1.3, viscous x0.7 the realistic preset's) and
 # another noise seed, on a lemniscate of half the size (5.3 s a lap) to keep the test short.

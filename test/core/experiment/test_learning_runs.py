@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
-from sr4c_contour.core.experiment.closed_loop import (
-    build_setup, build_time_law, path_definition, path_from_definition, run_closed_loop)
+from sr4c_contour.core.experiment.closed_loop import run_closed_loop
 from sr4c_contour.core.experiment.lap_records import lap_rows
+from sr4c_contour.core.experiment.run_path import (
+    build_time_law, path_definition, path_from_definition)
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config, ScenarioError
 from sr4c_contour.core.geometry.laps import LapTimeLaw
 

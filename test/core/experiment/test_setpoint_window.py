@@ -4,11 +4,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from sr4c_contour.core.experiment.closed_loop import build_setup, SetpointGenerator
+from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, OutOfWindowError, PRUNE_AT, quintic_hermite, ROW_SIZE, sample_row,
     SetpointBuffer, WindowInputError, WindowRanOutError, WindowSource)
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_index, step_stamp_ns, step_time_s
 
 HZ = 1000

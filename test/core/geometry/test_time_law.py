@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sr4c_contour.core.experiment.closed_loop import SetpointGenerator
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.lemniscate import (
     exact_lemniscate, lemniscate_control_points, lemniscate_nurbs)

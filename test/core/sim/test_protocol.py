@@ -9,7 +9,8 @@ which also proves that ``measure()`` is called once per step.
 
 import numpy as np
 import pytest
-from sr4c_contour.core.experiment.closed_loop import make_plant, plan_run
+from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_setup import plan_run
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque

@@ -1,0 +1,196 @@
+"""
+The controller of a run built from its configuration: what the ``controller`` node wraps.
+
+:class:`ControllerStack` holds the law (from the registry), the velocity source, the friction
+feed-forward and the disturbance observer in a
+:class:`~sr4c_contour.core.control.pipeline.ControlPipeline`, and the learning feed-forward
+over laps; measured q + setpoint -> torques. It is given the controller's own models only,
+never the plant's.
+"""
+
+import numpy as np
+from sr4c_contour.core.control.estimation import VelocityEstimator
+from sr4c_contour.core.control.friction import FrictionModel, load_friction_model
+from sr4c_contour.core.control.lap_feedforward import LapFeedforward
+from sr4c_contour.core.control.learning import LearningGains, LoopModel
+from sr4c_contour.core.control.observer import JointObserver
+from sr4c_contour.core.control.pipeline import ControlPipeline
+from sr4c_contour.core.control.references import ControlOutput, TaskReference
+from sr4c_contour.core.control.registry import controller_class, gains_from_values
+from sr4c_contour.core.experiment.controller_schema import gain_values
+from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
+from sr4c_contour.core.experiment.setpoints import SetpointSample, task_reference
+from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.robot.model import RobotModel
+
+
+def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
+                            rotation: np.ndarray, plane_normal: np.ndarray | None
+                            ) -> TaskReference:
+    """
+    Do what :func:`task_reference` does for a setpoint this process made itself.
+
+    Same values bit for bit; only the checks of shapes and of the rotation and normal (already
+    passed at the first step) are left out (``TaskReference._trusted``).
+
+    :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+    :param curve: the commanded path.
+    :param rotation: desired tool orientation, accepted by :class:`TaskReference` before.
+    :param plane_normal: path plane normal (accepted before), or None.
+    :return: the reference.
+    """
+    d = curve.derivatives(sample.u, 3)
+    return TaskReference._trusted(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
+                                  velocity_m_s=sample.velocity_m_s,
+                                  acceleration_m_s2=sample.acceleration_m_s2, rotation=rotation,
+                                  path_derivatives=d[1:4], plane_normal=plane_normal)
+
+
+def controller_friction_model(config: RunConfig) -> FrictionModel:
+    """
+    Return the controller's own nominal friction model of a run (never the plant's).
+
+    :param config: the run (``controller.friction_model.*``).
+    :return: the model from the file if one is named, else from the two vectors.
+    :raises FrictionModelError: when the file cannot be read or is invalid.
+    """
+    smoothing = config['controller.friction_model.smoothing_velocity_rad_s']
+    if config['controller.friction_model.file']:
+        return load_friction_model(config['controller.friction_model.file'], smoothing)
+    return FrictionModel(config['controller.friction_model.coulomb_nm'],
+                         config['controller.friction_model.viscous_nm_s_per_rad'], smoothing)
+
+
+def lap_feedforward(config: RunConfig, curve: ParametricCurve,
+                    plane_normal: np.ndarray | None) -> LapFeedforward | None:
+    """
+    Return the learning over laps of a run, or None when ``controller.learning.gain`` is 0.
+
+    The learning inverts the nominal loop of the law in use: the contour and tangent gains of
+    ``local_frame_ccc``, the isotropic gains of ``cartesian_ct``.
+
+    :param config: the run.
+    :param curve: the commanded path.
+    :param plane_normal: its plane normal, or None.
+    :return: the learned feed-forward, or None.
+    :raises ScenarioError: when learning is asked of another law.
+    """
+    gain = config['controller.learning.gain']
+    if gain == 0.0:
+        return None
+    kind = config['controller.type']
+    if kind == 'local_frame_ccc':
+        prefix = 'controller.local_frame_ccc.'
+        model = LoopModel.from_bandwidths(config[prefix + 'contour_bandwidth_hz'],
+                                          config[prefix + 'tangent_bandwidth_hz'],
+                                          config[prefix + 'damping_ratio'])
+    elif kind == 'cartesian_ct':
+        prefix = 'controller.cartesian_ct.'
+        model = LoopModel.from_bandwidths(config[prefix + 'bandwidth_hz'],
+                                          config[prefix + 'bandwidth_hz'],
+                                          config[prefix + 'damping_ratio'])
+    else:
+        raise ScenarioError(f"run {config.name!r}: 'controller.learning.gain' = {gain} needs "
+                            'controller.type local_frame_ccc or cartesian_ct, got '
+                            f'{kind!r}')
+    gains = LearningGains(learning_gain=gain, cutoff_hz=config['controller.learning.cutoff_hz'],
+                          filter_order=config['controller.learning.filter_order'])
+    return LapFeedforward(gains, model, config.control_period_s, curve.u_end - curve.u_start,
+                          plane_normal)
+
+
+class ControllerStack:
+    """
+    The controller of a run built from its configuration (the controller node's core).
+
+    Law (``controller.type`` from the registry, with its gains ``controller.<type>.*``),
+    velocity source, friction feed-forward and disturbance observer in a
+    :class:`~sr4c_contour.core.control.pipeline.ControlPipeline`; the reference geometry of
+    the path turns each setpoint into a :class:`TaskReference`.
+    """
+
+    def __init__(self, config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
+                 plane_normal: np.ndarray | None, q0: np.ndarray) -> None:
+        """
+        Build the controller with its own (possibly wrong) robot and friction model.
+
+        :param config: the run.
+        :param curve: the commanded path (for the local frame at the setpoint's u).
+        :param rotation: desired tool orientation.
+        :param plane_normal: path plane normal, or None.
+        :param q0: joint positions at the start (first measurement).
+        """
+        self.curve = curve
+        self.rotation = rotation
+        self.plane_normal = plane_normal
+        self.model = RobotModel(mass_scale=config['controller.model_mass_scale'],
+                                armature_kg_m2=config['robot.armature_kg_m2'])
+        self.q0 = np.asarray(q0, dtype=float)
+        self.config = config
+        period = config.control_period_s
+        self.estimator = VelocityEstimator(period, config['controller.velocity_filter_hz'],
+                                           q0=self.q0)
+        kind = config['controller.type']
+        gains = gains_from_values(kind, gain_values(config, kind))
+        self.controller = controller_class(kind)(self.model, gains)
+        self.controller.reset(self.q0, 0.0)
+        use_observer = config['controller.velocity_source'] == 'observer'
+        compensate = config['controller.disturbance_compensation']
+        observer = (JointObserver(self.model, period, config['controller.observer.bandwidth_hz'],
+                                  self.q0) if use_observer or compensate else None)
+        friction = (controller_friction_model(config) if config['controller.friction_feedforward']
+                    else None)
+        self.pipeline = ControlPipeline(
+            self.controller, self.model, period, self.q0, estimator=self.estimator,
+            observer=observer, observer_velocity=use_observer, friction_model=friction,
+            disturbance_compensation=compensate,
+            delay_steps=config['controller.actuator_delay_steps'])
+        self.learning = lap_feedforward(config, curve, plane_normal)
+
+    def update_gains(self, config: RunConfig) -> None:
+        """
+        Apply new gains of the law in use; it keeps its integral and frame state.
+
+        :param config: the run with the new gains.
+        :raises GainError: when the law refuses them (the old gains stay).
+        """
+        kind = self.config['controller.type']
+        self.controller.gains = gains_from_values(kind, gain_values(config, kind))
+        self.config = config
+
+    def step(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+        """
+        Compute the torque command for one control step.
+
+        :param q_measured: measured joint positions (6,), rad.
+        :param sample: the setpoint for the same time.
+        :return: the controller output (torques and the errors it estimated).
+        """
+        reference = task_reference(sample, self.curve, self.rotation, self.plane_normal)
+        return self._step_reference(q_measured, reference)
+
+    def _step_reference(self, q_measured: np.ndarray, reference: TaskReference
+                        ) -> ControlOutput:
+        if self.learning is None:
+            return self.pipeline.step(q_measured, reference)
+        k = int(round(reference.t_s / self.config.control_period_s))
+        learned = self.learning.before_step(k, reference.path_u, reference.path_derivatives)
+        output = self.pipeline.step(q_measured, reference, learned)
+        self.learning.after_step(output.tracking_error_m)
+        return output
+
+    def _step_trusted(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+        """
+        Do :meth:`step` for a setpoint this process made itself, after one :meth:`step`.
+
+        The in-process loop's shortcut (:func:`_trusted_task_reference`): the same output bit
+        for bit, without re-checking the run's rotation and normal and the setpoint's shapes
+        every step. The node, whose setpoints arrive in messages, uses :meth:`step`.
+
+        :param q_measured: measured joint positions (6,), rad.
+        :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+        :return: the controller output.
+        """
+        reference = _trusted_task_reference(sample, self.curve, self.rotation,
+                                            self.plane_normal)
+        return self._step_reference(q_measured, reference)

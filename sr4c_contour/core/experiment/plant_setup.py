@@ -1,0 +1,63 @@
+"""
+The simulated arm of a run: the plant preset with the run's switches.
+
+:func:`make_plant` is what the ``robot_sim`` node steps; :func:`plant_config` applies the
+scenario's switches (``plant.friction``, ``plant.noise``, ...) and friction keys to a preset.
+"""
+
+import dataclasses
+
+import numpy as np
+from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.sim.plant import SimulatedPlant
+from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig
+from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
+
+
+# Each plant switch of the scenario and the PlantConfig fields it sets.
+PLANT_SWITCHES = {
+    'friction': ('friction',),
+    'quantisation': ('encoder',),
+    'noise': ('noise_std_rad',),
+    'actuator_delay': ('actuator_delay_steps',),
+    'torque_limits': ('torque_limits_nm',),
+}
+
+
+def plant_config(config: RunConfig) -> PlantConfig:
+    """
+    Return the plant preset of a run with its switches (plant.friction, ...) applied.
+
+    :param config: the run.
+    :return: the plant configuration.
+    """
+    rate, seed = float(config['rates.plant_hz']), config['plant.seed']
+    preset = (ideal_plant_config if config['plant.preset'] == 'ideal'
+              else realistic_plant_config)(rate, seed)
+    realistic, ideal = realistic_plant_config(rate, seed), ideal_plant_config(rate, seed)
+    changes = {}
+    for part, fields in PLANT_SWITCHES.items():
+        switch = config[f'plant.{part}']
+        if switch != 'preset':
+            source = realistic if switch == 'on' else ideal
+            changes.update({name: getattr(source, name) for name in fields})
+    plant = dataclasses.replace(preset, **changes)
+    if plant.friction is None:
+        return plant
+    friction = FrictionConfig(config['plant.viscous_friction_nm_s_per_rad'],
+                              config['plant.coulomb_friction_nm'],
+                              plant.friction.smoothing_velocity_rad_s)
+    return dataclasses.replace(plant, friction=friction)
+
+
+def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:
+    """
+    Build the simulated arm of a run, at rest at q0 (drives holding it against gravity).
+
+    :param config: the run.
+    :param q0: initial joint positions.
+    :return: the plant.
+    """
+    model = RobotModel(armature_kg_m2=config['robot.armature_kg_m2'])
+    return SimulatedPlant(model, plant_config(config), q0)

@@ -1,0 +1,131 @@
+"""
+The path and the time law of a run, from its configuration or its path definition.
+
+The commanded path is always rebuilt from its *path definition* (the mapping the trajectory
+node publishes and the logger stores), so a bag alone defines the path and the offline run uses
+bit-for-bit the same curve as the nodes.
+"""
+
+from typing import Any, Mapping
+
+import numpy as np
+from sr4c_contour.core.errors import ExperimentError
+from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
+from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
+from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs, LemniscateSpec
+from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping, PathFileError
+from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRestQuinticPath
+from sr4c_contour.core.geometry.time_law import (
+    ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
+from sr4c_contour.core.geometry.via_points import via_points
+
+
+class PathDefinitionError(ExperimentError):
+    """A path definition mapping (from a bag or the path_definition topic) is invalid."""
+
+
+def lemniscate_spec(config: RunConfig) -> LemniscateSpec:
+    """
+    Return the lemniscate parameters of a run (mm in the config, m here).
+
+    :param config: the run.
+    :return: the spec.
+    """
+    return LemniscateSpec(
+        x_m=config['path.x_mm'] * 1e-3, center_z_m=config['path.center_z_mm'] * 1e-3,
+        a_m=config['path.a_mm'] * 1e-3, n_points=config['path.n_points'],
+        degree=config['path.degree'], parametrisation=config['path.parametrisation'])
+
+
+def path_definition(config: RunConfig) -> dict[str, Any]:
+    """
+    Return the commanded path of a run as a plain mapping (YAML-safe, metres).
+
+    :param config: the run.
+    :return: ``{'type': 'nurbs', ...path-file keys...}`` or
+        ``{'type': 'quintic_rest_to_rest' | 'quintic_spline', 'units': 'm', 'via_points': ...}``.
+    :raises PathDefinitionError: when the path file of ``path.type: file`` cannot be read or
+        is invalid (the message names ``path.file``).
+    """
+    kind = config['path.type']
+    if kind == 'file':
+        try:
+            curve = load_nurbs_path(config['path.file'])
+        except PathFileError as error:
+            raise PathDefinitionError(f"'path.file' = {config['path.file']!r} (path.type is "
+                                      f"'file'): {error}") from error
+        return nurbs_to_mapping(curve, units='m')
+    spec = lemniscate_spec(config)
+    if kind == 'nurbs':
+        return nurbs_to_mapping(lemniscate_nurbs(spec), units='m')
+    points = via_points(config['path.via_points'], spec)
+    return {'type': kind, 'units': 'm', 'via_points': points.tolist()}
+
+
+def path_from_definition(definition: Mapping[str, Any]) -> ParametricCurve:
+    """
+    Build the commanded path from its definition mapping.
+
+    :param definition: the output of :func:`path_definition` (possibly read back from YAML).
+    :return: the curve.
+    :raises PathDefinitionError: for an unknown type or malformed via points.
+    """
+    if not isinstance(definition, Mapping) or 'type' not in definition:
+        raise PathDefinitionError(f"a path definition must be a mapping with a 'type', got "
+                                  f'{type(definition).__name__}')
+    kind = definition['type']
+    if kind == 'nurbs':
+        return load_nurbs_path(definition)
+    if kind in ('quintic_rest_to_rest', 'quintic_spline'):
+        if definition.get('units') != 'm':
+            raise PathDefinitionError(
+                f"via points must be in 'm', got {definition.get('units')!r}")
+        points = np.asarray(definition.get('via_points'), dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise PathDefinitionError(f'via_points must be an (N >= 2, 3) list, got shape '
+                                      f'{points.shape}')
+        if kind == 'quintic_rest_to_rest':
+            return RestToRestQuinticPath(points)
+        closed = bool(np.linalg.norm(points[0] - points[-1]) <= 1e-12)
+        return QuinticSplinePath(points, periodic=closed)
+    raise PathDefinitionError(f'unknown path type {kind!r}; allowed: nurbs, '
+                              'quintic_rest_to_rest, quintic_spline')
+
+
+def definition_points(definition: Mapping[str, Any]) -> np.ndarray:
+    """
+    Return the control points or via points of a path definition, in metres.
+
+    :param definition: a path definition.
+    :return: (N, 3) array.
+    """
+    if definition['type'] == 'nurbs':
+        scale = 1e-3 if definition.get('units') == 'mm' else 1.0
+        return np.asarray(definition['control_points'], dtype=float) * scale
+    return np.asarray(definition['via_points'], dtype=float)
+
+
+def build_time_law(config: RunConfig, curve: ParametricCurve) -> TimeLaw:
+    """
+    Return the time law of a run on its commanded path.
+
+    :param config: the run.
+    :param curve: the commanded path.
+    :return: the time law.
+    """
+    if config['time_law.type'] == 'linear':
+        law = LinearTimeLaw(config['time_law.duration_s'], curve.u_start, curve.u_end)
+    else:
+        law = ConstantFeedTimeLaw(ArcLengthMap(curve), config['time_law.feed_mm_s'] * 1e-3,
+                                  config['time_law.accel_mm_s2'] * 1e-3,
+                                  config['time_law.jerk_mm_s3'] * 1e-3)
+    laps = config['time_law.laps']
+    if laps == 1:
+        return law
+    try:
+        return LapTimeLaw(law, laps, lap_period_for(law.duration_s, config.control_period_s),
+                          curve)
+    except TimeLawError as error:
+        raise ScenarioError(f"run {config.name!r}: 'time_law.laps' = {laps}: {error}") from error
