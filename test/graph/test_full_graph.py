@@ -38,7 +38,7 @@ from sr4c_contour.ros.topics import JOINT_NAMES
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SCRIPT = REPO / 'scripts' / 'run_graph.sh'
 BUILD_TIMEOUT_S = 120.0
-GRAPH_TIMEOUT_S = 240.0   # two runs: start-up of four interpreters each, on a loaded machine
+GRAPH_TIMEOUT_S = 360.0   # three runs: start-up of four interpreters each, on a loaded machine
 KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
 MIN_RECORDED_STEPS = 50   # ... once the bag has this many of its steps
 KILL_DOMAIN_OFFSET = 100  # the concurrent safe-state run: domain 105..195 (sessions: 5..95)
@@ -46,6 +46,7 @@ KILL_DOMAIN_OFFSET = 100  # the concurrent safe-state run: domain 105..195 (sess
 # the 8 bytes unchanged, stamps map to the same t_k), so the series agree bit for bit; 1 pm
 # only allows for a library that sums in another order. It is not to be loosened.
 TOLERANCE_M = 1e-12
+RUNS = ('graph_ideal', 'graph_realistic', 'graph_learning')
 SERIES = ('x_desired_m', 'x_actual_m', 'u_desired', 'contour_error_commanded_m',
           'contour_error_exact_m', 'contour_estimate_m', 'eps_local_m')
 
@@ -63,6 +64,12 @@ runs:
     plant: {preset: realistic}
     controller: {velocity_source: observer, disturbance_compensation: true,
                  friction_feedforward: true}
+  # two laps with learning over laps (the learned feed-forward is updated between the laps)
+  - name: graph_learning
+    plant: {preset: realistic}
+    time_law: {type: constant_feed, laps: 2, settle_s: 0.0}
+    controller: {velocity_source: observer, disturbance_compensation: true,
+                 friction_feedforward: true, learning: {gain: 0.5, cutoff_hz: 40.0}}
 """
 # long enough that the controller dies mid-run (sim time does not advance during robot_sim's
 # 1 s wall command timeout) and the arm has a second of sim time to come to rest
@@ -134,7 +141,8 @@ def node_logs(out: pathlib.Path, run: str) -> str:
 def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
                                                  ros_subprocess_env):
     """
-    Two runs (ideal, realistic) through the graph: exit 0, valid bags, offline numbers.
+    Three runs (ideal, realistic, two laps with learning) through the graph: exit 0, valid
+    bags, the offline numbers.
 
     ``kill_run`` is only asked for so that the safe-state run goes on meanwhile.
     """
@@ -153,25 +161,25 @@ def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
     output = finish(process, GRAPH_TIMEOUT_S, log)
     wall_s = time.monotonic() - started
     assert reference.returncode == 0, reference.stdout + reference.stderr
-    assert process.returncode == 0, output + node_logs(out, 'graph_ideal') + \
-        node_logs(out, 'graph_realistic')
+    assert process.returncode == 0, output + ''.join(node_logs(out, run) for run in RUNS)
     assert 'Contour error (commanded path)' in output  # analyze printed its tables
 
     diagnostics = json.loads((out / 'graph_diagnostics.json').read_text())
     factors = {}
-    for run in ('graph_ideal', 'graph_realistic'):
+    for run in RUNS:
         bag = out / 'bags' / run
+        graph = RunRecord.from_npz(out / f'{run}.npz')
+        reference_record = RunRecord.from_npz(offline / f'{run}.npz')
+        last_ns = int(round(reference_record.t_s[-1] * 1e9))  # the offline run's last step
         counts = []
         for reader in (read_bag, read_bag_mcap):
             data = reader(bag)
             counts.append({t: len(m) for t, m in data.items()})
             truth = [arrays_from_joint_state(m, JOINT_NAMES) for _, m in
                      data['/sim/true_joint_states']]
-            assert truth[-1].stamp_ns == 500_000_000, reader.__name__  # the last step, 0.5 s
+            assert truth[-1].stamp_ns == last_ns, reader.__name__
         assert counts[0] == counts[1]
 
-        graph = RunRecord.from_npz(out / f'{run}.npz')
-        reference_record = RunRecord.from_npz(offline / f'{run}.npz')
         np.testing.assert_array_equal(graph.t_s, reference_record.t_s)
         for name in SERIES:
             diff = np.max(np.abs(getattr(graph, name) - getattr(reference_record, name)))
@@ -183,19 +191,21 @@ def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
 
         [(name, status)] = diagnostics[run].items()
         values = status['values']
-        assert values['state'] == 'done' and values['steps'] == '501', values
+        assert values['state'] == 'done' and values['steps'] == str(len(reference_record.t_s)), \
+            values
         assert values['command_timeouts'] == '0' and values['rejected_commands'] == '0'
         factors[run] = float(values['real_time_factor'])
     tables = (out / 'tables.txt').read_text()
     assert tables == (offline / 'tables.txt').read_text()
     retries = output.count('running it again')  # late discovery of the logger (run_graph.sh)
-    print(f'\n[graph] {wall_s:.1f} s wall for two runs ({retries} repeated); lockstep '
+    assert 'Laps of graph_learning' in tables
+    print(f'\n[graph] {wall_s:.1f} s wall for {len(RUNS)} runs ({retries} repeated); lockstep '
           f'real-time factors {factors}')
 
 
 class KillRun(threading.Thread):
     """
-    The safe-state run in a thread of its own, concurrent with the two-run test.
+    The safe-state run in a thread of its own, concurrent with the three-run test.
 
     It runs on a DDS domain of its own (the session's + KILL_DOMAIN_OFFSET) with a private
     context: a probe follows /clock and the logger's counters and SIGKILLs the controller's
@@ -272,7 +282,7 @@ class KillRun(threading.Thread):
 
 @pytest.fixture(scope='module')
 def kill_run(install, tmp_path_factory, ros_domain_id) -> KillRun:
-    """Start the safe-state run in the background (the two-run test asks for it first)."""
+    """Start the safe-state run in the background (the three-run test asks for it first)."""
     run = KillRun(install, tmp_path_factory.mktemp('kill'), ros_domain_id + KILL_DOMAIN_OFFSET)
     run.start()
     yield run
