@@ -141,8 +141,9 @@ def node_logs(out: pathlib.Path, run: str) -> str:
 def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
                                                  ros_subprocess_env):
     """
-    Three runs (ideal, realistic, two laps with learning) through the graph: exit 0, valid
-    bags, the offline numbers.
+    Three runs through the graph: exit 0, valid bags, the offline numbers.
+
+    The runs: ideal plant, realistic plant, and two laps with learning on the realistic plant.
 
     ``kill_run`` is only asked for so that the safe-state run goes on meanwhile.
     """
