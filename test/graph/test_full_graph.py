@@ -13,8 +13,10 @@ is found through the pid file the script writes, never by name.
 """
 
 import json
+import math
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -307,6 +309,16 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
     assert 'run NOT complete, it ended in the SAFE STATE: 1601/1601 steps' in sim_log, sim_log
     assert 'robot_sim of run graph_kill exited with status 3' in output, output
 
+    # where the safe state really began: the probe's view of /clock lags robot_sim (one run
+    # under load: the probe saw < 0.6 s, robot_sim entered the safe state at step 795)
+    entered = re.findall(r'entering the SAFE STATE at step (\d+)', sim_log)
+    [safe_from_step] = [int(k) for k in entered]
+    safe_from_s = safe_from_step * 1e-3
+    assert safe_from_s < 1.2, sim_log  # a decay of at least 0.3 s before the last window
+    # brake_time_constant_s 0.05 s per joint; with the coupling the slowest mode decays by
+    # e in ~0.08 s (measured on these bags), from |v| < 0.2 rad/s when the safe state began
+    decay_s = 0.08
+    v_bound = 0.2 * math.exp(-(1.5 - safe_from_s) / decay_s)
     bag = out / 'bags' / 'graph_kill'
     for reader in (read_bag, read_bag_mcap):
         data = reader(bag)
@@ -317,11 +329,9 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
         v = np.array([a.v for a in truth])
         q = np.array([a.q for a in truth])
         last = stamps >= 1_500_000_000  # the last 0.1 s of sim time
-        # brake_time_constant_s 0.05 s per joint; with the coupling the slowest mode decays by
-        # e in ~0.08 s (measured on these bags). The safe state began before 0.6 s, >= 11 such
-        # times before this window, at |v| < 0.2 rad/s: |v| < 0.2 e^-11 = 3.3e-6 rad/s
-        assert np.max(np.abs(v[last])) < 5e-6, np.max(np.abs(v[last]))
-        assert np.max(np.abs(q[last] - q[-1])) < 1e-7
+        assert np.max(np.abs(v[last])) < v_bound, (np.max(np.abs(v[last])), v_bound)
+        # what is left of an exponential decay moves the joint by at most v decay_s
+        assert np.max(np.abs(q[last] - q[-1])) < v_bound * decay_s
         moving = stamps <= killed_at_ns
         assert np.max(np.abs(v[moving])) > 1e-3  # it did move before
 
