@@ -17,12 +17,10 @@ import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import (
-    BagRecordError, convert_messages, latched_text, parse_experiment_config, resolve_topic,
-    StepTable)
+    BagRecordError, convert_messages, effort_entries, latched_text, parse_experiment_config,
+    position_entries, resolve_topic, StepTable)
 from sr4c_contour.core.experiment.scenario import RunConfig
-from sr4c_contour.ros.conversions import arrays_from_joint_state
-from sr4c_contour.ros.topics import (
-    EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_NAMES, JOINT_STATES)
+from sr4c_contour.ros.topics import EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_STATES
 
 LAP_TOPICS = (JOINT_STATES, JOINT_EFFORT_COMMAND)
 """The per-step topics a recorded lap needs, in the contract's (unresolved) names."""
@@ -47,16 +45,6 @@ class RecordedLap:
     notes: tuple[str, ...] = ()
 
 
-def _position(msg) -> list[tuple[int, tuple]]:
-    arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('position',))
-    return [(arrays.stamp_ns, (arrays.q,))]
-
-
-def _effort(msg) -> list[tuple[int, tuple]]:
-    arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('effort',))
-    return [(arrays.stamp_ns, (arrays.effort,))]
-
-
 def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
     """
     Read the measured positions and commands of a bag, step by step.
@@ -74,7 +62,8 @@ def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
     data = read_bag(bag, names.values())
     config = parse_experiment_config(latched_text(data, names[EXPERIMENT_CONFIG], bag))
     tables = {}
-    for topic, convert in ((JOINT_STATES, _position), (JOINT_EFFORT_COMMAND, _effort)):
+    for topic, convert in ((JOINT_STATES, position_entries),
+                           (JOINT_EFFORT_COMMAND, effort_entries)):
         tables[topic] = StepTable(names[topic], config['rates.control_hz'])
         convert_messages(tables[topic], data.get(names[topic], []), convert)
     both = sorted(set(tables[JOINT_STATES].values) & set(tables[JOINT_EFFORT_COMMAND].values))

@@ -191,7 +191,8 @@ def convert_messages(table: StepTable, messages: list, convert) -> None:
             table.add(stamp, value)
 
 
-def _truth(msg) -> list[tuple[int, tuple]]:
+def position_entries(msg) -> list[tuple[int, tuple]]:
+    """Return [(stamp, (q,))] of a JointState that must carry positions."""
     arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('position',))
     return [(arrays.stamp_ns, (arrays.q,))]
 
@@ -207,13 +208,14 @@ def _contour(msg) -> list[tuple[int, tuple]]:
     return [(stamp, (eps,))]
 
 
-def _command(msg) -> list[tuple[int, tuple]]:
+def effort_entries(msg) -> list[tuple[int, tuple]]:
+    """Return [(stamp, (effort,))] of a JointState that must carry efforts."""
     arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('effort',))
     return [(arrays.stamp_ns, (arrays.effort,))]
 
 
-_CONVERTERS = {TRUE_JOINT_STATES: _truth, SETPOINT: _setpoint,
-               CONTOUR_ERROR_LOCAL: _contour, JOINT_EFFORT_COMMAND: _command}
+_CONVERTERS = {TRUE_JOINT_STATES: position_entries, SETPOINT: _setpoint,
+               CONTOUR_ERROR_LOCAL: _contour, JOINT_EFFORT_COMMAND: effort_entries}
 
 
 def message_stamps_ns(topic: str, msg) -> list[int]:

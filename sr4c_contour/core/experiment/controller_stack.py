@@ -46,6 +46,17 @@ def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
                                   path_derivatives=d[1:4], plane_normal=plane_normal)
 
 
+def controller_model(config: RunConfig) -> RobotModel:
+    """
+    Return the controller's own rigid-body model of a run (never the plant's).
+
+    :param config: the run (``controller.model_mass_scale``, ``robot.armature_kg_m2``).
+    :return: the model the law, the observer and the feed-forward use.
+    """
+    return RobotModel(mass_scale=config['controller.model_mass_scale'],
+                      armature_kg_m2=config['robot.armature_kg_m2'])
+
+
 def controller_friction_model(config: RunConfig) -> FrictionModel:
     """
     Return the controller's own nominal friction model of a run (never the plant's).
@@ -123,8 +134,7 @@ class ControllerStack:
         self.curve = curve
         self.rotation = rotation
         self.plane_normal = plane_normal
-        self.model = RobotModel(mass_scale=config['controller.model_mass_scale'],
-                                armature_kg_m2=config['robot.armature_kg_m2'])
+        self.model = controller_model(config)
         self.q0 = np.asarray(q0, dtype=float)
         self.config = config
         period = config.control_period_s

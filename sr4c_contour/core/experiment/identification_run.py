@@ -23,12 +23,11 @@ from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.identification import (
     fit_friction, IdentificationError, JointFrictionFit)
 from sr4c_contour.core.control.observer import JointObserver
-from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.controller_stack import controller_model, ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
 from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
-from sr4c_contour.core.robot.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -117,8 +116,7 @@ def replay_observer(config: RunConfig, q_measured_rad: np.ndarray, command_nm: n
         raise IdentificationError('a recorded lap has non-finite positions or commands')
     bandwidth = (config['controller.observer.bandwidth_hz'] if observer_bandwidth_hz is None
                  else observer_bandwidth_hz)
-    model = RobotModel(mass_scale=config['controller.model_mass_scale'],
-                       armature_kg_m2=config['robot.armature_kg_m2'])
+    model = controller_model(config)
     observer = JointObserver(model, config.control_period_s, bandwidth, q[0])
     delay = config['controller.actuator_delay_steps']
     resting = model.gravity(q[0])
