@@ -169,6 +169,7 @@ class ErrorLogger(Node):
         self._bag_path = check_bag_path(parameters['bag_path'])
         period_s = parameters['diagnostics_period_s']
         flush_period_s = parameters['flush_period_s']
+        self.spin_batch_period_s = parameters['spin_batch_period_s']  # run_node reads it
 
         typestore = get_typestore(Stores.ROS2_JAZZY)
         writer = McapBagWriter(self._bag_path)

@@ -226,20 +226,34 @@ class RobotSim(Node):
     # ------------------------------------------------------------------------- publishing
 
     def _publish_new_step(self) -> None:
-        """Refill the three messages with the step the protocol prepared, and publish them."""
+        """
+        Refill the three messages with the step the protocol prepared, and publish them.
+
+        The measured state goes out first, before the other two are even built: it is the one
+        message on the lockstep critical path (the controller answers it while this node
+        publishes ``/clock`` and the truth), and latency counts from its publication.
+        """
         sample = self._protocol.sample
         stamp = time_from_ns(sample.stamp_ns)
+        joint_state_msg(self._names, sample.q_measured, stamp=stamp, msg=self._state_msg)
+        self._publish_state()
         clock_msg(stamp, msg=self._clock_msg)
         joint_state_msg(self._names, sample.q, sample.v, sample.applied_torque_nm, stamp=stamp,
                         msg=self._true_msg)
-        joint_state_msg(self._names, sample.q_measured, stamp=stamp, msg=self._state_msg)
-        self._publish_step()
+        self._publish_companions()
 
     def _publish_step(self) -> None:
-        self._clock_pub.publish(self._clock_msg)
-        self._true_pub.publish(self._true_msg)
+        """Publish the current step's three messages again (state first)."""
+        self._publish_state()
+        self._publish_companions()
+
+    def _publish_state(self) -> None:
         self._state_pub.publish(self._state_msg)
         self._protocol.mark_published(time.monotonic_ns())
+
+    def _publish_companions(self) -> None:
+        self._clock_pub.publish(self._clock_msg)
+        self._true_pub.publish(self._true_msg)
 
     def _handle(self, outcome: Outcome) -> None:
         """React to the protocol's notices, then do what the outcome says."""

@@ -109,6 +109,7 @@ class TrajectoryNode(Node):
             config = replace(config, name=parameters['run_name'])
         samples = parameters['path_samples']
         period_s = parameters['diagnostics_period_s']
+        self.spin_batch_period_s = parameters['spin_batch_period_s']  # run_node reads it
         horizon = parameters['setpoint_horizon_steps']
         refill = parameters['setpoint_refill_steps']
         if refill > horizon or -(-horizon // refill) > qos.WINDOW_DEPTH:

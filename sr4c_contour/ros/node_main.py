@@ -32,6 +32,15 @@ handled here:
   the executor before restoring the previous handlers (destroying it resets both signals to
   ``SIG_DFL``).
 
+Batches. A node off the lockstep critical path (the recorder, the trajectory node, which
+only keeps its windows ahead of ``/clock``) does not need to wake for every message: on this
+2-core machine a wake-up costs a Python process about as much CPU as the message itself
+(bench/README.md), CPU that the controller and the simulator then lack. A node whose
+``spin_batch_period_s`` attribute is > 0 (a node parameter) sleeps that long of wall time,
+then runs the callbacks that queued up meanwhile (:func:`spin_batch`; the queues are the DDS
+reader histories, deep enough for seconds of messages), and sleeps again. A signal still ends
+the sleep at once. Messages wait at most one period; none is dropped.
+
 Spinning without a timer per wake-up. ``SingleThreadedExecutor.spin_once(timeout_sec=...)``
 builds a new callback generator, and with it a new rcl timer for the timeout, on every call.
 :func:`spin_slice` calls ``wait_for_ready_callbacks`` with the same arguments each time, so
@@ -59,6 +68,10 @@ from rclpy.signals import SignalHandlerOptions
 from sr4c_contour.core.errors import Sr4cError
 
 EXIT_OK = 0
+BATCH_QUIET_S = 0.001
+"""A batch of queued callbacks (spin_batch) ends once none was ready for this long (s)."""
+BATCH_ATTRIBUTE = 'spin_batch_period_s'
+"""A node with this attribute > 0 is spun in batches of that period (s): see the module doc."""
 EXIT_BAD_CONFIGURATION = 2
 _HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -100,6 +113,15 @@ class ShutdownRequest:
     def requested(self) -> bool:
         """Tell whether shutdown was requested."""
         return self._event.is_set()
+
+    def wait(self, timeout_s: float) -> bool:
+        """
+        Sleep until shutdown is requested or timeout_s has passed.
+
+        :param timeout_s: longest sleep (s).
+        :return: whether shutdown was requested.
+        """
+        return self._event.wait(timeout_s)
 
     def install(self) -> None:
         """
@@ -199,6 +221,25 @@ def spin_slice(executor: AnyExecutor, timeout_s: float) -> bool:
     return time.monotonic() - start < timeout_s
 
 
+def spin_batch(executor: AnyExecutor, budget_s: float, quiet_s: float = BATCH_QUIET_S) -> int:
+    """
+    Run the callbacks that queued up while the node slept, for at most budget_s.
+
+    :param executor: a SingleThreadedExecutor or an EventsExecutor.
+    :param budget_s: longest time spent (s); what is left waits for the next batch.
+    :param quiet_s: the batch ends once no callback was ready for this long (s).
+    :return: how many callbacks (or, for the EventsExecutor, events) ran.
+    :raises ExternalShutdownException: (SingleThreadedExecutor) when the context was shut down.
+    """
+    deadline = time.monotonic() + budget_s
+    count = 0
+    while spin_slice(executor, quiet_s):
+        count += 1
+        if time.monotonic() >= deadline:
+            break
+    return count
+
+
 def _drain(executor: AnyExecutor, context: Context, timeout_s: float, quiet_s: float) -> int:
     """Run callbacks that are ready until none is for quiet_s, at most timeout_s in total."""
     deadline = time.monotonic() + timeout_s
@@ -273,8 +314,16 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
             f'spinning with the {"EventsExecutor" if kind == EVENTS else "SingleThreadedExecutor"}'
             + (f' ({reason})' if reason else ''))
         context = node.context
+        batch_period_s = float(getattr(node, BATCH_ATTRIBUTE, 0.0) or 0.0)
+        if batch_period_s > 0.0:
+            node.get_logger().info(f'handling queued messages in batches every '
+                                   f'{batch_period_s} s of wall time')
         while not request.requested and context.ok():
-            spin_slice(spinner, spin_period_s)
+            if batch_period_s > 0.0:
+                if not request.wait(batch_period_s):
+                    spin_batch(spinner, batch_period_s)
+            else:
+                spin_slice(spinner, spin_period_s)
         if request.requested:
             node.get_logger().info(
                 f'{signal.Signals(request.signum).name} received, shutting down')

@@ -40,6 +40,14 @@ _P = NodeParameter
 DIAGNOSTICS_PERIOD = _P('diagnostics_period_s', 1.0, 'Period of the diagnostics message, on '
                         'wall (steady) time', 's', minimum=0.01, maximum=60.0)
 
+
+def _spin_batch_period(default_s: float) -> NodeParameter:
+    return _P('spin_batch_period_s', default_s, 'Wall time the node sleeps between two passes '
+              'over the messages queued meanwhile (0: woken by every message). A node off the '
+              'lockstep critical path saves a wake-up per message; a message waits at most '
+              'this long, none is dropped', 's', minimum=0.0, maximum=1.0)
+
+
 CONTROLLER_PARAMETERS = (
     _P('stale_state_s', 0.05, 'A joint state whose stamp is older than this behind the node '
        'clock (sim time) is not answered', 's', minimum=1e-6, maximum=3600.0),
@@ -60,6 +68,7 @@ TRAJECTORY_PARAMETERS = (
     _P('setpoint_refill_steps', 20, 'Points per setpoint window: a window goes out whenever '
        'this many steps ahead are ready (<= setpoint_horizon_steps)', 'control steps',
        minimum=1, maximum=1000000),
+    _spin_batch_period(0.01),
 )
 ROBOT_SIM_PARAMETERS = (
     _P('mode', 'lockstep', 'lockstep: advance one step per command stamped t_k '
@@ -89,6 +98,7 @@ ERROR_LOGGER_PARAMETERS = (
     _P('flush_period_s', 1.0, 'Period of closing, flushing and fsyncing the pending MCAP '
        'chunk, on wall (steady) time: the most a SIGKILL or power cut loses', 's',
        minimum=0.05, maximum=60.0),
+    _spin_batch_period(0.01),
 )
 
 TRACE_MARKERS_PARAMETERS = (
