@@ -53,6 +53,41 @@ def test_joint_state_round_trip_reorders_by_name():
     assert arrays.v is None
 
 
+def test_measured_layout_gives_what_the_general_path_gives():
+    """robot_sim's layout (the names in order, positions only) equals a reordered message."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = rng.normal(scale=3.0, size=6)
+        fast = arrays_from_joint_state(joint_state_msg(JOINT_NAMES, q, stamp=12_000_000_003),
+                                       JOINT_NAMES)
+        general = arrays_from_joint_state(
+            joint_state_msg(list(reversed(JOINT_NAMES)), q[::-1], stamp=12_000_000_003),
+            JOINT_NAMES)
+        assert fast.stamp_ns == general.stamp_ns == 12_000_000_003
+        assert fast.q.tobytes() == general.q.tobytes() == q.tobytes()
+        assert fast.q.flags.writeable and fast.v is None and fast.effort is None
+
+
+@pytest.mark.parametrize('bad, where', [(math.nan, 'joint_1'), (math.inf, 'joint_6')])
+def test_measured_layout_with_a_non_finite_position_is_rejected(bad, where):
+    """The measured layout with NaN/inf is refused, naming the joint, like any other."""
+    q = list(Q)
+    q[JOINT_NAMES.index(where)] = bad
+    msg = _raw_joint_state(JOINT_NAMES, position=q)
+    with pytest.raises(MessageError, match=rf'position is not finite at {where}'):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+
+
+def test_measured_layout_with_other_names_is_rejected():
+    """Positions only, in order, but a renamed or repeated joint: the general path refuses."""
+    msg = _raw_joint_state(list(JOINT_NAMES[:5]) + ['joint_7'], position=Q)
+    with pytest.raises(MessageError, match=r"unknown joint names \['joint_7'\]"):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+    msg = _raw_joint_state(list(JOINT_NAMES[:5]) + ['joint_5'], position=Q)
+    with pytest.raises(MessageError, match=r"duplicate name 'joint_5'"):
+        arrays_from_joint_state(msg, JOINT_NAMES)
+
+
 @pytest.mark.parametrize('field, bad, where', [
     ('position', math.nan, 'joint_3'),
     ('position', math.inf, 'joint_3'),
