@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""
+CPU cost of one message through rclpy and Fast DDS between two processes, per side.
+
+A script, not a test (see bench/README.md). This process publishes
+``geometry_msgs/Vector3Stamped`` (the error topics' type) on ``qos.STATE_QOS`` to a second
+process, this file with ``--role receiver``, which runs
+:func:`sr4c_contour.ros.node_main.run_node` as the graph's nodes do: woken by every message
+(the controller and robot_sim) or in 10 ms batches (the recorder and the trajectory node,
+``spin_batch_period_s``); a third case runs no executor and takes the serialized messages
+itself every 10 ms (what receiving costs below the executor: Fast DDS's receive thread and
+the take). Per case it reports the publisher's CPU time per message (process CPU, all its
+threads), the median wall time of one ``publish`` call, and the receiver's CPU time per
+message (from its own process CPU time, start-up excluded).
+
+One message goes out per ``--period-s`` (1 ms: one per control step, as in the graph, where
+every process sleeps between two steps). The difference woken - batched is what a batched
+node saves per message. (Back to back, faster than a receiver takes them, a keep-last depth
+of 1000 would drop messages: the graph never bursts, so neither does this script.)
+
+Usage: ``bench/message_cost.py [--n N] [--period-s P] [--repeat R] [--json FILE]``.
+Environment: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST is forced; ROS_DOMAIN_ID is kept if set,
+else 87.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import select
+import signal
+import statistics
+import subprocess
+import sys
+import time
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', '87')
+os.environ.setdefault('ROS_LOG_DIR', '/tmp/sr4c_bench_log')
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from sr4c_contour.ros import node_main, qos  # noqa: E402
+
+TOPIC = 'sr4c_bench/cost'
+READY_TIMEOUT_S = 30.0
+
+
+class Receiver(Node):
+    """Count messages; print CPU time per message once the expected count arrived."""
+
+    def __init__(self, expected: int, batch_s: float) -> None:
+        """Subscribe; a batch period > 0 makes run_node spin the node in batches."""
+        super().__init__('sr4c_bench_receiver')
+        self.spin_batch_period_s = batch_s
+        self._expected = expected
+        self._count = 0
+        self._cpu0 = None
+        self.create_subscription(Vector3Stamped, TOPIC, self._on_message, qos.STATE_QOS)
+
+    def _on_message(self, msg: Vector3Stamped) -> None:
+        if self._cpu0 is None:  # the first message (a warm-up one) starts the clock
+            self._cpu0 = time.process_time()
+            return
+        self._count += 1
+        if self._count == self._expected:
+            cpu_us = (time.process_time() - self._cpu0) * 1e6 / self._expected
+            print(json.dumps({'receiver_cpu_us_per_msg': cpu_us}), flush=True)
+            self.context.try_shutdown()  # run_node returns
+
+
+def _receiver_main(expected: int, batch_s: float, take: bool) -> int:
+    if not take:
+        return node_main.run_node(lambda: Receiver(expected, batch_s), [])
+    # No executor: sleep, then take the serialized messages with the call executors use.
+    rclpy.init(args=[])
+    node = rclpy.create_node('sr4c_bench_receiver')
+    sub = node.create_subscription(Vector3Stamped, TOPIC, lambda msg: None, qos.STATE_QOS,
+                                   raw=True)
+    count, cpu0 = -1, None
+    try:
+        while count < expected:
+            time.sleep(batch_s)
+            with sub.handle:
+                while sub.handle.take_message(sub.msg_type, True) is not None:
+                    count += 1
+                    if cpu0 is None:
+                        cpu0 = time.process_time()
+        cpu_us = (time.process_time() - cpu0) * 1e6 / expected
+        print(json.dumps({'receiver_cpu_us_per_msg': cpu_us}), flush=True)
+    except KeyboardInterrupt:  # the sender stops a receiver that is still taking
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def measure(n: int, period_s: float, batch_s: float, take: bool = False) -> dict:
+    """
+    Send n messages to a receiver process and return both sides' costs.
+
+    :param n: messages timed (one more, untimed, goes first).
+    :param period_s: wall time between two sends (s).
+    :param batch_s: the receiver's spin_batch_period_s.
+    :param take: the receiver runs no executor: every batch_s it takes the serialized
+        messages itself (the floor of receiving through rclpy).
+    :return: publisher CPU us per message, median publish wall us, receiver CPU us per message.
+    :raises RuntimeError: when the receiver does not match or does not get every message.
+    """
+    rclpy.init(args=[])
+    node = rclpy.create_node('sr4c_bench_sender')
+    pub = node.create_publisher(Vector3Stamped, TOPIC, qos.STATE_QOS)
+    receiver = subprocess.Popen(
+        [sys.executable, __file__, '--role', 'receiver', '--n', str(n), '--batch-s', str(batch_s)]
+        + (['--take'] if take else []),
+        stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while pub.get_subscription_count() < 1:
+            if time.monotonic() > deadline:
+                raise RuntimeError('the receiver did not match within '
+                                   f'{READY_TIMEOUT_S} s')
+            time.sleep(0.02)
+        time.sleep(1.0)  # the receiver's start-up CPU is over before timing starts
+        msg = Vector3Stamped()
+        msg.header.frame_id = 'base_link'
+        pub.publish(msg)
+        time.sleep(0.2)
+        walls = []
+        next_s = time.perf_counter()
+        cpu0 = time.process_time()
+        for i in range(n):
+            msg.vector.x = float(i)
+            start = time.perf_counter()
+            pub.publish(msg)
+            walls.append(time.perf_counter() - start)
+            next_s += period_s
+            pause = next_s - time.perf_counter()
+            if pause > 0.0:
+                time.sleep(pause)
+        publisher_cpu_us = (time.process_time() - cpu0) * 1e6 / n
+        ready, _, _ = select.select([receiver.stdout], [], [], READY_TIMEOUT_S)
+        line = receiver.stdout.readline() if ready else ''
+        if not line.strip():
+            raise RuntimeError(f'the receiver did not report {n} messages within '
+                               f'{READY_TIMEOUT_S} s')
+        result = json.loads(line)
+    finally:
+        try:
+            receiver.wait(timeout=5)  # a receiver that reported ends by itself or on SIGINT
+        except subprocess.TimeoutExpired:
+            os.killpg(receiver.pid, signal.SIGINT)
+            receiver.wait(timeout=10)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    result.update(publisher_cpu_us_per_msg=publisher_cpu_us,
+                  publish_wall_us_median=statistics.median(walls) * 1e6)
+    return result
+
+
+def main(argv=None) -> int:
+    """Measure every case --repeat times and print the medians."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--role', choices=('sender', 'receiver'), default='sender')
+    parser.add_argument('--n', type=int, default=3000)
+    parser.add_argument('--period-s', type=float, default=0.001)
+    parser.add_argument('--batch-s', type=float, default=0.0, help=argparse.SUPPRESS)
+    parser.add_argument('--take', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--repeat', type=int, default=3)
+    parser.add_argument('--json', type=pathlib.Path)
+    args = parser.parse_args(argv)
+    if args.role == 'receiver':
+        return _receiver_main(args.n, args.batch_s, args.take)
+    cases = {'receiver woken per message': (args.period_s, 0.0, False),
+             'receiver in 10 ms batches': (args.period_s, 0.01, False),
+             'no executor, raw takes every 10 ms': (args.period_s, 0.01, True)}
+    print(f'nproc {os.cpu_count()}, load average {" ".join(map(str, os.getloadavg()))}, '
+          f'{args.n} messages per run, {args.repeat} runs per case (alternating)')
+    runs = {case: [] for case in cases}
+    for _ in range(args.repeat):
+        for case, (period_s, batch_s, take) in cases.items():
+            runs[case].append(measure(args.n, period_s, batch_s, take))
+    summary = {}
+    print(f'{"case":<36} {"pub CPU us":>10} {"publish us":>10} {"recv CPU us":>11}')
+    for case, results in runs.items():
+        med = {key: statistics.median(r[key] for r in results if r[key] is not None)
+               for key in results[0]}
+        summary[case] = {'median': med, 'runs': results}
+        print(f'{case:<36} {med["publisher_cpu_us_per_msg"]:>10.1f} '
+              f'{med["publish_wall_us_median"]:>10.1f} {med["receiver_cpu_us_per_msg"]:>11.1f}')
+    print(f'load average at the end {" ".join(map(str, os.getloadavg()))}')
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
