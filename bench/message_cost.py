@@ -101,6 +101,32 @@ def _receiver_main(expected: int, batch_s: float, take: bool) -> int:
     return 0
 
 
+def pipe_round_trip_us(n: int = 20000) -> float:
+    """
+    Return the mean round trip of one byte through two pipes between two processes.
+
+    :param n: round trips.
+    :return: microseconds per round trip (the machine's floor for waking another process).
+    """
+    ping_r, ping_w = os.pipe()
+    pong_r, pong_w = os.pipe()
+    child = os.fork()
+    if child == 0:  # echo n bytes, then leave without Python's clean-up
+        for _ in range(n):
+            os.read(ping_r, 1)
+            os.write(pong_w, b'x')
+        os._exit(0)
+    start = time.perf_counter()
+    for _ in range(n):
+        os.write(ping_w, b'x')
+        os.read(pong_r, 1)
+    elapsed = time.perf_counter() - start
+    os.waitpid(child, 0)
+    for fd in (ping_r, ping_w, pong_r, pong_w):
+        os.close(fd)
+    return elapsed * 1e6 / n
+
+
 def measure(n: int, period_s: float, batch_s: float, take: bool = False) -> dict:
     """
     Send n messages to a receiver process and return both sides' costs.
@@ -182,11 +208,13 @@ def main(argv=None) -> int:
              'no executor, raw takes every 10 ms': (args.period_s, 0.01, True)}
     print(f'nproc {os.cpu_count()}, load average {" ".join(map(str, os.getloadavg()))}, '
           f'{args.n} messages per run, {args.repeat} runs per case (alternating)')
+    pipe_us = pipe_round_trip_us()
+    print(f'pipe round trip between two processes (os.pipe, one byte each way): {pipe_us:.1f} us')
     runs = {case: [] for case in cases}
     for _ in range(args.repeat):
         for case, (period_s, batch_s, take) in cases.items():
             runs[case].append(measure(args.n, period_s, batch_s, take))
-    summary = {}
+    summary = {'pipe_round_trip_us': pipe_us}
     print(f'{"case":<36} {"pub CPU us":>10} {"publish us":>10} {"recv CPU us":>11}')
     for case, results in runs.items():
         med = {key: statistics.median(r[key] for r in results if r[key] is not None)
