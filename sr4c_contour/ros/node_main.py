@@ -228,7 +228,8 @@ def spin_batch(executor: AnyExecutor, budget_s: float, quiet_s: float = BATCH_QU
     :param executor: a SingleThreadedExecutor or an EventsExecutor.
     :param budget_s: longest time spent (s); what is left waits for the next batch.
     :param quiet_s: the batch ends once no callback was ready for this long (s).
-    :return: how many callbacks (or, for the EventsExecutor, events) ran.
+    :return: how many slices ran a callback; for the EventsExecutor judged by the time a slice
+        took, as :func:`spin_slice` does (a count, not a guarantee).
     :raises ExternalShutdownException: (SingleThreadedExecutor) when the context was shut down.
     """
     deadline = time.monotonic() + budget_s
