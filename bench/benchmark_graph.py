@@ -461,6 +461,8 @@ class Bench:
         :return: the process.
         """
         env = dict(self.env, **(extra_env or {}))
+        cmd = list(cmd) + [arg for node, setting in self.args.node_param or ()
+                           if node == name for arg in ('-p', setting)]
         proc = NodeProcess(name, cmd, env, log)
         self.started.append(proc)
         return proc
@@ -1183,6 +1185,10 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
                         help='closed-loop steps timed for the floor (controller and plant step)')
     parser.add_argument('--logger-nice', type=int, default=0,
                         help='start error_logger under nice -n N (graph runs)')
+    parser.add_argument('--node-param', type=_node_param, action='append',
+                        metavar='NODE:KEY:=VALUE',
+                        help='a -p argument for one node of every run, e.g. '
+                        'controller:tracking_error_every_steps:=0 (repeatable)')
     parser.add_argument('--domain-id', type=int, default=DEFAULT_DOMAIN_ID)
     parser.add_argument('--pingpong-n', type=int, default=2000, help='round trips per ping-pong')
     parser.add_argument('--memory-graph-s', type=float, default=60.0,
@@ -1197,6 +1203,17 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+NODE_NAMES = ('error_logger', 'trajectory', 'robot_sim', 'controller')
+
+
+def _node_param(text: str) -> tuple[str, str]:
+    node, sep, setting = text.partition(':')
+    if not sep or ':=' not in setting or node not in NODE_NAMES:
+        raise argparse.ArgumentTypeError(
+            f'{text!r}: expected NODE:KEY:=VALUE with NODE one of {", ".join(NODE_NAMES)}')
+    return node, setting
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """
     Run the selected sections, print the tables, write the JSON.
@@ -1208,9 +1225,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parse(argv)
     results: dict[str, Any] = {'nproc': os.cpu_count(), 'load_average_start': os.getloadavg(),
                                'domain_id': args.domain_id, 'repeat': args.repeat,
-                               'run': args.run}
+                               'run': args.run,
+                               'node_params': [':'.join(p) for p in args.node_param or ()]}
     print(f'nproc {os.cpu_count()}, load average {" ".join(f"{x:.2f}" for x in os.getloadavg())}'
-          f', ROS_DOMAIN_ID {args.domain_id}', flush=True)
+          f', ROS_DOMAIN_ID {args.domain_id}'
+          + ''.join(f', -p {s} for {n}' for n, s in args.node_param or ()), flush=True)
     try:
         bench = Bench(args)
     except (BenchError, subprocess.CalledProcessError) as error:

@@ -19,8 +19,9 @@ Pairing (doc/node_graph.md). The node samples its setpoint buffer at the stamp o
 joint state (the point of that stamp, bit for bit what the trajectory node computed; between
 points the quintic through both). When it has the setpoint and the stamp was not answered yet,
 it steps the stack once and publishes ``joint_effort_command`` (stamped like the joint state it
-answers, effort only), ``tracking_error`` (e = X - X_d, base_link) and ``contour_error_local``
-(eps_b, eps_n, eps_t in local_task_frame). A joint state repeating the answered stamp
+answers, effort only), ``tracking_error`` (e = X - X_d, base_link; every step, or every
+``tracking_error_every_steps``-th, or never) and ``contour_error_local`` (eps_b, eps_n, eps_t
+in local_task_frame). A joint state repeating the answered stamp
 (robot_sim re-publishes step 0 at start-up, or a command was lost) is answered with the cached
 command, without stepping the stack again. Older stamps are ignored. Before the first window
 arrives a joint state is held until one does (start-up). A joint state beyond the last buffered
@@ -66,6 +67,7 @@ from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
+from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.controller_status import controller_status, COUNTERS, state_text
 from sr4c_contour.ros.conversions import (
@@ -110,6 +112,7 @@ class ControllerNode(Node):
         stale_s = parameters['stale_state_s']
         period_s = parameters['diagnostics_period_s']
         self._min_error_subscribers = parameters['min_error_subscribers']
+        self._tracking_every = parameters['tracking_error_every_steps']
         self._stale_state_s = stale_s
         self._stale_ns = ns_from_sec(stale_s)
         self._control_hz = int(self._config['rates.control_hz'])
@@ -310,7 +313,7 @@ class ControllerNode(Node):
         need = self._min_error_subscribers
         if need == 0 or self._answered_ns >= 0:
             return False
-        if (self._tracking_pub.get_subscription_count() >= need
+        if ((self._tracking_every == 0 or self._tracking_pub.get_subscription_count() >= need)
                 and self._contour_pub.get_subscription_count() >= need
                 and self._command_pub.get_subscription_count() >= need + 1):
             return False
@@ -361,8 +364,17 @@ class ControllerNode(Node):
         except MessageError as error:
             self._fail(ns, f'the command went out, but the errors are not finite: {error}')
             return
-        self._tracking_pub.publish(tracking)
+        if self._publishes_tracking(ns):
+            self._tracking_pub.publish(tracking)
         self._contour_pub.publish(contour)
+
+    def _publishes_tracking(self, ns: int) -> bool:
+        """Tell whether the step stamped ns gets a tracking_error (tracking_error_every_steps)."""
+        every = self._tracking_every
+        if every <= 1:
+            return every == 1
+        k = step_index(ns, self._control_hz)
+        return k is not None and k % every == 0
 
     def _window_fault(self, ns: int, reason: str) -> None:
         self._counts['window_ran_out'] += 1

@@ -55,6 +55,11 @@ CONTROLLER_PARAMETERS = (
        'contour_error_local each have this many matched subscriptions and '
        'joint_effort_command one more (the simulator): set 1 when an error_logger records the '
        'run, so the bag has every step', 'count', minimum=0, maximum=100),
+    _P('tracking_error_every_steps', 1, 'Publish tracking_error for the control steps k with '
+       'k % N == 0 (by the stamp): 1 = every step, as the topic contract says; 0 = never. '
+       'Analysis does not need it (the bag has the truth and the setpoints); each message '
+       'costs the controller about 0.1 ms of CPU on this machine (bench/README.md)', 'steps',
+       minimum=0, maximum=1000000),
     DIAGNOSTICS_PERIOD,
 )
 TRAJECTORY_PARAMETERS = (

@@ -44,8 +44,10 @@ machine-readable form of this list; tests and the README are generated from it.
     Effort for joint_1..joint_6 (position and velocity empty); header.stamp = sim time of the
     joint_states sample it answers (the simulator matches on it in lockstep).
 ``tracking_error`` -- geometry_msgs/msg/Vector3Stamped
-    publisher controller; QoS STATE_QOS; once per control step; base_link; m.
-    e = X - X_d, measured minus desired TCP position.
+    publisher controller; QoS STATE_QOS; once per control step (the controller's
+    ``tracking_error_every_steps``: every N-th step, 0 = never); base_link; m.
+    e = X - X_d, measured minus desired TCP position. For viewers: analysis takes the
+    tracking error from the truth and the setpoints.
 ``contour_error_local`` -- geometry_msgs/msg/Vector3Stamped
     publisher controller; QoS STATE_QOS; once per control step; local_task_frame; m.
     eps = T e in the local task frame: x = eps_b (binormal), y = eps_n (normal),
@@ -146,7 +148,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               _STEP, 'joint space', 'N m',
               'joint efforts, stamp = stamp of the joint_states sample answered (lockstep)'),
     TopicSpec(TRACKING_ERROR, 'geometry_msgs/msg/Vector3Stamped', 'controller', 'STATE_QOS',
-              _STEP, BASE_FRAME, 'm', 'e = X - X_d'),
+              'every control step (every N-th: tracking_error_every_steps)', BASE_FRAME, 'm',
+              'e = X - X_d; for viewers (analysis uses the truth)'),
     TopicSpec(CONTOUR_ERROR_LOCAL, 'geometry_msgs/msg/Vector3Stamped', 'controller',
               'STATE_QOS', _STEP, LOCAL_TASK_FRAME, 'm',
               'eps in the local task frame: x = eps_b, y = eps_n, z = eps_t'),

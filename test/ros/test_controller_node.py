@@ -218,6 +218,35 @@ def test_lockstep_commands_equal_offline_stack(make_node, probe, offline, window
     assert controller.counters['skipped_no_setpoint'] == 0
 
 
+@pytest.mark.parametrize('every', [0, 3])
+def test_tracking_error_every_steps_thins_only_that_topic(make_node, probe, offline, every):
+    """tracking_error only for k % N == 0 (never for 0); commands and contour every step."""
+    config, setup, generator = offline
+    controller = make_node(ControllerNode, tracking_error_every_steps=every)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    plant = make_plant(config, setup.q0)
+    t = np.arange(setup.n_steps) * config.control_period_s
+    probe.window([j * PERIOD_NS for j in range(12)], [generator.sample(t[j]) for j in range(12)])
+    q = plant.measure()
+    stack = offline_stack(config, setup, q)
+    expected_tracking = {}
+    for k in range(12):
+        if k:
+            q = plant.measure()
+        probe.step(k, q)
+        expected = stack.step(q, generator.sample(t[k]))
+        if every and k % every == 0:
+            expected_tracking[k * PERIOD_NS] = expected.tracking_error_m.tolist()
+        plant.step(expected.tau_nm, config.control_period_s)
+    probe.spin(lambda: len(probe.contour) == 12, 'not every step got a contour error')
+    if expected_tracking:  # the last one published is for step 9: wait for it
+        probe.spin(lambda: len(probe.tracking) == len(expected_tracking), 'tracking missing')
+    got = {ns_from_time(m.header.stamp): vector(m) for m in probe.tracking}
+    assert got == expected_tracking
+    assert controller.counters['commands_sent'] == 12
+
+
 def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     """Trajectory + controller driven by a probe plant give run_closed_loop's torques."""
     config, setup, _ = offline
