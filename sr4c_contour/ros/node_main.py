@@ -33,11 +33,11 @@ handled here:
   ``SIG_DFL``).
 
 Batches. A node off the lockstep critical path (the recorder, the trajectory node, which
-only keeps its windows ahead of ``/clock``) does not need to wake for every message: on this
-2-core machine a wake-up costs ~35 us of CPU on top of the ~130 us of taking and dispatching
-one message (``bench/message_cost.py``), CPU that the controller and the simulator then lack;
-a node that takes its own backlog in one callback (the recorder) saves the dispatch of the
-rest too. A node whose ``spin_batch_period_s`` attribute is > 0 (a node parameter) sleeps
+only keeps its windows ahead of ``/clock``) does not need to wake for every message: a
+wake-up costs CPU on top of taking and dispatching the message (``bench/message_cost.py``;
+the numbers are in bench/README.md), CPU that the controller and the simulator then lack; a
+node that takes its own backlog in one callback (the recorder) saves the dispatch of the rest
+too. A node whose ``spin_batch_period_s`` attribute is > 0 (a node parameter) sleeps
 that long of wall time, then runs the callbacks that queued up meanwhile (:func:`spin_batch`;
 the queues are the DDS reader histories, deep enough for seconds of messages), and sleeps
 again. A signal still ends the sleep at once. A message waits about one period; none is

@@ -57,9 +57,8 @@ CONTROLLER_PARAMETERS = (
        'run, so the bag has every step', 'count', minimum=0, maximum=100),
     _P('tracking_error_every_steps', 1, 'Publish tracking_error for the control steps k with '
        'k % N == 0 (by the stamp): 1 = every step, as the topic contract says; 0 = never. '
-       'Analysis does not need it (the bag has the truth and the setpoints); sent right '
-       'after the command, it costs the controller ~30 us of CPU per step on this machine '
-       '(bench/README.md)', 'steps',
+       'Analysis does not need it (the bag has the truth and the setpoints); what it costs '
+       'the controller is measured in bench/README.md', 'steps',
        minimum=0, maximum=1000000),
     DIAGNOSTICS_PERIOD,
 )
