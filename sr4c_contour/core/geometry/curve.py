@@ -34,3 +34,17 @@ class ParametricCurve(Protocol):
         :param max_order: highest derivative wanted (0..3).
         :return: array of shape (max_order + 1, *np.shape(u), 3); index k is d^k r / du^k.
         """
+
+
+class UnitParameterDomain:
+    """The parameter domain u in [0, 1] of the exact lemniscate and the quintic paths."""
+
+    @property
+    def u_start(self) -> float:
+        """First parameter value."""
+        return 0.0
+
+    @property
+    def u_end(self) -> float:
+        """Last parameter value."""
+        return 1.0

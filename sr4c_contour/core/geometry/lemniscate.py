@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from sr4c_contour.core.geometry import kernels
+from sr4c_contour.core.geometry.curve import UnitParameterDomain
 from sr4c_contour.core.geometry.nurbs import NurbsCurve
 from sr4c_contour.core.geometry.path_errors import check_choice, check_order, PathSpecError
 from sr4c_contour.core.geometry.path_file import clamped_uniform_knots
@@ -106,7 +107,7 @@ def default_spec(spec: 'LemniscateSpec | None') -> LemniscateSpec:
     return spec
 
 
-class ExactLemniscate:
+class ExactLemniscate(UnitParameterDomain):
     """
     Bernoulli's lemniscate r(u) in its rational parametrisation, with analytic derivatives.
 
@@ -125,16 +126,6 @@ class ExactLemniscate:
         self._x_m = float(x_m)
         self._z0_m = float(center_z_m)
         self._a_m = float(a_m)
-
-    @property
-    def u_start(self) -> float:
-        """First parameter value."""
-        return 0.0
-
-    @property
-    def u_end(self) -> float:
-        """Last parameter value."""
-        return 1.0
 
     @property
     def is_closed(self) -> bool:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline, PPoly
 
+from sr4c_contour.core.geometry.curve import UnitParameterDomain
 from sr4c_contour.core.geometry.path_errors import check_order, MAX_ORDER, PathError
 
 #: Two end points closer than this make a path closed (1 nm, far below any error we measure).
@@ -34,7 +35,7 @@ def _ppoly_list(ppoly: PPoly) -> list[PPoly]:
     return [ppoly] + [ppoly.derivative(k) for k in range(1, MAX_ORDER + 1)]
 
 
-class _PiecewisePolynomialPath:
+class _PiecewisePolynomialPath(UnitParameterDomain):
     """Common evaluation of the quintic paths: a vector PPoly on u in [0, 1]."""
 
     def __init__(self, points: np.ndarray, ppoly: PPoly) -> None:
@@ -42,16 +43,6 @@ class _PiecewisePolynomialPath:
         self._pieces = _ppoly_list(ppoly)
         self._breakpoints = np.linspace(0.0, 1.0, points.shape[0])
         self._closed = bool(np.linalg.norm(points[0] - points[-1]) <= CLOSED_TOL_M)
-
-    @property
-    def u_start(self) -> float:
-        """First parameter value."""
-        return 0.0
-
-    @property
-    def u_end(self) -> float:
-        """Last parameter value."""
-        return 1.0
 
     @property
     def is_closed(self) -> bool:
