@@ -113,6 +113,17 @@ def _where(index: int, point_m: np.ndarray, parameters: np.ndarray | None,
     return where + f', point {np.round(point_m * 1e3, 3).tolist()} mm'
 
 
+def _infeasible(index: int, positions_m: np.ndarray, parameters: np.ndarray | None,
+                parameter_name: str, reason: str, detail: str,
+                offending_indices) -> PathInfeasibleError:
+    """Build the error for sample index: where (index, parameter, point in mm), then why."""
+    return PathInfeasibleError(
+        f'path infeasible at {_where(index, positions_m[index], parameters, parameter_name)}: '
+        f'{detail}', index=index,
+        parameter=None if parameters is None else parameters[index],
+        point_m=positions_m[index], reason=reason, offending_indices=offending_indices)
+
+
 def _rotations_for(rotation: np.ndarray, count: int) -> np.ndarray:
     array = np.asarray(rotation, dtype=float)
     if array.shape == (3, 3):
@@ -189,15 +200,13 @@ def check_path_feasibility(model: RobotModel, positions_m: np.ndarray, rotation:
                               tolerance_m=tolerance_m, tolerance_rad=tolerance_rad,
                               max_iterations=max_iterations, joint_limits='ignore')
         except InverseKinematicsError as error:
-            where = _where(index, positions_m[index], parameters, parameter_name)
-            raise PathInfeasibleError(
-                f'path infeasible at {where}: unreachable, IK did not '
+            raise _infeasible(
+                index, positions_m, parameters, parameter_name, 'unreachable',
+                f'unreachable, IK did not '
                 f'converge ({error.position_error_m * 1e3:.4g} mm and '
                 f'{math.degrees(error.orientation_error_rad):.4g} deg left after '
                 f'{error.iterations} iterations, warm-started from the previous point)',
-                index=index, parameter=None if parameters is None else parameters[index],
-                point_m=positions_m[index], reason='unreachable',
-                offending_indices=[index]) from error
+                [index]) from error
         q = result.q
         q_path[index] = q
         singular[index] = np.linalg.svd(model.tcp_jacobian(q), compute_uv=False)
@@ -223,29 +232,25 @@ def check_path_feasibility(model: RobotModel, positions_m: np.ndarray, rotation:
             why = (f'joint {joint + 1} within {math.degrees(margin):.4g} deg of its {side} '
                    f'limit, {math.degrees(joint_margin_rad - margin):.4g} deg inside the '
                    f'{math.degrees(joint_margin_rad):.4g} deg margin')
-        raise PathInfeasibleError(
-            f'path infeasible at {_where(index, positions_m[index], parameters, parameter_name)}'
-            f': {why} (q{joint + 1} = {math.degrees(q_path[index, joint]):.4g} deg, limit '
+        raise _infeasible(
+            index, positions_m, parameters, parameter_name, 'joint_limit',
+            f'{why} (q{joint + 1} = {math.degrees(q_path[index, joint]):.4g} deg, limit '
             f'{math.degrees(limit):.4g} deg); {bad.size} of {count} samples violate the '
             f'limits minus margin, the worst at index {worst_flat // 6} (joint '
             f'{worst_flat % 6 + 1}, {math.degrees(margins.flat[worst_flat]):.4g} deg from its '
-            f'limit)',
-            index=index, parameter=None if parameters is None else parameters[index],
-            point_m=positions_m[index], reason='joint_limit', offending_indices=bad)
+            f'limit)', bad)
 
     smallest = singular[:, -1]
     bad = np.flatnonzero(smallest < min_singular_value)
     if bad.size:
         index = int(bad[0])
         worst = int(np.argmin(smallest))
-        raise PathInfeasibleError(
-            f'path infeasible at {_where(index, positions_m[index], parameters, parameter_name)}'
-            f': near a singularity, smallest singular value of the TCP Jacobian '
+        raise _infeasible(
+            index, positions_m, parameters, parameter_name, 'singular',
+            f'near a singularity, smallest singular value of the TCP Jacobian '
             f'{smallest[index]:.3g} below the margin {min_singular_value:.3g} (cond(J) = '
             f'{singular[index, 0] / smallest[index]:.3g}); {bad.size} of {count} samples are '
-            f'below it, the worst at index {worst} ({smallest[worst]:.3g})',
-            index=index, parameter=None if parameters is None else parameters[index],
-            point_m=positions_m[index], reason='singular', offending_indices=bad)
+            f'below it, the worst at index {worst} ({smallest[worst]:.3g})', bad)
 
     with np.errstate(divide='ignore'):
         condition = singular[:, 0] / smallest
