@@ -90,11 +90,11 @@ def arrays_from_joint_state(msg: JointState, expected_names: Sequence[str], *,
     :raises MessageError: for duplicate, unknown or missing names, a field of the wrong
         length, a missing required field, or a NaN/inf value.
     """
+    expected = _check_names('expected joint names', expected_names)
     if require == ('position',):
-        arrays = _measured_positions(msg, expected_names)
+        arrays = _measured_positions(msg, expected)
         if arrays is not None:
             return arrays
-    expected = _check_names('expected joint names', expected_names)
     names = _check_names('JointState.name', msg.name)
     unknown = [n for n in names if n not in expected]
     if unknown:
@@ -120,23 +120,19 @@ def arrays_from_joint_state(msg: JointState, expected_names: Sequence[str], *,
                             v=out['velocity'], effort=out['effort'])
 
 
-def _measured_positions(msg: JointState, expected_names: Sequence[str]):
+def _measured_positions(msg: JointState, expected: tuple[str, ...]):
     """
     Return the arrays of a joint state laid out as robot_sim sends it, else None.
 
-    The layout: the expected names in their order, positions only (rclpy's array('d')), all
-    finite. It costs a tenth of the general path, which checks everything else and returns
-    the same arrays (tested); None hands the message to it.
+    The layout: the expected names (checked, unique) in their order, positions only (rclpy's
+    array('d')), all finite. It costs a tenth of the general path, which checks everything
+    else and returns the same arrays (tested); None hands the message to it.
     """
     position = msg.position
-    if (type(position) is not array or len(position) != len(expected_names) or msg.velocity
-            or msg.effort or not all(map(math.isfinite, position))):
+    if (type(position) is not array or len(position) != len(expected) or msg.velocity
+            or msg.effort or not all(map(math.isfinite, position))
+            or tuple(msg.name) != expected):
         return None
-    names = msg.name
-    if len(names) != len(expected_names) or any(a != b for a, b in zip(names, expected_names)):
-        return None
-    if len(set(expected_names)) != len(expected_names):
-        return None  # the general path names the duplicate
     return JointStateArrays(stamp_ns=ns_from_time(msg.header.stamp),
                             q=np.array(position, dtype=np.float64), v=None, effort=None)
 
