@@ -223,20 +223,22 @@ def spin_slice(executor: AnyExecutor, timeout_s: float) -> bool:
     return time.monotonic() - start < timeout_s
 
 
-def spin_batch(executor: AnyExecutor, budget_s: float, quiet_s: float = BATCH_QUIET_S) -> int:
+def spin_batch(executor: AnyExecutor, budget_s: float, quiet_s: float = BATCH_QUIET_S,
+               context: Optional[Context] = None) -> int:
     """
-    Run the callbacks that queued up while the node slept, for at most budget_s.
+    Run the callbacks that are ready (queued while the node slept), for at most budget_s.
 
     :param executor: a SingleThreadedExecutor or an EventsExecutor.
     :param budget_s: longest time spent (s); what is left waits for the next batch.
     :param quiet_s: the batch ends once no callback was ready for this long (s).
+    :param context: when given, the batch also ends once it is shut down.
     :return: how many slices ran a callback; for the EventsExecutor judged by the time a slice
         took, as :func:`spin_slice` does (a count, not a guarantee).
     :raises ExternalShutdownException: (SingleThreadedExecutor) when the context was shut down.
     """
     deadline = time.monotonic() + budget_s
     count = 0
-    while spin_slice(executor, quiet_s):
+    while (context is None or context.ok()) and spin_slice(executor, quiet_s):
         count += 1
         if time.monotonic() >= deadline:
             break
@@ -245,16 +247,10 @@ def spin_batch(executor: AnyExecutor, budget_s: float, quiet_s: float = BATCH_QU
 
 def _drain(executor: AnyExecutor, context: Context, timeout_s: float, quiet_s: float) -> int:
     """Run callbacks that are ready until none is for quiet_s, at most timeout_s in total."""
-    deadline = time.monotonic() + timeout_s
-    count = 0
-    while time.monotonic() < deadline and context.ok():
-        try:
-            if not spin_slice(executor, quiet_s):
-                break
-        except ExternalShutdownException:
-            break
-        count += 1
-    return count
+    try:
+        return spin_batch(executor, timeout_s, quiet_s, context)
+    except ExternalShutdownException:
+        return 0
 
 
 def _node_name(node_class: Callable[..., Node]) -> str:
@@ -324,7 +320,7 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
         while not request.requested and context.ok():
             if batch_period_s > 0.0:
                 if not request.wait(batch_period_s):
-                    spin_batch(spinner, batch_period_s)
+                    spin_batch(spinner, batch_period_s, context=context)
             else:
                 spin_slice(spinner, spin_period_s)
         if request.requested:
