@@ -44,6 +44,10 @@ kernel_want="$(find "$ROOT/sr4c_contour/core" -name '*.py' -print0 | sort -z \
   | xargs -0 cat | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$kernel_stamp" 2>/dev/null)" != "$kernel_want" ]; then
   echo "[bootstrap] compiling the numba kernels into the install space's cache"
+  # numba checks only the file of the function it cached, not the kernels that function
+  # calls from other modules: start from an empty cache whenever the core changed.
+  find "$ROOT/.colcon/install" -path '*sr4c_contour*' \( -name '*.nbi' -o -name '*.nbc' \) \
+    -delete
   # From outside the source tree, so that the installed package is the one imported.
   (cd "$ROOT/.colcon" && python3 -m sr4c_contour.core.warm_up)
   echo "$kernel_want" > "$kernel_stamp"

@@ -13,6 +13,7 @@ from sr4c_contour.core.geometry.foot_point import FootPoint, FootPointOutcome, P
 from sr4c_contour.core.geometry.projection import (check_guess, check_iteration_options,
                                                    checked_point, project_checked,
                                                    project_point)
+from sr4c_contour.core.geometry.projection_newton import newton_program
 from sr4c_contour.core.geometry.projection_problem import curve_domain, ProjectionProblem
 
 DEFAULT_WINDOW_FRACTION = 0.02
@@ -78,6 +79,7 @@ class FootPointTracker:
                 f'max_window_shifts must be an integer >= 0, got {max_window_shifts!r}')
         self._curve = curve
         self._domain = curve_domain(curve)
+        self._newton = newton_program(curve)
         # tolerance and max_iterations are checked where project_point would check them, at
         # the first update, and then known to be valid.
         self._options_checked = False
@@ -137,7 +139,8 @@ class FootPointTracker:
             if not closed:
                 centre = min(max(centre, u_start), u_end)
         # The checks project_point makes, once per update instead of once per window.
-        problem = ProjectionProblem(self._curve, checked_point(point_m), self._domain)
+        problem = ProjectionProblem(self._curve, checked_point(point_m), self._domain,
+                                    self._newton)
         check_guess(centre)
         if not self._options_checked:
             check_iteration_options(self._tolerance, self._max_iterations)

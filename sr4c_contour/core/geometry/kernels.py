@@ -78,6 +78,42 @@ def nurbs_derivatives(u, knots, last_span, mid, taylor, falling, max_order, out)
 
 
 @kernel
+def nurbs_point(data, u, max_order, out):
+    """
+    Evaluate one parameter of a NURBS curve: :func:`nurbs_derivatives` on a scalar.
+
+    The point evaluation the foot-point Newton is bound to
+    (:mod:`~sr4c_contour.core.geometry.projection_newton`).
+
+    :param data: (knots, last_span, mid, taylor, falling) as for :func:`nurbs_derivatives`
+        (``NurbsCurve.point_kernel_data``).
+    :param u: a finite parameter.
+    :param max_order: highest derivative order, 0..3.
+    :param out: (>= max_order + 1, 3) C-contiguous; rows 0..max_order written.
+    """
+    one = np.empty(1)
+    one[0] = u
+    nurbs_derivatives(one, data[0], data[1], data[2], data[3], data[4], max_order,
+                      out.reshape((out.shape[0], 1, 3)))
+
+
+@kernel
+def lemniscate_point(data, u, max_order, out):
+    """
+    Evaluate one parameter of the exact lemniscate: :func:`lemniscate_derivatives` on a scalar.
+
+    :param data: (x_m, z0_m, a_m) (``ExactLemniscate.point_kernel_data``).
+    :param u: a parameter.
+    :param max_order: highest derivative order, 0..3.
+    :param out: (>= max_order + 1, 3) C-contiguous; rows 0..max_order written.
+    """
+    one = np.empty(1)
+    one[0] = u
+    lemniscate_derivatives(one, data[0], data[1], data[2], max_order,
+                           out.reshape((out.shape[0], 1, 3)))
+
+
+@kernel
 def lemniscate_derivatives(u, x_m, z0_m, a_m, max_order, out):
     """
     Evaluate Bernoulli's lemniscate in its rational parametrisation and its derivatives.

@@ -137,6 +137,15 @@ class ExactLemniscate(UnitParameterDomain):
         """Half-width in metres."""
         return self._a_m
 
+    #: The compiled evaluation of one parameter that compiled algorithms on the curve call
+    #: (:mod:`~sr4c_contour.core.geometry.projection_newton`), with its data.
+    point_kernel = staticmethod(kernels.lemniscate_point)
+
+    @property
+    def point_kernel_data(self) -> tuple:
+        """Return the arguments of :attr:`point_kernel` that describe this curve."""
+        return (self._x_m, self._z0_m, self._a_m)
+
     def derivatives(self, u: 'float | np.ndarray', max_order: int = 2) -> np.ndarray:
         """
         Evaluate r and its derivatives with respect to u analytically.

@@ -257,6 +257,15 @@ class NurbsCurve:
         """
         return self._is_closed
 
+    #: The compiled evaluation of one parameter that compiled algorithms on the curve call
+    #: (:mod:`~sr4c_contour.core.geometry.projection_newton`), with its data.
+    point_kernel = staticmethod(kernels.nurbs_point)
+
+    @property
+    def point_kernel_data(self) -> tuple:
+        """Return the arguments of :attr:`point_kernel` that describe this curve."""
+        return (self._knots, self._last_span, self._mid, self._taylor, self._falling)
+
     def __repr__(self) -> str:
         """Summarise the curve without dumping its arrays."""
         return (f'NurbsCurve(degree={self._degree}, n_control_points={self._points.shape[0]}, '

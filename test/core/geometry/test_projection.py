@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from sr4c_contour.core.geometry.foot_point import FootPoint, FootPointOutcome, ProjectionError
 from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
+from sr4c_contour.core.geometry.lemniscate import exact_lemniscate
 from sr4c_contour.core.geometry.nurbs import NurbsCurve
 from sr4c_contour.core.geometry.path_file import clamped_uniform_knots
 from sr4c_contour.core.geometry.projection import project_point
@@ -405,3 +406,40 @@ def test_invalid_tracker_input(circle, kwargs, message):
         FootPointTracker(circle, 0.0, **kwargs)
     with pytest.raises(ProjectionError, match=r'u must be finite, got nan'):
         FootPointTracker(circle, math.nan)
+
+
+@pytest.mark.parametrize('kind', ['nurbs', 'exact_lemniscate'])
+def test_compiled_newton_equals_the_interpreted_one_bit_for_bit(kind, figure_eight):
+    """
+    The compiled Newton (curves with a point kernel) and the interpreted one give equal bits.
+
+    Both run the same code; the interpreted one evaluates the curve through its
+    ``derivatives`` (the wrapper hides the point kernel). Points around the whole lemniscate,
+    off the curve by up to 2 mm, trackers through the seam and the crossing, windowed solves
+    from a bad guess and global searches, and solves with no Newton iteration at all (the
+    fallback).
+    """
+    curve = figure_eight if kind == 'nurbs' else exact_lemniscate()
+    assert hasattr(curve, 'point_kernel')
+    hidden = CountingCurve(curve)
+    rng = np.random.default_rng(7)
+    u = np.sort(rng.uniform(0.0, 1.0, 300))
+    points = curve.derivatives(u, 0)[0] + rng.normal(0.0, 1e-3, (u.size, 3))
+    trackers = (FootPointTracker(curve, float(u[0])), FootPointTracker(hidden, float(u[0])))
+    solves = 0
+    for k, p in enumerate(points):
+        results = [tracker.update(p) for tracker in trackers]
+        guess = float(u[k]) + 0.01
+        for options in ({}, {'u_guess': guess}, {'u_guess': guess, 'search_window': 0.005},
+                        {'u_guess': guess, 'max_iterations': 0} if k % 50 == 0 else None):
+            if options is not None:
+                results += [project_point(target, p, **options) for target in (curve, hidden)]
+        for compiled, interpreted in zip(results[0::2], results[1::2]):
+            assert compiled.u == interpreted.u
+            assert compiled.distance_m == interpreted.distance_m
+            assert compiled.iterations == interpreted.iterations
+            assert compiled.converged_by == interpreted.converged_by
+            np.testing.assert_array_equal(compiled.point_m, interpreted.point_m)
+            solves += 1
+    # The interpreted path really evaluated the curve: the compiled one did not go through it.
+    assert len(hidden.shapes) > 3 * solves
