@@ -31,7 +31,8 @@ def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
     Do what :func:`task_reference` does for a setpoint this process made itself.
 
     Same values bit for bit; only the checks of shapes and of the rotation and normal (already
-    passed at the first step) are left out (``TaskReference._trusted``).
+    passed at the first step) are left out (``TaskReference._trusted``), and the path
+    derivatives the generator evaluated at u are reused.
 
     :param sample: a setpoint from this process's :class:`SetpointGenerator`.
     :param curve: the commanded path.
@@ -39,11 +40,13 @@ def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
     :param plane_normal: path plane normal (accepted before), or None.
     :return: the reference.
     """
-    d = curve.derivatives(sample.u, 3)
+    derivatives = sample.path_derivatives
+    if derivatives is None:
+        derivatives = curve.derivatives(sample.u, 3)[1:4]
     return TaskReference._trusted(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
                                   velocity_m_s=sample.velocity_m_s,
                                   acceleration_m_s2=sample.acceleration_m_s2, rotation=rotation,
-                                  path_derivatives=d[1:4], plane_normal=plane_normal)
+                                  path_derivatives=derivatives, plane_normal=plane_normal)
 
 
 def controller_model(config: RunConfig) -> RobotModel:

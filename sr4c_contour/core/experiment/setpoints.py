@@ -6,7 +6,7 @@ Setpoints of a run: time -> :class:`SetpointSample` (what the ``trajectory`` nod
 at the sample's u.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from sr4c_contour.core.control.references import TaskReference
@@ -16,7 +16,13 @@ from sr4c_contour.core.geometry.time_law import TimeLaw
 
 @dataclass(frozen=True)
 class SetpointSample:
-    """The setpoint of one control step, as the trajectory node publishes it (SI units)."""
+    """
+    The setpoint of one control step, as the trajectory node publishes it (SI units).
+
+    ``path_derivatives``: r', r'', r''' (3, 3) at u where the generator evaluated them (not
+    published, not part of equality); the in-process controller reuses them instead of
+    evaluating the curve at u once more (the same bits).
+    """
 
     t_s: float
     u: float
@@ -25,6 +31,7 @@ class SetpointSample:
     position_m: np.ndarray
     velocity_m_s: np.ndarray
     acceleration_m_s2: np.ndarray
+    path_derivatives: 'np.ndarray | None' = field(default=None, compare=False, repr=False)
 
 
 class SetpointGenerator:
@@ -49,8 +56,13 @@ class SetpointGenerator:
         """
         law = self.time_law.evaluate(float(t_s))
         u, u1, u2 = float(law.u), float(law.du_dt), float(law.d2u_dt2)
-        d = self.curve.derivatives(u, 2)
-        return SetpointSample(float(t_s), u, u1, u2, d[0], d[1] * u1, d[2] * u1 * u1 + d[1] * u2)
+        # The law's own evaluation at u if it made one (each order's bits do not depend on
+        # the highest order asked for).
+        d = law.path_derivatives
+        if d is None:
+            d = self.curve.derivatives(u, 3)
+        return SetpointSample(float(t_s), u, u1, u2, d[0], d[1] * u1, d[2] * u1 * u1 + d[1] * u2,
+                              d[1:4])
 
 
 def task_reference(sample: SetpointSample, curve: ParametricCurve, rotation: np.ndarray,

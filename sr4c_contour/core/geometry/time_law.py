@@ -16,7 +16,7 @@ and for arrays: a float t and the same t inside an array give the same bits. A N
 :class:`TimeLawError`; +-inf holds the end values like any t outside [0, T].
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Protocol, runtime_checkable
 
@@ -37,12 +37,19 @@ class TimeLawError(GeometryError):
 
 @dataclass(frozen=True)
 class TimeLawSample:
-    """u and its time derivatives, arrays of the shape of the queried t (np.float64 for one t)."""
+    """
+    u and its time derivatives, arrays of the shape of the queried t (np.float64 for one t).
+
+    ``path_derivatives``: r, r', r'', r''' (4, 3) at u, for one t, when the law evaluated the
+    curve there anyway (the constant-feed law's chain rule), so that a caller need not
+    evaluate it again; None otherwise. It is not part of equality.
+    """
 
     u: np.ndarray
     du_dt: np.ndarray
     d2u_dt2: np.ndarray
     d3u_dt3: np.ndarray
+    path_derivatives: 'np.ndarray | None' = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -100,16 +107,20 @@ def _times(t: 'float | np.ndarray') -> 'tuple[np.ndarray, tuple[int, ...]]':
     return flat, array.shape
 
 
-def _sample(out: np.ndarray, shape: 'tuple[int, ...]') -> TimeLawSample:
+def _sample(out: np.ndarray, shape: 'tuple[int, ...]',
+            path: 'np.ndarray | None' = None) -> TimeLawSample:
     """
     Wrap the kernel rows u, du/dt, d2u/dt2, d3u/dt3 as a sample of the queried shape.
 
     :param out: (4, m) rows.
     :param shape: np.shape of the queried t.
+    :param path: (4, m, 3) r and its derivatives at the u of ``out``, if the law evaluated
+        them (kept for one t only).
     :return: the sample.
     """
     if not shape:
-        return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0])
+        return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0],
+                             None if path is None else path[:, 0])
     return TimeLawSample(*(row.reshape(shape) for row in out))
 
 
@@ -309,4 +320,4 @@ class ConstantFeedTimeLaw:
                 f'the u derivatives are not finite at t = {float(flat[bad])!r} s '
                 f'(u = {float(out[0, bad])!r}): the parametric speed of the curve vanishes or '
                 f'overflows there')
-        return _sample(out, shape)
+        return _sample(out, shape, d)
