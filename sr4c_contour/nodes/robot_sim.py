@@ -155,6 +155,10 @@ class RobotSim(Node):
         # conditions, and this node then could not run on it (node_main falls back).
         self._safe_timer = self.create_timer(SAFE_TRIGGER_S, self._on_safe_timer,
                                              clock=self._wall, autostart=False)
+        # Lockstep safe state paced at safe_state_real_time_factor: steps taken since it
+        # began, and when (wall, ns).
+        self._safe_pace_timer = None
+        self._safe_start = (0, 0)
         self._tick_timer = None
         p = self.parameters
         self.get_logger().info(configuration_line(p, self.config, self.setup))
@@ -276,9 +280,10 @@ class RobotSim(Node):
         elif notice.kind is NoticeKind.SAFE_STATE:
             logger.error(notice.text)
             logger.warning(self._report.safe_state_text(
-                notice.step, self.parameters.brake_time_constant_s, EXIT_SAFE_STATE))
+                notice.step, self.parameters.brake_time_constant_s, EXIT_SAFE_STATE,
+                self.parameters.safe_state_real_time_factor))
             if not self._realtime:
-                self._safe_timer.reset()
+                self._start_safe_stepping()
         elif notice.kind is NoticeKind.FAILED:
             logger.error(notice.text)
 
@@ -321,18 +326,39 @@ class RobotSim(Node):
                                                 self.parameters.brake_time_constant_s)
         return safe_torque(self._brake_model, q, v, self._brake_damping)
 
+    def _start_safe_stepping(self) -> None:
+        factor = self.parameters.safe_state_real_time_factor
+        if factor == 0.0:
+            self._safe_timer.reset()
+            return
+        # One wake-up per step at the paced rate; a late one catches up (_on_safe_timer).
+        self._safe_start = (self._protocol.k, time.monotonic_ns())
+        self._safe_pace_timer = self.create_timer(self._dt_s / factor, self._on_safe_timer,
+                                                  clock=self._wall)
+
     def _on_safe_timer(self) -> None:
-        self._safe_timer.cancel()
+        """Step the lockstep safe state: up to the paced schedule, at most SAFE_CHUNK_S."""
+        paced = self._safe_pace_timer is not None
+        if not paced:
+            self._safe_timer.cancel()
         deadline = time.monotonic_ns() + int(SAFE_CHUNK_S * NS_PER_S)
         protocol = self._protocol
+        period_ns = self._dt_s * NS_PER_S / self.parameters.safe_state_real_time_factor \
+            if paced else 0.0
+        step0, wall0_ns = self._safe_start
         while True:
             now = time.monotonic_ns()
+            if paced and protocol.k - step0 >= (now - wall0_ns) / period_ns:
+                return  # on schedule: the pace timer wakes this again
             outcome = protocol.safe_step(now)
             self._handle(outcome)
             if outcome is not Outcome.NEW_STEP:
+                if paced:
+                    self._safe_pace_timer.cancel()
                 return
             if now >= deadline:
-                self._safe_timer.reset()  # let diagnostics and signals through, then go on
+                if not paced:
+                    self._safe_timer.reset()  # let diagnostics and signals through, go on
                 return
 
     def _on_watchdog(self) -> None:
@@ -344,7 +370,8 @@ class RobotSim(Node):
     # ------------------------------------------------------------------------- the end
 
     def _end_run(self) -> None:
-        for timer in (self._tick_timer, self._watchdog, self._safe_timer):
+        for timer in (self._tick_timer, self._watchdog, self._safe_timer,
+                      self._safe_pace_timer):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()

@@ -87,6 +87,10 @@ ROBOT_SIM_PARAMETERS = (
     _P('brake_time_constant_s', 0.05, 'Decay time constant (sim time) of the safe-state joint '
        f'damping D_i = M_ii / tau, at least {MIN_BRAKE_PERIODS} control periods', 's',
        minimum=1e-4, maximum=10.0),
+    _P('safe_state_real_time_factor', 1.0, 'lockstep: the most sim seconds per wall second '
+       'the safe state steps at, so that the recorder keeps every sample (a burst faster than '
+       'it takes them would overwrite samples in the keep-last writer history, qos.py); 0 = as '
+       'fast as possible', '', minimum=0.0, maximum=1000.0),
     _P('exit_when_done', True, 'Shut down (exit 0) after the last step instead of idling'),
     DIAGNOSTICS_PERIOD,
     _P('max_command_age_s', 0.02, 'realtime: when the command held is older than this (sim '

@@ -37,6 +37,7 @@ class SimParameters:
     command_timeout_s: float
     startup_timeout_s: float
     brake_time_constant_s: float
+    safe_state_real_time_factor: float
     exit_when_done: bool
     diagnostics_period_s: float
     max_command_age_s: float
@@ -171,17 +172,24 @@ class SimReport:
                 f'wall time {c["wall_time_s"]:.3f} s, real-time factor '
                 f'{c["real_time_factor"]:.3f}')
 
-    def safe_state_text(self, step: int, brake_time_constant_s: float, exit_code: int) -> str:
+    def safe_state_text(self, step: int, brake_time_constant_s: float, exit_code: int,
+                        real_time_factor: float = 0.0) -> str:
         """
         Return the warning logged when the run enters the safe state.
 
         :param step: the step at which it entered.
         :param brake_time_constant_s: the brake's time constant (sim time).
         :param exit_code: the exit code of a run that ends in the safe state.
+        :param real_time_factor: lockstep: the pace of the safe state
+            (``safe_state_real_time_factor``; 0 = as fast as possible).
         :return: the text.
         """
-        how = ('stepping at the control rate' if self._protocol.settings.mode is Mode.REALTIME
-               else 'stepping at full speed')
+        if self._protocol.settings.mode is Mode.REALTIME:
+            how = 'stepping at the control rate'
+        elif real_time_factor > 0.0:
+            how = f'stepping at up to {real_time_factor:g} x real time'
+        else:
+            how = 'stepping at full speed'
         return (f'entering the SAFE STATE at step {step} (t = '
                 f'{self._protocol.stamp_ns * 1e-9:.6f} s): gravity compensation plus joint '
                 f'damping (time constant {brake_time_constant_s} s), {how} without waiting '

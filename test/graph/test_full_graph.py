@@ -338,13 +338,10 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
     record, info = record_from_bag(bag)
     assert info.truncated and info.last_step < 1600
     assert info.missing_steps['/joint_effort_command'], info.notes
-    # robot_sim steps the safe state at full speed, a burst that can outrun the keep-last
-    # STATE_QOS writer history (qos.py), so the logger may lose truth samples there: allowed
-    # only after the kill and only as many as DDS reported lost to the logger
-    [logger] = [s for n, s in info.diagnostics.items() if n.endswith(': recorder')]
-    lost_truth = info.missing_steps['/sim/true_joint_states']
-    assert len(lost_truth) <= int(logger['values']['messages_lost']), (lost_truth, logger)
-    assert all(k > info.last_step for k in lost_truth), lost_truth
+    # robot_sim paces the safe state (safe_state_real_time_factor, default real time) so that
+    # it does not outrun the recorder: every true state of the run is in the bag, also after
+    # the kill (what the killed controller had not delivered is gone with it)
+    assert not info.missing_steps['/sim/true_joint_states'], info.notes
     assert 'truncated' in '\n'.join(info.notes)
     [(name, status)] = info.graph_diagnostics.items()
     values = status['values']

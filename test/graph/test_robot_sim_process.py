@@ -112,7 +112,7 @@ def _run(ros_context, spin_until, sim, answer_steps: int,
     Answer until robot_sim exits; return the probe with what it saw.
 
     robot_sim exits once DDS acknowledged its last samples, i.e. they are in the probe's
-    reader, not yet taken: after a burst (the safe state steps at full speed) the probe works
+    reader, not yet taken: after the safe state (up to real time) the probe works
     the backlog off for as long as it needs (seconds on a loaded machine) up to the final
     diagnostics.
     """

@@ -267,10 +267,10 @@ def test_timeout_enters_the_safe_state_and_the_arm_comes_to_rest(graph, spin_unt
     to be two times slower, the speeds must fall to e^-5 of those at entry and the TCP may
     coast at most 2 tau_b |x_dot| (a single first-order mode coasts tau_b |x_dot|).
 
-    The safe state steps at full speed: ~500 steps of three messages each reach the probe as a
-    burst, which this one Python executor works off one callback per wait (1-3.5 ms each on a
-    loaded machine, measured): the last step arrives seconds after the sim is done, so the
-    wait for it lasts as long as messages keep coming, not a fixed time.
+    The safe state steps at up to real time (``safe_state_real_time_factor``): ~500 steps of
+    three messages each, which this one Python executor works off one callback per wait (1-3.5
+    ms each on a loaded machine, measured): the last step may arrive after the sim is done,
+    so the wait for it lasts as long as messages keep coming, not a fixed time.
     """
     answered = 30
     model = RobotModel(armature_kg_m2=ARMATURE)

@@ -23,7 +23,8 @@ from sr4c_contour.ros.sim_support import (
     SimReport, watchdog_period_s)
 
 PARAMETERS = SimParameters(mode='lockstep', command_timeout_s=1.0, startup_timeout_s=30.0,
-                           brake_time_constant_s=0.05, exit_when_done=True,
+                           brake_time_constant_s=0.05, safe_state_real_time_factor=1.0,
+                           exit_when_done=True,
                            diagnostics_period_s=1.0, max_command_age_s=0.02)
 
 
