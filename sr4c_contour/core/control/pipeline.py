@@ -21,7 +21,7 @@ own model (rigid body, nominal friction, assumed drive delay). Per step k:
 """
 
 from collections import deque
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -37,6 +37,33 @@ from sr4c_contour.core.robot.model import RobotModel
 
 class PipelineError(ControlError):
     """The pieces given to a control pipeline do not fit together."""
+
+
+class DelayLine:
+    """
+    The drive delay the controller assumes: the command applied is the one of delay steps ago.
+
+    ``initial`` stands for the commands before the first one.
+
+    :param initial: what the line holds before the first command (the resting torque).
+    :param delay_steps: control steps of delay, >= 0 (0: the newest command itself).
+    """
+
+    def __init__(self, initial: Any, delay_steps: int) -> None:
+        """Fill the line with ``initial``."""
+        self._pending = deque(initial for _ in range(delay_steps))
+
+    def push(self, command: Any) -> Any:
+        """
+        Enter the newest command; return the one applied over the next period.
+
+        :param command: the command of this step.
+        :return: the command of ``delay_steps`` steps before (or ``initial``).
+        """
+        if not self._pending:
+            return command
+        self._pending.append(command)
+        return self._pending.popleft()
 
 
 class ControlPipeline:
@@ -84,7 +111,7 @@ class ControlPipeline:
         self.lead_s = (delay_steps + 0.5) * self.dt_s
         q0 = np.asarray(q0, dtype=float)
         resting = (model.gravity(q0), ZERO6)
-        self._pending = deque(resting for _ in range(delay_steps))
+        self._delay_line = DelayLine(resting, delay_steps)
         self._applied = resting
         self._first = True
 
@@ -159,9 +186,5 @@ class ControlPipeline:
         output = self.law.compute(q_measured, v, reference, self.dt_s,
                                   tau_applied_nm=self._applied[0], compensation=compensation,
                                   **extra)
-        command = (output.tau_nm, feedforward)
-        if self._pending:
-            self._pending.append(command)
-            command = self._pending.popleft()
-        self._applied = command
+        self._applied = self._delay_line.push((output.tau_nm, feedforward))
         return output

@@ -23,6 +23,7 @@ from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.identification import (
     fit_friction, IdentificationError, JointFrictionFit)
 from sr4c_contour.core.control.observer import JointObserver
+from sr4c_contour.core.control.pipeline import DelayLine
 from sr4c_contour.core.experiment.controller_stack import controller_model, ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
 from sr4c_contour.core.experiment.run_setup import build_setup
@@ -93,7 +94,8 @@ def replay_observer(config: RunConfig, q_measured_rad: np.ndarray, command_nm: n
     Run the controller's observer over a recorded lap: velocity and friction per step.
 
     The same arithmetic as the live observer of
-    :class:`~sr4c_contour.core.control.pipeline.ControlPipeline` without feed-forward: the
+    :class:`~sr4c_contour.core.control.pipeline.ControlPipeline` without feed-forward (and its
+    :class:`~sr4c_contour.core.control.pipeline.DelayLine`): the
     controller's model (``controller.model_mass_scale``, ``robot.armature_kg_m2``), started at
     rest at the first measurement, and at step k the torque applied over the last period, the
     command of step ``k - 1 - controller.actuator_delay_steps`` (gravity at q_0 before the
@@ -118,13 +120,11 @@ def replay_observer(config: RunConfig, q_measured_rad: np.ndarray, command_nm: n
                  else observer_bandwidth_hz)
     model = controller_model(config)
     observer = JointObserver(model, config.control_period_s, bandwidth, q[0])
-    delay = config['controller.actuator_delay_steps']
-    resting = model.gravity(q[0])
+    delay_line = DelayLine(model.gravity(q[0]), config['controller.actuator_delay_steps'])
     velocity, friction = np.empty_like(q), np.empty_like(q)
     velocity[0], friction[0] = observer.velocity_rad_s, -observer.disturbance_nm
     for k in range(1, len(q)):
-        source = k - 1 - delay
-        observer.update(q[k], tau[source] if source >= 0 else resting)
+        observer.update(q[k], delay_line.push(tau[k - 1]))
         velocity[k], friction[k] = observer.velocity_rad_s, -observer.disturbance_nm
     return velocity, friction
 
