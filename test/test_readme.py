@@ -179,3 +179,27 @@ def test_readme_commands_from_a_fresh_clone(fresh_copy, ros_subprocess_env, tmp_
     assert offline_rows.keys() == graph_rows.keys()
     for name, (max_um, rms_um) in offline_rows.items():
         assert graph_rows[name] == pytest.approx((max_um, rms_um), abs=TABLE_TOLERANCE_UM), name
+
+
+def test_readme_benchmark_tables_are_generated_from_the_kept_results(tmp_path):
+    """
+    The README's benchmark tables are what bench/readme_tables.py makes of bench/results.
+
+    The check can fail: a cell edited by hand in a copy of the README is found.
+    """
+    bench = str(ROOT / 'bench')
+    sys.path.insert(0, bench)
+    try:
+        import readme_tables
+        assert readme_tables.main(['--check']) == 0
+        text = (ROOT / 'README.md').read_text()
+        start = text.index('<!-- bench-table:offline -->')
+        row = text.index('| wall time per control step / floor', start)
+        cell = text.index(' | ', row + 2) + 3
+        digit = text[cell]
+        assert digit.isdigit()
+        edited = tmp_path / 'README.md'
+        edited.write_text(text[:cell] + str((int(digit) + 1) % 10) + text[cell + 1:])
+        assert readme_tables.main(['--check', '--readme', str(edited)]) == 1
+    finally:
+        sys.path.remove(bench)
