@@ -37,18 +37,22 @@ colcon --log-base .colcon/log build --base-paths "$ROOT" \
 # shellcheck disable=SC1091
 source "$ROOT/.colcon/install/setup.bash"
 
-# numba compiles the core's kernels at their first call and caches them in the install space:
-# compile them now (once per change of the core), not in the first node that needs them.
+# numba compiles the core's kernels at their first call and caches them (core/jit.py: one
+# directory per state of the core's sources): compile them now, once per change of the core,
+# not in the first node that needs them.
 kernel_stamp="$ROOT/.colcon/install/sr4c_contour/share/sr4c_contour/kernels.sha256"
 kernel_want="$(find "$ROOT/sr4c_contour/core" -name '*.py' -print0 | sort -z \
   | xargs -0 cat | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$kernel_stamp" 2>/dev/null)" != "$kernel_want" ]; then
-  echo "[bootstrap] compiling the numba kernels into the install space's cache"
-  # numba checks only the file of the function it cached, not the kernels that function
-  # calls from other modules: start from an empty cache whenever the core changed.
-  find "$ROOT/.colcon/install" -path '*sr4c_contour*' \( -name '*.nbi' -o -name '*.nbc' \) \
-    -delete
+  echo "[bootstrap] compiling the numba kernels into their cache"
   # From outside the source tree, so that the installed package is the one imported.
   (cd "$ROOT/.colcon" && python3 -m sr4c_contour.core.warm_up)
+  # The cache is one directory per state of the core's sources (core/jit.py): keep the
+  # eight most recent (other checkouts share the parent), drop older ones.
+  cache_root="${XDG_CACHE_HOME:-$HOME/.cache}/sr4c_contour"
+  if [ -d "$cache_root" ]; then
+    find "$cache_root" -mindepth 1 -maxdepth 1 -type d -name 'numba-*' -printf '%T@ %p\n' \
+      | sort -rn | tail -n +9 | while read -r _ old; do rm -rf "$old"; done
+  fi
   echo "$kernel_want" > "$kernel_stamp"
 fi

@@ -8,12 +8,14 @@ scalars go through the same compiled code, so there is no numpy twin to keep in 
 
 Options, and why:
 
-- ``cache=True``: the machine code is written next to the module (``__pycache__`` of the
-  install space, which colcon's user owns) so that nodes do not recompile at each start; where
-  that directory is not writable numba falls back to its user-wide cache directory (or
-  ``NUMBA_CACHE_DIR`` if set). numba checks only the source file of the cached function, not
-  that of kernels it calls from other modules; ``scripts/bootstrap.sh`` therefore empties the
-  install space's cache whenever the core changed.
+- ``cache=True``, in a directory named after the core's sources
+  (``$XDG_CACHE_HOME/sr4c_contour/numba-<hash>``, default ``~/.cache``): nodes load the
+  machine code instead of compiling at each start (``scripts/bootstrap.sh`` fills it once per
+  change of the core). numba itself checks only the source file of a cached function, not the
+  kernels it calls from other modules, so after an edit of one kernel another module's could
+  silently run the old one; a directory per state of the sources (:func:`source_stamp`) rules
+  that out. ``NUMBA_CACHE_DIR``, if set, wins; where the directory cannot be written numba
+  keeps its own choice (next to the module, else its user-wide directory).
 - ``error_model='numpy'``: a division by zero gives inf/NaN as numpy does instead of raising
   ``ZeroDivisionError``; callers that must refuse such values check the result.
 - no ``fastmath``: IEEE arithmetic in the written order, so results do not depend on what the
@@ -26,12 +28,53 @@ numba issue #2956) nor a closure over one (issue #6264), and a kernel passed fro
 about 10 us per call to dispatch.
 """
 
+import hashlib
+import os
+import pathlib
+import tempfile
 import types
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Optional, TypeVar
 
 import numba
 
 Function = TypeVar('Function', bound=Callable)
+CORE = pathlib.Path(__file__).resolve().parent
+
+
+def source_stamp(root: pathlib.Path = CORE) -> str:
+    """
+    Return a hash of the core's Python sources (their relative paths and contents).
+
+    :param root: the package directory whose ``*.py`` files are hashed (default: the core).
+    :return: 16 hex digits.
+    """
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob('*.py')):
+        digest.update(path.relative_to(root).as_posix().encode() + b'\0')
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_directory() -> Optional[str]:
+    """Return the writable cache directory of these sources, or None to leave numba's."""
+    if os.environ.get('NUMBA_CACHE_DIR'):
+        return None
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    path = os.path.join(base, 'sr4c_contour', f'numba-{source_stamp()}')
+    try:
+        os.makedirs(path, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return None
+    return path
+
+
+#: Where the kernels of this state of the sources are cached (None: numba's default).
+CACHE_DIR = _cache_directory()
+if CACHE_DIR is not None:
+    # Read by numba when a dispatcher with cache=True is made, i.e. at each kernel's
+    # decoration below this module's import.
+    numba.config.CACHE_DIR = CACHE_DIR
 
 
 def kernel(function: Function) -> Function:

@@ -2,9 +2,10 @@
 Compile the core's kernels into numba's on-disk cache by running each of them once.
 
 numba compiles a kernel at its first call (seconds per kernel on a busy 2-core machine) and
-caches the result next to the module. A fresh install space therefore pays for the compilation
-in whichever process calls a kernel first: a node that starts into a lockstep run would spend
-tens of seconds compiling while its peers wait for it. ``scripts/bootstrap.sh`` runs this module
+caches the result (``core/jit.py``: one directory per state of the core's sources). A fresh
+install or an edited core therefore pays for the compilation in whichever process calls a
+kernel first: a node that starts into a lockstep run would spend tens of seconds compiling
+while its peers wait for it. ``scripts/bootstrap.sh`` runs this module
 once after each colcon build that changed the core, so nodes find the cache warm.
 
 It runs the in-process closed loop for a few steps on both plant presets (friction substep,
