@@ -52,7 +52,7 @@ if [ "$(cat "$kernel_stamp" 2>/dev/null)" != "$kernel_want" ]; then
   cache_root="${XDG_CACHE_HOME:-$HOME/.cache}/sr4c_contour"
   if [ -d "$cache_root" ]; then
     find "$cache_root" -mindepth 1 -maxdepth 1 -type d -name 'numba-*' -printf '%T@ %p\n' \
-      | sort -rn | tail -n +9 | while read -r _ old; do rm -rf "$old"; done
+      | sort -rn | tail -n +9 | while read -r _ old; do rm -rf "$old"; done || true
   fi
   echo "$kernel_want" > "$kernel_stamp"
 fi
