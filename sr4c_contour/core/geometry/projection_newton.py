@@ -19,7 +19,7 @@ import numpy as np
 
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.projection_problem import (
-    distance_terms, ProjectionIterate, ProjectionProblem, SLACK_EPS, wrap_parameter)
+    descent_accepted, distance_terms, ProjectionIterate, ProjectionProblem, wrap_parameter)
 from sr4c_contour.core.jit import kernel, with_globals
 
 
@@ -68,8 +68,7 @@ def _newton_iterations(data, px, py, pz, scale_m, u_start, u_end, closed, s0, lo
             evaluate(data, wrap_parameter(target, u_start, u_end, closed), 2,  # noqa: F821
                      work)
             trial_norm, trial_g, trial_f, trial_fp = distance_terms(work, px, py, pz)
-            # Not worse than before beyond rounding (ProjectionProblem.not_worse).
-            if math.sqrt(trial_g) <= math.sqrt(g) + SLACK_EPS * (scale_m + r_norm):
+            if descent_accepted(trial_g, g, scale_m, r_norm):
                 break
             step *= 0.5
             if abs(step) <= tol_u:

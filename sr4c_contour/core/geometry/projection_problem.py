@@ -47,6 +47,20 @@ def wrap_parameter(s, u_start, u_end, closed):
 
 
 @kernel
+def descent_accepted(g_new, g_old, scale_m, r_norm):
+    """
+    Accept a step whose distance did not grow beyond rounding (see ``not_worse``).
+
+    :param g_new: squared distance after the step.
+    :param g_old: squared distance before.
+    :param scale_m: |p|, the point's distance from the origin.
+    :param r_norm: |r| of the current curve point.
+    :return: whether the step may be taken.
+    """
+    return math.sqrt(g_new) <= math.sqrt(g_old) + SLACK_EPS * (scale_m + r_norm)
+
+
+@kernel
 def distance_terms(d, px, py, pz):
     """
     Return |r|, g = |r - p|^2, f = r' . (r - p) and f' = r'' . (r - p) + |r'|^2.
@@ -148,7 +162,7 @@ class ProjectionProblem:
         :param r_norm: norm of the current curve point, for the rounding scale.
         :return: True when the step may be taken.
         """
-        return math.sqrt(g_new) <= math.sqrt(g_old) + SLACK_EPS * (self.scale_m + r_norm)
+        return descent_accepted(g_new, g_old, self.scale_m, r_norm)
 
 
 def curve_domain(curve: ParametricCurve) -> 'tuple[float, float, bool]':
