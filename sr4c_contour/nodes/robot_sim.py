@@ -77,7 +77,8 @@ RUN_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in RUN_GROUPS)
 SAFE_CHUNK_S = 0.005
 """Wall time of safe-state stepping per callback before the executor runs other callbacks."""
 SAFE_TRIGGER_S = 1e-4
-"""Delay of the one-shot timer that starts or continues safe-state stepping [s, wall]."""
+"""Period of the safe-state timer when it is not paced (safe_state_real_time_factor 0) [s,
+wall]: the next chunk starts right after diagnostics and signals got through."""
 ACK_TIMEOUT_S = 1.0
 """How long the end of the run waits for subscribers to acknowledge the last samples."""
 
@@ -151,13 +152,10 @@ class RobotSim(Node):
         self._command_sub = self.create_subscription(
             JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
-        # A one-shot timer, not a guard condition: rclpy's EventsExecutor refuses guard
-        # conditions, and this node then could not run on it (node_main falls back).
-        self._safe_timer = self.create_timer(SAFE_TRIGGER_S, self._on_safe_timer,
-                                             clock=self._wall, autostart=False)
-        # Lockstep safe state paced at safe_state_real_time_factor: steps taken since it
-        # began, and when (wall, ns).
-        self._safe_pace_timer = None
+        # The lockstep safe state steps on a timer made when it begins (a timer, not a guard
+        # condition: rclpy's EventsExecutor refuses guard conditions, and this node then could
+        # not run on it), paced from its first step and wall time.
+        self._safe_timer = None
         self._safe_start = (0, 0)
         self._tick_timer = None
         p = self.parameters
@@ -327,38 +325,30 @@ class RobotSim(Node):
         return safe_torque(self._brake_model, q, v, self._brake_damping)
 
     def _start_safe_stepping(self) -> None:
+        # Paced: one wake-up per step at the paced rate, a late one catches up. Unpaced: the
+        # next chunk right after diagnostics and signals got through.
         factor = self.parameters.safe_state_real_time_factor
-        if factor == 0.0:
-            self._safe_timer.reset()
-            return
-        # One wake-up per step at the paced rate; a late one catches up (_on_safe_timer).
+        period_s = self._dt_s / factor if factor > 0.0 else SAFE_TRIGGER_S
         self._safe_start = (self._protocol.k, time.monotonic_ns())
-        self._safe_pace_timer = self.create_timer(self._dt_s / factor, self._on_safe_timer,
-                                                  clock=self._wall)
+        self._safe_timer = self.create_timer(period_s, self._on_safe_timer, clock=self._wall)
 
     def _on_safe_timer(self) -> None:
-        """Step the lockstep safe state: up to the paced schedule, at most SAFE_CHUNK_S."""
-        paced = self._safe_pace_timer is not None
-        if not paced:
-            self._safe_timer.cancel()
+        """Step the lockstep safe state up to its pace, for at most SAFE_CHUNK_S per call."""
+        factor = self.parameters.safe_state_real_time_factor
+        step0, wall0_ns = self._safe_start
+        step_ns = self._dt_s * NS_PER_S
         deadline = time.monotonic_ns() + int(SAFE_CHUNK_S * NS_PER_S)
         protocol = self._protocol
-        period_ns = self._dt_s * NS_PER_S / self.parameters.safe_state_real_time_factor \
-            if paced else 0.0
-        step0, wall0_ns = self._safe_start
         while True:
             now = time.monotonic_ns()
-            if paced and protocol.k - step0 >= (now - wall0_ns) / period_ns:
-                return  # on schedule: the pace timer wakes this again
+            if factor > 0.0 and (protocol.k - step0) * step_ns >= (now - wall0_ns) * factor:
+                return  # on schedule
             outcome = protocol.safe_step(now)
             self._handle(outcome)
             if outcome is not Outcome.NEW_STEP:
-                if paced:
-                    self._safe_pace_timer.cancel()
+                self._safe_timer.cancel()
                 return
             if now >= deadline:
-                if not paced:
-                    self._safe_timer.reset()  # let diagnostics and signals through, go on
                 return
 
     def _on_watchdog(self) -> None:
@@ -370,8 +360,7 @@ class RobotSim(Node):
     # ------------------------------------------------------------------------- the end
 
     def _end_run(self) -> None:
-        for timer in (self._tick_timer, self._watchdog, self._safe_timer,
-                      self._safe_pace_timer):
+        for timer in (self._tick_timer, self._watchdog, self._safe_timer):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()
