@@ -492,6 +492,16 @@ def print_report(results: dict[str, Any], stream=sys.stdout) -> None:
               f'{FLOOR_RATIO_TARGET:g})', file=stream)
 
 
+def cpu_us_per_step(row: dict[str, Any]) -> float:
+    """
+    Return the process CPU time per control step of a closed-loop run.
+
+    :param row: one run of the rtf section.
+    :return: us per step, from the run's CPU-time real-time factor.
+    """
+    return row['simulated_s'] / row['steps'] / row['rtf_cpu_median'] * 1e6
+
+
 def floor_ratios(results: dict[str, Any]) -> dict[str, float]:
     """
     Return, per closed-loop run, its wall time per step over the floor of its plant.
@@ -509,8 +519,8 @@ def floor_ratios(results: dict[str, Any]) -> dict[str, float]:
     for name, row in results['rtf'].items():
         if name in FLOOR_PLANTS:
             plant = FLOOR_PLANTS[name]
-            cpu_us = row['simulated_s'] / row['steps'] / row['rtf_cpu_median'] * 1e6
-            ratios[name] = (row['wall_us_per_step'] / floor[plant], cpu_us / floor_cpu[plant])
+            ratios[name] = (row['wall_us_per_step'] / floor[plant],
+                            cpu_us_per_step(row) / floor_cpu[plant])
     return ratios
 
 

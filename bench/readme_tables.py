@@ -36,6 +36,8 @@ if str(REPO / 'bench') not in sys.path:
 RESULTS = REPO / 'bench' / 'results'
 TABLES = ('offline', 'graph')
 NODES = ('controller', 'robot_sim', 'error_logger', 'trajectory')
+#: Where a lockstep file keeps the medians of its runs (kind, then the keys).
+EVENTS = ('lockstep', 'lockstep', 'events', 'median')
 
 
 class TablesError(Exception):
@@ -93,11 +95,16 @@ class Campaign:
             found.append(value)
         return found
 
-    def loads(self) -> list[float]:
-        """Return the 1-minute load averages at the start and end of every invocation."""
+    def loads(self, kinds: Sequence[str]) -> list[float]:
+        """
+        Return the 1-minute load averages at the start and end of every invocation of kinds.
+
+        :param kinds: which files (offline, lockstep, sweep, realtime60).
+        :return: the load averages.
+        """
         loads = []
-        for files in self.kinds.values():
-            for data in files:
+        for kind in kinds:
+            for data in self.kinds[kind]:
                 start = data.get('load_average_start') or data.get('machine', {}).get(
                     'load_average')
                 for load in (start, data.get('load_average_end')):
@@ -173,7 +180,7 @@ def _floor_ratio_cell(campaign: Campaign, run: str, clock: str) -> str:
     The best of a ratio would pick an invocation whose floor happened to be slow; the ratio of
     the two bests compares what the loop and the floor each do on the machine at its fastest.
     """
-    from benchmark_offline import floor_ratios, FLOOR_PLANTS
+    from benchmark_offline import cpu_us_per_step, floor_ratios, FLOOR_PLANTS
     index = 0 if clock == 'wall' else 1
     ratios = [floor_ratios(data)[run][index] for data in campaign.kinds['offline']]
     if len(ratios) < 2:
@@ -186,7 +193,7 @@ def _floor_ratio_cell(campaign: Campaign, run: str, clock: str) -> str:
             steps.append(row['wall_us_per_step'])
             floors.append(data['floor']['floor_us_per_step'][plant])
         else:
-            steps.append(row['simulated_s'] / row['steps'] / row['rtf_cpu_median'] * 1e6)
+            steps.append(cpu_us_per_step(row))
             floors.append(data['floor']['floor_cpu_us_per_step'][plant])
     return f'{statistics.median(ratios):.1f} [{min(steps) / min(floors):.1f}]'
 
@@ -263,9 +270,8 @@ def _paired(current: Campaign, before: Campaign) -> str:
 
 
 def _cycle_cell(campaign: Campaign) -> str:
-    events = ('lockstep', 'lockstep', 'events', 'median')
-    ratios = campaign.values(*events, 'floor_ratio')
-    cycles, floors = campaign.values(*events, 'cycle_us'), campaign.values(*events, 'floor_us')
+    ratios = campaign.values(*EVENTS, 'floor_ratio')
+    cycles, floors = campaign.values(*EVENTS, 'cycle_us'), campaign.values(*EVENTS, 'floor_us')
     best = f' [{min(cycles) / min(floors):.2f}x]' if len(ratios) > 1 else ''
     return (f'{statistics.median(ratios):.2f}x{best} (cycle {_cell(cycles, "{:.0f}")} us, '
             f'floor {_cell(floors, "{:.0f}")} us)')
@@ -290,18 +296,17 @@ def graph_table(current: Campaign, before: Optional[Campaign]) -> list[str]:
     :return: the table's lines.
     """
     table = Table(current, before)
-    events = ('lockstep', 'lockstep', 'events', 'median')
     table.row('lockstep real-time factor, `nurbs_realistic`, EventsExecutor',
-              lambda c: _cell(c.values(*events, 'real_time_factor'), '{:.2f}', max))
+              lambda c: _cell(c.values(*EVENTS, 'real_time_factor'), '{:.2f}', max))
     table.row('graph RTF / offline RTF in the same invocation',
-              lambda c: _cell(c.values(*events, 'rtf_ratio'), '{:.2f}', max), '>= 0.7')
+              lambda c: _cell(c.values(*EVENTS, 'rtf_ratio'), '{:.2f}', max), '>= 0.7')
     table.row('lockstep cycle / floor (floor: ping-pong + `ControllerStack.step` + plant step)',
               _cycle_cell, '<= 1.5x')
     table.row('CPU per step: ' + ', '.join(NODES),
-              lambda c: ', '.join(_cell(c.values(*events, 'cpu_us_per_step', n), '{:.0f}')
+              lambda c: ', '.join(_cell(c.values(*EVENTS, 'cpu_us_per_step', n), '{:.0f}')
                                   for n in NODES) + ' us')
     table.row('lost messages (every bag checked as `analyze` reads it)',
-              lambda c: f'{sum(c.values(*events, "messages_lost"))} in '
+              lambda c: f'{sum(c.values(*EVENTS, "messages_lost"))} in '
               f'{len(c.kinds["lockstep"])} runs', '0')
     if current.kinds['sweep']:
         rates = ' / '.join(current.kinds['sweep'][0]['sweep']['rates'])
@@ -350,9 +355,7 @@ def caption(name: str, current: Campaign, before: Optional[Campaign]) -> str:
     :return: the cell's text.
     """
     kinds = ('offline',) if name == 'offline' else ('lockstep', 'sweep', 'realtime60')
-    loads = []
-    for kind in kinds:
-        loads += Campaign.loads(_only(current, kind))
+    loads = current.loads(kinds)
     what = ('offline closed loop (1 kHz control, 5 kHz plant, true contour error every step), '
             f'{len(current.kinds["offline"])} invocations' if name == 'offline' else
             'node graph (four processes, 1 kHz control), lockstep: '
@@ -367,13 +370,6 @@ def caption(name: str, current: Campaign, before: Optional[Campaign]) -> str:
 def _commit(campaign: Campaign, kind: str) -> str:
     # meta.json: "commit", or "commits": {kind: commit} where kinds were measured apart.
     return campaign.meta.get('commits', {}).get(kind, campaign.meta.get('commit', '?'))
-
-
-def _only(campaign: Campaign, kind: str) -> Campaign:
-    subset = object.__new__(Campaign)
-    subset.folder, subset.meta = campaign.folder, campaign.meta
-    subset.kinds = {kind: campaign.kinds[kind]}
-    return subset
 
 
 def render(name: str, current: Campaign, before: Optional[Campaign]) -> str:
