@@ -7,7 +7,10 @@ frame, control law), the object the offline experiment steps, and feeds it exact
 offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
 
 Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
-(:func:`~sr4c_contour.core.experiment.run_setup.reference_geometry`); ``setpoint`` brings
+(:func:`~sr4c_contour.core.experiment.run_setup.reference_geometry`); when it arrives the node
+loads the compiled code of a control step
+(:func:`~sr4c_contour.core.experiment.controller_stack.load_compiled_code`), so that the first
+joint state is answered in one step's time, not after numba loaded its kernels; ``setpoint`` brings
 windows of setpoints ahead (many points, each for header.stamp + time_from_start), kept in a
 :class:`~sr4c_contour.core.experiment.setpoint_window.SetpointBuffer`; ``joint_states`` arrive
 once per step. The stack is created on the first valid, fresh joint state after the
@@ -61,7 +64,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
-from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
 from sr4c_contour.core.experiment.run_setup import reference_geometry
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
@@ -227,10 +230,17 @@ class ControllerNode(Node):
             self.get_logger().error(f'path_definition rejected: {error}')
             return
         self._geometry, self._definition_text = geometry, text
-        curve, _, normal = geometry
+        curve, rotation, normal = geometry
         plane = 'not planar' if normal is None else f'plane normal {np.round(normal, 9).tolist()}'
         self.get_logger().info(f'path definition received: {type(curve).__name__}, u in '
                                f'[{curve.u_start}, {curve.u_end}], {plane}')
+        try:
+            loaded_s = load_compiled_code(self._config, curve, rotation, normal)
+        except Sr4cError as error:  # the stack made at the first joint state will say so
+            self.get_logger().warning(f'compiled code not loaded ahead: {error}')
+            return
+        self.get_logger().info(f'compiled code of the control step loaded in {loaded_s:.3f} s '
+                               '(before the first joint state, not at it)')
 
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         try:

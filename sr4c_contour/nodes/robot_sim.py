@@ -4,8 +4,10 @@ robot_sim: the simulated SR4C arm, source of ``/clock`` and of the joint states.
 The node is the shell of :class:`sr4c_contour.core.sim.protocol.StepProtocol` (the stepping
 protocol of ``doc/node_graph.md``, plain code tested on its own) around the plant of
 :func:`sr4c_contour.core.experiment.plant_setup.make_plant`: it feeds the protocol the valid
-commands, watchdog and tick events with the wall time, and publishes what it returns. Event
-driven on one executor:
+commands, watchdog and tick events with the wall time, and publishes what it returns. The
+plant's compiled code is loaded at start-up
+(:func:`~sr4c_contour.core.experiment.plant_setup.load_plant_code`), not at the first command.
+Event driven on one executor:
 
 - *lockstep* (default): step k is published (``/clock``, ``sim/true_joint_states``,
   ``joint_states``, all stamped t_k); the command stamped t_k integrates one control period
@@ -48,7 +50,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
 from sr4c_contour.core.experiment.run_setup import plan_run
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
@@ -128,6 +130,7 @@ class RobotSim(Node):
         self.setup = plan_run(self.config)
 
         self.plant = make_plant(self.config, self.setup.q0)
+        loaded_s = load_plant_code(self.config, self.setup.q0)  # not at the first command
         self._brake_model = RobotModel(armature_kg_m2=self.config['robot.armature_kg_m2'])
         self._brake_damping: Optional[np.ndarray] = None
         self._dt_s = self.config.control_period_s
@@ -160,6 +163,7 @@ class RobotSim(Node):
         self._tick_timer = None
         p = self.parameters
         self.get_logger().info(configuration_line(p, self.config, self.setup))
+        self.get_logger().info(f'compiled code of the plant step loaded in {loaded_s:.3f} s')
         watchdog_s = watchdog_period_s(p)
         self._protocol = StepProtocol(protocol_settings(p, self.config, self.n_steps),
                                       self.plant, self._brake_torque, time.monotonic_ns())

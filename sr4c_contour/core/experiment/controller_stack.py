@@ -8,6 +8,8 @@ over laps; measured q + setpoint -> torques. It is given the controller's own mo
 never the plant's.
 """
 
+import time
+
 import numpy as np
 from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.control.friction import FrictionModel, load_friction_model
@@ -207,3 +209,36 @@ class ControllerStack:
         reference = _trusted_task_reference(sample, self.curve, self.rotation,
                                             self.plane_normal)
         return self._step_reference(q_measured, reference)
+
+
+def load_compiled_code(config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
+                       plane_normal: np.ndarray | None) -> float:
+    """
+    Step a throwaway stack of this run once, so that every kernel a step calls is loaded.
+
+    numba loads a kernel from its cache (or compiles it) at the kernel's first call, and the
+    first call in a process also sets up numba itself: a fraction of a second to seconds on
+    a busy machine. A controller that meets its first joint state unprepared answers it that
+    much late. This pays the cost before: it builds a stack like the run's, at the run's IK
+    seed ``tool.ik_seed_rad``, and steps it twice (the checked :meth:`ControllerStack.step`
+    the node uses; the observer's update starts at the second step) on a setpoint at rest at
+    the start of the path. Nothing of it is kept.
+
+    :param config: the run.
+    :param curve: the commanded path.
+    :param rotation: desired tool orientation.
+    :param plane_normal: path plane normal, or None.
+    :return: wall time taken, s.
+    :raises Sr4cError: when the throwaway stack refuses the run (as the real one would).
+    """
+    start = time.perf_counter()
+    q = np.asarray(config['tool.ik_seed_rad'], dtype=float)
+    stack = ControllerStack(config, curve, rotation, plane_normal, q)
+    u = float(curve.u_start)
+    at_rest = np.zeros(3)
+    position = np.array(curve.derivatives(u, 0)[0], dtype=float)
+    for k in range(2):
+        stack.step(q, SetpointSample(t_s=k * config.control_period_s, u=u, du_dt=0.0,
+                                     d2u_dt2=0.0, position_m=position, velocity_m_s=at_rest,
+                                     acceleration_m_s2=at_rest))
+    return time.perf_counter() - start

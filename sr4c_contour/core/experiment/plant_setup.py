@@ -2,10 +2,12 @@
 The simulated arm of a run: the plant preset with the run's switches.
 
 :func:`make_plant` is what the ``robot_sim`` node steps; :func:`plant_config` applies the
-scenario's switches (``plant.friction``, ``plant.noise``, ...) and friction keys to a preset.
+scenario's switches (``plant.friction``, ``plant.noise``, ...) and friction keys to a preset;
+:func:`load_plant_code` loads the plant's compiled code before the first command.
 """
 
 import dataclasses
+import time
 
 import numpy as np
 from sr4c_contour.core.experiment.scenario import RunConfig
@@ -61,3 +63,20 @@ def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:
     """
     model = RobotModel(armature_kg_m2=config['robot.armature_kg_m2'])
     return SimulatedPlant(model, plant_config(config), q0)
+
+
+def load_plant_code(config: RunConfig, q0: np.ndarray) -> float:
+    """
+    Step a throwaway plant of this run once, so that every kernel a plant step calls is loaded.
+
+    numba loads a kernel from its cache (or compiles it) at the kernel's first call: without
+    this, the simulator would pay for it at the first command, a fraction of a second on a
+    busy machine. The plant made here is discarded; the run's plant is untouched.
+
+    :param config: the run (its plant preset decides the substep kernel).
+    :param q0: joint positions to start from.
+    :return: wall time taken, s.
+    """
+    start = time.perf_counter()
+    make_plant(config, q0).step(np.zeros(6), config.control_period_s)
+    return time.perf_counter() - start
