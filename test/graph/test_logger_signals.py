@@ -27,6 +27,7 @@ from std_msgs.msg import String
 START_TIMEOUT_S = 30.0  # interpreter re-exec, rclpy, rosbags imports and discovery
 DELIVERY_TIMEOUT_S = 15.0
 EXIT_TIMEOUT_S = 15.0
+UNMATCH_TIMEOUT_S = 60.0  # a killed participant's lease: 20 s by default
 N_MESSAGES = 100
 PATH_YAML = 'kind: nurbs\ndegree: 3\n'
 
@@ -87,8 +88,27 @@ class Recording:
         """Publish one joint state."""
         self.js_pub.publish(joint_state_msg(JOINT_NAMES, q, stamp=stamp_ns))
 
+    def wait_until_unmatched(self, spin_until) -> bool:
+        """
+        Spin until the probe's publishers match no subscription any more; tell whether they do.
+
+        After a SIGKILL the logger's endpoints stay matched until its participant's lease
+        runs out (Fast DDS's default, 20 s): destroying the probe before that crashed the test
+        process once, in ``Node.destroy_node`` (see :meth:`close`).
+        """
+        return spin_until(self.executor, lambda: self.js_pub.get_subscription_count() == 0
+                          and self.path_pub.get_subscription_count() == 0, UNMATCH_TIMEOUT_S)
+
     def close(self) -> None:
-        """Stop the executor and destroy the probe (the logger is reaped by its fixture)."""
+        """
+        Stop the executor and destroy the probe (the logger is reaped by its fixture).
+
+        A test that kills the logger waits first (:meth:`wait_until_unmatched`): one full run
+        of the suite crashed with a segmentation fault in rclpy's ``Node.destroy_node``
+        (``destroy_when_not_in_use`` of the node itself) in the teardown right after the
+        SIGKILL test, while the killed logger was still matched (the known class of rclpy/rmw
+        races on destruction, ros2/rclpy#663, ros2/rmw_fastrtps#717).
+        """
         self.executor.shutdown()
         self.node.destroy_node()
 
@@ -184,6 +204,8 @@ def test_sigkill_mid_run_loses_only_the_unflushed_chunk(recording, spin_until):
     last_flushed = int(counters['messages_flushed'])
     logger.signal(signal.SIGKILL)
     assert logger.wait(EXIT_TIMEOUT_S) == -signal.SIGKILL
+    # before the probe is destroyed (Recording.close), its publishers forget the dead logger
+    assert recording.wait_until_unmatched(spin_until), 'the killed logger is still matched'
 
     assert not (bag / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='no metadata.yaml'):
