@@ -44,6 +44,7 @@ GRAPH_TIMEOUT_S = 360.0   # three runs: start-up of four interpreters each, on a
 KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
 MIN_RECORDED_STEPS = 50   # ... once the bag has this many of its steps
 KILL_DOMAIN_OFFSET = 100  # the concurrent safe-state run: domain 105..195 (sessions: 5..95)
+FORGET_TIMEOUT_S = 60.0   # a killed participant leaves the graph when its lease ends (20 s)
 # The graph and the offline loop run the same code on the same float64 inputs (CDR carries
 # the 8 bytes unchanged, stamps map to the same t_k), so the series agree bit for bit; 1 pm
 # only allows for a library that sums in another order. It is not to be loosened.
@@ -275,6 +276,13 @@ class KillRun(threading.Thread):
             if process.poll() is None and mid_run():
                 os.killpg(int(self.pid_file.read_text()), signal.SIGKILL)  # its own group
                 self.killed_at_ns = now[0]
+                # Destroy the probe only once the dead controller left the graph: destroying a
+                # node still matched to a SIGKILLed peer crashed the test process once
+                # (test_logger_signals.py, Recording.close).
+                deadline = time.monotonic() + FORGET_TIMEOUT_S
+                while (probe.count_publishers(topics.JOINT_EFFORT_COMMAND)
+                       and time.monotonic() < deadline):
+                    executor.spin_once(timeout_sec=0.1)
         finally:
             executor.shutdown()
             probe.destroy_node()
