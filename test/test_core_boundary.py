@@ -24,3 +24,23 @@ def test_core_modules_do_not_import_ros():
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             cwd=CORE.parents[1], timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_nodes_do_not_import_what_only_some_runs_use():
+    """
+    Importing a node's module leaves out scipy.signal (the learning filter's, loaded on use).
+
+    It was more than half of every node's import time, and only a learning run needs it.
+    """
+    nodes = ('controller', 'robot_sim', 'trajectory', 'error_logger')
+    code = (
+        'import importlib, sys\n'
+        f'for name in {nodes!r}:\n'
+        "    importlib.import_module('sr4c_contour.nodes.' + name)\n"
+        "loaded = sorted(m for m in sys.modules if m.startswith('scipy.signal'))\n"
+        'print(loaded)\n'
+        'sys.exit(1 if loaded else 0)\n'
+    )
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            cwd=CORE.parents[1], timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
