@@ -44,3 +44,19 @@ def test_nodes_do_not_import_what_only_some_runs_use():
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             cwd=CORE.parents[1], timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_a_learning_feedforward_loads_its_filter_when_it_is_made():
+    """A learning run imports scipy.signal at start-up, not in the step that ends lap one."""
+    code = (
+        'import sys\n'
+        'from sr4c_contour.core.control.lap_feedforward import LapFeedforward\n'
+        'from sr4c_contour.core.control.learning import LearningGains, LoopModel\n'
+        "assert 'scipy.signal' not in sys.modules\n"
+        'model = LoopModel.from_bandwidths(20.0, 10.0, 1.0)\n'
+        'LapFeedforward(LearningGains(learning_gain=0.5), model, 0.001)\n'
+        "sys.exit(0 if 'scipy.signal' in sys.modules else 1)\n"
+    )
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            cwd=CORE.parents[1], timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr

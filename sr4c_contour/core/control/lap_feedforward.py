@@ -23,7 +23,7 @@ from typing import Optional
 import numpy as np
 
 from sr4c_contour.core.control.learning import (
-    LapLearning, LapSummary, LearningError, LearningGains, LoopModel)
+    LapLearning, LapSummary, LearningError, LearningGains, LoopModel, scipy_signal)
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 
 
@@ -43,6 +43,7 @@ class LapFeedforward:
         """Start before the first lap."""
         if not u_span > 0.0:
             raise LearningError(f'u_span must be positive, got {u_span!r}')
+        scipy_signal()  # the Q-filter's module: imported now, not in the step ending lap 1
         self.gains = gains
         self.model = model
         self.period_s = float(period_s)

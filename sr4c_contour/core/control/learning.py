@@ -120,13 +120,18 @@ class LoopModel:
                                                     2.0 * damping_ratio * w_t))
 
 
-def _scipy_signal():
+def scipy_signal():
     """
-    Return ``scipy.signal``, imported at its first use rather than with this module.
+    Return ``scipy.signal``, imported at the first call rather than with this module.
 
     Every node imports this module (the run schema names the learning gains), but only a
     learning run filters; importing ``scipy.signal`` was more than half of each node's
-    import time (``python -X importtime -c 'import sr4c_contour.nodes.controller'``).
+    import time (``python -X importtime -c 'import sr4c_contour.nodes.controller'``). A
+    learning feed-forward calls this when it is made
+    (:class:`~sr4c_contour.core.control.lap_feedforward.LapFeedforward`), so the import does
+    not land in the control step that ends its first lap.
+
+    :return: the module.
     """
     from scipy import signal
     return signal
@@ -137,7 +142,7 @@ def _butter(gains: LearningGains, period_s: float) -> tuple[np.ndarray, np.ndarr
     if not gains.cutoff_hz < nyquist_hz:
         raise LearningError(f'cutoff_hz = {gains.cutoff_hz!r} Hz must be below the Nyquist '
                             f'frequency {nyquist_hz:g} Hz of the control period {period_s!r} s')
-    return _scipy_signal().butter(gains.filter_order, gains.cutoff_hz / nyquist_hz)
+    return scipy_signal().butter(gains.filter_order, gains.cutoff_hz / nyquist_hz)
 
 
 def q_filter(values: np.ndarray, period_s: float, gains: LearningGains) -> np.ndarray:
@@ -155,7 +160,7 @@ def q_filter(values: np.ndarray, period_s: float, gains: LearningGains) -> np.nd
     pad = int(math.ceil(PAD_TIME_CONSTANTS / (2.0 * math.pi * gains.cutoff_hz * period_s)))
     index = np.arange(-pad, n + pad)
     padded = np.take(values, index, axis=0, mode='wrap')
-    return _scipy_signal().filtfilt(b, a, padded, axis=0, padtype=None)[pad:pad + n]
+    return scipy_signal().filtfilt(b, a, padded, axis=0, padtype=None)[pad:pad + n]
 
 
 def inverse_model(eps: np.ndarray, period_s: float, model: LoopModel) -> np.ndarray:
@@ -209,7 +214,7 @@ def q_filter_response(frequency_hz: 'float | np.ndarray', period_s: float,
     :return: the response, shape of frequency_hz.
     """
     b, a = _butter(gains, period_s)
-    _, h = _scipy_signal().freqz(b, a, worN=np.atleast_1d(frequency_hz), fs=1.0 / period_s)
+    _, h = scipy_signal().freqz(b, a, worN=np.atleast_1d(frequency_hz), fs=1.0 / period_s)
     return np.reshape(np.abs(h) ** 2, np.shape(frequency_hz))
 
 

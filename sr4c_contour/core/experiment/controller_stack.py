@@ -214,7 +214,7 @@ class ControllerStack:
 def load_compiled_code(config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
                        plane_normal: np.ndarray | None) -> float:
     """
-    Step a throwaway stack of this run once, so that every kernel a step calls is loaded.
+    Step a throwaway stack of this run, so that every kernel a control step calls is loaded.
 
     numba loads a kernel from its cache (or compiles it) at the kernel's first call, and the
     first call in a process also sets up numba itself: a fraction of a second to seconds on
