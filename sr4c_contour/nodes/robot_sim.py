@@ -44,7 +44,6 @@ from typing import Optional
 
 import numpy as np
 from rclpy.clock import Clock as RclpyClock, ClockType
-from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -65,7 +64,8 @@ from sr4c_contour.ros.conversions import (
     clock_msg, command_rejection, effort_from_command, joint_state_msg, MessageError,
     ns_from_time, robot_description_msg, time_from_ns)
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
-from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer
+from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer,
+                                           wait_for_acknowledgements)
 from sr4c_contour.ros.sim_support import (
     check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
     watchdog_period_s)
@@ -82,7 +82,8 @@ SAFE_TRIGGER_S = 1e-4
 """Period of the safe-state timer when it is not paced (safe_state_real_time_factor 0) [s,
 wall]: the next chunk starts right after diagnostics and signals got through."""
 ACK_TIMEOUT_S = 1.0
-"""How long the end of the run waits for subscribers to acknowledge the last samples."""
+"""How long the end of the run waits for subscribers to acknowledge the last samples, all
+publishers together (:func:`~sr4c_contour.ros.node_support.wait_for_acknowledgements`)."""
 
 EXIT_RUN_FAILED = 1
 EXIT_SAFE_STATE = 3
@@ -370,10 +371,13 @@ class RobotSim(Node):
         self.publish_diagnostics()
         self.get_logger().info(self.summary())
         if self.parameters.exit_when_done:
-            timeout = Duration(nanoseconds=int(ACK_TIMEOUT_S * NS_PER_S))
-            for publisher in (self._clock_pub, self._true_pub, self._state_pub,
-                              self._diagnostics.publisher):
-                publisher.wait_for_all_acked(timeout)
+            pending = wait_for_acknowledgements(
+                (self._clock_pub, self._true_pub, self._state_pub, self._diagnostics.publisher),
+                ACK_TIMEOUT_S)
+            if pending:
+                self.get_logger().info(
+                    f'not acknowledged within {ACK_TIMEOUT_S} s (readers acknowledge at the '
+                    f'writer\'s next heartbeat): {", ".join(pending)}')
             self.request_exit()
 
     def request_exit(self) -> None:

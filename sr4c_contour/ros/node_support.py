@@ -14,16 +14,22 @@ Sim time. The trajectory and controller nodes follow robot_sim's ``/clock``
 
 Diagnostics. :class:`DiagnosticsTimer` publishes a node's status on ``diagnostics`` every
 ``diagnostics_period_s`` of wall (steady) time, so it keeps coming while sim time stands still.
+
+Acknowledgements. :func:`wait_for_acknowledgements` waits for several publishers' readers
+under one deadline (robot_sim, before it exits).
 """
 
+import time
 from types import MappingProxyType
-from typing import Any, Callable, Iterable, Mapping, Optional
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.ros import qos, topics
@@ -225,3 +231,33 @@ class DiagnosticsTimer:
     def cancel(self) -> None:
         """Stop the periodic messages (publish() still works)."""
         self.timer.cancel()
+
+
+ACK_POLL_S = 0.01
+"""How long :func:`wait_for_acknowledgements` waits for one publisher before the next (s)."""
+
+
+def wait_for_acknowledgements(publishers: Sequence[Publisher], timeout_s: float,
+                              poll_s: float = ACK_POLL_S) -> list[str]:
+    """
+    Wait until the readers of every publisher acknowledged what it sent, all under one deadline.
+
+    ``Publisher.wait_for_all_acked`` waits for one publisher, so waiting for several in turn
+    adds up their timeouts. A reliable reader acknowledges when the writer's next heartbeat
+    reaches it (Fast DDS: every 3 s by default), so running out of time is common and does
+    not by itself mean that a sample was lost. This polls the publishers not yet acknowledged
+    in turn, ``poll_s`` each, until all are or ``timeout_s`` has passed.
+
+    :param publishers: the publishers.
+    :param timeout_s: the deadline, s from now.
+    :param poll_s: the wait for one publisher per turn, s.
+    :return: the topics of the publishers still not acknowledged (empty when all were).
+    """
+    deadline = time.monotonic() + timeout_s
+    wait = Duration(nanoseconds=int(poll_s * 1e9))
+    pending = list(publishers)
+    while pending:
+        pending = [publisher for publisher in pending if not publisher.wait_for_all_acked(wait)]
+        if time.monotonic() >= deadline:
+            break
+    return [publisher.topic_name for publisher in pending]
