@@ -3,7 +3,8 @@
 #
 #   scripts/run_graph.sh [SCENARIO] [--runs a,b] [--out DIR]
 #
-# For each run: write its parameter file (experiment --emit-ros-params), start error_logger
+# First write every run's parameter file (one `experiment --emit-ros-params ...` process).
+# For each run: start error_logger
 # (bag OUT/bags/RUN), trajectory, robot_sim and controller, each in its own process group
 # (setsid), logs in OUT/logs/RUN/<node>.log and pids in OUT/logs/RUN/<node>.pid. Wait until
 # robot_sim exits (it exits 0 when the run is done; the wait is bounded by a timeout derived
@@ -177,12 +178,18 @@ PY
 fi
 SCENARIO_PATH="$(head -n 1 <<< "$PLAN")"
 mapfile -t RUN_LINES < <(tail -n +2 <<< "$PLAN")
+EMIT=()
 for line in "${RUN_LINES[@]}"; do
   read -r name _ <<< "$line"
   if [ -e "$OUT/bags/$name" ]; then
     die "bag directory '$OUT/bags/$name' exists already: choose another --out or remove it"
   fi
+  EMIT+=(--emit-ros-params "$name" "$OUT/params/$name.yaml")
 done
+# Every run's parameter file, from one process (an interpreter start each would cost ~1.8 s).
+mkdir -p "$OUT/params"
+exe_cmd experiment
+"${CMD[@]}" "$SCENARIO_PATH" "${EMIT[@]}"
 
 # ------------------------------------------------------------------------------ processes
 
@@ -541,8 +548,6 @@ for line in "${RUN_LINES[@]}"; do
   PARAMS="$OUT/params/$RUN.yaml"
   BAG="$OUT/bags/$RUN"
   mkdir -p "$LOGS" "$OUT/params" "$OUT/bags"
-  exe_cmd experiment
-  "${CMD[@]}" "$SCENARIO_PATH" --emit-ros-params "$RUN" "$PARAMS"
   echo "[run_graph] run $RUN: $N_STEPS steps, $END_TIME_S s of sim time (timeout $TIMEOUT_S s);" \
        "ROS_DOMAIN_ID=$ROS_DOMAIN_ID; logs $LOGS"
   for attempt in $(seq "$MAX_ATTEMPTS"); do

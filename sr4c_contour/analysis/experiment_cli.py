@@ -7,7 +7,8 @@ first
 run starts; an infeasible path is refused with the place and the reason.
 
 ``experiment --emit-ros-params RUN OUT.yaml`` writes the ROS parameter file that configures the
-node graph for one run of the scenario (``/**: ros__parameters: {...}``).
+node graph for one run of the scenario (``/**: ros__parameters: {...}``); repeated, it writes
+one file per run in one process (``scripts/run_graph.sh`` writes all of a scenario's so).
 """
 
 import argparse
@@ -104,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--out', default='results/offline', help='output directory')
     parser.add_argument('--list-keys', action='store_true', help='print every run key')
     parser.add_argument('--emit-ros-params', nargs=2, metavar=('RUN', 'OUT_YAML'),
-                        help='write the ROS parameter file of one run and exit')
+                        action='append', help='write the ROS parameter file of one run and '
+                        'exit (repeat it for more runs)')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
     args = parser.parse_args(argv)
     if args.list_keys:
@@ -114,8 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = load_scenario(scenario_path)
         if args.emit_ros_params:
-            run_name, out_yaml = args.emit_ros_params
-            pathlib.Path(out_yaml).write_text(ros_parameters_text(scenario.run(run_name)))
+            # every run is looked up before the first file is written
+            texts = [(pathlib.Path(out_yaml), ros_parameters_text(scenario.run(run_name)))
+                     for run_name, out_yaml in args.emit_ros_params]
+            for out_yaml, text in texts:
+                out_yaml.write_text(text)
             return 0
         runs = scenario.runs if not args.runs else tuple(
             scenario.run(name.strip()) for name in args.runs.split(','))

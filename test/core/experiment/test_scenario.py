@@ -104,6 +104,22 @@ def test_shipped_ros_parameter_file_is_in_sync_with_the_scenario():
     assert (CONFIG / 'nurbs_realistic.params.yaml').read_text() == ros_parameters_text(run)
 
 
+def test_emit_ros_params_repeated_writes_each_run_or_none(tmp_path):
+    """--emit-ros-params twice: one file per run; a misspelt run: exit 2 and no file at all."""
+    from sr4c_contour.analysis.experiment_cli import main, ros_parameters_text
+    scenario_path = CONFIG / 'paper_experiment.yaml'
+    scenario = load_scenario(scenario_path)
+    first, second = tmp_path / 'a.yaml', tmp_path / 'b.yaml'
+    assert main([str(scenario_path), '--emit-ros-params', 'nurbs_ideal', str(first),
+                 '--emit-ros-params', 'quintic_spline_realistic', str(second)]) == 0
+    assert first.read_text() == ros_parameters_text(scenario.run('nurbs_ideal'))
+    assert second.read_text() == ros_parameters_text(scenario.run('quintic_spline_realistic'))
+    third, fourth = tmp_path / 'c.yaml', tmp_path / 'd.yaml'
+    assert main([str(scenario_path), '--emit-ros-params', 'nurbs_ideal', str(third),
+                 '--emit-ros-params', 'nurbs_idael', str(fourth)]) == 2
+    assert not third.exists() and not fourth.exists()
+
+
 def test_file_names_in_a_scenario_are_relative_to_it(tmp_path, monkeypatch):
     """A scenario and its path and friction files move together, whatever the working dir."""
     folder = tmp_path / 'cell'
