@@ -83,7 +83,8 @@ SAFE_TRIGGER_S = 1e-4
 wall]: the next chunk starts right after diagnostics and signals got through."""
 ACK_TIMEOUT_S = 1.0
 """How long the end of the run waits for subscribers to acknowledge the last samples, all
-publishers together (:func:`~sr4c_contour.ros.node_support.wait_for_acknowledgements`)."""
+publishers together (:func:`~sr4c_contour.ros.node_support.wait_for_acknowledgements`); best
+effort: readers acknowledge at the writer's next heartbeat, which may come later."""
 
 EXIT_RUN_FAILED = 1
 EXIT_SAFE_STATE = 3
