@@ -74,9 +74,9 @@ class LapFeedforward:
                 self._first_lap = {}      # too short to be a lap: start again from here
                 self._lap_start = k
                 return
-            for index, eps in self._first_lap.items():
-                if 0 <= index < length:
-                    self.learning.record(index, eps)
+            kept = [index for index in self._first_lap if 0 <= index < length]
+            if kept:
+                self.learning.record_many(kept, [self._first_lap[index] for index in kept])
             self._first_lap = {}
         summary = self.learning.finish_lap()
         if summary is not None:

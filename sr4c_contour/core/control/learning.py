@@ -360,6 +360,31 @@ class LapLearning:
         self._eps[i] = eps
         self._seen[i] = True
 
+    def record_many(self, indices, eps_local_m) -> None:
+        """
+        Store the local errors of many steps of the lap at once (what :meth:`record` does each).
+
+        One check for all of them: the first lap, recorded before its length was known, is
+        stored in the control step that ends it, and one call per step made that step about
+        ten times longer than the later lap ends.
+
+        :param indices: steps within the lap, (m,) integers.
+        :param eps_local_m: their (eps_b, eps_n, eps_t), (m, 3), m.
+        :raises LearningError: for an index outside the lap or a non-finite error (then
+            nothing is stored).
+        """
+        eps = np.asarray(eps_local_m, dtype=float)
+        index = np.asarray(indices)
+        if eps.ndim != 2 or eps.shape[1:] != (3,) or index.shape != eps.shape[:1] \
+                or not np.all(np.isfinite(eps)):
+            raise LearningError(f'eps_local_m must be {index.shape[:1] + (3,)} finite values, '
+                                f'got shape {eps.shape}')
+        if index.size and (index.dtype.kind not in 'iu' or index.min() < 0
+                           or index.max() >= self.samples_per_lap):
+            raise LearningError(f'lap indices must be integers in 0..{self.samples_per_lap - 1}')
+        self._eps[index] = eps
+        self._seen[index] = True
+
     def finish_lap(self) -> Optional[LapSummary]:
         """
         Update the feed-forward from the lap just recorded and start a new record.

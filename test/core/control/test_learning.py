@@ -198,6 +198,30 @@ def test_lap_learning_records_updates_and_resets_on_a_new_path():
         learning.record(0, [math.nan, 0.0, 0.0])
 
 
+def test_record_many_stores_what_record_stores_or_nothing():
+    """A bulk record learns the same bits as one record per step; bad input stores nothing."""
+    gains = LearningGains(learning_gain=0.5, cutoff_hz=20.0)
+    eps = np.random.default_rng(7).normal(0.0, 1e-6, (N, 3))
+    one_by_one, at_once = LapLearning(N, H, gains, MODEL), LapLearning(N, H, gains, MODEL)
+    order = np.random.default_rng(8).permutation(N)
+    for i in order:
+        one_by_one.record(int(i), eps[i])
+    at_once.record_many(order.tolist(), [eps[i] for i in order])
+    one_by_one.finish_lap()
+    at_once.finish_lap()
+    np.testing.assert_array_equal(at_once.learned_m_s2, one_by_one.learned_m_s2)
+    assert at_once.laps_learned == one_by_one.laps_learned == 1
+    bad_rows = eps.copy()
+    bad_rows[5, 1] = math.inf
+    for indices, rows, match in ((range(N), bad_rows, 'finite'),
+                                 ([0, N], eps[:2], 'lap indices'),
+                                 ([-1, 0], eps[:2], 'lap indices'),
+                                 ([0, 1], eps[:3], 'eps_local_m')):
+        with pytest.raises(LearningError, match=match):
+            at_once.record_many(list(indices), rows)
+    assert at_once.finish_lap() is None  # nothing of the refused records was stored
+
+
 @pytest.mark.parametrize(('kwargs', 'match'), [
     ({'learning_gain': -0.1}, 'learning_gain'),
     ({'learning_gain': 2.0}, 'learning_gain'),
