@@ -24,15 +24,11 @@ RUNS = ('nurbs_realistic', 'quintic_spline_realistic', 'nurbs_realistic_classic_
 WINDOW_POINTS = 5
 """Points per window: the state at the second one, and one between two points (quintic)."""
 
-CHILD = r'''
+PRELUDE = r'''
 import gc, json, sys
 import numpy as np
 from numba.core.dispatcher import Dispatcher
-from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
-from sr4c_contour.core.experiment.run_path import path_definition
-from sr4c_contour.core.experiment.run_setup import reference_geometry
 from sr4c_contour.core.experiment.scenario import load_scenario
-from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
 
 
 def loaded():
@@ -41,9 +37,23 @@ def loaded():
             for d in gc.get_objects() if isinstance(d, Dispatcher)}
 
 
+def newly_loaded(before):
+    """The kernels with more compiled versions than in ``before``, and how many more."""
+    return {k: n - before.get(k, 0) for k, n in loaded().items() if n > before.get(k, 0)}
+
+
 request = json.loads(sys.stdin.read())
 scenario = load_scenario(request['scenario'])
 out = {}
+'''
+"""What both children share: read the request, count the kernels' compiled versions."""
+
+CHILD = PRELUDE + r"""
+from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
+from sr4c_contour.core.experiment.run_path import path_definition
+from sr4c_contour.core.experiment.run_setup import reference_geometry
+from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
+
 for name, window in request['windows'].items():
     config = scenario.run(name)
     curve, rotation, normal = reference_geometry(config, path_definition(config))
@@ -56,12 +66,18 @@ for name, window in request['windows'].items():
     stack = ControllerStack(config, curve, rotation, normal, q)
     for stamp in window['states_ns']:
         stack.step(q, buffer.sample(stamp))
-    after = loaded()
-    out[name] = {'before': sum(before.values()),
-                 'new': {k: n - before.get(k, 0) for k, n in after.items()
-                         if n > before.get(k, 0)}}
+    out[name] = {'before': sum(before.values()), 'new': newly_loaded(before)}
 print(json.dumps(out))
-'''
+"""
+
+
+def _in_fresh_interpreter(child: str, **request) -> dict:
+    """Run a child script on the request (JSON on stdin); return what it printed last."""
+    done = subprocess.run([sys.executable, '-c', child],
+                          input=json.dumps({'scenario': SCENARIO, **request}),
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-4000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 @pytest.fixture(scope='module')
@@ -82,17 +98,9 @@ def windows():
     return out
 
 
-def _first_steps(windows, warm: bool) -> dict:
-    request = json.dumps({'scenario': SCENARIO, 'windows': windows, 'warm': warm})
-    done = subprocess.run([sys.executable, '-c', CHILD], input=request, capture_output=True,
-                          text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-4000:]
-    return json.loads(done.stdout.strip().splitlines()[-1])
-
-
 def test_after_loading_the_first_steps_load_no_compiled_code(windows):
     """For each law and kind of path: nothing new is compiled or loaded at the first steps."""
-    seen = _first_steps(windows, warm=True)
+    seen = _in_fresh_interpreter(CHILD, windows=windows, warm=True)
     assert set(seen) == set(RUNS)
     for name, result in seen.items():
         assert result['before'] > 0, name
@@ -102,51 +110,33 @@ def test_after_loading_the_first_steps_load_no_compiled_code(windows):
 def test_without_loading_the_first_step_loads_compiled_code(windows):
     """The control: in a process that did not load ahead, the first step does load kernels."""
     first = RUNS[0]
-    seen = _first_steps({first: windows[first]}, warm=False)
+    seen = _in_fresh_interpreter(CHILD, windows={first: windows[first]}, warm=False)
     assert seen[first]['new'], seen
 
 
-PLANT_CHILD = r"""
-import gc, json, sys
-import numpy as np
-from numba.core.dispatcher import Dispatcher
+PLANT_CHILD = PRELUDE + r"""
 from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
 from sr4c_contour.core.experiment.run_setup import plan_run
-from sr4c_contour.core.experiment.scenario import load_scenario
 
-request = json.loads(sys.stdin.read())
-scenario = load_scenario(request['scenario'])
-out = {}
 for name in request['runs']:
     config = scenario.run(name)
     q0 = plan_run(config).q0
     if request['warm']:
         load_plant_code(config, q0)
-    before = {id(d): len(d.overloads) for d in gc.get_objects() if isinstance(d, Dispatcher)}
+    before = loaded()
     plant = make_plant(config, q0)
     for tau in (np.zeros(6), np.full(6, 0.5)):
         plant.step(tau, config.control_period_s)
-    after = {f'{d.py_func.__qualname__}#{id(d)}': len(d.overloads) - before.get(id(d), 0)
-             for d in gc.get_objects() if isinstance(d, Dispatcher)}
-    out[name] = {'before': sum(before.values()),
-                 'new': {k: n for k, n in after.items() if n > 0}}
+    out[name] = {'before': sum(before.values()), 'new': newly_loaded(before)}
 print(json.dumps(out))
 """
 PLANT_RUNS = ('nurbs_realistic', 'nurbs_ideal', 'nurbs_friction_only')
 """The friction substep, the ideal one, and friction on the ideal preset."""
 
 
-def _first_plant_steps(runs, warm: bool) -> dict:
-    request = json.dumps({'scenario': SCENARIO, 'runs': list(runs), 'warm': warm})
-    done = subprocess.run([sys.executable, '-c', PLANT_CHILD], input=request,
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-4000:]
-    return json.loads(done.stdout.strip().splitlines()[-1])
-
-
 def test_after_loading_the_first_plant_steps_load_no_compiled_code():
     """For each substep kernel: robot_sim's first commands load nothing new."""
-    seen = _first_plant_steps(PLANT_RUNS, warm=True)
+    seen = _in_fresh_interpreter(PLANT_CHILD, runs=list(PLANT_RUNS), warm=True)
     assert set(seen) == set(PLANT_RUNS)
     for name, result in seen.items():
         assert result['before'] > 0, name
@@ -155,5 +145,5 @@ def test_after_loading_the_first_plant_steps_load_no_compiled_code():
 
 def test_without_loading_the_first_plant_step_loads_compiled_code():
     """The control: without load_plant_code, the first plant step does load a kernel."""
-    seen = _first_plant_steps(PLANT_RUNS[:1], warm=False)
+    seen = _in_fresh_interpreter(PLANT_CHILD, runs=list(PLANT_RUNS[:1]), warm=False)
     assert seen[PLANT_RUNS[0]]['new'], seen
