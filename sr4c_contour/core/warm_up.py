@@ -10,9 +10,11 @@ once after each colcon build that changed the core, so nodes find the cache warm
 
 It runs the in-process closed loop for a few steps on both plant presets (friction substep,
 ideal substep, constant-feed law, NURBS and exact-lemniscate evaluation, arc-length inverse,
-both foot-point trackers), the controller node's entry (``ControllerStack.step``: the public
-setpoint check and the step kernel of every task-space law, the observer and friction
-feed-forward) and the linear time law, with the same argument types the nodes use.
+both foot-point trackers), the controller node's entry for each kind of controller (what the
+node itself runs ahead of its first state,
+:func:`~sr4c_contour.core.experiment.controller_stack.load_compiled_code`: the public setpoint
+check and the step kernel of every task-space law, the observer and friction feed-forward) and
+the linear time law, with the same argument types the nodes use.
 """
 
 import dataclasses
@@ -22,10 +24,9 @@ import time
 import numpy as np
 
 from sr4c_contour.core.experiment.closed_loop import run_closed_loop
-from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.experiment.controller_stack import load_compiled_code
 from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config
-from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.time_law import LinearTimeLaw
 
 WARM_STEPS = 3
@@ -50,11 +51,8 @@ def warm_up() -> float:
     for controller in CONTROLLERS:
         config = make_run_config('warm_up', {'controller': controller})
         setup = build_setup(config)
-        stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
-                                setup.plane_normal, setup.q0)
-        generator = SetpointGenerator(setup.commanded_path, setup.time_law)
-        for k in range(WARM_STEPS):
-            stack.step(setup.q0, generator.sample(k * config.control_period_s))
+        load_compiled_code(config, setup.commanded_path, setup.tool_rotation,
+                           setup.plane_normal)
     law = LinearTimeLaw(1.0)
     law.evaluate(0.5)
     law.evaluate(np.array([0.25, 0.5]))
