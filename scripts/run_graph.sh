@@ -547,7 +547,7 @@ for line in "${RUN_LINES[@]}"; do
   LOGS="$OUT/logs/$RUN"
   PARAMS="$OUT/params/$RUN.yaml"
   BAG="$OUT/bags/$RUN"
-  mkdir -p "$LOGS" "$OUT/params" "$OUT/bags"
+  mkdir -p "$LOGS" "$OUT/bags"
   echo "[run_graph] run $RUN: $N_STEPS steps, $END_TIME_S s of sim time (timeout $TIMEOUT_S s);" \
        "ROS_DOMAIN_ID=$ROS_DOMAIN_ID; logs $LOGS"
   for attempt in $(seq "$MAX_ATTEMPTS"); do
