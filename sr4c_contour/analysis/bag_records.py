@@ -335,11 +335,12 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     # As run_closed_loop: the foot-point trackers see every truth sample in step order.
     evaluator = ContourEvaluator(setup)
     truth = tables[TRUE_JOINT_STATES].values
-    x_by_step, errors_by_step = {}, {}
-    for k in sorted(k for k in truth if k < setup.n_steps):
-        x = evaluator.tcp_position(truth[k][0])
-        x_by_step[k] = x
-        errors_by_step[k] = evaluator.errors(x)
+    truth_steps = sorted(k for k in truth if k < setup.n_steps)
+    x_by_step = {k: evaluator.tcp_position(truth[k][0]) for k in truth_steps}
+    errors_by_step = {}
+    if truth_steps:
+        by_path = evaluator.errors(np.array([x_by_step[k] for k in truth_steps]))
+        errors_by_step = dict(zip(truth_steps, zip(*(e.tolist() for e in by_path))))
 
     setpoints = tables[SETPOINT].values
     contour = tables[CONTOUR_ERROR_LOCAL].values

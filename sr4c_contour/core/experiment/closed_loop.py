@@ -16,7 +16,10 @@ from a :class:`~sr4c_contour.core.experiment.run_setup.RunSetup` (path, time law
 is, in this order: measure q (encoder, noise), sample the setpoint at t_k, compute the torque,
 integrate the plant over one control period. The lockstep node graph runs exactly this
 sequence across processes. :class:`ContourEvaluator` measures the true contour error of each
-step (the offline run and the bag analysis share it).
+step (the offline run and the bag analysis share it): the loop records the true TCP position of
+every step and tracks the foot points of the whole run after it, in step order, in one compiled
+call per path (:meth:`~sr4c_contour.core.geometry.foot_point_tracker.FootPointTracker.update_many`;
+the same numbers as one update per step, and nothing the controller sees).
 """
 
 import math
@@ -61,15 +64,19 @@ class ContourEvaluator:
         """
         return self.model.tcp_pose(q)[0]
 
-    def errors(self, x_actual: np.ndarray) -> tuple[float, float]:
+    def errors(self, x_actual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
-        Return the distances from x to the commanded path and to the exact curve.
+        Return the distances from each x to the commanded path and to the exact curve.
 
-        :param x_actual: TCP position (3,), m.
-        :return: (to commanded path, to exact curve or NaN), m.
+        The points are tracked in order (each foot point is the warm start of the next), so
+        pass the steps of a run in step order, in one call or in consecutive calls.
+
+        :param x_actual: TCP positions (n, 3), m.
+        :return: (to commanded path, to exact curve or NaN), (n,) each, m.
         """
-        commanded = self.commanded.update(x_actual).distance_m
-        exact = math.nan if self.exact is None else self.exact.update(x_actual).distance_m
+        commanded = self.commanded.update_many(x_actual).distance_m
+        exact = (np.full(len(commanded), math.nan) if self.exact is None
+                 else self.exact.update_many(x_actual).distance_m)
         return commanded, exact
 
 
@@ -94,7 +101,7 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     n, period = setup.n_steps, config.control_period_s
     t = step_times_s(n, period)
     x_desired, x_actual = np.empty((n, 3)), np.empty((n, 3))
-    u_desired, commanded, exact = np.empty(n), np.empty(n), np.empty(n)
+    u_desired = np.empty(n)
     estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))
     report_every = max(1, n // 50)
     for k in range(n):
@@ -105,13 +112,13 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
         output = stack._step_trusted(q_measured, sample) if k else stack.step(q_measured, sample)
         x = evaluator.tcp_position(plant.q)
         x_desired[k], x_actual[k], u_desired[k] = sample.position_m, x, sample.u
-        commanded[k], exact[k] = evaluator.errors(x)
         eps[k] = output.contour_components_m
         estimate[k] = math.hypot(eps[k, 0], eps[k, 1])
         tau[k] = output.tau_nm
         plant.step(output.tau_nm, period)
         if progress is not None and (k % report_every == 0 or k == n - 1):
             progress((k + 1) / n)
+    commanded, exact = evaluator.errors(x_actual)
     return RunRecord(
         label=config.name, path_name=config['path.type'],
         controller_name=config['controller.type'], plant_name=config['plant.preset'],

@@ -4,9 +4,22 @@ Foot point of a moving point, continued along the branch of the curve it is on.
 A global projection (:func:`~sr4c_contour.core.geometry.projection.project_point` without a
 guess) jumps between branches where a curve crosses or comes back close to itself; the tracker
 searches only a window around a warm start instead, and re-seeds globally only when it is lost.
+
+Compiled updates. On a curve with a compiled point evaluation (the NURBS and the exact
+lemniscate) an update without a hint runs as one compiled call (:func:`_track_points`): the
+warm start, the windowed Newton solve and the bookkeeping of the branch. That call handles the
+common case only, a Newton solve that converged inside the window, and hands every other point
+back, untouched, to the general path written in Python (window shifts, the sampled fallback,
+the end points of an open curve, a re-seed), so each of those rules has one implementation.
+:meth:`FootPointTracker.update_many` feeds a whole sequence of points through the same call
+(the offline loop and the bag analysis track every step of a run), with the same results, bit
+for bit, as one ``update`` per point.
 """
 
 import math
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
 
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.foot_point import FootPoint, FootPointOutcome, ProjectionError
@@ -14,9 +27,119 @@ from sr4c_contour.core.geometry.projection import (check_guess, check_iteration_
                                                    checked_point, project_checked,
                                                    project_point)
 from sr4c_contour.core.geometry.projection_newton import newton_program
-from sr4c_contour.core.geometry.projection_problem import curve_domain, ProjectionProblem
+from sr4c_contour.core.geometry.projection_problem import (curve_domain, ProjectionProblem,
+                                                           wrap_parameter)
+from sr4c_contour.core.jit import kernel, with_globals
 
 DEFAULT_WINDOW_FRACTION = 0.02
+
+
+def _track_points(data, points, scales, first, u_start, u_end, closed, window, tol_u,
+                  max_iterations, predict, reseed_distance_m, state, out_u, out_feet,
+                  out_distance, out_iterations, work, r):
+    """
+    Update a tracker with points[first:] until a point needs the general (Python) path.
+
+    Reads the global ``newton`` (the curve's compiled
+    :func:`~sr4c_contour.core.geometry.projection_newton._newton_iterations`), bound per curve
+    kind. A point is handled here when the warm-started Newton solve converged strictly inside
+    the window, no end of an open curve lies in the window and the distance is within the
+    re-seed bound; this is what :meth:`FootPointTracker.update` computes in that case. Any other
+    point stops the loop before the tracker state changes.
+
+    :param data: the curve, as its point kernel takes it.
+    :param points: (n, 3) points, m (finite).
+    :param scales: (n,) |p| of each point as ``math.hypot`` gives it (the descent test's slack).
+    :param first: index of the first point to update.
+    :param u_start: first parameter of the curve.
+    :param u_end: last parameter.
+    :param closed: whether the curve is periodic in u.
+    :param window: half-width of the search window, parameter units.
+    :param tol_u: Newton tolerance on the parameter.
+    :param max_iterations: Newton iterations before the fallback.
+    :param predict: whether the start is u + du (else u).
+    :param reseed_distance_m: distance above which the general path re-seeds, m.
+    :param state: (2,) the tracker's (u, du), updated in place per handled point.
+    :param out_u: (n,) written: foot-point parameter of each handled point.
+    :param out_feet: (n, 3) written: foot point, m.
+    :param out_distance: (n,) written: distance, m.
+    :param out_iterations: (n,) written: Newton iterations.
+    :param work: (3, 3) scratch for the curve evaluations.
+    :param r: (3,) scratch: the curve point of the last Newton iterate.
+    :return: index of the first point not handled (n when all were).
+    """
+    period = u_end - u_start
+    for i in range(first, points.shape[0]):
+        u, du = state[0], state[1]
+        centre = u + du if predict else u
+        # The search interval, as projection._window computes it for a guess and a window.
+        if closed:
+            if 2.0 * window >= period:
+                lo, hi = -math.inf, math.inf
+            else:
+                lo, hi = centre - window, centre + window
+        else:
+            centre = min(max(centre, u_start), u_end)
+            lo, hi = max(centre - window, u_start), min(centre + window, u_end)
+            if lo <= u_start or hi >= u_end:
+                return i  # an end of the curve is a candidate: compared in Python
+        s, r_norm, g, f, fp, used, converged = newton(  # noqa: F821
+            data, points[i, 0], points[i, 1], points[i, 2], scales[i], u_start, u_end, closed,
+            centre, lo, hi, tol_u, max_iterations, work, r)
+        if not converged:
+            return i  # the sampled fallback
+        if (math.isfinite(lo) and abs(s - lo) <= tol_u) or (
+                math.isfinite(hi) and abs(s - hi) <= tol_u):
+            return i  # on the window edge: the window is shifted in Python
+        distance = math.sqrt(g)
+        if distance > reseed_distance_m:
+            return i  # lost: a global search in Python
+        u_new = wrap_parameter(s, u_start, u_end, closed)
+        step = u_new - u
+        if closed:
+            step -= period * round(step / period)
+        state[0] = u_new
+        state[1] = step if abs(step) <= window else 0.0
+        out_u[i] = u_new
+        out_feet[i] = r
+        out_distance[i] = distance
+        out_iterations[i] = used
+    return points.shape[0]
+
+
+#: The compiled tracking loop per point kernel, made at first use (from numba's on-disk cache
+#: after the first run).
+_TRACKING: dict[Any, Callable] = {}
+
+
+def tracking_program(curve: ParametricCurve) -> 'tuple[Callable, Any] | None':
+    """
+    Return the compiled tracking loop for a curve and its data, or None.
+
+    :param curve: any ParametricCurve.
+    :return: (loop, data) for a curve with ``point_kernel``; None for any other curve (its
+        updates all take the general path).
+    """
+    point_kernel = getattr(curve, 'point_kernel', None)
+    if point_kernel is None:
+        return None
+    newton, data = newton_program(curve)
+    compiled = _TRACKING.get(point_kernel)
+    if compiled is None:
+        compiled = _TRACKING[point_kernel] = kernel(with_globals(
+            _track_points, f'_track_{point_kernel.__name__}', newton=newton))
+    return compiled, data
+
+
+class TrackedPoints(NamedTuple):
+    """Foot points of a sequence of points (:meth:`FootPointTracker.update_many`)."""
+
+    u: np.ndarray
+    """(n,) foot-point parameters."""
+    point_m: np.ndarray
+    """(n, 3) foot points, m."""
+    distance_m: np.ndarray
+    """(n,) distances from each point to its foot point, m."""
 
 
 class FootPointTracker:
@@ -80,6 +203,8 @@ class FootPointTracker:
         self._curve = curve
         self._domain = curve_domain(curve)
         self._newton = newton_program(curve)
+        self._tracking = tracking_program(curve)
+        self._work = np.empty((3, 3)), np.empty(3), np.empty(2)
         # tolerance and max_iterations are checked where project_point would check them, at
         # the first update, and then known to be valid.
         self._options_checked = False
@@ -131,6 +256,80 @@ class FootPointTracker:
         :return: the foot point (also stored as the next warm start).
         :raises ProjectionError: on a bad point or hint.
         """
+        point = checked_point(point_m)
+        if u_hint is None and self._tracking is not None:
+            points = point.reshape(1, 3)
+            tracked = TrackedPoints(np.empty(1), np.empty((1, 3)), np.empty(1))
+            iterations = np.empty(1, np.int64)
+            if self._compiled_updates(points, np.array([math.hypot(*point.tolist())]), 0,
+                                      tracked, iterations):
+                foot_point = tracked.point_m[0]
+                foot_point.setflags(write=False)
+                return FootPoint(float(tracked.u[0]), foot_point, float(tracked.distance_m[0]),
+                                 int(iterations[0]), FootPointOutcome.NEWTON)
+        return self._update_general(point, u_hint)
+
+    def update_many(self, points_m) -> TrackedPoints:
+        """
+        Project a sequence of points in order, as one ``update`` each (same results).
+
+        :param points_m: (n, 3) points, m.
+        :return: their foot points (the last one is the next warm start).
+        :raises ProjectionError: on an array that is not (n, 3) finite coordinates (nothing
+            is updated then).
+        """
+        points = np.array(points_m, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ProjectionError(f'points_m must have shape (n, 3), got {points.shape}')
+        finite = np.isfinite(points).all(axis=1)
+        if not finite.all():
+            bad = int(np.argmin(finite))
+            raise ProjectionError(f'points_m[{bad}] must be 3 finite coordinates, got '
+                                  f'{points[bad].tolist()!r}')
+        n = len(points)
+        tracked = TrackedPoints(np.empty(n), np.empty((n, 3)), np.empty(n))
+        iterations = np.empty(n, np.int64)
+        scales = np.array([math.hypot(*p) for p in points.tolist()])
+        i = 0
+        while i < n:
+            if self._tracking is not None:
+                i = self._compiled_updates(points, scales, i, tracked, iterations)
+                if i == n:
+                    break
+            foot = self._update_general(points[i], None)
+            tracked.u[i], tracked.point_m[i], tracked.distance_m[i] = (
+                foot.u, foot.point_m, foot.distance_m)
+            i += 1
+        return tracked
+
+    def _compiled_updates(self, points: np.ndarray, scales: np.ndarray, first: int,
+                          tracked: TrackedPoints, iterations: np.ndarray) -> int:
+        """
+        Run the compiled loop from points[first] (:func:`_track_points`), writing its results.
+
+        :param points: (n, 3) finite points.
+        :param scales: (n,) their norms, as ``math.hypot`` gives them.
+        :param first: first index to update.
+        :param tracked: arrays written for each point handled.
+        :param iterations: (n,) written: Newton iterations of each point handled.
+        :return: the index of the first point not handled (n when all were).
+        """
+        if not self._options_checked:
+            check_iteration_options(self._tolerance, self._max_iterations)
+            self._options_checked = True
+        loop, data = self._tracking
+        u_start, u_end, closed = self._domain
+        work, r, state = self._work
+        state[0], state[1] = self._u, self._du
+        done = loop(data, points, scales, first, u_start, u_end, closed, self._window,
+                    self._tolerance * (u_end - u_start), self._max_iterations, self._predict,
+                    self._reseed_distance_m, state, tracked.u, tracked.point_m,
+                    tracked.distance_m, iterations, work, r)
+        self._u, self._du = float(state[0]), float(state[1])
+        return done
+
+    def _update_general(self, point, u_hint: 'float | None') -> FootPoint:
+        """Update with any point, in Python (see :meth:`update`); ``point`` is checked."""
         u_start, u_end, closed = self._domain
         if u_hint is not None:
             centre = u_hint
@@ -139,8 +338,7 @@ class FootPointTracker:
             if not closed:
                 centre = min(max(centre, u_start), u_end)
         # The checks project_point makes, once per update instead of once per window.
-        problem = ProjectionProblem(self._curve, checked_point(point_m), self._domain,
-                                    self._newton)
+        problem = ProjectionProblem(self._curve, point, self._domain, self._newton)
         check_guess(centre)
         if not self._options_checked:
             check_iteration_options(self._tolerance, self._max_iterations)
@@ -154,7 +352,7 @@ class FootPointTracker:
                 break
             centre = foot.u
         if foot.distance_m > self._reseed_distance_m:
-            seeded = project_point(self._curve, point_m, tolerance=self._tolerance,
+            seeded = project_point(self._curve, point, tolerance=self._tolerance,
                                    max_iterations=self._max_iterations)
             iterations += seeded.iterations
             if seeded.distance_m < foot.distance_m:

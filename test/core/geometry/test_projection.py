@@ -443,3 +443,87 @@ def test_compiled_newton_equals_the_interpreted_one_bit_for_bit(kind, figure_eig
             solves += 1
     # The interpreted path really evaluated the curve: the compiled one did not go through it.
     assert len(hidden.shapes) > 3 * solves
+
+
+def open_lemniscate_arc() -> NurbsCurve:
+    """
+    Return an open NURBS: the first 40 % of the lemniscate's control points.
+
+    :return: a curve with ``point_kernel`` whose ends are foot-point candidates.
+    """
+    closed = lemniscate(316)
+    n = 126
+    curve = NurbsCurve(3, clamped_uniform_knots(n, 3), closed.control_points[:n])
+    assert not curve.is_closed
+    return curve
+
+
+@pytest.mark.parametrize('kind', ['nurbs', 'exact_lemniscate', 'open_nurbs'])
+@pytest.mark.parametrize('options', [{}, {'max_iterations': 0}, {'reseed_distance_m': 5e-4},
+                                     {'predict': False, 'window': 0.004}])
+def test_update_many_equals_one_interpreted_update_per_point(kind, options, figure_eight):
+    """
+    ``update_many`` gives the bits of one ``update`` per point on the interpreted path.
+
+    The reference tracker follows the same curve behind a wrapper that hides its point kernel,
+    so each of its updates runs the general path in Python. The points go around the curve in
+    random steps (some beyond the window: shifts), off it by up to a few mm, with one far
+    point (a re-seed or a fallback) and, on the open arc, both ends; the options force the
+    fallback, re-seeds and a narrow window. Two calls continue each other.
+    """
+    curve = {'nurbs': figure_eight, 'exact_lemniscate': exact_lemniscate(),
+             'open_nurbs': open_lemniscate_arc()}[kind]
+    rng = np.random.default_rng(11)
+    u = np.sort(rng.uniform(curve.u_start, curve.u_end, 400))
+    points = curve.derivatives(u, 0)[0] + rng.normal(0.0, 1e-3, (u.size, 3))
+    points[200] += 0.05
+    batch = FootPointTracker(curve, float(u[0]), **options)
+    reference = FootPointTracker(CountingCurve(curve), float(u[0]), **options)
+    first, second = batch.update_many(points[:250]), batch.update_many(points[250:])
+    expected = [reference.update(p) for p in points]
+    np.testing.assert_array_equal(np.concatenate((first.u, second.u)), [f.u for f in expected])
+    np.testing.assert_array_equal(np.concatenate((first.distance_m, second.distance_m)),
+                                  [f.distance_m for f in expected])
+    np.testing.assert_array_equal(np.concatenate((first.point_m, second.point_m)),
+                                  [f.point_m for f in expected])
+    assert batch.u == reference.u
+    # The state carried on is the same too: the next single update agrees.
+    later = points[-1] + 1e-4
+    after, after_reference = batch.update(later), reference.update(later)
+    assert (after.u, after.distance_m, after.iterations, after.converged_by) == (
+        after_reference.u, after_reference.distance_m, after_reference.iterations,
+        after_reference.converged_by)
+    np.testing.assert_array_equal(after.point_m, after_reference.point_m)
+    outcomes = {f.converged_by for f in expected}
+    assert FootPointOutcome.NEWTON in outcomes or options.get('max_iterations') == 0
+    assert len(outcomes) > 1, 'the points must take the general path too'
+
+
+def test_update_many_runs_compiled_and_refuses_bad_points(figure_eight, monkeypatch):
+    """
+    A smooth sequence is tracked without a Python curve evaluation; bad input changes nothing.
+
+    The curve's ``derivatives`` is replaced by one that fails: the compiled loop never calls
+    it, the general path would. Points that are not (n, 3) finite coordinates are refused, and
+    the tracker then continues as if they had not been passed.
+    """
+    u = np.linspace(0.3, 0.35, 200)
+    points, on_curve = offset_points(figure_eight, u, 1e-5)
+    expected = FootPointTracker(figure_eight, 0.3).update_many(points)
+    tracker = FootPointTracker(figure_eight, 0.3)
+
+    def no_python_evaluation(*args, **kwargs):
+        raise AssertionError('the general path evaluated the curve')
+
+    monkeypatch.setattr(figure_eight, 'derivatives', no_python_evaluation)
+    bad = points.copy()
+    bad[7, 1] = math.nan
+    for value, message in ((bad, r'points_m\[7\] must be 3 finite coordinates'),
+                           (points[:, :2], r'must have shape \(n, 3\), got \(200, 2\)'),
+                           (points[0], r'must have shape \(n, 3\), got \(3,\)')):
+        with pytest.raises(ProjectionError, match=message):
+            tracker.update_many(value)
+    tracked = tracker.update_many(points)
+    np.testing.assert_array_equal(tracked.u, expected.u)
+    np.testing.assert_allclose(tracked.point_m, on_curve, rtol=0, atol=1e-12)
+    assert abs(tracker.update(points[-1]).u - tracked.u[-1]) < 1e-9
