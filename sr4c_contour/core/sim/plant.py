@@ -56,7 +56,7 @@ def state_vector(name: str, value: np.ndarray) -> np.ndarray:
         raise PlantInputError(f'{name} must be 6 numbers, got {value!r}') from error
     if array.shape != (6,):
         raise PlantInputError(f'{name} must have shape (6,), got {array.shape}')
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise PlantInputError(f'{name} has non-finite entries: {array.tolist()}')
     return array
 
@@ -117,7 +117,11 @@ class SimulatedPlant:
                                     self._hard_upper, self._max_speed))
         self._limits = (None if config.torque_limits_nm is None
                         else np.array(config.torque_limits_nm))
+        self._lower_limits = None if self._limits is None else -self._limits
         self._step = 0.0 if config.encoder is None else config.encoder.joint_step_rad
+        self._noise_std = config.noise_std_rad
+        # The control period of the last step and its substep count (the same every step).
+        self._last_duration: tuple[float, int] = (math.nan, 0)
         self._rng = np.random.Generator(np.random.PCG64(config.seed))
         initial = (model.gravity(q0) if tau_initial_nm is None
                    else state_vector('tau_initial_nm', tau_initial_nm))
@@ -164,11 +168,11 @@ class SimulatedPlant:
         :return: measured joint positions (6,) in rad.
         """
         q = self._state[0]
-        if self.config.noise_std_rad > 0.0:
-            q = q + self._rng.normal(0.0, self.config.noise_std_rad, 6)
+        if self._noise_std > 0.0:
+            q = q + self._rng.normal(0.0, self._noise_std, 6)
         if self._step > 0.0:
             # np.rint is what np.round does for 0 decimals, without its Python wrapper.
-            q = np.rint(q / self._step) * self._step
+            return np.rint(q / self._step) * self._step
         return q.copy()
 
     def substeps_for(self, duration_s: float) -> int:
@@ -200,12 +204,16 @@ class SimulatedPlant:
         if self._failure is not None:
             raise PlantError(f'the plant stopped earlier: {self._failure}')
         command = state_vector('tau_command_nm', tau_command_nm)
-        count = self.substeps_for(duration_s)
+        last_duration, count = self._last_duration
+        if duration_s != last_duration:
+            count = self.substeps_for(duration_s)
+            self._last_duration = (duration_s, count)
         if self._delay_line:
             self._delay_line.append(command)
             command = self._delay_line.popleft()
         if self._limits is not None:
-            clamped = np.clip(command, -self._limits, self._limits)
+            # np.clip for finite values, without its Python wrapper.
+            clamped = np.minimum(np.maximum(command, self._lower_limits), self._limits)
             saturated = clamped != command
             if saturated.any():
                 self.saturated_steps += 1
@@ -213,31 +221,36 @@ class SimulatedPlant:
             command = clamped
         self._applied = command
         self.control_steps += 1
-        for _ in range(count):
-            self._substep(command)
+        self._substeps_with(command, count)
 
-    def _substep(self, tau: np.ndarray) -> None:
+    def _substeps_with(self, tau: np.ndarray, count: int) -> None:
+        """Integrate ``count`` substeps under the torque ``tau`` (the names bound once)."""
         model, data, dt = self._pin_model, self._pin_data, self._dt
-        state, out = self._state, self._next
-        q, v = state
-        if self._has_friction:
-            status, inside = kernels.friction_substep(
-                pin.crba(model, data, q), pin.nonLinearEffects(model, data, q, v), tau, state,
-                out, self._constants, self._regions, dt, self._smoothing, FRICTION_ITERATIONS)
-            if status == kernels.NOT_SPD:
-                raise PlantError('the step matrix is not positive definite at t = '
-                                 f'{self.t:.6f} s')
-            self.friction_fallbacks += status == kernels.FALLBACK
-        else:
-            inside = kernels.ideal_substep(pin.aba(model, data, q, v, tau), state, out,
-                                           self._constants, dt)
-        if not inside:
-            # One combined test per substep in the kernel (NaN fails it); diagnose here. The
-            # state stays at the last valid substep.
-            self._check_state(out[0].copy(), out[1].copy(),
-                              self._t0 + (self._substeps + 1) * dt, PlantError)
-        self._state, self._next = out, state
-        self._substeps += 1
+        constants = self._constants
+        friction = self._has_friction
+        crba, nle, aba = pin.crba, pin.nonLinearEffects, pin.aba
+        friction_substep, ideal_substep = kernels.friction_substep, kernels.ideal_substep
+        for _ in range(count):
+            state, out = self._state, self._next
+            q, v = state[0], state[1]
+            if friction:
+                status, inside = friction_substep(
+                    crba(model, data, q), nle(model, data, q, v), tau, state, out, constants,
+                    self._regions, dt, self._smoothing, FRICTION_ITERATIONS)
+                if status:
+                    if status == kernels.NOT_SPD:
+                        raise PlantError('the step matrix is not positive definite at t = '
+                                         f'{self.t:.6f} s')
+                    self.friction_fallbacks += status == kernels.FALLBACK
+            else:
+                inside = ideal_substep(aba(model, data, q, v, tau), state, out, constants, dt)
+            if not inside:
+                # One combined test per substep in the kernel (NaN fails it); diagnose here.
+                # The state stays at the last valid substep.
+                self._check_state(out[0].copy(), out[1].copy(),
+                                  self._t0 + (self._substeps + 1) * dt, PlantError)
+            self._state, self._next = out, state
+            self._substeps += 1
 
     def _check_state(self, q: np.ndarray, v: np.ndarray, t: float, error: type) -> None:
         message = None
