@@ -21,8 +21,8 @@ storage, ``metadata.yaml`` + ``BAG_view_0.mcap``; Foxglove opens the ``.mcap`` f
 
 Every message is logged at the simulation time of its sample (so the companion plays at the
 arm's own speed, from t = 0); header stamps are the same times. The contour errors are
-recomputed from the true joint states with the foot-point tracker of the offline experiment
-(:class:`~sr4c_contour.core.geometry.foot_point_tracker.FootPointTracker`), fed with every step in
+recomputed from the true joint states with the foot-point trackers of the offline experiment
+(:class:`~sr4c_contour.core.experiment.closed_loop.ContourEvaluator`), fed with every step in
 order, so they are the numbers ``analyze`` reports. TF messages are built with rosbags' Jazzy
 typestore (there is no tf2_msgs for rclpy from PyPI); the others are the rclpy messages the
 live node publishes, serialised through the same typestore
@@ -31,7 +31,6 @@ reader refuses).
 """
 
 from dataclasses import dataclass
-import math
 from pathlib import Path
 import shutil
 from typing import Mapping, Optional
@@ -45,8 +44,7 @@ from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.results import sample_curve
 from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message, TYPESTORE
-from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
-from sr4c_contour.core.geometry.projection import project_point
+from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
 from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError, time_from_ns
@@ -310,21 +308,7 @@ def read_run_kinematics(bag_dir: BagPath, *, namespace: str = '/') -> RunKinemat
 def _errors(info: BagRun, frames: ArmFrames,
             steps: Mapping[int, tuple[int, np.ndarray]]) -> dict:
     """TCP positions, foot points and true contour errors of every step, as run_closed_loop."""
-    setup = info.setup
-    path = setup.commanded_path
-    commanded = FootPointTracker(path, path.u_start)
-    exact = None
-    if setup.exact_path is not None:
-        start = path.derivatives(path.u_start, 0)[0]
-        exact = FootPointTracker(setup.exact_path, project_point(setup.exact_path, start).u)
-    n = len(steps)
-    tcp, foot = np.empty((n, 3)), np.empty((n, 3))
-    error, error_exact = np.empty(n), np.full(n, math.nan)
-    for i, (_, q) in enumerate(steps.values()):
-        tcp[i] = frames.robot.tcp_pose(q)[0]
-        point = commanded.update(tcp[i])
-        foot[i], error[i] = point.point_m, point.distance_m
-        if exact is not None:
-            error_exact[i] = exact.update(tcp[i]).distance_m
-    return {'tcp': tcp, 'foot': foot, 'commanded': error,
-            'exact': None if exact is None else error_exact}
+    tcp = np.array([frames.robot.tcp_pose(q)[0] for _, q in steps.values()])
+    commanded, exact = ContourEvaluator(info.setup).track(tcp)
+    return {'tcp': tcp, 'foot': commanded.point_m, 'commanded': commanded.distance_m,
+            'exact': None if exact is None else exact.distance_m}

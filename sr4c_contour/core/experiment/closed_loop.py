@@ -32,7 +32,7 @@ from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
 from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
-from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker
+from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker, TrackedPoints
 from sr4c_contour.core.geometry.projection import project_point
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.step_time import step_times_s
@@ -64,20 +64,29 @@ class ContourEvaluator:
         """
         return self.model.tcp_pose(q)[0]
 
-    def errors(self, x_actual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def track(self, x_actual: np.ndarray) -> 'tuple[TrackedPoints, TrackedPoints | None]':
         """
-        Return the distances from each x to the commanded path and to the exact curve.
+        Return the foot points of each x on the commanded path and on the exact curve.
 
         The points are tracked in order (each foot point is the warm start of the next), so
         pass the steps of a run in step order, in one call or in consecutive calls.
 
         :param x_actual: TCP positions (n, 3), m.
+        :return: (on the commanded path, on the exact curve or None without one).
+        """
+        commanded = self.commanded.update_many(x_actual)
+        return commanded, None if self.exact is None else self.exact.update_many(x_actual)
+
+    def errors(self, x_actual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the distances from each x to the commanded path and to the exact curve.
+
+        :param x_actual: TCP positions (n, 3), m, in step order (see :meth:`track`).
         :return: (to commanded path, to exact curve or NaN), (n,) each, m.
         """
-        commanded = self.commanded.update_many(x_actual).distance_m
-        exact = (np.full(len(commanded), math.nan) if self.exact is None
-                 else self.exact.update_many(x_actual).distance_m)
-        return commanded, exact
+        commanded, exact = self.track(x_actual)
+        return commanded.distance_m, (np.full(len(commanded.u), math.nan) if exact is None
+                                      else exact.distance_m)
 
 
 def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None = None,
