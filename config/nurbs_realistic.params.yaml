@@ -36,6 +36,7 @@
     - 0.0025
     rates.control_hz: 1000
     rates.plant_hz: 5000
+    rates.clock_period_steps: 1
     controller.type: local_frame_ccc
     controller.model_mass_scale: 1.0
     controller.velocity_source: filter

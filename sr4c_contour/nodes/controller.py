@@ -39,7 +39,9 @@ warning). That clock is the node's one ``/clock`` subscription, through a
 :class:`~sr4c_contour.core.sim.clock_guard.ClockGuard`
 (:class:`~sr4c_contour.ros.sim_clock.GuardedSimClock`, which also drives the node clock): a
 tick that jumps (a stray message from a second publisher, forward or back) is counted
-(``clock_jumps``) and never followed, so it cannot make real states look old.
+(``clock_jumps``) and never followed, so it cannot make real states look old. With ``/clock``
+every ``rates.clock_period_steps`` steps the sim clock moves in ticks of that period, so a
+stale state is seen up to one period later.
 ``joint_states`` is read with ``qos.LATEST_QOS`` (keep-last 1): a controller that falls
 behind answers the newest state, not a queue of old ones (in lockstep one state is in flight
 at a time: nothing is dropped). A malformed joint state or
@@ -151,7 +153,8 @@ class ControllerNode(Node):
         self._state_sub = self.create_subscription(
             JointState, topics.JOINT_STATES, self._on_joint_state, qos.LATEST_QOS)
         # The one /clock subscription (the guard sees every tick; it drives the node clock).
-        self._sim_clock = GuardedSimClock(self, self._control_hz, self._on_clock)
+        self._sim_clock = GuardedSimClock(
+            self, self._control_hz, int(self._config['rates.clock_period_steps']), self._on_clock)
         self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
         settings = ', '.join(f'{key}={self._config[key]}' for key in CONTROLLER_KEYS)
         self.get_logger().info(

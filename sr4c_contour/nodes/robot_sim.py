@@ -10,9 +10,10 @@ plant's compiled code is loaded at start-up
 Event driven on one executor:
 
 - *lockstep* (default): step k is published (``/clock``, ``sim/true_joint_states``,
-  ``joint_states``, all stamped t_k); the command stamped t_k integrates one control period
-  and publishes step k + 1. Nothing else advances the simulation: the run is deterministic
-  and equal to the offline closed loop.
+  ``joint_states``, all stamped t_k; ``/clock`` only at the steps that are multiples of the run
+  setting ``rates.clock_period_steps``, default every step); the command stamped t_k
+  integrates one control period and publishes step k + 1. Nothing else advances the
+  simulation: the run is deterministic and equal to the offline closed loop.
 - *realtime*: a wall-clock timer at the control rate integrates the current step with the
   newest valid command (zero-order hold), then publishes the next step, so the controller has
   one whole period to answer each state.
@@ -141,6 +142,8 @@ class RobotSim(Node):
 
         self._names = topics.JOINT_NAMES
         self._rejection_logged = False
+        self._clock_period_steps = int(self.config['rates.clock_period_steps'])
+        self._clock_due = True
 
         # One message object per stream, refilled by the builders every step.
         self._clock_msg = Clock()
@@ -245,7 +248,9 @@ class RobotSim(Node):
         stamp = time_from_ns(sample.stamp_ns)
         joint_state_msg(self._names, sample.q_measured, stamp=stamp, msg=self._state_msg)
         self._publish_state()
-        clock_msg(stamp, msg=self._clock_msg)
+        self._clock_due = sample.k % self._clock_period_steps == 0
+        if self._clock_due:
+            clock_msg(stamp, msg=self._clock_msg)
         joint_state_msg(self._names, sample.q, sample.v, sample.applied_torque_nm, stamp=stamp,
                         msg=self._true_msg)
         self._publish_companions()
@@ -260,7 +265,8 @@ class RobotSim(Node):
         self._protocol.mark_published(time.monotonic_ns())
 
     def _publish_companions(self) -> None:
-        self._clock_pub.publish(self._clock_msg)
+        if self._clock_due:
+            self._clock_pub.publish(self._clock_msg)
         self._true_pub.publish(self._true_msg)
 
     def _handle(self, outcome: Outcome) -> None:

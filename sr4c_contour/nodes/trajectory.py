@@ -38,13 +38,16 @@ then follows ``/clock`` (its one reliable subscription,
 stamps only, to each accepted tick) and computes one step ahead per tick, publishing a
 window whenever ``setpoint_refill_steps`` points are ready, so its windows always reach more than
 ``setpoint_horizon_steps - setpoint_refill_steps`` steps beyond the clock
-(:class:`~sr4c_contour.core.experiment.setpoint_window.WindowSource`). A tick that repeats the
+(:class:`~sr4c_contour.core.experiment.setpoint_window.WindowSource`). With ``/clock`` every
+``rates.clock_period_steps`` steps a tick moves the windows that many steps on, and that margin
+must be at least the period (checked at start-up). A tick that repeats the
 last stamp (robot_sim re-publishes step 0 while it waits for the graph) needs nothing: the
 windows are latched. A stamp off the control grid is counted and needs nothing either (the
 controller interpolates between points). A clock that goes back starts the windows again at
 its step (the new windows replace the controller's points from there on). No point is made
 beyond the last step of the run (``RunSetup.n_steps - 1``); ``trajectory_done`` = true once the
-clock has reached that step. A setpoint that is not finite stops the windows before it (logged,
+clock has reached that step (its last tick before it, with ``rates.clock_period_steps`` > 1).
+A setpoint that is not finite stops the windows before it (logged,
 counted): the controller's buffer then runs out, which is its fault to report.
 
 The run settings cannot change while the node runs (the path and experiment_config are
@@ -117,12 +120,21 @@ class TrajectoryNode(Node):
                 f'setpoint_refill_steps = {refill} with setpoint_horizon_steps = {horizon}: '
                 f'expected refill <= horizon and a horizon of at most {qos.WINDOW_DEPTH} windows '
                 f'(refill >= {-(-horizon // qos.WINDOW_DEPTH)} for this horizon)')
+        clock_period = int(config['rates.clock_period_steps'])
+        if horizon - refill < clock_period:
+            # Between two ticks the run goes on for clock_period steps the windows must cover.
+            raise WindowParameterError(
+                f'setpoint_horizon_steps - setpoint_refill_steps = {horizon} - {refill} must be '
+                f'at least rates.clock_period_steps = {clock_period}: the windows reach that '
+                'far beyond the last /clock tick, and the run goes on that long between ticks')
         setup = build_setup(config)
         self._config = config
         self._setup_data = setup
         self._generator = SetpointGenerator(setup.commanded_path, setup.time_law)
         self._control_hz = int(config['rates.control_hz'])
         self._last_k = setup.n_steps - 1
+        # The last /clock tick of the run: the last step that is a multiple of the period.
+        self._last_tick_k = self._last_k - self._last_k % clock_period
         self._end_time_s = setup.end_time_s
         definition = path_definition_msg(setup.definition)
 
@@ -155,7 +167,7 @@ class TrajectoryNode(Node):
 
         self.add_on_set_parameters_callback(self._refuse_run_changes)
         # The one /clock subscription (the guard sees every tick; it drives the node clock).
-        self._sim_clock = GuardedSimClock(self, self._control_hz, self._on_clock)
+        self._sim_clock = GuardedSimClock(self, self._control_hz, clock_period, self._on_clock)
         self._clock_guard = self._sim_clock.guard
         self._diagnostics = DiagnosticsTimer(self, 'setpoints', period_s, self._status)
         law = config['time_law.type']
@@ -238,7 +250,7 @@ class TrajectoryNode(Node):
             self._source.restart(k)
         self._last_ns = ns
         self._publish_windows(k)
-        if not self._done and k >= self._last_k:
+        if not self._done and k >= self._last_tick_k:
             self._done = True
             self._done_ns = ns
             self._done_pub.publish(done_msg(True))

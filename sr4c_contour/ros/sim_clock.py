@@ -53,14 +53,15 @@ class GuardedSimClock:
 
     :param node: the node (created with ``use_sim_time`` true for sim time).
     :param control_hz: control rate, the guard's grid.
+    :param period_steps: control steps between two ticks (``rates.clock_period_steps``).
     :param on_tick: called with (stamp ns, the guard's classification) for every tick, after
         the node clock has followed an accepted one.
     """
 
-    def __init__(self, node: Node, control_hz: int,
+    def __init__(self, node: Node, control_hz: int, period_steps: int,
                  on_tick: Callable[[int, Tick], None]) -> None:
         """Replace the TimeSource's subscription by the guarded one."""
-        self.guard = ClockGuard(control_hz)
+        self.guard = ClockGuard(control_hz, period_steps)
         self.publishers_max = 0
         self._node = node
         self._on_tick = on_tick

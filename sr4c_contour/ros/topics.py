@@ -122,7 +122,8 @@ class TopicSpec:
 
 _STEP = 'every control step'
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', 'robot_sim', 'STATE_QOS', _STEP, '', 's',
+    TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', 'robot_sim', 'STATE_QOS',
+              'every rates.clock_period_steps control steps (default 1: every step)', '', 's',
               'simulation time'),
     TopicSpec(JOINT_STATES, 'sensor_msgs/msg/JointState', 'robot_sim', 'STATE_QOS', _STEP,
               'joint space', 'rad',

@@ -50,6 +50,8 @@ FORGET_TIMEOUT_S = 60.0   # a killed participant leaves the graph when its lease
 # only allows for a library that sums in another order. It is not to be loosened.
 TOLERANCE_M = 1e-12
 RUNS = ('graph_ideal', 'graph_realistic', 'graph_learning')
+#: rates.clock_period_steps of the runs of SCENARIO (1 where it does not say)
+CLOCK_PERIODS = {'graph_realistic': 7}
 SERIES = ('x_desired_m', 'x_actual_m', 'u_desired', 'contour_error_commanded_m',
           'contour_error_exact_m', 'contour_estimate_m', 'eps_local_m')
 
@@ -63,8 +65,10 @@ SCENARIO = 'name: graph_small' + COMMON % {'duration': 0.4, 'settle': 0.1} + """
 runs:
   - name: graph_ideal
     plant: {preset: ideal}
+  # /clock every 7th step only (the run's last step, 499, is no multiple of 7)
   - name: graph_realistic
     plant: {preset: realistic}
+    rates: {clock_period_steps: 7}
     controller: {velocity_source: observer, disturbance_compensation: true,
                  friction_feedforward: true}
   # two laps with learning over laps (the learned feed-forward is updated between the laps)
@@ -146,7 +150,8 @@ def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
     """
     Three runs through the graph: exit 0, valid bags, the offline numbers.
 
-    The runs: ideal plant, realistic plant, and two laps with learning on the realistic plant.
+    The runs: ideal plant, realistic plant (with /clock every 7th step only), and two laps
+    with learning on the realistic plant.
 
     ``kill_run`` is only asked for so that the safe-state run goes on meanwhile.
     """
@@ -182,6 +187,11 @@ def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
             truth = [arrays_from_joint_state(m, JOINT_NAMES) for _, m in
                      data['/sim/true_joint_states']]
             assert truth[-1].stamp_ns == last_ns, reader.__name__
+            # /clock came at the steps that are multiples of the run's clock period, and only
+            # there (step 0 repeated while the graph started up)
+            ticks = {m.clock.sec * 10**9 + m.clock.nanosec for _, m in data['/clock']}
+            period_ns = CLOCK_PERIODS.get(run, 1) * 10**6
+            assert ticks == set(range(0, last_ns + 1, period_ns)), (run, reader.__name__)
         assert counts[0] == counts[1]
 
         np.testing.assert_array_equal(graph.t_s, reference_record.t_s)

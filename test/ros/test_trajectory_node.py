@@ -275,13 +275,25 @@ def test_repeated_off_grid_and_backward_ticks(make_trajectory, probe, executor, 
 
 
 def test_horizon_and_refill_must_fit(ros_context):
-    """A refill above the horizon, or more windows in it than the QoS keeps, is refused."""
-    for horizon, refill, match in ((10, 20, 'refill <= horizon'),
-                                   (qos.WINDOW_DEPTH * 2 + 1, 2, 'at most')):
+    """
+    Refused: a refill above the horizon, more windows than the QoS keeps, a short margin.
+
+    The margin beyond the clock, horizon - refill, must cover the steps between two /clock
+    ticks (``rates.clock_period_steps``); the same margin with a tick every step is accepted.
+    """
+    for horizon, refill, period, match in (
+            (10, 20, 1, 'refill <= horizon'), (qos.WINDOW_DEPTH * 2 + 1, 2, 1, 'at most'),
+            (100, 20, 81, r'setpoint_horizon_steps - setpoint_refill_steps = 100 - 20 must be '
+                          r'at least rates.clock_period_steps = 81')):
         with pytest.raises(WindowParameterError, match=match):
             TrajectoryNode(context=ros_context, parameter_overrides=[
                 Parameter('setpoint_horizon_steps', value=horizon),
-                Parameter('setpoint_refill_steps', value=refill)])
+                Parameter('setpoint_refill_steps', value=refill),
+                Parameter('rates.clock_period_steps', value=period)])
+    TrajectoryNode(context=ros_context, parameter_overrides=[
+        Parameter('setpoint_horizon_steps', value=100),
+        Parameter('setpoint_refill_steps', value=20),
+        Parameter('rates.clock_period_steps', value=80)]).destroy_node()
 
 
 # --------------------------------------------------------------------------- refusals

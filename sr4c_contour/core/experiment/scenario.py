@@ -88,6 +88,10 @@ _BASE_SETTINGS: tuple[Setting, ...] = (
        'command per period)', 'Hz', minimum=10, maximum=20000),
     _s('rates.plant_hz', 5000, 'Integration rate of the simulated plant; an integer multiple '
        'of rates.control_hz', 'Hz', minimum=10, maximum=200000),
+    _s('rates.clock_period_steps', 1, 'The node graph publishes /clock every this many control '
+       'steps (at the steps k that are multiples of it; 1 = every step, as a simulator stepping '
+       'its clock); the joint states still come every step', 'control steps', minimum=1,
+       maximum=1000),
     # plant
     _s('plant.preset', 'ideal', 'Simulated plant: ideal (no non-idealities) or realistic '
        '(friction, encoder quantisation, noise, actuator delay, torque limits)',

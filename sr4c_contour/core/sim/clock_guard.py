@@ -2,11 +2,14 @@
 Guard a consumer of the simulation clock against ticks that are not the run's next step.
 
 The simulator publishes every control step once, in order: t_0, t_1, t_2, ... (step 0 may
-repeat while it waits at start-up). A tick that is anything else did not come from that
-sequence, or parts of the sequence were lost: a stray message from a second publisher (``ros2
-topic pub --once /clock ...``), a restarted simulator, a jump of the clock forwards or
-backwards. A consumer that followed such a tick would act at the wrong time, e.g. declare the
-trajectory done at t = 1000 s or take every real state for an old one.
+repeat while it waits at start-up), or every ``period_steps``-th step: t_0, t_N, t_2N, ...
+(``rates.clock_period_steps`` = N). "The next step" below is then the next tick of that
+sequence, k + N, and a stamp on the control grid between two ticks is off the clock's grid.
+A tick that is anything else did not come from that sequence, or parts of the sequence were
+lost: a stray message from a second publisher (``ros2 topic pub --once /clock ...``), a
+restarted simulator, a jump of the clock forwards or backwards. A consumer that followed such a
+tick would act at the wrong time, e.g. declare the trajectory done at t = 1000 s or take every
+real state for an old one.
 
 :class:`ClockGuard` classifies each tick (:class:`Tick`) against the last accepted one:
 
@@ -49,13 +52,19 @@ REFUSED = frozenset({Tick.JUMP_FORWARD, Tick.JUMP_BACK, Tick.OFF_GRID})
 class ClockGuard:
     """The last accepted step of a simulation clock, and counts of every kind of tick."""
 
-    def __init__(self, control_hz: int) -> None:
+    def __init__(self, control_hz: int, period_steps: int = 1) -> None:
         """
         Start with no tick seen.
 
         :param control_hz: the control rate: ticks are expected at k / control_hz.
+        :param period_steps: control steps from one tick to the next (k multiple of it).
+        :raises ValueError: when the period is not a positive integer.
         """
+        if isinstance(period_steps, bool) or not isinstance(period_steps, int) \
+                or period_steps < 1:
+            raise ValueError(f'period_steps must be an integer >= 1, got {period_steps!r}')
         self._hz = int(control_hz)
+        self.period_steps = period_steps
         self._k: Optional[int] = None
         self._ns: Optional[int] = None
         self._candidate: Optional[int] = None
@@ -92,7 +101,8 @@ class ClockGuard:
 
     def _classify(self, stamp_ns: int) -> Tick:
         k = step_index(stamp_ns, self._hz)
-        if k is None:
+        period = self.period_steps
+        if k is None or k % period:
             return Tick.OFF_GRID
         last = self._k
         if last is None:
@@ -100,10 +110,10 @@ class ClockGuard:
             return Tick.FIRST
         if k == last:
             return Tick.REPEAT
-        if k == last + 1:
+        if k == last + period:
             self._accept(k, stamp_ns)
             return Tick.NEXT
-        if self._candidate is not None and k == self._candidate + 1:
+        if self._candidate is not None and k == self._candidate + period:
             self._accept(k, stamp_ns)
             return Tick.RESYNC
         self._candidate = k

@@ -68,3 +68,19 @@ def test_accepted_and_refused_partition_the_kinds():
     """Every kind is accepted, refused, or the repeat: no kind is in both or neither."""
     assert not ACCEPTED & REFUSED
     assert ACCEPTED | REFUSED | {Tick.REPEAT} == set(Tick)
+
+
+def test_a_clock_every_n_steps_is_followed_tick_by_tick():
+    """rates.clock_period_steps = 10: the next tick is 10 steps on; steps between are off grid."""
+    guard = ClockGuard(HZ, 10)
+    kinds = feed(guard, [0, 0, 10, 20, 25, 30, 1, 50, 60, 70])
+    assert kinds == [Tick.FIRST, Tick.REPEAT, Tick.NEXT, Tick.NEXT, Tick.OFF_GRID, Tick.NEXT,
+                     Tick.OFF_GRID, Tick.JUMP_FORWARD, Tick.RESYNC, Tick.NEXT]
+    assert guard.step == 70 and guard.time_ns == 70_000_000 and guard.refused == 3
+
+
+@pytest.mark.parametrize('period', [0, -10, 2.0, True])
+def test_the_clock_period_is_a_positive_integer(period):
+    """A period that is not a whole number of steps >= 1 is refused with its value."""
+    with pytest.raises(ValueError, match=r'period_steps must be an integer >= 1, got'):
+        ClockGuard(HZ, period)
