@@ -163,6 +163,7 @@ class ModelBasedController:
         q0 = as_array(q0, (6,), 'q0')
         self._t0 = as_scalar(t0, 't0')
         self._tracker = None
+        self._update_rows = None
         self._plane_key = None
         self._plane_values = None
         self._saturated = False
@@ -191,10 +192,15 @@ class ModelBasedController:
                 np.round(normal / np.linalg.norm(normal), 12))
             if self._tracker is None or key != self._plane_key:
                 self._tracker = self._tracker_factory(normal)
+                # LocalFrameTracker takes the rows as they are; a tracker from another
+                # factory gets its update(r1, r2, r3).
+                self._update_rows = getattr(self._tracker, 'update_rows', None)
                 self._plane_key = key
             self._plane_values = values
-        r1, r2, r3 = reference.path_derivatives
         try:
+            if self._update_rows is not None:
+                return self._update_rows(reference.path_derivatives)
+            r1, r2, r3 = reference.path_derivatives
             return self._tracker.update(r1, r2, r3)
         except LocalFrameError as error:
             raise ControllerInputError(f'reference.path_derivatives at u = '

@@ -77,9 +77,6 @@ class LocalFrame:
     source: str
     tangent_order: int = 1
     _matrix: np.ndarray = field(init=False, repr=False)
-    # (t, n, b) as Python floats, for the next frame's continuity tests without numpy (read by
-    # local_frame_rules, which builds the frames).
-    _vectors: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
         """Freeze the vectors and build T once."""
@@ -89,28 +86,22 @@ class LocalFrame:
         object.__setattr__(self, 'curvature_per_m', float(self.curvature_per_m))
         object.__setattr__(self, '_matrix',
                            readonly_vector(np.vstack((self.binormal, self.normal, self.tangent))))
-        object.__setattr__(self, '_vectors', (tuple(self.tangent.tolist()),
-                                              tuple(self.normal.tolist()),
-                                              tuple(self.binormal.tolist())))
 
     @classmethod
-    def from_unit_floats(cls, t: 'Vec3', n: 'Vec3', b: 'Vec3', curvature_per_m: float,
-                         source: str, tangent_order: int) -> 'LocalFrame':
+    def from_matrix(cls, matrix: np.ndarray, curvature_per_m: float, source: str,
+                    tangent_order: int) -> 'LocalFrame':
         """
-        Build a frame from unit vectors given as floats, without the copies of ``__init__``.
+        Build a frame from its matrix T, rows b, n, t (unit, orthogonal), without copies.
 
         The three vectors are the read-only rows of the read-only T (one array, not four).
 
-        :param t: unit tangent.
-        :param n: unit normal.
-        :param b: unit binormal.
+        :param matrix: (3, 3) float array, made read-only and kept.
         :param curvature_per_m: signed curvature (a float).
         :param source: binormal source.
         :param tangent_order: derivative order of the tangent.
         :return: the frame.
         """
         frame = object.__new__(cls)
-        matrix = np.array((b, n, t))
         matrix.setflags(write=False)
         set_field = object.__setattr__
         set_field(frame, 'tangent', matrix[2])
@@ -120,7 +111,6 @@ class LocalFrame:
         set_field(frame, 'source', source)
         set_field(frame, 'tangent_order', tangent_order)
         set_field(frame, '_matrix', matrix)
-        set_field(frame, '_vectors', (t, n, b))
         return frame
 
     @property

@@ -43,8 +43,10 @@ import numpy as np
 
 from sr4c_contour.core.geometry.local_frame import (DegenerateTangentError, LocalFrame,
                                                     LocalFrameError, PlaneNormalError,
-                                                    SOURCE_ARBITRARY, SOURCE_FRENET,
-                                                    SOURCE_PLANE, SOURCE_PREVIOUS, Vec3)
+                                                    readonly_vector, SOURCE_ARBITRARY,
+                                                    SOURCE_FRENET, SOURCE_PLANE,
+                                                    SOURCE_PREVIOUS, Vec3)
+from sr4c_contour.core.jit import kernel
 
 DEFAULT_CURVATURE_FLOOR_PER_M = 1e-6
 DEFAULT_ZERO_DERIVATIVE_TOL = 1e-12
@@ -77,76 +79,144 @@ def xyz_floats(value, name: str) -> Vec3:
     return x, y, z
 
 
-# The frame is computed on Python floats: numpy's per-call overhead on a 3-vector (and
-# np.cross's) is far more than the arithmetic (bench/README.md).
+# The rules run as one compiled call per frame (:func:`frame_kernel`): a frame is a few dozen
+# float operations, far less than the per-call overhead of numpy on 3-vectors or of Python
+# arithmetic on tuples. Powers are math.pow(x, 3.0), the C pow of Python's x ** 3 (numba's own
+# x ** 3 multiplies, which differs in the last bit).
+
+FRAME_OK = 0
+FRAME_DEGENERATE = 1
+FRAME_OFF_PLANE = 2
+FRAME_NOT_FINITE = 3
+#: Binormal sources by the code :func:`frame_kernel` returns.
+SOURCES = (SOURCE_FRENET, SOURCE_PLANE, SOURCE_PREVIOUS, SOURCE_ARBITRARY)
 
 
-def _norm(v: Vec3) -> float:
-    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-
-
-def _dot(a: Vec3, b: Vec3) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross(a: Vec3, b: Vec3) -> Vec3:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _unit_or_none(vec: Vec3, tol: float) -> Optional[Vec3]:
-    """Return vec / |vec|, or None when |vec| <= tol."""
-    norm = _norm(vec)
+@kernel
+def _unit(x, y, z, tol):
+    """Return (ok, v / |v|): ok is False when |v| <= tol (then the vector is zero)."""
+    norm = math.sqrt(x * x + y * y + z * z)
     if not norm > tol:
-        return None
-    return vec[0] / norm, vec[1] / norm, vec[2] / norm
+        return False, 0.0, 0.0, 0.0
+    return True, x / norm, y / norm, z / norm
 
 
-def _tangent(d1: Vec3, d2: Vec3, d3: Optional[Vec3], n2: float,
-             previous: Optional[LocalFrame], tol: float, scale: float):
+@kernel
+def _orthogonal_unit(vx, vy, vz, tx, ty, tz):
+    """Return (ok, unit part of v orthogonal to the unit t); ok False when it is negligible."""
+    along = vx * tx + vy * ty + vz * tz
+    return _unit(vx - along * tx, vy - along * ty, vz - along * tz,
+                 _MIN_ORTHOGONAL_PART * math.sqrt(vx * vx + vy * vy + vz * vz))
+
+
+@kernel
+def frame_kernel(d, has_d3, pn, has_pn, previous, has_previous, curvature_floor_per_m,
+                 zero_derivative_tol, parameter_scale_u, sin_plane_tolerance, out):
     """
-    Choose the unit tangent and the derivative order it came from.
+    Apply the rules of the module docstring to the path derivatives at one point.
 
-    :param n2: |d2|.
-    :return: (tangent, order); order 0 means the previous tangent was kept.
-    :raises DegenerateTangentError: if every derivative vanishes and there is no previous frame.
+    :param d: (>= 2, 3) rows r', r'' and r''' (the third read only with ``has_d3``).
+    :param has_d3: whether the third derivative is given.
+    :param pn: (3,) unit plane normal (read only with ``has_pn``).
+    :param has_pn: whether the path is planar (the plane rules).
+    :param previous: (3, 3) rows b, n, t of the previous frame (read only with
+        ``has_previous``).
+    :param has_previous: whether there is a previous frame.
+    :param curvature_floor_per_m: see :func:`local_frame`.
+    :param zero_derivative_tol: see :func:`local_frame`.
+    :param parameter_scale_u: see :func:`local_frame`.
+    :param sin_plane_tolerance: sine of ``plane_tolerance_rad``.
+    :param out: (3, 3) written: rows b, n, t (with FRAME_OFF_PLANE: row 2 is the tangent).
+    :return: (status FRAME_*, signed curvature, source index into :data:`SOURCES`, tangent
+        order, |pn . t|).
     """
-    n3 = 0.0 if d3 is None else _norm(d3)
-    t = _unit_or_none(d1, tol * (n2 * scale + n3 * scale * scale))
-    if t is not None:
-        return t, 1
-    t = _unit_or_none(d2, tol * n3 * scale)
-    if t is not None:
-        # Near a rest point r' ~ r'' (u - u0): r'' is the direction of departure but points
-        # backwards when arriving at rest; the previous tangent, if any, disambiguates.
-        if previous is not None and _dot(t, previous._vectors[0]) < 0.0:
-            t = (-t[0], -t[1], -t[2])
-        return t, 2
-    if d3 is not None:
-        t = _unit_or_none(d3, 0.0)
-        if t is not None:
-            # r ~ r''' (u - u0)^3 / 6 is monotone: r''' is the direction of motion on both sides.
-            return t, 3
-    if previous is not None:
-        return previous._vectors[0], 0
-    shown = [None if d is None else np.array(d) for d in (d1, d2, d3)]
-    raise DegenerateTangentError(
-        f"r' = {shown[0]}, r'' = {shown[1]} and r''' = {shown[2]} all vanish "
-        f'(zero_derivative_tol = {tol}, parameter_scale_u = {scale}): the tangent is undefined '
-        'and there is no previous frame to keep it from')
+    for i in range(3 if has_d3 else 2):
+        for j in range(3):
+            if not math.isfinite(d[i, j]):
+                return FRAME_NOT_FINITE, 0.0, 0, 0, 0.0
+    tol, scale = zero_derivative_tol, parameter_scale_u
+    x1, y1, z1 = d[0, 0], d[0, 1], d[0, 2]
+    x2, y2, z2 = d[1, 0], d[1, 1], d[1, 2]
+    x3, y3, z3 = 0.0, 0.0, 0.0
+    if has_d3:
+        x3, y3, z3 = d[2, 0], d[2, 1], d[2, 2]
+    n2 = math.sqrt(x2 * x2 + y2 * y2 + z2 * z2)
+    n3 = math.sqrt(x3 * x3 + y3 * y3 + z3 * z3) if has_d3 else 0.0
+    # Tangent: r', else r'' (turned to agree with the previous tangent), else r''', else the
+    # previous tangent.
+    order = 1
+    ok, tx, ty, tz = _unit(x1, y1, z1, tol * (n2 * scale + n3 * scale * scale))
+    if not ok:
+        order = 2
+        ok, tx, ty, tz = _unit(x2, y2, z2, tol * n3 * scale)
+        if ok:
+            if has_previous and (tx * previous[2, 0] + ty * previous[2, 1]
+                                 + tz * previous[2, 2]) < 0.0:
+                tx, ty, tz = -tx, -ty, -tz
+        elif has_d3:
+            order = 3
+            ok, tx, ty, tz = _unit(x3, y3, z3, 0.0)
+        if not ok:
+            if not has_previous:
+                return FRAME_DEGENERATE, 0.0, 0, 0, 0.0
+            order = 0
+            tx, ty, tz = previous[2, 0], previous[2, 1], previous[2, 2]
+    speed = math.sqrt(x1 * x1 + y1 * y1 + z1 * z1)
+    cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    cross_norm = math.sqrt(cx * cx + cy * cy + cz * cz)
+    # r' x r'' carries rounding ~1e-16 |r'| |r''|: below the guard its direction and size are
+    # noise (straight segments, the inflection, near rest points): no usable curvature there.
+    curved = order == 1 and cross_norm > _MIN_SINE_R1_R2 * speed * n2
 
+    out_of_plane = 0.0
+    if has_pn:
+        out_of_plane = abs(pn[0] * tx + pn[1] * ty + pn[2] * tz)
+        if out_of_plane > sin_plane_tolerance:
+            out[2, 0], out[2, 1], out[2, 2] = tx, ty, tz
+            return FRAME_OFF_PLANE, 0.0, 0, order, out_of_plane
+        ok, bx, by, bz = _orthogonal_unit(pn[0], pn[1], pn[2], tx, ty, tz)
+        source = 1
+    else:
+        ok, bx, by, bz = False, 0.0, 0.0, 0.0
+        source = 0
+        if curved and cross_norm / math.pow(speed, 3.0) >= curvature_floor_per_m:
+            ok, bx, by, bz = True, cx / cross_norm, cy / cross_norm, cz / cross_norm
+            if has_previous and (bx * previous[0, 0] + by * previous[0, 1]
+                                 + bz * previous[0, 2]) < 0.0:
+                bx, by, bz = -bx, -by, -bz
+        if not ok and has_previous:
+            source = 2
+            ok, bx, by, bz = _orthogonal_unit(previous[0, 0], previous[0, 1], previous[0, 2],
+                                              tx, ty, tz)
+            if not ok:
+                # The tangent turned onto the previous binormal (an out-of-plane corner): keep
+                # the previous normal, which is then orthogonal to t, and complete the triad.
+                ok, mx, my, mz = _orthogonal_unit(previous[1, 0], previous[1, 1],
+                                                  previous[1, 2], tx, ty, tz)
+                bx, by, bz = ty * mz - tz * my, tz * mx - tx * mz, tx * my - ty * mx
+        if not ok:
+            # A binormal orthogonal to t from the world axis least aligned with t (the first
+            # of equals).
+            source = 3
+            ax, ay, az = abs(tx), abs(ty), abs(tz)
+            if ax <= ay and ax <= az:
+                ok, bx, by, bz = _orthogonal_unit(1.0, 0.0, 0.0, tx, ty, tz)
+            elif ay <= az:
+                ok, bx, by, bz = _orthogonal_unit(0.0, 1.0, 0.0, tx, ty, tz)
+            else:
+                ok, bx, by, bz = _orthogonal_unit(0.0, 0.0, 1.0, tx, ty, tz)
 
-def _orthogonal_unit(vec: Vec3, t: Vec3) -> Optional[Vec3]:
-    """Return the unit part of ``vec`` orthogonal to the unit ``t``, or None if negligible."""
-    along = _dot(vec, t)
-    return _unit_or_none((vec[0] - along * t[0], vec[1] - along * t[1], vec[2] - along * t[2]),
-                         _MIN_ORTHOGONAL_PART * _norm(vec))
-
-
-def _arbitrary_binormal(t: Vec3) -> Vec3:
-    """Pick a binormal orthogonal to t deterministically (from the axis least aligned with t)."""
-    axis = [0.0, 0.0, 0.0]
-    axis[min(range(3), key=lambda i: abs(t[i]))] = 1.0
-    return _orthogonal_unit(tuple(axis), t)
+    nx, ny, nz = by * tz - bz * ty, bz * tx - bx * tz, bx * ty - by * tx
+    # b and t are unit and orthogonal to rounding; one more cross product restores |b| = 1 and
+    # b = t x n to the last bit.
+    n_norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / n_norm, ny / n_norm, nz / n_norm
+    bx, by, bz = ty * nz - tz * ny, tz * nx - tx * nz, tx * ny - ty * nx
+    curvature = ((cx * bx + cy * by + cz * bz) / math.pow(speed, 3.0)) if curved else 0.0
+    out[0, 0], out[0, 1], out[0, 2] = bx, by, bz
+    out[1, 0], out[1, 1], out[1, 2] = nx, ny, nz
+    out[2, 0], out[2, 1], out[2, 2] = tx, ty, tz
+    return FRAME_OK, curvature, source, order, out_of_plane
 
 
 def check_options(curvature_floor_per_m: float, zero_derivative_tol: float,
@@ -163,7 +233,7 @@ def check_options(curvature_floor_per_m: float, zero_derivative_tol: float,
 def unit_plane_normal(plane_normal) -> Vec3:
     """Validate a plane normal and return it normalised, as floats."""
     pn = xyz_floats(plane_normal, 'plane_normal')
-    pn_norm = _norm(pn)
+    pn_norm = math.sqrt(pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2])
     if not pn_norm > 0.0:
         raise PlaneNormalError(f'plane_normal must be non-zero, got {plane_normal}')
     return pn[0] / pn_norm, pn[1] / pn_norm, pn[2] / pn_norm
@@ -202,72 +272,57 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
     v3 = None if d3 is None else xyz_floats(d3, "r''' (d3)")
     check_options(curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
                   plane_tolerance_rad)
-    pn = None if plane_normal is None else unit_plane_normal(plane_normal)
-    return frame_from_floats(v1, v2, v3, pn, previous, curvature_floor_per_m,
-                             zero_derivative_tol, parameter_scale_u, plane_tolerance_rad)
+    pn = None if plane_normal is None else readonly_vector(unit_plane_normal(plane_normal))
+    return frame_from_rows(np.array((v1, v2) if v3 is None else (v1, v2, v3)), pn, previous,
+                           curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
+                           plane_tolerance_rad)
 
 
-def frame_from_floats(d1: Vec3, d2: Vec3, d3: Optional[Vec3], pn: Optional[Vec3],
-                      previous: Optional[LocalFrame], curvature_floor_per_m: float,
-                      zero_derivative_tol: float, parameter_scale_u: float,
-                      plane_tolerance_rad: float) -> LocalFrame:
+_NO_VECTOR = np.zeros(3)
+_NO_VECTOR.setflags(write=False)  # the layout of a plane normal: one compiled variant
+_NO_FRAME = np.zeros((3, 3))
+_NO_FRAME.setflags(write=False)  # the layout of a frame's matrix: one compiled variant
+DERIVATIVE_NAMES = ("r' (d1)", "r'' (d2)", "r''' (d3)")
+
+
+def frame_from_rows(d: np.ndarray, pn: Optional[np.ndarray], previous: Optional[LocalFrame],
+                    curvature_floor_per_m: float, zero_derivative_tol: float,
+                    parameter_scale_u: float, plane_tolerance_rad: float) -> LocalFrame:
     """
-    Compute :func:`local_frame` from validated floats.
+    Compute :func:`local_frame` from float rows, in one compiled call (:func:`frame_kernel`).
 
-    :param d1: r'.
-    :param d2: r''.
-    :param d3: r''' or None.
-    :param pn: unit plane normal or None.
+    :param d: (2, 3) or (3, 3) float array, rows r', r'' and r''' if given.
+    :param pn: read-only (3,) unit plane normal (float array) or None.
     :param previous: previous frame or None.
     :param curvature_floor_per_m: see :func:`local_frame`.
     :param zero_derivative_tol: see :func:`local_frame`.
     :param parameter_scale_u: see :func:`local_frame`.
     :param plane_tolerance_rad: see :func:`local_frame`.
     :return: the frame.
+    :raises LocalFrameError: if an entry of ``d`` is not finite (naming the derivative).
     :raises DegenerateTangentError: if all derivatives vanish and there is no previous frame.
     :raises PlaneNormalError: if the tangent leaves the plane.
     """
-    n2 = _norm(d2)
-    t, order = _tangent(d1, d2, d3, n2, previous, zero_derivative_tol, parameter_scale_u)
-    speed = _norm(d1)
-    cross = _cross(d1, d2)
-    cross_norm = _norm(cross)
-    # r' x r'' carries rounding ~1e-16 |r'| |r''|: below the guard its direction and size are
-    # noise (straight segments, the inflection, near rest points): no usable curvature there.
-    curved = order == 1 and cross_norm > _MIN_SINE_R1_R2 * speed * n2
-
-    if pn is not None:
-        out_of_plane = abs(_dot(pn, t))
-        if out_of_plane > math.sin(plane_tolerance_rad):
-            raise PlaneNormalError(
-                f'tangent {np.array(t)} leaves the plane with normal {np.array(pn)} by '
-                f'{np.degrees(np.arcsin(min(out_of_plane, 1.0))):.6g} deg, more than '
-                f'plane_tolerance_rad = {plane_tolerance_rad}: the path is not in that plane')
-        b = _orthogonal_unit(pn, t)
-        source = SOURCE_PLANE
-    else:
-        b = None
-        if curved and cross_norm / speed ** 3 >= curvature_floor_per_m:
-            b = (cross[0] / cross_norm, cross[1] / cross_norm, cross[2] / cross_norm)
-            source = SOURCE_FRENET
-            if previous is not None and _dot(b, previous._vectors[2]) < 0.0:
-                b = (-b[0], -b[1], -b[2])
-        if b is None and previous is not None:
-            b = _orthogonal_unit(previous._vectors[2], t)
-            source = SOURCE_PREVIOUS
-            if b is None:
-                # The tangent turned onto the previous binormal (an out-of-plane corner): keep
-                # the previous normal, which is then orthogonal to t, and complete the triad.
-                b = _cross(t, _orthogonal_unit(previous._vectors[1], t))
-        if b is None:
-            b = _arbitrary_binormal(t)
-            source = SOURCE_ARBITRARY
-
-    n = _cross(b, t)
-    # b and t are unit and orthogonal to rounding; one more cross product restores |b| = 1 and
-    # b = t x n to the last bit.
-    n_norm = _norm(n)
-    n = (n[0] / n_norm, n[1] / n_norm, n[2] / n_norm)
-    b = _cross(t, n)
-    curvature = _dot(cross, b) / speed ** 3 if curved else 0.0
-    return LocalFrame.from_unit_floats(t, n, b, curvature, source, order)
+    out = np.empty((3, 3))
+    has_d3 = d.shape[0] > 2
+    status, curvature, source, order, out_of_plane = frame_kernel(
+        d, has_d3, _NO_VECTOR if pn is None else pn, pn is not None,
+        _NO_FRAME if previous is None else previous.matrix, previous is not None,
+        curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
+        math.sin(plane_tolerance_rad), out)
+    if status == FRAME_OK:
+        return LocalFrame.from_matrix(out, curvature, SOURCES[source], order)
+    if status == FRAME_NOT_FINITE:
+        for row, name in zip(d, DERIVATIVE_NAMES):
+            xyz_floats(row, name)
+    if status == FRAME_DEGENERATE:
+        shown = [np.array(row) for row in d] + [None] * (3 - len(d))
+        raise DegenerateTangentError(
+            f"r' = {shown[0]}, r'' = {shown[1]} and r''' = {shown[2]} all vanish "
+            f'(zero_derivative_tol = {zero_derivative_tol}, parameter_scale_u = '
+            f'{parameter_scale_u}): the tangent is undefined and there is no previous frame '
+            'to keep it from')
+    raise PlaneNormalError(
+        f'tangent {out[2]} leaves the plane with normal {pn} by '
+        f'{np.degrees(np.arcsin(min(out_of_plane, 1.0))):.6g} deg, more than '
+        f'plane_tolerance_rad = {plane_tolerance_rad}: the path is not in that plane')

@@ -9,8 +9,8 @@ from sr4c_contour.core.geometry.local_frame import (LocalFrame, LocalFrameError,
                                                     PlaneNormalError, readonly_vector)
 from sr4c_contour.core.geometry.local_frame_rules import (
     check_options, DEFAULT_CURVATURE_FLOOR_PER_M, DEFAULT_PARAMETER_SCALE_U,
-    DEFAULT_PLANE_TOLERANCE_RAD, DEFAULT_ZERO_DERIVATIVE_TOL, frame_from_floats,
-    unit_plane_normal, xyz_floats)
+    DEFAULT_PLANE_TOLERANCE_RAD, DEFAULT_ZERO_DERIVATIVE_TOL, DERIVATIVE_NAMES,
+    frame_from_rows, unit_plane_normal, xyz_floats)
 
 
 def _vector3(value, name: str) -> np.ndarray:
@@ -58,7 +58,8 @@ class LocalFrameTracker:
             plane_normal = readonly_vector(pn / norm)
         self._plane_normal = plane_normal
         # What local_frame would make of the stored normal on every call, computed once.
-        self._plane_floats = None if plane_normal is None else unit_plane_normal(plane_normal)
+        self._plane_rows = (None if plane_normal is None
+                            else readonly_vector(unit_plane_normal(plane_normal)))
         self._options = (curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
                          plane_tolerance_rad)
         # Checked at the first update (as local_frame would), then known to be valid.
@@ -89,14 +90,29 @@ class LocalFrameTracker:
         :return: the new frame (also kept as :attr:`frame`).
         :raises LocalFrameError: see ``local_frame``.
         """
-        v1 = xyz_floats(d1, "r' (d1)")
-        v2 = xyz_floats(d2, "r'' (d2)")
-        v3 = None if d3 is None else xyz_floats(d3, "r''' (d3)")
+        rows = (d1, d2) if d3 is None else (d1, d2, d3)
+        try:
+            d = np.array(rows, dtype=float)
+        except (TypeError, ValueError):
+            d = None
+        if d is None or d.shape != (len(rows), 3):
+            for row, name in zip(rows, DERIVATIVE_NAMES):
+                xyz_floats(row, name)  # raises, naming the derivative
+        return self.update_rows(d)
+
+    def update_rows(self, d: np.ndarray) -> LocalFrame:
+        """
+        Do :meth:`update` with the derivatives as the rows of one float array.
+
+        :param d: (2, 3) or (3, 3) float array: the first, second and (if given) third
+            derivative (e.g. a TaskReference's ``path_derivatives``).
+        :return: the new frame (also kept as :attr:`frame`).
+        :raises LocalFrameError: see ``local_frame``.
+        """
         if not self._options_checked:
             check_options(*self._options)
             self._options_checked = True
-        self._frame = frame_from_floats(v1, v2, v3, self._plane_floats, self._frame,
-                                        *self._options)
+        self._frame = frame_from_rows(d, self._plane_rows, self._frame, *self._options)
         return self._frame
 
     def update_from_curve(self, curve: ParametricCurve, u: float) -> LocalFrame:

@@ -7,6 +7,7 @@ frame can be checked against closed-form results (helix Frenet frame, lemniscate
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -541,3 +542,25 @@ def test_rest_to_rest_quintic_path_of_the_package_at_its_via_points():
         np.testing.assert_allclose(frame.tangent, delta / np.linalg.norm(delta), atol=1e-9)
         assert frame.tangent_order == 3
         assert frame.curvature_per_m == 0.0
+
+
+def test_tracker_rows_refuse_non_finite_derivatives_by_name():
+    """
+    A derivative that is not finite is refused naming it, and the tracker keeps its frame.
+
+    The rows go to the compiled rules as one array (``update_rows``, the controller's path);
+    the check that names the derivative runs only when the compiled call finds a non-finite
+    entry. A refused update leaves the previous frame in place for the next one.
+    """
+    tracker = LocalFrameTracker(plane_normal=[1.0, 0.0, 0.0])
+    rows = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    first = tracker.update_rows(rows)
+    for i, name in enumerate(("r' (d1)", "r'' (d2)", "r''' (d3)")):
+        bad = rows.copy()
+        bad[i, 2] = np.inf
+        with pytest.raises(LocalFrameError, match=re.escape(f'{name} must be finite')):
+            tracker.update_rows(bad)
+        assert tracker.frame is first
+    with pytest.raises(LocalFrameError, match=re.escape("r'' (d2) must have shape (3,)")):
+        tracker.update([0.0, 1.0, 0.0], [0.0, 1.0])
+    np.testing.assert_array_equal(tracker.update(*rows).matrix, first.matrix)
