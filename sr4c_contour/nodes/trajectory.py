@@ -216,7 +216,7 @@ class TrajectoryNode(Node):
 
     @property
     def done(self) -> bool:
-        """Tell whether the clock reached the last step (all setpoints were published)."""
+        """Tell whether the clock reached its last tick (all setpoints were published)."""
         return self._done
 
     def _publish_windows(self, k: int) -> None:
@@ -245,7 +245,7 @@ class TrajectoryNode(Node):
         k = guard.step
         if tick is Tick.RESYNC and ns < self._last_ns:
             self.get_logger().warning(
-                f'/clock went back from {self._last_ns} ns to {ns} ns (two consecutive steps): '
+                f'/clock went back from {self._last_ns} ns to {ns} ns (two consecutive ticks): '
                 f'setpoint windows start again at step {k}')
             self._source.restart(k)
         self._last_ns = ns
@@ -254,7 +254,7 @@ class TrajectoryNode(Node):
             self._done = True
             self._done_ns = ns
             self._done_pub.publish(done_msg(True))
-            self.get_logger().info(f'trajectory done: the clock reached the last step ({k}); '
+            self.get_logger().info(f'trajectory done: the clock reached its last tick (step {k}); '
                                    f'{self._points} setpoints in {self._windows} windows')
 
     def _refuse_run_changes(self, parameters: list[Parameter]) -> SetParametersResult:

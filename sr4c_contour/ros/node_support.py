@@ -77,7 +77,8 @@ TRAJECTORY_PARAMETERS = (
        f'reach (at most {qos.WINDOW_DEPTH} windows, the depth a late controller receives)',
        'control steps', minimum=1, maximum=1000000),
     _P('setpoint_refill_steps', 20, 'Points per setpoint window: a window goes out whenever '
-       'this many steps ahead are ready (<= setpoint_horizon_steps)', 'control steps',
+       'this many steps ahead are ready (at most setpoint_horizon_steps - '
+       'rates.clock_period_steps)', 'control steps',
        minimum=1, maximum=1000000),
     _spin_batch_period(0.01),
 )

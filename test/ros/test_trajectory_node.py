@@ -166,11 +166,19 @@ def expected_row(sample) -> np.ndarray:
     return np.array(sample_row(sample))
 
 
-def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spin_until):
-    """Every step's setpoint once, at t_k in ns, equal to SetpointGenerator.sample(t_k)."""
+@pytest.mark.parametrize('clock_period', [1, 7])
+def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spin_until,
+                                           clock_period):
+    """
+    Every step's setpoint once, at t_k in ns, equal to SetpointGenerator.sample(t_k).
+
+    With /clock every 7th step (``rates.clock_period_steps``) the windows keep the same margin
+    beyond each tick, and trajectory_done latches at the last tick, step 56 of 0..60.
+    """
     horizon, refill = 25, 10
     node = make_trajectory(**SHORT_RUN, setpoint_horizon_steps=horizon,
-                           setpoint_refill_steps=refill)
+                           setpoint_refill_steps=refill,
+                           **{'rates.clock_period_steps': clock_period})
     driver = ClockDriver(probe, executor, spin_until)
     driver.wait_matched()
     driver.wait_windows(2)  # start-up: 20 of the 25 steps ahead are ready
@@ -180,11 +188,13 @@ def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spi
     n = offline.n_steps
     assert node.setup.n_steps == n == 61
     period_ns = NS_PER_S // config['rates.control_hz']
-    for k in range(n + 3):  # three ticks past the end: no point beyond the run
+    last_tick = (n - 1) - (n - 1) % clock_period
+    # three ticks past the end: no point beyond the run
+    for k in range(0, n + 3 * clock_period, clock_period):
         driver.tick(node, k * period_ns)
         published = node.counters['points_published']
         assert published == n or published > k + horizon - refill, (k, published)
-        assert node.done is (k >= n - 1), f'trajectory_done wrong after step {k}'
+        assert node.done is (k >= last_tick), f'trajectory_done wrong after step {k}'
     driver.wait_windows(node.counters['windows_published'])
     for msg in driver.windows.messages:
         assert msg.joint_names == list(topics.SETPOINT_NAMES)

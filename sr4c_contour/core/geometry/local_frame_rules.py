@@ -175,6 +175,10 @@ def frame_kernel(d, has_d3, pn, has_pn, previous, has_previous, curvature_floor_
             out[2, 0], out[2, 1], out[2, 2] = tx, ty, tz
             return FRAME_OFF_PLANE, 0.0, 0, order, out_of_plane
         ok, bx, by, bz = _orthogonal_unit(pn[0], pn[1], pn[2], tx, ty, tz)
+        if not ok:
+            # Only with a plane tolerance near 90 deg: the tangent runs along the normal.
+            out[2, 0], out[2, 1], out[2, 2] = tx, ty, tz
+            return FRAME_OFF_PLANE, 0.0, 0, order, out_of_plane
         source = 1
     else:
         ok, bx, by, bz = False, 0.0, 0.0, 0.0
@@ -193,6 +197,7 @@ def frame_kernel(d, has_d3, pn, has_pn, previous, has_previous, curvature_floor_
                 # the previous normal, which is then orthogonal to t, and complete the triad.
                 ok, mx, my, mz = _orthogonal_unit(previous[1, 0], previous[1, 1],
                                                   previous[1, 2], tx, ty, tz)
+                # (If that fails too, t is along neither and the arbitrary binormal follows.)
                 bx, by, bz = ty * mz - tz * my, tz * mx - tx * mz, tx * my - ty * mx
         if not ok:
             # A binormal orthogonal to t from the world axis least aligned with t (the first

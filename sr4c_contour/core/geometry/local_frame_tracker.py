@@ -109,6 +109,13 @@ class LocalFrameTracker:
         :return: the new frame (also kept as :attr:`frame`).
         :raises LocalFrameError: see ``local_frame``.
         """
+        if not (isinstance(d, np.ndarray) and d.dtype == np.float64 and d.ndim == 2
+                and d.shape[1] == 3 and 2 <= d.shape[0] <= 3):
+            rows = list(d) if np.ndim(d) >= 1 else [d]
+            if not 2 <= len(rows) <= 3:
+                raise LocalFrameError(f'd must have 2 or 3 rows (the derivatives of orders 1, 2 '
+                                      f'and optionally 3), got shape {np.shape(d)}')
+            return self.update(*rows)  # checks each derivative, naming it
         if not self._options_checked:
             check_options(*self._options)
             self._options_checked = True

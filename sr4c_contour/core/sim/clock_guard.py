@@ -13,14 +13,15 @@ real state for an old one.
 
 :class:`ClockGuard` classifies each tick (:class:`Tick`) against the last accepted one:
 
-- FIRST, NEXT (the step after the accepted one), REPEAT (the accepted step again): the run's
+- FIRST, NEXT (the tick after the accepted one), REPEAT (the accepted tick again): the run's
   own sequence, accepted (REPEAT answers again what was answered);
-- JUMP_FORWARD, JUMP_BACK (a step on the grid, but not the next one) and OFF_GRID (a stamp that
-  is no control step): not accepted; the consumer reports them and leaves its time where it is;
-- RESYNC: the tick right after a jump target (the jump target plus one step): two consecutive
-  steps mean the jump was real (ticks lost by a consumer that fell behind in real-time mode),
-  so the guard follows it. A single stray tick is never followed: the run's next tick arrives
-  instead and is NEXT again.
+- JUMP_FORWARD, JUMP_BACK (a tick on the grid, but not the next one) and OFF_GRID (a stamp that
+  is no tick of the clock's grid): not accepted; the consumer reports them and leaves its time
+  where it is;
+- RESYNC: the tick right after a jump target (the jump target plus one period): two
+  consecutive ticks mean the jump was real (ticks lost by a consumer that fell behind in
+  real-time mode), so the guard follows it. A single stray tick is never followed: the run's
+  next tick arrives instead and is NEXT again.
 
 Plain code without a clock: the consumer passes the stamps in.
 """

@@ -564,3 +564,27 @@ def test_tracker_rows_refuse_non_finite_derivatives_by_name():
     with pytest.raises(LocalFrameError, match=re.escape("r'' (d2) must have shape (3,)")):
         tracker.update([0.0, 1.0, 0.0], [0.0, 1.0])
     np.testing.assert_array_equal(tracker.update(*rows).matrix, first.matrix)
+
+
+def test_arbitrary_binormal_takes_the_first_least_aligned_axis():
+    """
+    On a straight line without a previous frame b comes from the world axis least aligned with t.
+
+    Of equally aligned axes the first is taken: x for t along y or z, y for t along x.
+    """
+    for tangent, axis in (((0.0, 0.0, 1.0), 0), ((0.0, 1.0, 0.0), 0), ((1.0, 0.0, 0.0), 1)):
+        d1 = np.array(tangent)
+        frame = local_frame(d1, 2.0 * d1)
+        assert frame.source == SOURCE_ARBITRARY and frame.tangent_order == 1
+        np.testing.assert_array_equal(frame.binormal, np.eye(3)[axis])
+        np.testing.assert_array_equal(frame.tangent, d1)
+
+
+def test_tracker_rows_of_a_wrong_shape_are_refused():
+    """Rows that are not 2 or 3 derivatives of 3 coordinates are refused with the shape."""
+    tracker = LocalFrameTracker()
+    with pytest.raises(LocalFrameError, match=re.escape('got shape (1, 3)')):
+        tracker.update_rows(np.zeros((1, 3)))
+    with pytest.raises(LocalFrameError, match=re.escape('must have shape (3,), got shape ()')):
+        tracker.update_rows(np.array([1.0, 0.0, 0.0]))
+    assert tracker.frame is None
