@@ -44,8 +44,11 @@ def warm_up() -> float:
     :return: wall time taken, s.
     """
     start = time.perf_counter()
-    for preset in ('realistic', 'ideal'):
-        config = make_run_config('warm_up', {'plant': {'preset': preset}})
+    # the realistic plant on the constant-feed law (its one-time evaluation), the ideal one
+    # on the linear law
+    for preset, law in (('realistic', 'constant_feed'), ('ideal', 'linear')):
+        config = make_run_config('warm_up', {'plant': {'preset': preset},
+                                             'time_law': {'type': law}})
         setup = build_setup(config)
         run_closed_loop(config, setup=dataclasses.replace(setup, n_steps=WARM_STEPS))
     for controller in CONTROLLERS:

@@ -179,6 +179,16 @@ class ArcLengthMap:
         self.u_of_s_into(np.ascontiguousarray(s.ravel()), out)
         return out.reshape(s.shape)
 
+    @property
+    def inverse_table(self) -> tuple:
+        """
+        Return what :func:`~sr4c_contour.core.geometry.kernels.u_of_s` takes after ``s``.
+
+        :return: (length_m, u_grid, s_grid, coefficients, tolerance_m, max_iterations).
+        """
+        return (self._length_m, self._u_grid, self._s_grid, self._coefficients, _INVERSE_TOL_M,
+                _MAX_INVERSE_ITERATIONS)
+
     def u_of_s_into(self, s: np.ndarray, out: np.ndarray) -> None:
         """
         Write u_of_s of a flat float array into ``out`` (for callers that own the buffers).
@@ -186,8 +196,7 @@ class ArcLengthMap:
         :param s: (m,) arc lengths in metres, clipped to [0, length_m].
         :param out: (m,) float array, written.
         """
-        kernels.u_of_s(s, self._length_m, self._u_grid, self._s_grid, self._coefficients,
-                       _INVERSE_TOL_M, _MAX_INVERSE_ITERATIONS, out)
+        kernels.u_of_s(s, *self.inverse_table, out)
 
     def du_ds(self, u: 'float | np.ndarray') -> np.ndarray:
         """

@@ -25,6 +25,8 @@ import numpy as np
 from sr4c_contour.core.errors import GeometryError
 from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.kernels import arc_length_chain_rule, s_curve, u_of_s
+from sr4c_contour.core.jit import kernel, with_globals
 
 #: A curve whose parametric speed drops below this fraction of its mean is treated as having
 #: stationary points, where a constant feed needs infinite du/dt.
@@ -162,6 +164,55 @@ class LinearTimeLaw:
         return _sample(out, shape)
 
 
+def _constant_feed_at(t, plan, length_m, u_grid, s_grid, coefficients, tolerance_m,
+                      max_iterations, data, path, out, rows):
+    """
+    Evaluate :meth:`ConstantFeedTimeLaw.evaluate` at one time, as one compiled call.
+
+    The same kernels in the same order as the evaluation of an array of times: the S-curve,
+    the arc-length inverse, the curve at u (the global ``evaluate(data, u, max_order, out)``,
+    the curve's point kernel, bound per curve kind) and the chain rule.
+
+    :param t: the time, s (not NaN).
+    :param plan: the S-curve plan.
+    :param length_m: the arc-length table's total length.
+    :param u_grid: its parameter nodes.
+    :param s_grid: its arc lengths at the nodes.
+    :param coefficients: its cubic per interval.
+    :param tolerance_m: tolerance of the inverse, m.
+    :param max_iterations: iterations of the inverse.
+    :param data: the curve, as ``evaluate`` takes it.
+    :param path: (4, 1) written: s and its time derivatives.
+    :param out: (4, 1) written: u and its time derivatives.
+    :param rows: (4, 3) written: r, r', r'', r''' at u.
+    :return: -1 when the u derivatives are finite, else 0 (as :func:`arc_length_chain_rule`).
+    """
+    times = np.empty(1)
+    times[0] = t
+    s_curve(times, plan, path)
+    u_of_s(path[0], length_m, u_grid, s_grid, coefficients, tolerance_m, max_iterations,
+           out[0])
+    evaluate(data, out[0, 0], 3, rows)  # noqa: F821
+    return arc_length_chain_rule(path, rows.reshape((4, 1, 3)), out)
+
+
+#: The compiled one-time evaluation per point kernel, made at first use.
+_CONSTANT_FEED_AT: dict = {}
+
+
+def _constant_feed_program(curve) -> 'tuple | None':
+    """Return (compiled one-time evaluation, curve data) for a curve with a point kernel."""
+    point_kernel = getattr(curve, 'point_kernel', None)
+    if point_kernel is None:
+        return None
+    compiled = _CONSTANT_FEED_AT.get(point_kernel)
+    if compiled is None:
+        compiled = _CONSTANT_FEED_AT[point_kernel] = kernel(with_globals(
+            _constant_feed_at, f'_constant_feed_at_{point_kernel.__name__}',
+            evaluate=point_kernel))
+    return compiled, curve.point_kernel_data
+
+
 class ConstantFeedTimeLaw:
     """
     Constant feed along arc length with jerk-limited (7-segment S-curve) start and stop.
@@ -192,6 +243,7 @@ class ConstantFeedTimeLaw:
         self._jerk_max = _positive('jerk_max_m_s3', jerk_max_m_s3)
         self._arc = arc_length_map
         self._length_m = arc_length_map.length_m
+        self._at_time = _constant_feed_program(arc_length_map.curve)
         if arc_length_map.min_speed <= MIN_RELATIVE_SPEED * arc_length_map.mean_speed:
             raise TimeLawError(
                 f'ConstantFeedTimeLaw needs a regular curve, but its parametric speed drops to '
@@ -308,13 +360,23 @@ class ConstantFeedTimeLaw:
         :raises TimeLawError: for a NaN time, or where the curve's speed vanishes or overflows
             (du/dt would not be finite).
         """
-        flat, shape = _times(t)
-        path = np.empty((4, flat.size))
-        kernels.s_curve(flat, self._plan, path)
-        out = np.empty((4, flat.size))
-        self._arc.u_of_s_into(path[0], out[0])
-        d = self._arc.curve.derivatives(out[0], 3)
-        bad = kernels.arc_length_chain_rule(path, d, out)
+        if isinstance(t, float) and self._at_time is not None and t == t:
+            # One time on a curve with a point kernel (the controller's and the trajectory
+            # node's case): the same kernels as below, in one compiled call.
+            at_time, data = self._at_time
+            path, out, rows = np.empty((4, 1)), np.empty((4, 1)), np.empty((4, 3))
+            bad = at_time(t, self._plan, *self._arc.inverse_table, data, path, out, rows)
+            if bad < 0:
+                return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0], rows)
+            flat = np.array((t,))
+        else:
+            flat, shape = _times(t)
+            path = np.empty((4, flat.size))
+            kernels.s_curve(flat, self._plan, path)
+            out = np.empty((4, flat.size))
+            self._arc.u_of_s_into(path[0], out[0])
+            d = self._arc.curve.derivatives(out[0], 3)
+            bad = kernels.arc_length_chain_rule(path, d, out)
         if bad >= 0:
             raise TimeLawError(
                 f'the u derivatives are not finite at t = {float(flat[bad])!r} s '

@@ -236,7 +236,12 @@ def test_constant_feed_rejects_bad_bounds(exact_arc, feed, accel, jerk, match):
 
 
 def test_float_and_array_times_give_the_same_bits(exact_arc, nurbs_arc):
-    """One kernel per law: a float t and the same t in an array agree bit for bit."""
+    """
+    One kernel per law: a float t and the same t in an array agree bit for bit.
+
+    A float t of the constant-feed law on a curve with a point kernel runs as one compiled
+    call; the curve derivatives it hands on are those of the curve's own evaluation at its u.
+    """
     laws = [LinearTimeLaw(3.0), LinearTimeLaw(0.25, u_start=0.9, u_end=-0.3),
             ConstantFeedTimeLaw(nurbs_arc, FEED, ACCEL, JERK),
             ConstantFeedTimeLaw(exact_arc, 2.0, 0.5, 5.0, reduce_feed=True)]
@@ -250,6 +255,12 @@ def test_float_and_array_times_give_the_same_bits(exact_arc, nurbs_arc):
             scalar = np.array([float(getattr(law.evaluate(float(x)), name)) for x in t])
             np.testing.assert_array_equal(scalar.view(np.int64),
                                           getattr(vector, name).view(np.int64), err_msg=name)
+        if isinstance(law, ConstantFeedTimeLaw):
+            for x in t:
+                sample = law.evaluate(float(x))
+                curve = law.arc_length_map.curve.derivatives(np.array([sample.u]), 3)[:, 0]
+                np.testing.assert_array_equal(sample.path_derivatives.view(np.int64),
+                                              curve.view(np.int64))
 
 
 def test_nan_time_raises(exact_arc):
