@@ -107,3 +107,27 @@ def with_globals(function: Function, name: str, **bound: Any) -> Function:
     copy.__doc__ = function.__doc__
     copy.__module__ = function.__module__
     return copy
+
+
+#: Kernels made by :func:`bound_kernel`, by (module, name).
+_BOUND: dict[tuple[str, str], Callable] = {}
+
+
+def bound_kernel(function: Function, name: str, **bound: Any) -> Function:
+    """
+    Return the compiled copy of ``function`` with ``bound`` globals, made once per name.
+
+    :func:`kernel` of :func:`with_globals`, kept so that every caller that binds the same
+    function under the same name (e.g. one name per curve kind's point kernel) gets the same
+    dispatcher: compiled, or loaded from numba's on-disk cache, at its first call only.
+
+    :param function: a numba-compatible function that reads the bound names as globals.
+    :param name: name of the copy (unique within the function's module for this binding).
+    :param bound: global name -> object seen by the copy.
+    :return: the compiled dispatcher.
+    """
+    key = (function.__module__, name)
+    compiled = _BOUND.get(key)
+    if compiled is None:
+        compiled = _BOUND[key] = kernel(with_globals(function, name, **bound))
+    return compiled

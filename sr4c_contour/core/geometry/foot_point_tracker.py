@@ -29,9 +29,32 @@ from sr4c_contour.core.geometry.projection import (check_guess, check_iteration_
 from sr4c_contour.core.geometry.projection_newton import newton_program
 from sr4c_contour.core.geometry.projection_problem import (curve_domain, ProjectionProblem,
                                                            wrap_parameter)
-from sr4c_contour.core.jit import kernel, with_globals
+from sr4c_contour.core.jit import bound_kernel, kernel
 
 DEFAULT_WINDOW_FRACTION = 0.02
+
+
+@kernel
+def branch_increment(u_new, u, u_start, u_end, closed, window):
+    """
+    Return the parameter increment a tracker extrapolates from: u_new - u, or 0 for a jump.
+
+    On a closed curve the increment is taken the short way round the seam. One beyond the
+    window is no velocity along the branch (a hint far away, a window shift across a gap).
+
+    :param u_new: the new foot-point parameter.
+    :param u: the previous one.
+    :param u_start: first parameter of the curve.
+    :param u_end: last parameter.
+    :param closed: whether the curve is periodic in u.
+    :param window: half-width of the search window.
+    :return: the increment, or 0.0.
+    """
+    step = u_new - u
+    if closed:
+        period = u_end - u_start
+        step -= period * round(step / period)
+    return step if abs(step) <= window else 0.0
 
 
 def _track_points(data, points, scales, first, u_start, u_end, closed, window, tol_u,
@@ -95,21 +118,13 @@ def _track_points(data, points, scales, first, u_start, u_end, closed, window, t
         if distance > reseed_distance_m:
             return i  # lost: a global search in Python
         u_new = wrap_parameter(s, u_start, u_end, closed)
-        step = u_new - u
-        if closed:
-            step -= period * round(step / period)
         state[0] = u_new
-        state[1] = step if abs(step) <= window else 0.0
+        state[1] = branch_increment(u_new, u, u_start, u_end, closed, window)
         out_u[i] = u_new
         out_feet[i] = r
         out_distance[i] = distance
         out_iterations[i] = used
     return points.shape[0]
-
-
-#: The compiled tracking loop per point kernel, made at first use (from numba's on-disk cache
-#: after the first run).
-_TRACKING: dict[Any, Callable] = {}
 
 
 def tracking_program(curve: ParametricCurve) -> 'tuple[Callable, Any] | None':
@@ -124,11 +139,7 @@ def tracking_program(curve: ParametricCurve) -> 'tuple[Callable, Any] | None':
     if point_kernel is None:
         return None
     newton, data = newton_program(curve)
-    compiled = _TRACKING.get(point_kernel)
-    if compiled is None:
-        compiled = _TRACKING[point_kernel] = kernel(with_globals(
-            _track_points, f'_track_{point_kernel.__name__}', newton=newton))
-    return compiled, data
+    return bound_kernel(_track_points, f'_track_{point_kernel.__name__}', newton=newton), data
 
 
 class TrackedPoints(NamedTuple):
@@ -314,9 +325,7 @@ class FootPointTracker:
         :param iterations: (n,) written: Newton iterations of each point handled.
         :return: the index of the first point not handled (n when all were).
         """
-        if not self._options_checked:
-            check_iteration_options(self._tolerance, self._max_iterations)
-            self._options_checked = True
+        self._check_options_once()
         loop, data = self._tracking
         u_start, u_end, closed = self._domain
         work, r, state = self._work
@@ -327,6 +336,12 @@ class FootPointTracker:
                     tracked.distance_m, iterations, work, r)
         self._u, self._du = float(state[0]), float(state[1])
         return done
+
+    def _check_options_once(self) -> None:
+        """Check tolerance and max_iterations where project_point would, at the first update."""
+        if not self._options_checked:
+            check_iteration_options(self._tolerance, self._max_iterations)
+            self._options_checked = True
 
     def _update_general(self, point, u_hint: 'float | None') -> FootPoint:
         """Update with any point, in Python (see :meth:`update`); ``point`` is checked."""
@@ -340,9 +355,7 @@ class FootPointTracker:
         # The checks project_point makes, once per update instead of once per window.
         problem = ProjectionProblem(self._curve, point, self._domain, self._newton)
         check_guess(centre)
-        if not self._options_checked:
-            check_iteration_options(self._tolerance, self._max_iterations)
-            self._options_checked = True
+        self._check_options_once()
         iterations = 0
         for _ in range(self._max_window_shifts + 1):
             foot = project_checked(problem, centre, self._window, self._tolerance,
@@ -361,12 +374,8 @@ class FootPointTracker:
         if iterations != foot.iterations:
             foot = FootPoint(foot.u, foot.point_m, foot.distance_m, iterations,
                              foot.converged_by)
-        du = foot.u - self._u
-        if closed:
-            period = u_end - u_start
-            du -= period * round(du / period)
         # A jump (re-seed, or a hint far away) is no velocity to extrapolate.
-        reseeded = foot.converged_by == FootPointOutcome.RESEED
-        self._du = du if abs(du) <= self._window and not reseeded else 0.0
+        self._du = (0.0 if foot.converged_by == FootPointOutcome.RESEED else
+                    branch_increment(foot.u, self._u, u_start, u_end, closed, self._window))
         self._u = foot.u
         return foot

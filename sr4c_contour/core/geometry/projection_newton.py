@@ -20,7 +20,7 @@ import numpy as np
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.projection_problem import (
     descent_accepted, distance_terms, ProjectionIterate, ProjectionProblem, wrap_parameter)
-from sr4c_contour.core.jit import kernel, with_globals
+from sr4c_contour.core.jit import bound_kernel, with_globals
 
 
 def _newton_iterations(data, px, py, pz, scale_m, u_start, u_end, closed, s0, lo, hi, tol_u,
@@ -87,9 +87,6 @@ def _python_point(curve: ParametricCurve, u: float, max_order: int, out: np.ndar
 
 
 _INTERPRETED = with_globals(_newton_iterations, '_newton_interpreted', evaluate=_python_point)
-#: Compiled iterations per point kernel, made at the first solve on a curve of that kind (from
-#: numba's on-disk cache after the first run).
-_COMPILED: dict[Any, Callable] = {}
 
 
 def newton_program(curve: ParametricCurve) -> 'tuple[Callable, Any]':
@@ -103,11 +100,10 @@ def newton_program(curve: ParametricCurve) -> 'tuple[Callable, Any]':
     point_kernel = getattr(curve, 'point_kernel', None)
     if point_kernel is None:
         return _INTERPRETED, curve
-    compiled = _COMPILED.get(point_kernel)
-    if compiled is None:
-        name = f'_newton_{point_kernel.__name__}'
-        compiled = _COMPILED[point_kernel] = kernel(
-            with_globals(_newton_iterations, name, evaluate=point_kernel))
+    # Compiled once per kind of point kernel, at the first solve on such a curve (from numba's
+    # on-disk cache after the first run).
+    compiled = bound_kernel(_newton_iterations, f'_newton_{point_kernel.__name__}',
+                            evaluate=point_kernel)
     return compiled, curve.point_kernel_data
 
 

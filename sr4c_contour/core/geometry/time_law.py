@@ -26,7 +26,7 @@ from sr4c_contour.core.errors import GeometryError
 from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.kernels import arc_length_chain_rule, s_curve, u_of_s
-from sr4c_contour.core.jit import kernel, with_globals
+from sr4c_contour.core.jit import bound_kernel
 
 #: A curve whose parametric speed drops below this fraction of its mean is treated as having
 #: stationary points, where a constant feed needs infinite du/dt.
@@ -196,20 +196,13 @@ def _constant_feed_at(t, plan, length_m, u_grid, s_grid, coefficients, tolerance
     return arc_length_chain_rule(path, rows.reshape((4, 1, 3)), out)
 
 
-#: The compiled one-time evaluation per point kernel, made at first use.
-_CONSTANT_FEED_AT: dict = {}
-
-
 def _constant_feed_program(curve) -> 'tuple | None':
     """Return (compiled one-time evaluation, curve data) for a curve with a point kernel."""
     point_kernel = getattr(curve, 'point_kernel', None)
     if point_kernel is None:
         return None
-    compiled = _CONSTANT_FEED_AT.get(point_kernel)
-    if compiled is None:
-        compiled = _CONSTANT_FEED_AT[point_kernel] = kernel(with_globals(
-            _constant_feed_at, f'_constant_feed_at_{point_kernel.__name__}',
-            evaluate=point_kernel))
+    compiled = bound_kernel(_constant_feed_at, f'_constant_feed_at_{point_kernel.__name__}',
+                            evaluate=point_kernel)
     return compiled, curve.point_kernel_data
 
 
