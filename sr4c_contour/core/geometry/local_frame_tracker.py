@@ -98,7 +98,7 @@ class LocalFrameTracker:
         if d is None or d.shape != (len(rows), 3):
             for row, name in zip(rows, DERIVATIVE_NAMES):
                 xyz_floats(row, name)  # raises, naming the derivative
-        return self.update_rows(d)
+        return self._update_checked(d)
 
     def update_rows(self, d: np.ndarray) -> LocalFrame:
         """
@@ -116,6 +116,10 @@ class LocalFrameTracker:
                 raise LocalFrameError(f'd must have 2 or 3 rows (the derivatives of orders 1, 2 '
                                       f'and optionally 3), got shape {np.shape(d)}')
             return self.update(*rows)  # checks each derivative, naming it
+        return self._update_checked(d)
+
+    def _update_checked(self, d: np.ndarray) -> LocalFrame:
+        """Compute the next frame from (2, 3) or (3, 3) float rows (finiteness: the kernel)."""
         if not self._options_checked:
             check_options(*self._options)
             self._options_checked = True
