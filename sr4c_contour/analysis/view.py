@@ -308,7 +308,7 @@ def read_run_kinematics(bag_dir: BagPath, *, namespace: str = '/') -> RunKinemat
 def _errors(info: BagRun, frames: ArmFrames,
             steps: Mapping[int, tuple[int, np.ndarray]]) -> dict:
     """TCP positions, foot points and true contour errors of every step, as run_closed_loop."""
-    tcp = np.array([frames.robot.tcp_pose(q)[0] for _, q in steps.values()])
+    tcp = np.array([frames.robot.tcp_position(q) for _, q in steps.values()])
     commanded, exact = ContourEvaluator(info.setup).track(tcp)
     return {'tcp': tcp, 'foot': commanded.point_m, 'commanded': commanded.distance_m,
             'exact': None if exact is None else exact.distance_m}

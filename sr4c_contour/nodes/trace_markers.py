@@ -154,7 +154,7 @@ class TraceMarkers(Node):
         if self._last_point_ns is not None and stamp - self._last_point_ns < self._period_ns:
             return
         self._last_point_ns = stamp
-        x = self._model.tcp_pose(arrays.q)[0]
+        x = self._model.tcp_position(arrays.q)
         foot = self._tracker.update(x)
         self.points_m.append(x)
         self.feet_m.append(foot.point_m)

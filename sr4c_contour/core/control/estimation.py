@@ -35,10 +35,35 @@ import math
 import numpy as np
 
 from sr4c_contour.core.errors import ControlError
+from sr4c_contour.core.jit import kernel
 
 
 class EstimatorError(ControlError):
     """A velocity estimator parameter or input is invalid."""
+
+
+@kernel
+def filtered_difference(q, q_previous, v, pole, dt_s):
+    """
+    Take one sample: ``v = a v + (1 - a) (q - q_previous) / dt``, then ``q_previous = q``.
+
+    Nothing is written unless every entry of q is finite.
+
+    :param q: the new position sample (n,).
+    :param q_previous: the previous sample (n,), overwritten by q.
+    :param v: the velocity estimate (n,), updated in place.
+    :param pole: the filter pole a.
+    :param dt_s: the sample period, s.
+    :return: whether q was finite (and the sample taken).
+    """
+    for i in range(q.shape[0]):
+        if not math.isfinite(q[i]):
+            return False
+    for i in range(q.shape[0]):
+        difference = (q[i] - q_previous[i]) / dt_s
+        v[i] = pole * v[i] + (1.0 - pole) * difference
+        q_previous[i] = q[i]
+    return True
 
 
 class VelocityEstimator:
@@ -136,13 +161,14 @@ class VelocityEstimator:
         :return: velocity estimate (size,) in rad/s (a copy).
         :raises EstimatorError: on a wrong shape or non-finite entries.
         """
-        q = self._checked('q_measured', q_measured)
         if self._q_previous is None:
-            self._q_previous = q
+            self._q_previous = self._checked('q_measured', q_measured)
             return self._v.copy()
-        difference = (q - self._q_previous) / self.dt_s
-        self._v = self.pole * self._v + (1.0 - self.pole) * difference
-        self._q_previous = q
+        q = np.asarray(q_measured, dtype=float)
+        if q.shape != (self.size,):
+            self._checked('q_measured', q)  # raises, naming the shape
+        if not filtered_difference(q, self._q_previous, self._v, self.pole, self.dt_s):
+            self._checked('q_measured', q)  # raises, naming the entries
         return self._v.copy()
 
     def _checked(self, name: str, value: np.ndarray) -> np.ndarray:

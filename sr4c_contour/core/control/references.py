@@ -22,6 +22,7 @@ from sr4c_contour.core.control.task_space_kernels import (
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, frozen_array)
 from sr4c_contour.core.geometry.local_frame import LocalFrame
+from sr4c_contour.core.records import frozen_record
 
 _ROTATION_TOLERANCE = 1e-6
 ZERO3 = np.zeros(3)
@@ -107,67 +108,73 @@ class TaskReference:
             object.__setattr__(self, 'plane_normal', normal)
 
     def _store(self, packed: np.ndarray) -> None:
-        """Set every field from the packed row (read-only views of it)."""
-        set_field = object.__setattr__
-        set_field(self, 'packed', packed)
-        set_field(self, 't_s', float(packed[REF_T]))
-        set_field(self, 'path_u', float(packed[REF_U]))
-        for name, shape, (start, stop) in _PACKED_FIELDS:
-            view = packed[start:stop]
-            set_field(self, name, view if len(shape) == 1 else view.reshape(shape))
+        """Set every field but the plane normal from the packed row (read-only views of it)."""
+        self.__dict__.update(_fields_of_row(packed))
 
     @classmethod
-    def _trusted(cls, *, t_s: float, path_u: float, position_m: np.ndarray,
-                 velocity_m_s: np.ndarray, acceleration_m_s2: np.ndarray, rotation: np.ndarray,
-                 path_derivatives: np.ndarray,
-                 plane_normal: Optional[np.ndarray] = None) -> 'TaskReference':
+    def _from_row(cls, packed: np.ndarray,
+                  plane_normal: Optional[np.ndarray] = None) -> 'TaskReference':
         """
-        Build a reference from values its caller computed itself, with a cheaper check.
+        Wrap one row of :func:`packed_rows` as a reference, without checking it again.
 
         Private to the in-process closed loop
         (:func:`sr4c_contour.core.experiment.closed_loop.run_closed_loop`): its setpoints come
-        from the
-        package's own curve and time law, so the shapes are right by construction, and the
-        rotation and plane normal are the run's, checked by the public constructor at the
-        first step. Only finiteness is checked, by one sum (finite only if every term is);
-        when that fails the public constructor runs and raises its usual error. Everything
-        else (read-only copies, zero angular terms) is as with the public constructor; it
-        saves the shape checks on every step. Anything received from outside goes through the
-        public one.
+        from the package's own curve and time law, packed for many steps at once, and the
+        loop gives a row here only when every entry is finite (it sends any other step through
+        the public constructor, which raises its usual error); the rotation and the plane
+        normal are the run's, checked by the public constructor at the first step. The fields
+        are read-only views of the row, as with the public constructor. Anything received from
+        outside goes through the public one.
 
-        :param t_s: as for the public constructor.
-        :param path_u: as for the public constructor.
-        :param position_m: (3,) float array.
-        :param velocity_m_s: (3,) float array.
-        :param acceleration_m_s2: (3,) float array.
-        :param rotation: (3, 3) rotation matrix already accepted once.
-        :param path_derivatives: (3, 3) float array.
-        :param plane_normal: (3,) non-zero float array already accepted once, or None.
+        :param packed: a read-only row (:data:`REF_SIZE`,) of :func:`packed_rows`.
+        :param plane_normal: a read-only (3,) normal already accepted once, or None.
         :return: the reference.
-        :raises ControllerInputError: as the public constructor, on a non-finite value.
         """
-        packed = np.zeros(REF_SIZE)
-        packed[REF_T], packed[REF_U] = t_s, path_u
-        packed[REF_POSITION[0]:REF_POSITION[1]] = position_m
-        packed[REF_VELOCITY[0]:REF_VELOCITY[1]] = velocity_m_s
-        packed[REF_ACCELERATION[0]:REF_ACCELERATION[1]] = acceleration_m_s2
-        packed[REF_ROTATION[0]:REF_ROTATION[1]] = rotation.ravel()
-        packed[REF_DERIVATIVES[0]:REF_DERIVATIVES[1]] = path_derivatives.ravel()
-        total = sum(packed.tolist())
-        if plane_normal is not None:
-            total += sum(plane_normal.tolist())
-        if not math.isfinite(total):
-            return cls(t_s=t_s, path_u=path_u, position_m=position_m, velocity_m_s=velocity_m_s,
-                       acceleration_m_s2=acceleration_m_s2, rotation=rotation,
-                       path_derivatives=path_derivatives, plane_normal=plane_normal)
-        packed.setflags(write=False)
-        reference = object.__new__(cls)
-        reference._store(packed)
-        if plane_normal is not None:
-            plane_normal = np.array(plane_normal, dtype=float)
-            plane_normal.setflags(write=False)
-        object.__setattr__(reference, 'plane_normal', plane_normal)
-        return reference
+        return frozen_record(cls, **_fields_of_row(packed), plane_normal=plane_normal)
+
+
+def _fields_of_row(packed: np.ndarray) -> dict:
+    """Return the fields of a reference but the plane normal, as read-only views of its row."""
+    return {'t_s': float(packed[REF_T]), 'path_u': float(packed[REF_U]),
+            'position_m': packed[REF_POSITION[0]:REF_POSITION[1]],
+            'velocity_m_s': packed[REF_VELOCITY[0]:REF_VELOCITY[1]],
+            'acceleration_m_s2': packed[REF_ACCELERATION[0]:REF_ACCELERATION[1]],
+            'rotation': packed[REF_ROTATION[0]:REF_ROTATION[1]].reshape((3, 3)),
+            'path_derivatives': packed[REF_DERIVATIVES[0]:REF_DERIVATIVES[1]].reshape((3, 3)),
+            'angular_velocity_rad_s': packed[REF_ANGULAR_VELOCITY[0]:REF_ANGULAR_VELOCITY[1]],
+            'angular_acceleration_rad_s2':
+                packed[REF_ANGULAR_ACCELERATION[0]:REF_ANGULAR_ACCELERATION[1]],
+            'packed': packed}
+
+
+def packed_rows(t_s: np.ndarray, path_u: np.ndarray, position_m: np.ndarray,
+                velocity_m_s: np.ndarray, acceleration_m_s2: np.ndarray, rotation: np.ndarray,
+                path_derivatives: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Pack the setpoints of many steps as :attr:`TaskReference.packed` rows, read-only.
+
+    The same values in the same places as the public constructor writes them for each step
+    (zero angular velocity and acceleration); nothing is checked but finiteness, row by row.
+
+    :param t_s: times (n,), s.
+    :param path_u: path parameters (n,).
+    :param position_m: X_d (n, 3), m.
+    :param velocity_m_s: X_d' (n, 3), m/s.
+    :param acceleration_m_s2: X_d'' (n, 3), m/s^2.
+    :param rotation: the desired tool orientation of every step (3, 3).
+    :param path_derivatives: r', r'', r''' of each step (n, 3, 3).
+    :return: (rows (n, :data:`REF_SIZE`), whether each row is finite (n,)).
+    """
+    n = len(t_s)
+    rows = np.zeros((n, REF_SIZE))
+    rows[:, REF_T], rows[:, REF_U] = t_s, path_u
+    rows[:, REF_POSITION[0]:REF_POSITION[1]] = position_m
+    rows[:, REF_VELOCITY[0]:REF_VELOCITY[1]] = velocity_m_s
+    rows[:, REF_ACCELERATION[0]:REF_ACCELERATION[1]] = acceleration_m_s2
+    rows[:, REF_ROTATION[0]:REF_ROTATION[1]] = np.asarray(rotation, dtype=float).ravel()
+    rows[:, REF_DERIVATIVES[0]:REF_DERIVATIVES[1]] = np.reshape(path_derivatives, (n, 9))
+    rows.setflags(write=False)
+    return rows, np.isfinite(rows).all(axis=1)
 
 
 @dataclass(frozen=True, eq=False)

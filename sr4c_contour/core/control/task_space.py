@@ -38,6 +38,7 @@ from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, GainError, omega_of)
 from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
+from sr4c_contour.core.records import frozen_record
 from sr4c_contour.core.robot.model import RobotModel
 
 __all__ = ['DampedInverse', 'damped_inverse_solve', 'mass_matrix', 'MAX_DAMPING',
@@ -315,17 +316,18 @@ class TaskSpaceController(ModelBasedController):
                                        f'{q.tolist()}')
         tau_requested = out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]]
         tau, saturated = self._limit(tau_requested)
-        terms = TorqueTerms(
-            feedback_nm=out[OUT_FEEDBACK[0]:OUT_FEEDBACK[1]],
+        terms = frozen_record(
+            TorqueTerms, feedback_nm=out[OUT_FEEDBACK[0]:OUT_FEEDBACK[1]],
             feedforward_nm=out[OUT_FEEDFORWARD[0]:OUT_FEEDFORWARD[1]],
             friction_nm=friction, disturbance_nm=disturbance,
             learned_nm=out[OUT_LEARNED[0]:OUT_LEARNED[1]] if has_learned else ZERO6)
-        return ControlOutput(
-            tau_nm=tau, tau_requested_nm=tau_requested, saturated=saturated,
+        return frozen_record(
+            ControlOutput, tau_nm=tau, tau_requested_nm=tau_requested, saturated=saturated,
             tracking_error_m=out[OUT_TRACKING_ERROR[0]:OUT_TRACKING_ERROR[1]],
             contour_components_m=out[OUT_CONTOUR_COMPONENTS[0]:OUT_CONTOUR_COMPONENTS[1]],
             frame=frame,
             orientation_error_rad=out[OUT_ORIENTATION_ERROR[0]:OUT_ORIENTATION_ERROR[1]],
             task_acceleration_cmd=out[OUT_TASK_COMMAND[0]:OUT_TASK_COMMAND[1]],
             contour_integral_m_s=out[OUT_INTEGRAL[0]:OUT_INTEGRAL[1]],
-            min_singular_value=float(out[OUT_MIN_SINGULAR_VALUE]), terms=terms)
+            min_singular_value=float(out[OUT_MIN_SINGULAR_VALUE]), q_desired_rad=None,
+            terms=terms)

@@ -13,19 +13,24 @@ experiment and the node graph compute the same numbers with the same code:
 
 from a :class:`~sr4c_contour.core.experiment.run_setup.RunSetup` (path, time law, start pose;
 :mod:`~sr4c_contour.core.experiment.run_path`). One control step k at t_k = k / control_hz
-is, in this order: measure q (encoder, noise), sample the setpoint at t_k, compute the torque,
+is, in this order: measure q (encoder, noise), take the setpoint at t_k, compute the torque,
 integrate the plant over one control period. The lockstep node graph runs exactly this
-sequence across processes. :class:`ContourEvaluator` measures the true contour error of each
-step (the offline run and the bag analysis share it): the loop records the true TCP position of
-every step and tracks the foot points of the whole run after it, in step order, in one compiled
-call per path (:meth:`~sr4c_contour.core.geometry.foot_point_tracker.FootPointTracker.update_many`;
-the same numbers as one update per step, and nothing the controller sees).
+sequence across processes. The setpoints, which do not depend on the loop, are evaluated
+:data:`SETPOINT_CHUNK_STEPS` steps at a time, packed as the controller reads them
+(:meth:`~sr4c_contour.core.experiment.setpoints.SetpointGenerator.packed_references`; the same
+bits as one sample per step, as the trajectory node publishes them). :class:`ContourEvaluator`
+measures the true contour error of each step (the offline run and the bag analysis share it):
+the loop records the true TCP position of every step and tracks the foot points of the whole
+run after it, in step order, in one compiled call per path
+(:meth:`~sr4c_contour.core.geometry.foot_point_tracker.FootPointTracker.update_many`; the same
+numbers as one update per step, and nothing the controller sees).
 """
 
 import math
 from typing import Callable
 
 import numpy as np
+from sr4c_contour.core.control.task_space_kernels import REF_POSITION, REF_U
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
 from sr4c_contour.core.experiment.run_record import RunRecord
@@ -36,6 +41,9 @@ from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker, Trac
 from sr4c_contour.core.geometry.projection import project_point
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.step_time import step_times_s
+
+#: Control steps whose setpoints the loop packs in one call (bounds the memory of long runs).
+SETPOINT_CHUNK_STEPS = 4096
 
 
 class ContourEvaluator:
@@ -62,7 +70,7 @@ class ContourEvaluator:
         :param q: joint positions (6,).
         :return: position (3,), m.
         """
-        return self.model.tcp_pose(q)[0]
+        return self.model.tcp_position(q)
 
     def track(self, x_actual: np.ndarray) -> 'tuple[TrackedPoints, TrackedPoints | None]':
         """
@@ -114,13 +122,22 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))
     report_every = max(1, n // 50)
     for k in range(n):
+        if k % SETPOINT_CHUNK_STEPS == 0:
+            # The setpoints of the next steps at once (the same bits as one sample per step).
+            rows, finite = generator.packed_references(t[k:k + SETPOINT_CHUNK_STEPS],
+                                                       setup.tool_rotation)
+            x_desired[k:k + len(rows)] = rows[:, REF_POSITION[0]:REF_POSITION[1]]
+            u_desired[k:k + len(rows)] = rows[:, REF_U]
         if k:
             q_measured = plant.measure()
-        sample = generator.sample(t[k])
-        # The first step checks everything (rotation, normal); later ones only what changes.
-        output = stack._step_trusted(q_measured, sample) if k else stack.step(q_measured, sample)
-        x = evaluator.tcp_position(plant.q)
-        x_desired[k], x_actual[k], u_desired[k] = sample.position_m, x, sample.u
+        row = k % SETPOINT_CHUNK_STEPS
+        if k and finite[row]:
+            output = stack._step_packed(q_measured, rows[row])
+        else:
+            # The first step checks everything (rotation, normal), and a step whose setpoint
+            # is not finite goes through the public checks, which say what is wrong.
+            output = stack.step(q_measured, generator.sample(t[k]))
+        x_actual[k] = evaluator.tcp_position(plant.q)
         eps[k] = output.contour_components_m
         estimate[k] = math.hypot(eps[k, 0], eps[k, 1])
         tau[k] = output.tau_nm

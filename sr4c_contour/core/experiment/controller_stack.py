@@ -26,31 +26,6 @@ from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.robot.model import RobotModel
 
 
-def _trusted_task_reference(sample: SetpointSample, curve: ParametricCurve,
-                            rotation: np.ndarray, plane_normal: np.ndarray | None
-                            ) -> TaskReference:
-    """
-    Do what :func:`task_reference` does for a setpoint this process made itself.
-
-    Same values bit for bit; only the checks of shapes and of the rotation and normal (already
-    passed at the first step) are left out (``TaskReference._trusted``), and the path
-    derivatives the generator evaluated at u are reused.
-
-    :param sample: a setpoint from this process's :class:`SetpointGenerator`.
-    :param curve: the commanded path.
-    :param rotation: desired tool orientation, accepted by :class:`TaskReference` before.
-    :param plane_normal: path plane normal (accepted before), or None.
-    :return: the reference.
-    """
-    derivatives = sample.path_derivatives
-    if derivatives is None:
-        derivatives = curve.derivatives(sample.u, 3)[1:4]
-    return TaskReference._trusted(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
-                                  velocity_m_s=sample.velocity_m_s,
-                                  acceleration_m_s2=sample.acceleration_m_s2, rotation=rotation,
-                                  path_derivatives=derivatives, plane_normal=plane_normal)
-
-
 def controller_model(config: RunConfig) -> RobotModel:
     """
     Return the controller's own rigid-body model of a run (never the plant's).
@@ -139,6 +114,10 @@ class ControllerStack:
         self.curve = curve
         self.rotation = rotation
         self.plane_normal = plane_normal
+        # The normal the packed references share (read-only, like the public constructor's).
+        self._plane_normal = None if plane_normal is None else np.array(plane_normal, float)
+        if self._plane_normal is not None:
+            self._plane_normal.setflags(write=False)
         self.model = controller_model(config)
         self.q0 = np.asarray(q0, dtype=float)
         self.config = config
@@ -194,21 +173,22 @@ class ControllerStack:
         self.learning.after_step(output.tracking_error_m)
         return output
 
-    def _step_trusted(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+    def _step_packed(self, q_measured: np.ndarray, packed: np.ndarray) -> ControlOutput:
         """
-        Do :meth:`step` for a setpoint this process made itself, after one :meth:`step`.
+        Do :meth:`step` for a setpoint this process packed itself, after one :meth:`step`.
 
-        The in-process loop's shortcut (:func:`_trusted_task_reference`): the same output bit
-        for bit, without re-checking the run's rotation and normal and the setpoint's shapes
-        every step. The node, whose setpoints arrive in messages, uses :meth:`step`.
+        The in-process loop's shortcut: ``packed`` is a finite row of
+        :meth:`SetpointGenerator.packed_references` (the same values as :meth:`step` builds
+        from the sample, bit for bit), wrapped without checking the run's rotation and normal
+        and the setpoint's shapes again (``TaskReference._from_row``). The node, whose
+        setpoints arrive in messages, uses :meth:`step`.
 
         :param q_measured: measured joint positions (6,), rad.
-        :param sample: a setpoint from this process's :class:`SetpointGenerator`.
+        :param packed: a finite, read-only packed reference row of this run.
         :return: the controller output.
         """
-        reference = _trusted_task_reference(sample, self.curve, self.rotation,
-                                            self.plane_normal)
-        return self._step_reference(q_measured, reference)
+        return self._step_reference(q_measured,
+                                    TaskReference._from_row(packed, self._plane_normal))
 
 
 def load_compiled_code(config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,

@@ -9,7 +9,7 @@ at the sample's u.
 from dataclasses import dataclass, field
 
 import numpy as np
-from sr4c_contour.core.control.references import TaskReference
+from sr4c_contour.core.control.references import packed_rows, TaskReference
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.time_law import TimeLaw
 
@@ -63,6 +63,27 @@ class SetpointGenerator:
             d = self.curve.derivatives(u, 3)
         return SetpointSample(float(t_s), u, u1, u2, d[0], d[1] * u1, d[2] * u1 * u1 + d[1] * u2,
                               d[1:4])
+
+    def packed_references(self, t_s: np.ndarray, rotation: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Return the setpoints at many times as packed reference rows (the in-process loop's).
+
+        The values of :meth:`sample` and :func:`task_reference` at each time, bit for bit
+        (the time law and the curve evaluate an array of times with the kernels of one time),
+        packed by :func:`~sr4c_contour.core.control.references.packed_rows`.
+
+        :param t_s: times (n,), s, not NaN.
+        :param rotation: the desired tool orientation (3, 3).
+        :return: (rows (n, REF_SIZE), whether each row is finite (n,)).
+        :raises TimeLawError: for a NaN time, or where the law's u derivatives are not finite.
+        """
+        t_s = np.asarray(t_s, dtype=float)
+        law = self.time_law.evaluate(t_s)
+        d = self.curve.derivatives(law.u, 3)
+        u1, u2 = law.du_dt[:, None], law.d2u_dt2[:, None]
+        return packed_rows(t_s, law.u, d[0], d[1] * u1, d[2] * u1 * u1 + d[1] * u2, rotation,
+                           d[1:4].transpose(1, 0, 2))
 
 
 def task_reference(sample: SetpointSample, curve: ParametricCurve, rotation: np.ndarray,

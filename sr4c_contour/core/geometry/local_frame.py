@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.records import frozen_record
 
 #: Binormal sources recorded in :attr:`LocalFrame.source`.
 SOURCE_FRENET = 'frenet'
@@ -101,17 +102,10 @@ class LocalFrame:
         :param tangent_order: derivative order of the tangent.
         :return: the frame.
         """
-        frame = object.__new__(cls)
         matrix.setflags(write=False)
-        set_field = object.__setattr__
-        set_field(frame, 'tangent', matrix[2])
-        set_field(frame, 'normal', matrix[1])
-        set_field(frame, 'binormal', matrix[0])
-        set_field(frame, 'curvature_per_m', curvature_per_m)
-        set_field(frame, 'source', source)
-        set_field(frame, 'tangent_order', tangent_order)
-        set_field(frame, '_matrix', matrix)
-        return frame
+        return frozen_record(cls, tangent=matrix[2], normal=matrix[1], binormal=matrix[0],
+                             curvature_per_m=curvature_per_m, source=source,
+                             tangent_order=tangent_order, _matrix=matrix)
 
     @property
     def matrix(self) -> np.ndarray:

@@ -151,6 +151,19 @@ class RobotModel:
         placement = self.data.oMf[self.tcp_frame_id]
         return placement.translation.copy(), placement.rotation.copy()
 
+    def tcp_position(self, q: np.ndarray) -> np.ndarray:
+        """
+        Return the position of the tool centre point (:meth:`tcp_pose` without the rotation).
+
+        The joint placements and the TCP frame's only, not every frame's: the same numbers.
+
+        :param q: joint positions (6,) in rad.
+        :return: position (3,) in m, in the base frame.
+        """
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data,
+                                        self.tcp_frame_id).translation.copy()
+
     def tcp_jacobian(self, q: np.ndarray) -> np.ndarray:
         """
         Return the LOCAL_WORLD_ALIGNED Jacobian of the tool centre point.

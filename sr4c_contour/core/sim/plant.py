@@ -39,6 +39,9 @@ from sr4c_contour.core.sim.plant_config import PlantConfig
 
 #: Active-set iterations of one friction step before the coordinate-descent fallback.
 FRICTION_ITERATIONS = 20
+#: Encoder readings whose noise is drawn in one call (the same numbers as one draw per
+#: reading: the generator fills an array in order).
+NOISE_BLOCK_READINGS = 1024
 
 
 class PlantError(SimError, RuntimeError):
@@ -123,6 +126,8 @@ class SimulatedPlant:
         # The control period of the last step and its substep count (the same every step).
         self._last_duration: tuple[float, int] = (math.nan, 0)
         self._rng = np.random.Generator(np.random.PCG64(config.seed))
+        self._noise = np.empty((0, 6))
+        self._noise_row = 0
         initial = (model.gravity(q0) if tau_initial_nm is None
                    else state_vector('tau_initial_nm', tau_initial_nm))
         self._delay_line = deque(initial.copy() for _ in range(config.actuator_delay_steps))
@@ -169,7 +174,11 @@ class SimulatedPlant:
         """
         q = self._state[0]
         if self._noise_std > 0.0:
-            q = q + self._rng.normal(0.0, self._noise_std, 6)
+            if self._noise_row == len(self._noise):
+                self._noise = self._rng.normal(0.0, self._noise_std, (NOISE_BLOCK_READINGS, 6))
+                self._noise_row = 0
+            q = q + self._noise[self._noise_row]
+            self._noise_row += 1
         if self._step > 0.0:
             # np.rint is what np.round does for 0 decimals, without its Python wrapper.
             return np.rint(q / self._step) * self._step

@@ -134,3 +134,27 @@ def test_invalid_samples_are_refused():
         estimator.update(np.zeros(3))
     np.testing.assert_allclose(estimator.update(np.full(6, 1e-3)),
                                (1 - estimator.pole) * 1.0, rtol=1e-12)
+
+
+def test_update_is_the_recurrence_bit_for_bit_for_any_array_input():
+    """The compiled update is d = (q - q_prev) / dt, v = a v + (1 - a) d, in numpy's bits."""
+    rng = np.random.default_rng(3)
+    positions = np.cumsum(rng.normal(0, 1e-3, (200, 6)), axis=0)
+    estimator = VelocityEstimator(DT, CUTOFF, q0=positions[0])
+    a = estimator.pole
+    v, previous = np.zeros(6), positions[0].copy()
+    for k, q in enumerate(positions[1:]):
+        # Lists, ints, strided and read-only views are samples like any other.
+        sample = [q.tolist(), q.copy(), np.repeat(q, 2)[::2], q.copy()][k % 4]
+        if k % 4 == 3:
+            sample.setflags(write=False)
+        got = estimator.update(sample)
+        v = a * v + (1.0 - a) * ((q - previous) / DT)
+        previous = q
+        assert np.array_equal(got, v), k
+        # The estimator keeps its own copies: changing the caller's arrays changes nothing.
+        if isinstance(sample, np.ndarray) and sample.flags.writeable:
+            sample[...] = 1e3
+    assert np.abs(v).max() > 0.1
+    integers = VelocityEstimator(DT, math.inf, q0=np.zeros(6))
+    np.testing.assert_array_equal(integers.update(np.arange(6)), np.arange(6) / DT)

@@ -1,10 +1,11 @@
 """
 Tests of the private fast paths of the closed loop against the public code they stand in for.
 
-The in-process loop takes one shortcut the node graph does not: a trusted ``TaskReference``
-after a fully checked first step. It must give what the public, checked code gives, bit for
-bit. (The geometry has no fast paths any more: NURBS, lemniscate, arc length and time laws are
-one compiled implementation each, for scalars and arrays alike.)
+The in-process loop takes one shortcut the node graph does not: after a fully checked first
+step, the setpoints of many steps packed at once and wrapped as ``TaskReference`` rows without
+the checks again. It must give what the public, checked code gives, bit for bit. (The geometry
+has no fast paths any more: NURBS, lemniscate, arc length and time laws are one compiled
+implementation each, for scalars and arrays alike.)
 """
 
 import dataclasses
@@ -13,16 +14,20 @@ import math
 import numpy as np
 import pytest
 
-from sr4c_contour.core.control.references import TaskReference
-from sr4c_contour.core.control.validation import ControllerInputError
+from sr4c_contour.core.control.references import (
+    packed_rows, TaskReference, TorqueTerms, ZERO6)
+from sr4c_contour.core.control.task_space_kernels import REF_SIZE
+from sr4c_contour.core.experiment import closed_loop
 from sr4c_contour.core.experiment.closed_loop import run_closed_loop
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
 from sr4c_contour.core.experiment.run_path import path_definition
 from sr4c_contour.core.experiment.run_setup import build_setup, reference_geometry
 from sr4c_contour.core.experiment.scenario import make_run_config
-from sr4c_contour.core.experiment.setpoints import SetpointGenerator
-from sr4c_contour.core.geometry.time_law import LinearTimeLaw
+from sr4c_contour.core.experiment.setpoints import SetpointGenerator, task_reference
+from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw, LinearTimeLaw
+from sr4c_contour.core.records import frozen_record
 from sr4c_contour.core.robot.model import RobotModel
 
 
@@ -38,25 +43,20 @@ def _assert_bitwise_equal(actual, expected, what: str) -> None:
     assert np.array_equal(_bits(actual), _bits(expected)), f'{what}: {actual!r} != {expected!r}'
 
 
-# ---------------------------------------------------------------- (a) trusted TaskReference
+# ---------------------------------------------------------------- (a) packed references
 
 
 @pytest.fixture(scope='module')
-def reference_inputs():
-    """Keyword arguments of a reference at a real setpoint of the paper's NURBS."""
+def reference_geometry_of_run():
+    """Return the paper's NURBS with its tool rotation and plane normal."""
     config = make_run_config('ref', {})
-    curve, rotation, normal = reference_geometry(config, path_definition(config))
-    sample = SetpointGenerator(curve, LinearTimeLaw(2.0)).sample(0.737)
-    d = curve.derivatives(sample.u, 3)
-    return dict(t_s=sample.t_s, path_u=sample.u, position_m=sample.position_m,
-                velocity_m_s=sample.velocity_m_s, acceleration_m_s2=sample.acceleration_m_s2,
-                rotation=rotation, path_derivatives=d[1:4], plane_normal=normal)
+    return reference_geometry(config, path_definition(config))
 
 
-def _assert_same_reference(trusted: TaskReference, public: TaskReference) -> None:
+def _assert_same_reference(packed: TaskReference, public: TaskReference) -> None:
     """Assert every field of the two references has the same type, bits and read-only flag."""
     for item in dataclasses.fields(TaskReference):
-        a, b = getattr(trusted, item.name), getattr(public, item.name)
+        a, b = getattr(packed, item.name), getattr(public, item.name)
         if b is None:
             assert a is None, item.name
             continue
@@ -65,56 +65,64 @@ def _assert_same_reference(trusted: TaskReference, public: TaskReference) -> Non
             assert a.dtype == b.dtype and not a.flags.writeable and not b.flags.writeable
 
 
+@pytest.mark.parametrize('time_law', ['constant_feed', 'linear'])
 @pytest.mark.parametrize('with_normal', [True, False])
-def test_trusted_reference_equals_the_public_one_field_by_field(reference_inputs, with_normal):
-    """_trusted stores the same values, read-only, as copies of the caller's arrays."""
-    inputs = {key: (np.array(value) if isinstance(value, np.ndarray) else value)
-              for key, value in reference_inputs.items()}
-    if not with_normal:
-        inputs['plane_normal'] = None
-    trusted = TaskReference._trusted(**inputs)
-    public = TaskReference(**inputs)
-    _assert_same_reference(trusted, public)
-    np.testing.assert_array_equal(trusted.angular_velocity_rad_s, np.zeros(3))
-    # Copies: changing the caller's arrays afterwards changes neither reference.
-    before = {key: np.array(value) for key, value in inputs.items()
-              if isinstance(value, np.ndarray)}
-    for key in before:
-        inputs[key][...] = 7.0
-    for key, value in before.items():
-        np.testing.assert_array_equal(getattr(trusted, key), value)
-        np.testing.assert_array_equal(getattr(public, key), value)
+def test_packed_references_equal_the_public_ones_field_by_field(
+        reference_geometry_of_run, time_law, with_normal):
+    """Each packed row, wrapped, is the reference of sample() + task_reference(), bit for bit."""
+    curve, rotation, normal = reference_geometry_of_run
+    normal = normal if with_normal else None
+    law = (LinearTimeLaw(2.0) if time_law == 'linear'
+           else ConstantFeedTimeLaw(ArcLengthMap(curve), 0.5, 2.0, 20.0))
+    generator = SetpointGenerator(curve, law)
+    # Rest, the ramp, cruise and the end (held beyond it).
+    t = np.array([0.0, 1e-3, 0.0137, 0.25, 0.737, law.duration_s, law.duration_s + 0.5])
+    rows, finite = generator.packed_references(t, rotation)
+    assert rows.shape == (len(t), REF_SIZE) and finite.all() and not rows.flags.writeable
+    shared_normal = None if normal is None else np.array(normal)
+    if shared_normal is not None:
+        shared_normal.setflags(write=False)
+    for k, t_k in enumerate(t):
+        public = task_reference(generator.sample(t_k), curve, rotation, normal)
+        packed = TaskReference._from_row(rows[k], shared_normal)
+        _assert_same_reference(packed, public)
+    # The setpoints differ from row to row: the comparison is not of one value with itself.
+    assert len({row.tobytes() for row in rows[:-1]}) == len(t) - 1
 
 
-@pytest.mark.parametrize('name, index', [
-    ('t_s', None), ('path_u', None), ('position_m', 1), ('velocity_m_s', 2),
-    ('acceleration_m_s2', 0), ('rotation', (2, 1)), ('path_derivatives', (1, 2)),
-    ('plane_normal', 0)])
-@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
-def test_trusted_reference_raises_like_the_public_one(reference_inputs, name, index, bad):
-    """A NaN or inf anywhere raises ControllerInputError with the public constructor's message."""
-    inputs = dict(reference_inputs)
-    if index is None:
-        inputs[name] = bad
-    else:
-        array = np.array(inputs[name])
-        array[index] = bad
-        inputs[name] = array
-    with pytest.raises(ControllerInputError) as public:
-        TaskReference(**inputs)
-    with pytest.raises(ControllerInputError) as trusted:
-        TaskReference._trusted(**inputs)
-    assert str(trusted.value) == str(public.value)
+def test_packed_rows_flag_each_non_finite_row(reference_geometry_of_run):
+    """A NaN or inf anywhere in a step's values marks that row, and only it, not finite."""
+    _, rotation, _ = reference_geometry_of_run
+    n = 5
+    values = dict(t_s=np.arange(n) * 1e-3, path_u=np.linspace(0.0, 0.1, n),
+                  position_m=np.ones((n, 3)), velocity_m_s=np.ones((n, 3)),
+                  acceleration_m_s2=np.ones((n, 3)), path_derivatives=np.ones((n, 3, 3)))
+    values['velocity_m_s'][1, 2] = math.nan
+    values['path_derivatives'][3, 2, 0] = math.inf
+    rows, finite = packed_rows(rotation=rotation, **values)
+    assert finite.tolist() == [True, False, True, False, True]
+    # A finite row wrapped is what the public constructor makes of the same values.
+    public = TaskReference(t_s=values['t_s'][2], path_u=values['path_u'][2],
+                           position_m=values['position_m'][2],
+                           velocity_m_s=values['velocity_m_s'][2],
+                           acceleration_m_s2=values['acceleration_m_s2'][2], rotation=rotation,
+                           path_derivatives=values['path_derivatives'][2])
+    _assert_same_reference(TaskReference._from_row(rows[2]), public)
 
 
-def test_trusted_reference_checks_inf_minus_inf_and_accepts_overflowing_sums(reference_inputs):
-    """The one-sum check: inf - inf (NaN sum) still raises; huge finite terms are accepted."""
-    inputs = dict(reference_inputs, velocity_m_s=np.array([math.inf, -math.inf, 0.0]))
-    with pytest.raises(ControllerInputError, match='velocity_m_s has non-finite entries'):
-        TaskReference._trusted(**inputs)
-    # 1e308 + 1e308 overflows the sum to inf although every entry is finite: not an error.
-    inputs = dict(reference_inputs, acceleration_m_s2=np.array([1e308, 1e308, 0.0]))
-    _assert_same_reference(TaskReference._trusted(**inputs), TaskReference(**inputs))
+def test_frozen_record_equals_the_constructor_and_is_frozen():
+    """frozen_record: the constructor's fields, frozen; wrong field names are refused."""
+    fields = dict(feedback_nm=np.arange(6.0), feedforward_nm=np.ones(6), friction_nm=ZERO6,
+                  disturbance_nm=ZERO6, learned_nm=np.full(6, 2.0))
+    record, public = frozen_record(TorqueTerms, **fields), TorqueTerms(**fields)
+    assert type(record) is TorqueTerms and vars(record) == vars(public)
+    np.testing.assert_array_equal(record.total(), public.total())
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        record.feedback_nm = np.zeros(6)
+    with pytest.raises(TypeError, match='learned_nm'):
+        frozen_record(TorqueTerms, **{k: v for k, v in fields.items() if k != 'learned_nm'})
+    with pytest.raises(TypeError, match='extra'):
+        frozen_record(TorqueTerms, **fields, extra=1.0)
 
 
 # ---------------------------------------------------------------- (b) trusted closed loop
@@ -146,7 +154,7 @@ def _public_loop(config, setup):
     ('ideal', 'local_frame_ccc'), ('realistic', 'local_frame_ccc'),
     ('realistic', 'cartesian_ct'), ('realistic', 'classic_ccc'), ('realistic', 'joint_pd')])
 def test_trusted_closed_loop_equals_public_steps(preset, controller):
-    """run_closed_loop (trusted steps after the first) == public steps, torques and positions."""
+    """run_closed_loop (packed steps after the first) == public steps, torques and positions."""
     # A 20 mm lemniscate: 0.15 s for the whole figure is then ~0.7 m/s, which every
     # controller follows on the realistic plant (at the paper's 100 mm the arm runs away).
     config = make_run_config('fast', {
@@ -162,3 +170,23 @@ def test_trusted_closed_loop_equals_public_steps(preset, controller):
     np.testing.assert_array_equal(record.eps_local_m, eps)
     # The comparison means something: the arm moved and the torques changed step by step.
     assert np.ptp(x, axis=0).max() > 1e-3 and np.all(np.ptp(tau, axis=0) > 0.0)
+
+
+def test_closed_loop_across_setpoint_chunks_equals_public_steps(monkeypatch):
+    """Setpoints packed a few steps at a time: the same run as one public step per sample."""
+    config = make_run_config('chunks', {
+        'path': {'a_mm': 20.0},
+        'time_law': {'type': 'linear', 'duration_s': 0.05, 'settle_s': 0.0},
+        'plant': {'preset': 'realistic'}})
+    setup = build_setup(config)
+    tau, x, eps = _public_loop(config, setup)
+    # 51 steps in chunks of 7: seven boundaries, and a last chunk of two steps.
+    monkeypatch.setattr(closed_loop, 'SETPOINT_CHUNK_STEPS', 7)
+    record = closed_loop.run_closed_loop(config, setup=setup)
+    assert record.n_samples == 51
+    np.testing.assert_array_equal(record.tau_nm, tau)
+    np.testing.assert_array_equal(record.x_actual_m, x)
+    np.testing.assert_array_equal(record.eps_local_m, eps)
+    generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+    expected = np.array([generator.sample(t).position_m for t in record.t_s])
+    np.testing.assert_array_equal(record.x_desired_m, expected)

@@ -280,3 +280,13 @@ def test_per_point_rotations_are_followed(model):
     report = check_path_feasibility(model, points, rotations)
     for q, point, rotation in zip(report.q, points, rotations):
         _assert_pose_by_dh(q, point, rotation, 2e-10)
+
+
+def test_tcp_position_is_the_position_of_tcp_pose_bit_for_bit(model):
+    """tcp_position (the TCP frame only) gives the same bits as tcp_pose (every frame)."""
+    joints = np.random.default_rng(8).uniform(-3.0, 3.0, (200, 6))
+    positions = [model.tcp_position(q) for q in joints]
+    for q, position in zip(joints, positions):
+        assert np.array_equal(position, model.tcp_pose(q)[0])
+    # Copies, not views of the model's workspace: later calls left each one alone.
+    assert len({p.tobytes() for p in positions}) == 200

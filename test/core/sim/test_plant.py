@@ -8,7 +8,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import eigh, expm
 from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.sim.plant import PlantError, PlantInputError, SimulatedPlant
+from sr4c_contour.core.sim.plant import (
+    NOISE_BLOCK_READINGS, PlantError, PlantInputError, SimulatedPlant)
 from sr4c_contour.core.sim.plant_config import EncoderConfig, FrictionConfig, PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
@@ -278,6 +279,22 @@ def test_noise_is_seeded_and_has_the_configured_spread():
     coarse = EncoderConfig(4096, 1.0, 'joint')
     quantised = readings(5, 50, coarse) / coarse.joint_step_rad
     np.testing.assert_allclose(quantised, np.round(quantised), rtol=0.0, atol=1e-9)
+
+
+def test_noise_drawn_in_blocks_is_one_draw_per_reading():
+    """Readings across several noise blocks are q + one normal draw of 6 per reading, quantised."""
+    model = RobotModel()
+    encoder = EncoderConfig(2**17, 50.0, 'motor')
+    config = PlantConfig(rate_hz=1000.0, noise_std_rad=1e-5, seed=11, encoder=encoder)
+    plant = SimulatedPlant(model, config, Q_WORK)
+    count = 2 * NOISE_BLOCK_READINGS + 3
+    readings = np.array([plant.measure() for _ in range(count)])
+    rng = np.random.Generator(np.random.PCG64(11))
+    step = encoder.joint_step_rad
+    expected = np.array([np.round((plant.q + rng.normal(0.0, 1e-5, 6)) / step) * step
+                         for _ in range(count)])
+    assert np.array_equal(readings, expected)
+    assert len({row.tobytes() for row in readings}) > count // 2
 
 
 def test_actuator_delay_is_exactly_k_control_steps():
