@@ -136,6 +136,13 @@ class ModelBasedController:
         self._plane_values: Optional[list[float]] = None
         self._saturated = False
         self._t0 = 0.0
+        self._data_views: Optional[tuple] = None
+
+    def __getstate__(self) -> dict:
+        """Return the state to copy or pickle, without the views of the model's Data."""
+        state = self.__dict__.copy()
+        state['_data_views'] = None  # a copy's views must be of its own Data
+        return state
 
     @property
     def gains(self) -> Any:
@@ -291,7 +298,13 @@ class TaskSpaceController(ModelBasedController):
         jacobian = pin.getFrameJacobian(model, data, frame_id, _LWA)
         twist = pin.getFrameVelocity(model, data, frame_id, _LWA).vector
         bias = pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA).vector
-        placement = data.oMf[frame_id]
+        if self._data_views is None or self._data_views[0] is not data:
+            # Views of the Data that the calls above write in place (M, h, the TCP
+            # placement): taken once, not converted anew at every step.
+            placement = data.oMf[frame_id]
+            self._data_views = (data, data.M, data.nle, placement.translation,
+                                placement.rotation)
+        _, mass, nonlinear, translation, rotation = self._data_views
         # Writable float arrays only, of one layout each: every other combination of array
         # types would be one more compiled specialisation of the kernel.
         if learned_acceleration_m_s2 is None:
@@ -308,9 +321,9 @@ class TaskSpaceController(ModelBasedController):
             joint_terms = np.add(friction, disturbance, dtype=float)
         out = np.empty(OUT_SIZE)
         sweeps = self._step_kernel(
-            self._gain_row, reference.packed, frame.matrix, rates, placement.translation,
-            placement.rotation, twist, jacobian, bias, data.M, data.nle, joint_terms, learned,
-            has_learned, self._state, self._saturated, dt_s, out)
+            self._gain_row, reference.packed, frame.matrix, rates, translation, rotation,
+            twist, jacobian, bias, mass, nonlinear, joint_terms, learned, has_learned,
+            self._state, self._saturated, dt_s, out)
         if sweeps < 0:
             raise ControllerInputError(f'the SVD of the TCP Jacobian did not converge at q = '
                                        f'{q.tolist()}')

@@ -773,3 +773,30 @@ def test_contour_integrator_keeps_only_the_normal_plane_part():
     np.testing.assert_allclose(integrator.update(np.zeros(3), along_y, CONTROL_DT_S),
                                [3e-7, 0.0, 0.0], rtol=1e-12, atol=1e-20)
     assert not np.any(ContourIntegrator(0.0, 1.0).update(np.ones(3), along_z, CONTROL_DT_S))
+
+
+def test_a_copied_controller_reads_its_own_model_data():
+    """A deep copy steps on its own Pinocchio Data: what a fresh one with its history gives."""
+    import copy
+
+    q0 = np.array([0.1, -0.5, 0.4, 0.2, 0.6, -0.1])
+    q1 = q0 + 0.05
+    position, rotation = RobotModel().tcp_pose(q0)
+    reference = TaskReference(t_s=0.0, path_u=0.0, position_m=position + 1e-4,
+                              velocity_m_s=np.zeros(3), acceleration_m_s2=np.zeros(3),
+                              rotation=rotation, path_derivatives=np.eye(3))
+
+    def started():
+        controller = LocalFrameCrossCoupledController(RobotModel(), LocalFrameGains())
+        controller.reset(q0)
+        controller.compute(q0, np.zeros(6), reference, 1e-3)
+        return controller
+
+    original = started()
+    twin = copy.deepcopy(original)
+    # The original at another q writes its own Data; the copy must not read it.
+    other = original.compute(q0 - 0.05, np.zeros(6), reference, 1e-3)
+    copied = twin.compute(q1, np.zeros(6), reference, 1e-3)
+    expected = started().compute(q1, np.zeros(6), reference, 1e-3)
+    np.testing.assert_array_equal(copied.tau_nm, expected.tau_nm)
+    assert not np.array_equal(copied.tau_nm, other.tau_nm)
