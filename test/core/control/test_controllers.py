@@ -8,6 +8,7 @@ a = 0.1 m, z0 = 0.715 m, with analytic derivatives; the time law phi = phi0 + 1 
 plant (core/plant.py) at 5 kHz with the torque held over the control period.
 """
 
+import copy
 import math
 
 import numpy as np
@@ -777,8 +778,6 @@ def test_contour_integrator_keeps_only_the_normal_plane_part():
 
 def test_a_copied_controller_reads_its_own_model_data():
     """A deep copy steps on its own Pinocchio Data: what a fresh one with its history gives."""
-    import copy
-
     q0 = np.array([0.1, -0.5, 0.4, 0.2, 0.6, -0.1])
     q1 = q0 + 0.05
     position, rotation = RobotModel().tcp_pose(q0)
