@@ -181,10 +181,15 @@ class ControlPipeline:
             disturbance = (-self.observer.disturbance_nm if self.disturbance_compensation
                            else ZERO6)
             compensation = Compensation(friction_nm=feedforward, disturbance_nm=disturbance)
-        extra = ({} if learned_acceleration_m_s2 is None
-                 else {'learned_acceleration_m_s2': learned_acceleration_m_s2})
-        output = self.law.compute(q_measured, v, reference, self.dt_s,
-                                  tau_applied_nm=self._applied[0], compensation=compensation,
-                                  **extra)
+        if learned_acceleration_m_s2 is None:
+            # Laws without learning need not take the keyword.
+            output = self.law.compute(q_measured, v, reference, self.dt_s,
+                                      tau_applied_nm=self._applied[0],
+                                      compensation=compensation)
+        else:
+            output = self.law.compute(q_measured, v, reference, self.dt_s,
+                                      tau_applied_nm=self._applied[0],
+                                      compensation=compensation,
+                                      learned_acceleration_m_s2=learned_acceleration_m_s2)
         self._applied = self._delay_line.push((output.tau_nm, feedforward))
         return output

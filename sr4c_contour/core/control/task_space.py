@@ -134,6 +134,7 @@ class ModelBasedController:
         self._tracker: Any = None
         self._plane_key: Optional[tuple[float, ...]] = None
         self._plane_values: Optional[list[float]] = None
+        self._plane_seen: Optional[np.ndarray] = None
         self._saturated = False
         self._t0 = 0.0
         self._data_views: Optional[tuple] = None
@@ -174,6 +175,7 @@ class ModelBasedController:
         self._update_rows = None
         self._plane_key = None
         self._plane_values = None
+        self._plane_seen = None
         self._saturated = False
         return q0
 
@@ -192,6 +194,19 @@ class ModelBasedController:
     def _frame(self, reference: TaskReference) -> LocalFrame:
         """Update the owned frame tracker, rebuilding it when the plane normal changes."""
         normal = reference.plane_normal
+        if self._tracker is None or normal is not self._plane_seen:
+            self._check_plane(normal)
+        try:
+            if self._update_rows is not None:
+                return self._update_rows(reference.path_derivatives)
+            r1, r2, r3 = reference.path_derivatives
+            return self._tracker.update(r1, r2, r3)
+        except LocalFrameError as error:
+            raise ControllerInputError(f'reference.path_derivatives at u = '
+                                       f'{reference.path_u}: {error}') from error
+
+    def _check_plane(self, normal: Optional[np.ndarray]) -> None:
+        """Rebuild the frame tracker when the plane normal's values changed."""
         values = None if normal is None else normal.tolist()
         if self._tracker is None or values != self._plane_values:
             # The rounded unit normal decides whether the tracker must restart; the same
@@ -205,14 +220,8 @@ class ModelBasedController:
                 self._update_rows = getattr(self._tracker, 'update_rows', None)
                 self._plane_key = key
             self._plane_values = values
-        try:
-            if self._update_rows is not None:
-                return self._update_rows(reference.path_derivatives)
-            r1, r2, r3 = reference.path_derivatives
-            return self._tracker.update(r1, r2, r3)
-        except LocalFrameError as error:
-            raise ControllerInputError(f'reference.path_derivatives at u = '
-                                       f'{reference.path_u}: {error}') from error
+        # The same array object as at the last step has the same values (it is read-only).
+        self._plane_seen = normal
 
     @staticmethod
     def _with_compensation(tau: np.ndarray, compensation: Optional[Compensation]

@@ -62,6 +62,8 @@ def frozen_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
 
 def as_scalar(value: Any, name: str) -> float:
     """Return ``value`` as a finite float or raise :class:`ControllerInputError`."""
+    if type(value) is float and math.isfinite(value):
+        return value  # the common case, without the abstract-class check of Real
     if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
         raise ControllerInputError(f'{name} must be a finite number, got {value!r}')
     return float(value)

@@ -799,3 +799,30 @@ def test_a_copied_controller_reads_its_own_model_data():
     expected = started().compute(q1, np.zeros(6), reference, 1e-3)
     np.testing.assert_array_equal(copied.tau_nm, expected.tau_nm)
     assert not np.array_equal(copied.tau_nm, other.tau_nm)
+
+
+def test_the_frame_tracker_restarts_only_when_the_plane_normal_values_change():
+    """Same values (same array or a new one): one tracker; other values: a new tracker."""
+    q0 = np.array([0.1, -0.5, 0.4, 0.2, 0.6, -0.1])
+    position, rotation = RobotModel().tcp_pose(q0)
+    controller = LocalFrameCrossCoupledController(RobotModel(), LocalFrameGains())
+    controller.reset(q0)
+    # A path along y: both x and z are normals of a plane that holds it.
+    derivatives = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+    def step(normal):
+        reference = TaskReference(t_s=0.0, path_u=0.0, position_m=position,
+                                  velocity_m_s=np.zeros(3), acceleration_m_s2=np.zeros(3),
+                                  rotation=rotation, path_derivatives=derivatives,
+                                  plane_normal=normal)
+        frame = controller.compute(q0, np.zeros(6), reference, 1e-3).frame
+        return controller._tracker, frame
+
+    x_axis = np.array([1.0, 0.0, 0.0])
+    first, frame = step(x_axis)
+    assert abs(frame.binormal @ x_axis) == 1.0
+    assert step(x_axis)[0] is first and step(x_axis.copy())[0] is first
+    z_axis = np.array([0.0, 0.0, 1.0])
+    second, frame = step(z_axis)
+    assert second is not first and abs(frame.binormal @ z_axis) == 1.0
+    assert step(None)[0] is not second
