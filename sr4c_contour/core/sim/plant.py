@@ -33,12 +33,32 @@ import math
 import numpy as np
 import pinocchio as pin
 from sr4c_contour.core.errors import SimError
+from sr4c_contour.core.jit import kernel
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim import friction as kernels
 from sr4c_contour.core.sim.plant_config import PlantConfig
 
 #: Active-set iterations of one friction step before the coordinate-descent fallback.
 FRICTION_ITERATIONS = 20
+_NO_NOISE = np.zeros(0)
+
+
+@kernel
+def encoder_reading(q, noise, step, out):
+    """
+    Read the encoders: ``q`` plus ``noise``, rounded to whole steps of ``step``.
+
+    :param q: true joint positions (n,), rad.
+    :param noise: noise of this reading (n,), rad, or an empty array for none.
+    :param step: the joint-side quantisation step, rad; 0 for none.
+    :param out: (n,) written: the reading, rad.
+    """
+    for i in range(q.shape[0]):
+        x = q[i] + noise[i] if noise.shape[0] else q[i]
+        # np.rint rounds half to even, as np.round does for 0 decimals.
+        out[i] = np.rint(x / step) * step if step > 0.0 else x
+
+
 #: Encoder readings whose noise is drawn in one call (the same numbers as one draw per
 #: reading: the generator fills an array in order).
 NOISE_BLOCK_READINGS = 1024
@@ -172,17 +192,16 @@ class SimulatedPlant:
 
         :return: measured joint positions (6,) in rad.
         """
-        q = self._state[0]
+        noise = _NO_NOISE
         if self._noise_std > 0.0:
             if self._noise_row == len(self._noise):
                 self._noise = self._rng.normal(0.0, self._noise_std, (NOISE_BLOCK_READINGS, 6))
                 self._noise_row = 0
-            q = q + self._noise[self._noise_row]
+            noise = self._noise[self._noise_row]
             self._noise_row += 1
-        if self._step > 0.0:
-            # np.rint is what np.round does for 0 decimals, without its Python wrapper.
-            return np.rint(q / self._step) * self._step
-        return q.copy()
+        reading = np.empty(6)
+        encoder_reading(self._state[0], noise, self._step, reading)
+        return reading
 
     def substeps_for(self, duration_s: float) -> int:
         """

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eigh, expm
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import (
-    NOISE_BLOCK_READINGS, PlantError, PlantInputError, SimulatedPlant)
+    encoder_reading, NOISE_BLOCK_READINGS, PlantError, PlantInputError, SimulatedPlant)
 from sr4c_contour.core.sim.plant_config import EncoderConfig, FrictionConfig, PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
@@ -382,3 +382,21 @@ def test_velocity_blow_up_raises():
                                          r'bound 60\.000000 rad/s at t = 0\.000100 s'):
         plant.step(tau, CONTROL_S)
     assert plant.substeps == 0 and np.array_equal(plant.v, np.zeros(6))
+
+
+def test_encoder_reading_is_numpys_rounding_bit_for_bit():
+    """The compiled reading: rint((q + noise) / step) * step as numpy computes it, ties too."""
+    rng = np.random.default_rng(4)
+    steps = (EncoderConfig(2**17, 50.0, 'motor').joint_step_rad,
+             EncoderConfig(4096, 1.0, 'joint').joint_step_rad, 0.0)
+    for trial in range(3000):
+        step = steps[trial % 3]
+        q, noise = rng.uniform(-3.0, 3.0, 6), rng.normal(0.0, 1e-5, 6)
+        if step and trial % 2:
+            q = (np.round(q / step) + 0.5) * step  # halfway between two counts
+        for extra in (noise, np.zeros(0)):
+            x = q + extra if extra.size else q
+            expected = np.round(x / step) * step if step else x
+            reading = np.empty(6)
+            encoder_reading(q, extra, step, reading)
+            assert np.array_equal(reading.view(np.int64), expected.view(np.int64)), trial
