@@ -65,6 +65,8 @@ RTF_TARGET = 10.0
 #: Issue 10: the offline loop's wall time per step at most this many times the floor.
 FLOOR_RATIO_TARGET = 3.0
 FLOOR_PLANTS = {'nurbs_realistic': 'realistic', 'nurbs_ideal': 'ideal'}
+#: Calls per batch and batches of the floor timed before each closed-loop repeat.
+PAIRED_FLOOR_NUMBER, PAIRED_FLOOR_BATCHES = 100, 10
 
 
 # ----------------------------------------------------------------------------- timing
@@ -155,28 +157,46 @@ def shortened(config: RunConfig, duration_s: float):
     return dataclasses.replace(setup, n_steps=steps)
 
 
-def real_time_factor(config: RunConfig, duration_s: float, repeats: int) -> dict[str, Any]:
+def real_time_factor(config: RunConfig, duration_s: float, repeats: int,
+                     floor: 'FloorCalls | None' = None) -> dict[str, Any]:
     """
     Run the closed loop ``repeats`` times and return its real-time factor.
+
+    With ``floor``, the floor of the run's plant is timed right before each repeat
+    (:meth:`FloorCalls.time`, :data:`PAIRED_FLOOR_NUMBER` x :data:`PAIRED_FLOOR_BATCHES`
+    calls each) and each repeat is divided by its own: this machine switches between two
+    speeds about 2x apart for seconds at a time, so a floor timed in another section of the
+    invocation may have run at the other speed (it did: 32-74 us within one campaign).
 
     :param config: the run.
     :param duration_s: simulated time per repeat, s.
     :param repeats: number of runs.
-    :return: median RTF, per-step wall time and every repeat's RTF.
+    :param floor: the floor's calls, or None for no paired floor.
+    :return: median RTF, per-step wall time and every repeat's RTF; with ``floor`` also the
+        floor before each repeat and the median of the per-repeat ratios.
     """
     setup = shortened(config, duration_s)
     simulated_s = setup.n_steps * config.control_period_s
-    factors, cpu_factors = [], []
+    factors, cpu_factors, floors, ratios = [], [], [], []
     for _ in range(repeats):
+        if floor is not None:
+            per_step = floor.per_step(floor.time(PAIRED_FLOOR_NUMBER, PAIRED_FLOOR_BATCHES))
+            floors.append(per_step[FLOOR_PLANTS[config.name]])
         start, cpu_start = time.perf_counter(), time.process_time()
         run_closed_loop(config, None, setup)
         factors.append(simulated_s / (time.perf_counter() - start))
         cpu_factors.append(simulated_s / (time.process_time() - cpu_start))
+        if floor is not None:
+            ratios.append(config.control_period_s / factors[-1] * 1e6 / floors[-1])
     median = float(np.median(factors))
-    return {'rtf_median': median, 'wall_us_per_step': config.control_period_s / median * 1e6,
-            'rtf_each': factors, 'rtf_cpu_median': float(np.median(cpu_factors)),
-            'steps': setup.n_steps, 'simulated_s': simulated_s,
-            'plant_hz': config['rates.plant_hz'], 'control_hz': config['rates.control_hz']}
+    result = {'rtf_median': median, 'wall_us_per_step': config.control_period_s / median * 1e6,
+              'rtf_each': factors, 'rtf_cpu_median': float(np.median(cpu_factors)),
+              'steps': setup.n_steps, 'simulated_s': simulated_s,
+              'plant_hz': config['rates.plant_hz'], 'control_hz': config['rates.control_hz']}
+    if floor is not None:
+        result.update(paired_floor_us_each=floors, paired_floor_ratio_each=ratios,
+                      paired_floor_ratio_median=float(np.median(ratios)))
+    return result
 
 
 def record_run(config: RunConfig, steps: int) -> dict[str, list]:
@@ -349,10 +369,9 @@ def scaling_section(config: RunConfig, steps: int) -> dict[str, Any]:
             'target': SCALING_TARGET}
 
 
-def floor_section(config: RunConfig, record: dict[str, list], number: int,
-                  repeat: int) -> dict[str, Any]:
+class FloorCalls:
     """
-    Time the bare library calls of one control step, the cost no Python code can remove.
+    The bare library calls of one control step, the cost no Python code can remove.
 
     Per step: the plant's dynamics per substep (ABA for the ideal plant; CRBA, non-linear
     effects and a Cholesky solve for the realistic one) and one integrate; the controller's
@@ -363,53 +382,82 @@ def floor_section(config: RunConfig, record: dict[str, list], number: int,
 
     :param config: the run (for the substep count).
     :param record: a recorded run (states for the calls).
+    """
+
+    def __init__(self, config: RunConfig, record: dict[str, list]) -> None:
+        """Build the model and the calls on the recorded states."""
+        model = pin.buildModelFromXML(build_setup_model_xml())
+        data = model.createData()
+        frame = model.getFrameId('tcp')
+        self.q_values = [np.asarray(q, dtype=float) for q in record['q_measured']]
+        v = np.full(6, 0.1)
+        tau = np.asarray(record['tau'][0], dtype=float)
+        dt = 1.0 / config['rates.plant_hz']
+        matrix = np.eye(6) * 2.0
+        rhs = np.ones(6)
+
+        def controller_calls(q):
+            # What TaskSpaceController.compute asks Pinocchio for (the rest is its kernel).
+            pin.computeAllTerms(model, data, q, v)
+            pin.updateFramePlacement(model, data, frame)
+            pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+            pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+            pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+
+        self.calls = {
+            'aba': lambda q: pin.aba(model, data, q, v, tau),
+            'crba': lambda q: pin.crba(model, data, q),
+            'nonLinearEffects': lambda q: pin.nonLinearEffects(model, data, q, v),
+            'dposv_6x6': lambda q: lapack.dposv(matrix, rhs),
+            'integrate': lambda q: pin.integrate(model, q, v * dt),
+            'framesForwardKinematics': lambda q: pin.framesForwardKinematics(model, data, q),
+            'controller_pinocchio_calls': controller_calls,
+        }
+        self.substeps = config.plant_substeps
+
+    def time(self, number: int, batches: int, clock: Callable[[], float] = time.perf_counter
+             ) -> dict[str, float]:
+        """
+        Time every call.
+
+        :param number: calls per batch.
+        :param batches: batches.
+        :param clock: the clock (``time.process_time`` for CPU time).
+        :return: name -> median us per call.
+        """
+        return {name: _stats(time_batches(call, self.q_values, number, batches,
+                                          clock))['median_us']
+                for name, call in self.calls.items()}
+
+    def per_step(self, per_call: dict[str, float]) -> dict[str, float]:
+        """
+        Return the floor of one control step of each plant from per-call times.
+
+        :param per_call: name -> us per call (:meth:`time`).
+        :return: {'ideal': us, 'realistic': us}.
+        """
+        common = per_call['controller_pinocchio_calls'] + per_call['framesForwardKinematics']
+        return {'ideal': self.substeps * (per_call['aba'] + per_call['integrate']) + common,
+                'realistic': self.substeps * (per_call['crba'] + per_call['nonLinearEffects']
+                                              + per_call['dposv_6x6'] + per_call['integrate'])
+                + common}
+
+
+def floor_section(floor_calls: FloorCalls, config: RunConfig, number: int,
+                  repeat: int) -> dict[str, Any]:
+    """
+    Time the floor's calls (:class:`FloorCalls`) in wall and in process CPU time.
+
+    :param floor_calls: the calls.
+    :param config: the run (for the control period).
     :param number: calls per batch.
     :param repeat: batches.
     :return: per-call medians, the floor per step of each plant and the RTF bound it implies.
     """
-    model = pin.buildModelFromXML(build_setup_model_xml())
-    data = model.createData()
-    frame = model.getFrameId('tcp')
-    q_values = [np.asarray(q, dtype=float) for q in record['q_measured']]
-    v = np.full(6, 0.1)
-    tau = np.asarray(record['tau'][0], dtype=float)
-    dt = 1.0 / config['rates.plant_hz']
-    matrix = np.eye(6) * 2.0
-    rhs = np.ones(6)
-
-    def controller_calls(q):
-        # What TaskSpaceController.compute asks Pinocchio for (the rest is its step kernel).
-        pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacement(model, data, frame)
-        pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        pin.getFrameVelocity(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-        pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-
-    calls = {
-        'aba': lambda q: pin.aba(model, data, q, v, tau),
-        'crba': lambda q: pin.crba(model, data, q),
-        'nonLinearEffects': lambda q: pin.nonLinearEffects(model, data, q, v),
-        'dposv_6x6': lambda q: lapack.dposv(matrix, rhs),
-        'integrate': lambda q: pin.integrate(model, q, v * dt),
-        'framesForwardKinematics': lambda q: pin.framesForwardKinematics(model, data, q),
-        'controller_pinocchio_calls': controller_calls,
-    }
-    medians = {name: _stats(time_batches(call, q_values, number, repeat))['median_us']
-               for name, call in calls.items()}
+    medians = floor_calls.time(number, repeat)
     # The same calls in process CPU time, the floor that the loop's CPU time is compared with.
-    cpu = {name: _stats(time_batches(call, q_values, number, repeat,
-                                     time.process_time))['median_us']
-           for name, call in calls.items()}
-    substeps = config.plant_substeps
-
-    def floors(per_call: dict[str, float]) -> dict[str, float]:
-        common = per_call['controller_pinocchio_calls'] + per_call['framesForwardKinematics']
-        return {'ideal': substeps * (per_call['aba'] + per_call['integrate']) + common,
-                'realistic': substeps * (per_call['crba'] + per_call['nonLinearEffects']
-                                         + per_call['dposv_6x6'] + per_call['integrate'])
-                + common}
-
-    floor, floor_cpu = floors(medians), floors(cpu)
+    cpu = floor_calls.time(number, repeat, time.process_time)
+    floor, floor_cpu = floor_calls.per_step(medians), floor_calls.per_step(cpu)
     period_us = config.control_period_s * 1e6
     return {'per_call_median_us': medians, 'per_call_cpu_median_us': cpu,
             'floor_us_per_step': floor, 'floor_cpu_us_per_step': floor_cpu,
@@ -490,6 +538,11 @@ def print_report(results: dict[str, Any], stream=sys.stdout) -> None:
     for name, (wall, cpu) in floor_ratios(results).items():
         print(f'{name}: per step / floor = {wall:.2f} wall, {cpu:.2f} CPU time (target <= '
               f'{FLOOR_RATIO_TARGET:g})', file=stream)
+    for name, row in results.get('rtf', {}).items():
+        if 'paired_floor_ratio_median' in row:
+            each = ' '.join(f'{x:.2f}' for x in row['paired_floor_ratio_each'])
+            print(f'{name}: per step / floor timed before each repeat = '
+                  f"{row['paired_floor_ratio_median']:.2f} (median; each: {each})", file=stream)
 
 
 def cpu_us_per_step(row: dict[str, Any]) -> float:
@@ -602,12 +655,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     scenario = load_scenario(args.scenario)
     results: dict[str, Any] = {'machine': machine_info(), 'sections': sorted(sections),
                                'arguments': {k: str(v) for k, v in vars(args).items()}}
-    if 'rtf' in sections:
-        results['rtf'] = {name: real_time_factor(scenario.run(name), args.duration_s,
-                                                 args.repeats) for name in RTF_RUNS}
-    record = None
+    record = floor_calls = None
     if sections & {'per_call', 'floor'}:
         record = record_run(scenario.run('nurbs_realistic'), args.record_steps)
+    if 'floor' in sections:
+        floor_calls = FloorCalls(scenario.run('nurbs_realistic'), record)
+    if 'rtf' in sections:
+        results['rtf'] = {name: real_time_factor(scenario.run(name), args.duration_s,
+                                                 args.repeats, floor_calls)
+                          for name in RTF_RUNS}
     if 'per_call' in sections:
         ideal_record = record_run(scenario.run('nurbs_ideal'), args.record_steps)
         results['per_call'] = per_call_section(scenario, record, ideal_record, args.number,
@@ -615,8 +671,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if 'scaling' in sections:
         results['scaling'] = scaling_section(scenario.run('nurbs_ideal'), args.scaling_steps)
     if 'floor' in sections:
-        results['floor'] = floor_section(scenario.run('nurbs_realistic'), record, args.number,
-                                         args.batches)
+        results['floor'] = floor_section(floor_calls, scenario.run('nurbs_realistic'),
+                                         args.number, args.batches)
     results['load_average_end'] = list(os.getloadavg())
     print_report(results)
     if args.compare is not None:

@@ -173,6 +173,23 @@ def _cell(values: Sequence[float], form: str, best: Callable = min) -> str:
     return text if len(values) < 2 else f'{text} [{form.format(best(values))}]'
 
 
+def _paired_ratio_cell(campaign: Campaign, run: str) -> str:
+    """
+    Format loop / floor timed before each loop repeat: median over the invocations [best].
+
+    Each invocation reports the median of its repeats' ratios (``paired_floor_ratio_median``
+    of ``benchmark_offline.real_time_factor``); files without it (an older script) give "-".
+    """
+    ratios = [data['rtf'][run]['paired_floor_ratio_median']
+              for data in campaign.kinds['offline']
+              if 'paired_floor_ratio_median' in data['rtf'][run]]
+    if not ratios:
+        return '-'
+    if len(ratios) < 2:
+        return f'{ratios[0]:.1f}'
+    return f'{statistics.median(ratios):.1f} [{min(ratios):.1f}]'
+
+
 def _floor_ratio_cell(campaign: Campaign, run: str, clock: str) -> str:
     """
     Format loop / floor: the median of the invocations' ratios [fastest loop / fastest floor].
@@ -217,6 +234,9 @@ def offline_table(current: Campaign, before: Optional[Campaign]) -> list[str]:
     for run in ('nurbs_realistic', 'nurbs_ideal'):
         table.row(f'wall time per control step / floor, `{run}`',
                   lambda c, run=run: _floor_ratio_cell(c, run, 'wall'), '<= 3')
+    for run in ('nurbs_realistic', 'nurbs_ideal'):
+        table.row(f'wall time per control step / floor timed just before each repeat, `{run}`',
+                  lambda c, run=run: _paired_ratio_cell(c, run), '<= 3')
     table.row('CPU time per control step / CPU-time floor, `nurbs_realistic` / `nurbs_ideal`',
               lambda c: ' / '.join(_floor_ratio_cell(c, run, 'cpu')
                                    for run in ('nurbs_realistic', 'nurbs_ideal')), '<= 3')
