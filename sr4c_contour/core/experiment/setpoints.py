@@ -70,8 +70,9 @@ class SetpointGenerator:
         Return the setpoints at many times as packed reference rows (the in-process loop's).
 
         The values of :meth:`sample` and :func:`task_reference` at each time, bit for bit
-        (the time law and the curve evaluate an array of times with the kernels of one time),
-        packed by :func:`~sr4c_contour.core.control.references.packed_rows`.
+        (the time law and the curve evaluate an array of times with the kernels of one time;
+        as in :meth:`sample`, the law's own evaluation of the curve is reused where it made
+        one), packed by :func:`~sr4c_contour.core.control.references.packed_rows`.
 
         :param t_s: times (n,), s, not NaN.
         :param rotation: the desired tool orientation (3, 3).
@@ -80,7 +81,9 @@ class SetpointGenerator:
         """
         t_s = np.asarray(t_s, dtype=float)
         law = self.time_law.evaluate(t_s)
-        d = self.curve.derivatives(law.u, 3)
+        d = law.path_derivatives
+        if d is None:
+            d = self.curve.derivatives(law.u, 3)
         u1, u2 = law.du_dt[:, None], law.d2u_dt2[:, None]
         return packed_rows(t_s, law.u, d[0], d[1] * u1, d[2] * u1 * u1 + d[1] * u2, rotation,
                            d[1:4].transpose(1, 0, 2))

@@ -42,9 +42,9 @@ class TimeLawSample:
     """
     u and its time derivatives, arrays of the shape of the queried t (np.float64 for one t).
 
-    ``path_derivatives``: r, r', r'', r''' (4, 3) at u, for one t, when the law evaluated the
-    curve there anyway (the constant-feed law's chain rule), so that a caller need not
-    evaluate it again; None otherwise. It is not part of equality.
+    ``path_derivatives``: r, r', r'', r''' at u, (4, 3) for one t and (4, *shape, 3) for an
+    array, when the law evaluated the curve there anyway (the constant-feed law's chain rule),
+    so that a caller need not evaluate it again; None otherwise. It is not part of equality.
     """
 
     u: np.ndarray
@@ -117,13 +117,14 @@ def _sample(out: np.ndarray, shape: 'tuple[int, ...]',
     :param out: (4, m) rows.
     :param shape: np.shape of the queried t.
     :param path: (4, m, 3) r and its derivatives at the u of ``out``, if the law evaluated
-        them (kept for one t only).
+        them.
     :return: the sample.
     """
     if not shape:
         return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0],
                              None if path is None else path[:, 0])
-    return TimeLawSample(*(row.reshape(shape) for row in out))
+    return TimeLawSample(*(row.reshape(shape) for row in out),
+                         None if path is None else path.reshape((4,) + shape + (3,)))
 
 
 class LinearTimeLaw:

@@ -261,6 +261,17 @@ def test_float_and_array_times_give_the_same_bits(exact_arc, nurbs_arc):
                 curve = law.arc_length_map.curve.derivatives(np.array([sample.u]), 3)[:, 0]
                 np.testing.assert_array_equal(sample.path_derivatives.view(np.int64),
                                               curve.view(np.int64))
+            # An array hands on its evaluation too: the curve at each u, of the array's shape.
+            curve = law.arc_length_map.curve.derivatives(vector.u, 3)
+            assert vector.path_derivatives.shape == (4, len(t), 3)
+            np.testing.assert_array_equal(vector.path_derivatives.view(np.int64),
+                                          curve.view(np.int64))
+            grid = law.evaluate(t[:300].reshape(20, 15))
+            assert grid.path_derivatives.shape == (4, 20, 15, 3)
+            np.testing.assert_array_equal(grid.path_derivatives[:, 3, 7],
+                                          vector.path_derivatives[:, 3 * 15 + 7])
+        else:
+            assert vector.path_derivatives is None
 
 
 def test_nan_time_raises(exact_arc):
