@@ -23,6 +23,7 @@ from sr4c_contour.core.experiment.controller_schema import gain_values
 from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
 from sr4c_contour.core.experiment.setpoints import SetpointSample, task_reference
 from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.local_frame import readonly_vector
 from sr4c_contour.core.robot.model import RobotModel
 
 
@@ -113,11 +114,8 @@ class ControllerStack:
         """
         self.curve = curve
         self.rotation = rotation
-        self.plane_normal = plane_normal
-        # The normal the packed references share (read-only, like the public constructor's).
-        self._plane_normal = None if plane_normal is None else np.array(plane_normal, float)
-        if self._plane_normal is not None:
-            self._plane_normal.setflags(write=False)
+        # A read-only copy: the checked and the packed references see the same normal.
+        self.plane_normal = None if plane_normal is None else readonly_vector(plane_normal)
         self.model = controller_model(config)
         self.q0 = np.asarray(q0, dtype=float)
         self.config = config
@@ -188,7 +186,7 @@ class ControllerStack:
         :return: the controller output.
         """
         return self._step_reference(q_measured,
-                                    TaskReference._from_row(packed, self._plane_normal))
+                                    TaskReference._from_row(packed, self.plane_normal))
 
 
 def load_compiled_code(config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
