@@ -5,8 +5,8 @@ Each formula has this one implementation (:mod:`sr4c_contour.core.jit`); the Pyt
 (:class:`~sr4c_contour.core.control.task_space.DampedInverse`,
 :func:`~sr4c_contour.core.control.frame_rates.frame_kinematics`, the integrators of
 :mod:`~sr4c_contour.core.control.integral`) call it for one value, and the laws' step kernels
-(:mod:`~sr4c_contour.core.control.step_kernels`) call the same functions inside one compiled
-step. Kernels write into arrays the caller allocates.
+(under ``laws/``, with :mod:`~sr4c_contour.core.control.task_space_kernels`) call the same
+functions inside one compiled step. Kernels write into arrays the caller allocates.
 """
 
 import math

@@ -17,8 +17,11 @@ from typing import Optional, Protocol, runtime_checkable
 import numpy as np
 
 from sr4c_contour.core.control.task_space_kernels import (
-    REF_ACCELERATION, REF_ANGULAR_ACCELERATION, REF_ANGULAR_VELOCITY, REF_DERIVATIVES,
-    REF_POSITION, REF_ROTATION, REF_SIZE, REF_T, REF_U, REF_VELOCITY, reference_defects)
+    OUT_CONTOUR_COMPONENTS, OUT_FEEDBACK, OUT_FEEDFORWARD, OUT_INTEGRAL, OUT_LEARNED,
+    OUT_MIN_SINGULAR_VALUE, OUT_ORIENTATION_ERROR, OUT_TASK_COMMAND, OUT_TAU,
+    OUT_TAU_REQUESTED, OUT_TRACKING_ERROR, REF_ACCELERATION, REF_ANGULAR_ACCELERATION,
+    REF_ANGULAR_VELOCITY, REF_DERIVATIVES, REF_POSITION, REF_ROTATION, REF_SIZE, REF_T, REF_U,
+    REF_VELOCITY, reference_defects)
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, frozen_array)
 from sr4c_contour.core.geometry.local_frame import LocalFrame
@@ -230,6 +233,14 @@ class Compensation:
     disturbance_nm: np.ndarray = field(default_factory=lambda: ZERO6)
 
 
+# The array fields of a ControlOutput that are spans of a task-space step's output row.
+_OUTPUT_SPANS = {
+    'tau_nm': OUT_TAU, 'tau_requested_nm': OUT_TAU_REQUESTED,
+    'tracking_error_m': OUT_TRACKING_ERROR, 'contour_components_m': OUT_CONTOUR_COMPONENTS,
+    'orientation_error_rad': OUT_ORIENTATION_ERROR, 'task_acceleration_cmd': OUT_TASK_COMMAND,
+    'contour_integral_m_s': OUT_INTEGRAL}
+
+
 @dataclass(frozen=True, eq=False)
 class ControlOutput:
     """
@@ -263,6 +274,45 @@ class ControlOutput:
     min_singular_value: float
     q_desired_rad: Optional[np.ndarray] = None
     terms: Optional[TorqueTerms] = None
+
+    @classmethod
+    def from_row(cls, row: np.ndarray, frame: LocalFrame, saturated: bool,
+                 friction_nm: np.ndarray, disturbance_nm: np.ndarray,
+                 has_learned: bool) -> 'ControlOutput':
+        """
+        Wrap the output row of a task-space step (``OUT_*`` of ``task_space_kernels``).
+
+        The array fields are views of the row, each made at its first use (a control loop
+        that reads the torque and the contour components makes those two); the terms are
+        views of it too.
+
+        :param row: the step's output row (:data:`OUT_SIZE`,), not written afterwards.
+        :param frame: the local frame of the step.
+        :param saturated: whether the torque was clipped.
+        :param friction_nm: the friction term (6,).
+        :param disturbance_nm: the disturbance term (6,).
+        :param has_learned: whether the row holds a learned term (else it is zero).
+        :return: the output.
+        """
+        terms = frozen_record(
+            TorqueTerms, feedback_nm=row[OUT_FEEDBACK[0]:OUT_FEEDBACK[1]],
+            feedforward_nm=row[OUT_FEEDFORWARD[0]:OUT_FEEDFORWARD[1]],
+            friction_nm=friction_nm, disturbance_nm=disturbance_nm,
+            learned_nm=row[OUT_LEARNED[0]:OUT_LEARNED[1]] if has_learned else ZERO6)
+        output = object.__new__(cls)
+        output.__dict__.update(
+            saturated=saturated, frame=frame, q_desired_rad=None, terms=terms,
+            min_singular_value=float(row[OUT_MIN_SINGULAR_VALUE]), _row=row)
+        return output
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        """Return an array field that :meth:`from_row` left to its first use (then kept)."""
+        row = self.__dict__.get('_row')
+        span = _OUTPUT_SPANS.get(name)
+        if row is None or span is None:
+            raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
+        value = self.__dict__[name] = row[span[0]:span[1]]
+        return value
 
     @property
     def contour_error_m(self) -> float:

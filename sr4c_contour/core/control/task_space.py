@@ -6,7 +6,9 @@ assignable live), a local-frame tracker, the input checks and the torque limits.
 :class:`TaskSpaceController` adds the task-space inverse dynamics
 ``tau = M J^-1 (a_cmd - J-dot v) + h(q, v)`` (as ``M a + h``) and the orientation task;
 subclasses choose the linear acceleration command, in a compiled step kernel that ends
-with :func:`~sr4c_contour.core.control.task_space_kernels.task_space_tail`. Both split the
+with :func:`~sr4c_contour.core.control.task_space_kernels.task_space_tail`, and each law's
+kernel runs inside one compiled control step with the local frame, its rates and the torque
+limits (:func:`~sr4c_contour.core.control.task_space_kernels.task_space_step`). Both split the
 requested torque into its terms (:class:`TorqueTerms`) and add the joint-space compensation
 they are given before the limits, so the saturation flag (which freezes integral action) sees
 the whole command.
@@ -29,16 +31,14 @@ from sr4c_contour.core.control.kernels import (
     damped_solve, damping_squared, jacobi_svd, limit_into, MAX_DAMPING,
     SINGULAR_VALUE_THRESHOLD, singular_values, symmetric_from_upper)
 from sr4c_contour.core.control.references import (
-    Compensation, ControlOutput, TaskReference, TorqueTerms, ZERO6)
+    Compensation, ControlOutput, TaskReference, ZERO6)
 from sr4c_contour.core.control.task_space_kernels import (
-    OUT_CONTOUR_COMPONENTS, OUT_FEEDBACK, OUT_FEEDFORWARD, OUT_INTEGRAL, OUT_LEARNED,
-    OUT_MIN_SINGULAR_VALUE, OUT_ORIENTATION_ERROR, OUT_SIZE, OUT_TASK_COMMAND,
-    OUT_TAU_REQUESTED, OUT_TRACKING_ERROR)
+    bound_step, FRENET_CODE, OUT_SIZE, OUT_TAU, OUT_TAU_REQUESTED)
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, GainError, omega_of)
 from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError
+from sr4c_contour.core.geometry.local_frame_rules import FRAME_OK
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
-from sr4c_contour.core.records import frozen_record
 from sr4c_contour.core.robot.model import RobotModel
 
 __all__ = ['DampedInverse', 'damped_inverse_solve', 'mass_matrix', 'MAX_DAMPING',
@@ -173,6 +173,7 @@ class ModelBasedController:
         self._t0 = as_scalar(t0, 't0')
         self._tracker = None
         self._update_rows = None
+        self._kernel_arguments = None
         self._plane_key = None
         self._plane_values = None
         self._plane_seen = None
@@ -218,6 +219,8 @@ class ModelBasedController:
                 # LocalFrameTracker takes the rows as they are; a tracker from another
                 # factory gets its update(r1, r2, r3).
                 self._update_rows = getattr(self._tracker, 'update_rows', None)
+                # LocalFrameTracker lets a compiled step run its rules (TaskSpaceController).
+                self._kernel_arguments = getattr(self._tracker, 'kernel_arguments', None)
                 self._plane_key = key
             self._plane_values = values
         # The same array object as at the last step has the same values (it is read-only).
@@ -276,6 +279,15 @@ class TaskSpaceController(ModelBasedController):
     _gain_row: np.ndarray
     #: The law's state that its kernel updates in place (integrals), if any.
     _state: np.ndarray = np.zeros(0)
+    #: ``task_space_step`` compiled with the law's ``_step_kernel`` (one per law class).
+    _task_space_step: Callable[..., tuple]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Bind the one compiled control step to a law that brings its own step kernel."""
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get('_step_kernel')
+        if own is not None:
+            cls._task_space_step = staticmethod(bound_step(own.__func__, cls.name))
 
     def compute(self, q: np.ndarray, v: np.ndarray, reference: TaskReference, dt_s: float, *,
                 tau_applied_nm: Optional[np.ndarray] = None,
@@ -284,9 +296,13 @@ class TaskSpaceController(ModelBasedController):
         """
         Compute the torques of one control period (see :class:`Controller`).
 
-        Python reads the inputs, updates the local frame and asks Pinocchio for the TCP
-        kinematics and the joint-space dynamics at (q, v) (``computeAllTerms``: M, h and the
-        joint Jacobians in one pass); the law's compiled step kernel does the rest.
+        Python reads the inputs and asks Pinocchio for the TCP kinematics and the joint-space
+        dynamics at (q, v) (``computeAllTerms``: M, h and the joint Jacobians in one pass);
+        one compiled call does the rest: the local frame with the tracker's rules, its rates,
+        the law's step kernel and the torque limits
+        (:func:`~sr4c_contour.core.control.task_space_kernels.task_space_step`). A tracker of
+        another kind, a Frenet frame (its rates get the torsion twist in Python) or a point
+        the frame rules refuse take the same pieces one call at a time.
 
         :param q: measured joint positions (6,), rad.
         :param v: joint velocities (6,), rad/s.
@@ -299,8 +315,9 @@ class TaskSpaceController(ModelBasedController):
         :raises ControllerInputError: on malformed input.
         """
         q, v, dt_s = self._check_inputs(q, v, reference, dt_s)
-        frame = self._frame(reference)
-        rates = frame_rates_row(reference, frame)
+        normal = reference.plane_normal
+        if self._tracker is None or normal is not self._plane_seen:
+            self._check_plane(normal)
         model, data, frame_id = self.model.model, self.model.data, self.model.tcp_frame_id
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacement(model, data, frame_id)
@@ -329,27 +346,31 @@ class TaskSpaceController(ModelBasedController):
             friction, disturbance = compensation.friction_nm, compensation.disturbance_nm
             joint_terms = np.add(friction, disturbance, dtype=float)
         out = np.empty(OUT_SIZE)
-        sweeps = self._step_kernel(
-            self._gain_row, reference.packed, frame.matrix, rates, translation, rotation,
-            twist, jacobian, bias, mass, nonlinear, joint_terms, learned, has_learned,
-            self._state, self._saturated, dt_s, out)
+        limits = self.model.effort_limits_nm
+        frame = None
+        if self._kernel_arguments is not None:
+            # The frame, its rates, the law and the limits in one compiled call.
+            matrix = np.empty((3, 3))
+            status, sweeps, saturated, curvature, source, order = self._task_space_step(
+                self._gain_row, reference.packed, *self._kernel_arguments(), matrix,
+                np.empty((5, 3)), translation, rotation, twist, jacobian, bias, mass,
+                nonlinear, joint_terms, learned, has_learned, self._state, self._saturated,
+                dt_s, limits, out)
+            if status == FRAME_OK and source != FRENET_CODE:
+                frame = self._tracker.accept(matrix, curvature, source, order)
+        if frame is None:
+            # Another tracker, a Frenet frame (its rates get the torsion twist in Python) or
+            # a point the frame rules refuse (the tracker raises, saying why).
+            frame = self._frame(reference)
+            sweeps = self._step_kernel(
+                self._gain_row, reference.packed, frame.matrix,
+                frame_rates_row(reference, frame), translation, rotation, twist, jacobian,
+                bias, mass, nonlinear, joint_terms, learned, has_learned, self._state,
+                self._saturated, dt_s, out)
+            saturated = limit_into(out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]], limits,
+                                   out[OUT_TAU[0]:OUT_TAU[1]])
+        self._saturated = saturated
         if sweeps < 0:
             raise ControllerInputError(f'the SVD of the TCP Jacobian did not converge at q = '
                                        f'{q.tolist()}')
-        tau_requested = out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]]
-        tau, saturated = self._limit(tau_requested)
-        terms = frozen_record(
-            TorqueTerms, feedback_nm=out[OUT_FEEDBACK[0]:OUT_FEEDBACK[1]],
-            feedforward_nm=out[OUT_FEEDFORWARD[0]:OUT_FEEDFORWARD[1]],
-            friction_nm=friction, disturbance_nm=disturbance,
-            learned_nm=out[OUT_LEARNED[0]:OUT_LEARNED[1]] if has_learned else ZERO6)
-        return frozen_record(
-            ControlOutput, tau_nm=tau, tau_requested_nm=tau_requested, saturated=saturated,
-            tracking_error_m=out[OUT_TRACKING_ERROR[0]:OUT_TRACKING_ERROR[1]],
-            contour_components_m=out[OUT_CONTOUR_COMPONENTS[0]:OUT_CONTOUR_COMPONENTS[1]],
-            frame=frame,
-            orientation_error_rad=out[OUT_ORIENTATION_ERROR[0]:OUT_ORIENTATION_ERROR[1]],
-            task_acceleration_cmd=out[OUT_TASK_COMMAND[0]:OUT_TASK_COMMAND[1]],
-            contour_integral_m_s=out[OUT_INTEGRAL[0]:OUT_INTEGRAL[1]],
-            min_singular_value=float(out[OUT_MIN_SINGULAR_VALUE]), q_desired_rad=None,
-            terms=terms)
+        return ControlOutput.from_row(out, frame, saturated, friction, disturbance, has_learned)

@@ -9,6 +9,10 @@ joint-space compensation. Everything goes into one output row (:data:`OUT_SIZE`)
 Python side of :class:`~sr4c_contour.core.control.task_space.TaskSpaceController` cuts into the
 fields of its :class:`~sr4c_contour.core.control.references.ControlOutput`.
 
+A law's step runs inside :func:`task_space_step`, bound to the law's kernel: the local frame
+(:func:`~sr4c_contour.core.geometry.local_frame_rules.frame_kernel`), its rates, the law and
+the torque limits in one compiled call per control step.
+
 The setpoint arrives packed (:attr:`TaskReference.packed`, layout ``REF_*`` below) and the
 Pinocchio results as the arrays Pinocchio returns: one argument per array is what a compiled
 call costs.
@@ -19,9 +23,11 @@ import math
 import numpy as np
 
 from sr4c_contour.core.control.kernels import (
-    damped_solve, damping_squared, jacobi_svd, orientation_error, rotation_defects,
-    singular_values, symmetric_from_upper)
-from sr4c_contour.core.jit import kernel
+    damped_solve, damping_squared, frame_rates, jacobi_svd, limit_into, orientation_error,
+    rotation_defects, singular_values, symmetric_from_upper)
+from sr4c_contour.core.geometry.local_frame import SOURCE_FRENET
+from sr4c_contour.core.geometry.local_frame_rules import frame_kernel, FRAME_OK, SOURCES
+from sr4c_contour.core.jit import bound_kernel, kernel
 
 # Layout of TaskReference.packed: (start, stop) of each field.
 REF_T, REF_U = 0, 1
@@ -45,7 +51,12 @@ OUT_FEEDBACK = (24, 30)
 OUT_FEEDFORWARD = (30, 36)
 OUT_LEARNED = (36, 42)
 OUT_MIN_SINGULAR_VALUE = 42
-OUT_SIZE = 43
+OUT_TAU = (43, 49)
+OUT_SIZE = 49
+
+#: The frame code of a Frenet frame (:data:`SOURCES`): its rates need the torsion twist,
+#: which :func:`task_space_step` leaves to the caller.
+FRENET_CODE = SOURCES.index(SOURCE_FRENET)
 
 
 @kernel
@@ -171,3 +182,72 @@ def task_space_tail(linear, ref, rotation, twist, jacobian, bias, mass_upper, no
         out[OUT_FEEDFORWARD[0] + i] = law - tau_feedback[i] - tau_learned[i]
         out[OUT_TAU_REQUESTED[0] + i] = law + compensation[i]
     return sweeps
+
+
+def task_space_step(gains, ref, plane, has_plane, previous, has_previous, rules, frame, rates,
+                    position, rotation, twist, jacobian, bias, mass_upper, nonlinear,
+                    compensation, learned, has_learned, state, freeze, dt, limits, out):
+    """
+    One control step of a task-space law: local frame, frame rates, the law, torque limits.
+
+    Bound to a law's step kernel as the global ``law_step`` (:func:`bound_step`). The frame
+    comes from ``frame_kernel`` on the setpoint's r', r'', r''' with the tracker's state
+    (``LocalFrameTracker.kernel_arguments``), the rates from ``frame_rates``; then the law's
+    kernel and ``limit_into`` (the limited torque at :data:`OUT_TAU`). When the frame kernel
+    refuses the point, or the frame is a Frenet frame (whose rates need the torsion twist,
+    computed in Python), it returns before the law runs and nothing but ``frame`` is written:
+    the caller then takes its general path, which raises the frame's error or adds the twist.
+
+    :param gains: the law's gain row.
+    :param ref: packed setpoint (:data:`REF_SIZE`,).
+    :param plane: unit plane normal (3,) (read only with ``has_plane``).
+    :param has_plane: whether the path is planar.
+    :param previous: the previous frame's matrix (3, 3) (read only with ``has_previous``).
+    :param has_previous: whether there is a previous frame.
+    :param rules: (4,) the frame kernel's options (``kernel_rules``).
+    :param frame: (3, 3), written: the frame T, rows b, n, t.
+    :param rates: (5, 3), written: the frame rates.
+    :param position: TCP position (3,).
+    :param rotation: TCP rotation (3, 3).
+    :param twist: TCP twist (6,).
+    :param jacobian: TCP Jacobian (6, 6).
+    :param bias: J-dot v (6,).
+    :param mass_upper: M, upper triangle (6, 6).
+    :param nonlinear: h (6,).
+    :param compensation: joint torques added before the limits (6,).
+    :param learned: learned linear feed-forward (3,).
+    :param has_learned: whether ``learned`` is used.
+    :param state: the law's state, updated in place.
+    :param freeze: the previous command saturated (the integrals hold).
+    :param dt: control period, s.
+    :param limits: the effort limits (6,), N m.
+    :param out: the output row (:data:`OUT_SIZE`,).
+    :return: (frame status ``FRAME_*``, the SVD's Jacobi sweeps (-1: no convergence),
+        saturated, signed curvature, binormal source code, tangent order).
+    """
+    d = ref[REF_DERIVATIVES[0]:REF_DERIVATIVES[1]].reshape((3, 3))
+    status, curvature, source, order, _ = frame_kernel(
+        d, True, plane, has_plane, previous, has_previous, rules[0], rules[1], rules[2],
+        rules[3], frame)
+    if status != FRAME_OK or source == FRENET_CODE:
+        return status, 0, False, curvature, source, order
+    frame_rates(d, ref[REF_VELOCITY[0]:REF_VELOCITY[1]],
+                ref[REF_ACCELERATION[0]:REF_ACCELERATION[1]], rates)
+    sweeps = law_step(gains, ref, frame, rates, position, rotation, twist,  # noqa: F821
+                      jacobian, bias, mass_upper, nonlinear, compensation, learned,
+                      has_learned, state, freeze, dt, out)
+    saturated = limit_into(out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]], limits,
+                           out[OUT_TAU[0]:OUT_TAU[1]])
+    return status, sweeps, saturated, curvature, source, order
+
+
+def bound_step(law_step, name: str):
+    """
+    Return :func:`task_space_step` compiled with ``law_step`` as the law (once per name).
+
+    :param law_step: a law's compiled step kernel (the arguments of
+        :func:`~sr4c_contour.core.control.laws.local_frame_ccc.local_frame_ccc_step`).
+    :param name: the law's name (the compiled copy's name and cache entry).
+    :return: the compiled step.
+    """
+    return bound_kernel(task_space_step, f'{name}_task_space_step', law_step=law_step)

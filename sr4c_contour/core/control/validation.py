@@ -49,8 +49,17 @@ def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
 
 
 def all_finite(array: np.ndarray) -> bool:
-    """Tell whether every entry is finite (math.isfinite on floats: cheaper than numpy here)."""
-    return all(map(math.isfinite, array.ravel().tolist()))
+    """
+    Tell whether every entry is finite (on Python floats: cheaper than numpy for a few).
+
+    A sum with an inf or a NaN in it is not finite, so a finite sum settles it at once; only
+    a sum that is not finite (a non-finite entry, or finite ones that overflow) looks at each.
+
+    :param array: a float array.
+    :return: False when an entry is NaN or infinite.
+    """
+    values = array.ravel().tolist()
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
 
 
 def frozen_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:

@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sr4c_contour.core.errors import GeometryError
-from sr4c_contour.core.records import frozen_record
 
 #: Binormal sources recorded in :attr:`LocalFrame.source`.
 SOURCE_FRENET = 'frenet'
@@ -53,6 +52,10 @@ def readonly_vector(vec: np.ndarray) -> np.ndarray:
     out = np.array(vec, dtype=float)
     out.setflags(write=False)
     return out
+
+
+#: The rows of T by field name.
+_ROWS = {'binormal': 0, 'normal': 1, 'tangent': 2}
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,7 +97,9 @@ class LocalFrame:
         """
         Build a frame from its matrix T, rows b, n, t (unit, orthogonal), without copies.
 
-        The three vectors are the read-only rows of the read-only T (one array, not four).
+        The three vectors are the read-only rows of the read-only T (one array, not four),
+        taken at their first use: a control step that reads only T (the compiled laws) does
+        not pay for them.
 
         :param matrix: (3, 3) float array, made read-only and kept.
         :param curvature_per_m: signed curvature (a float).
@@ -103,9 +108,18 @@ class LocalFrame:
         :return: the frame.
         """
         matrix.setflags(write=False)
-        return frozen_record(cls, tangent=matrix[2], normal=matrix[1], binormal=matrix[0],
-                             curvature_per_m=curvature_per_m, source=source,
-                             tangent_order=tangent_order, _matrix=matrix)
+        frame = object.__new__(cls)
+        frame.__dict__.update(curvature_per_m=curvature_per_m, source=source,
+                              tangent_order=tangent_order, _matrix=matrix)
+        return frame
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        """Return a row of T that :meth:`from_matrix` left to its first use (then kept)."""
+        row = _ROWS.get(name)
+        if row is None or '_matrix' not in self.__dict__:
+            raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
+        value = self.__dict__[name] = self.__dict__['_matrix'][row]
+        return value
 
     @property
     def matrix(self) -> np.ndarray:

@@ -283,10 +283,32 @@ def local_frame(d1, d2, d3=None, *, plane_normal=None, previous: Optional[LocalF
                            plane_tolerance_rad)
 
 
-_NO_VECTOR = np.zeros(3)
-_NO_VECTOR.setflags(write=False)  # the layout of a plane normal: one compiled variant
-_NO_FRAME = np.zeros((3, 3))
-_NO_FRAME.setflags(write=False)  # the layout of a frame's matrix: one compiled variant
+#: Stands for "no plane normal" in :func:`frame_kernel` (read-only, as a real normal is: one
+#: compiled variant).
+NO_VECTOR = np.zeros(3)
+NO_VECTOR.setflags(write=False)
+#: Stands for "no previous frame" (read-only, as a frame's matrix is).
+NO_FRAME = np.zeros((3, 3))
+NO_FRAME.setflags(write=False)
+
+
+def kernel_rules(curvature_floor_per_m: float, zero_derivative_tol: float,
+                 parameter_scale_u: float, plane_tolerance_rad: float) -> np.ndarray:
+    """
+    Return the options of :func:`local_frame` as the last scalars :func:`frame_kernel` takes.
+
+    :param curvature_floor_per_m: see :func:`local_frame`.
+    :param zero_derivative_tol: see :func:`local_frame`.
+    :param parameter_scale_u: see :func:`local_frame`.
+    :param plane_tolerance_rad: see :func:`local_frame`.
+    :return: read-only (4,): the first three, then the sine of the plane tolerance.
+    """
+    rules = np.array([curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
+                      math.sin(plane_tolerance_rad)], dtype=float)
+    rules.setflags(write=False)
+    return rules
+
+
 DERIVATIVE_NAMES = ("r' (d1)", "r'' (d2)", "r''' (d3)")
 
 
@@ -311,8 +333,8 @@ def frame_from_rows(d: np.ndarray, pn: Optional[np.ndarray], previous: Optional[
     out = np.empty((3, 3))
     has_d3 = d.shape[0] > 2
     status, curvature, source, order, out_of_plane = frame_kernel(
-        d, has_d3, _NO_VECTOR if pn is None else pn, pn is not None,
-        _NO_FRAME if previous is None else previous.matrix, previous is not None,
+        d, has_d3, NO_VECTOR if pn is None else pn, pn is not None,
+        NO_FRAME if previous is None else previous.matrix, previous is not None,
         curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
         math.sin(plane_tolerance_rad), out)
     if status == FRAME_OK:

@@ -10,7 +10,7 @@ from sr4c_contour.core.geometry.local_frame import (LocalFrame, LocalFrameError,
 from sr4c_contour.core.geometry.local_frame_rules import (
     check_options, DEFAULT_CURVATURE_FLOOR_PER_M, DEFAULT_PARAMETER_SCALE_U,
     DEFAULT_PLANE_TOLERANCE_RAD, DEFAULT_ZERO_DERIVATIVE_TOL, DERIVATIVE_NAMES,
-    frame_from_rows, unit_plane_normal, xyz_floats)
+    frame_from_rows, kernel_rules, NO_FRAME, NO_VECTOR, SOURCES, unit_plane_normal, xyz_floats)
 
 
 def _vector3(value, name: str) -> np.ndarray:
@@ -64,6 +64,7 @@ class LocalFrameTracker:
                          plane_tolerance_rad)
         # Checked at the first update (as local_frame would), then known to be valid.
         self._options_checked = False
+        self._rules: Optional[np.ndarray] = None  # the options as frame_kernel reads them
         self._frame: Optional[LocalFrame] = None
 
     @property
@@ -124,6 +125,46 @@ class LocalFrameTracker:
             check_options(*self._options)
             self._options_checked = True
         self._frame = frame_from_rows(d, self._plane_rows, self._frame, *self._options)
+        return self._frame
+
+    def kernel_arguments(self) -> tuple[np.ndarray, bool, np.ndarray, bool, np.ndarray]:
+        """
+        Return what :func:`frame_kernel` reads of this tracker, for a caller that runs it.
+
+        A compiled step that computes the frame itself (the task-space laws' step) calls
+        ``frame_kernel(d, has_d3, normal, has_normal, previous, has_previous, *rules, out)``
+        with these and hands the result back through :meth:`accept`: the same rules, the same
+        continuity with the previous frame, as :meth:`update_rows`.
+
+        :return: (unit plane normal or a placeholder, whether there is one, the previous
+            frame's matrix or a placeholder, whether there is one, the rules (4,): curvature
+            floor, zero-derivative tolerance, parameter scale, sine of the plane tolerance).
+        :raises LocalFrameError: when an option is invalid.
+        """
+        if not self._options_checked:
+            check_options(*self._options)
+            self._options_checked = True
+        if self._rules is None:
+            self._rules = kernel_rules(*self._options)
+        plane = self._plane_rows
+        previous = self._frame
+        return (NO_VECTOR if plane is None else plane, plane is not None,
+                NO_FRAME if previous is None else previous.matrix, previous is not None,
+                self._rules)
+
+    def accept(self, matrix: np.ndarray, curvature_per_m: float, source_code: int,
+               tangent_order: int) -> LocalFrame:
+        """
+        Take a frame that ``frame_kernel`` computed on :meth:`kernel_arguments` as the next one.
+
+        :param matrix: the kernel's output (3, 3), rows b, n, t (kept, made read-only).
+        :param curvature_per_m: the signed curvature it returned.
+        :param source_code: the binormal source code it returned (index into ``SOURCES``).
+        :param tangent_order: the tangent order it returned.
+        :return: the new frame (also kept as :attr:`frame`).
+        """
+        self._frame = LocalFrame.from_matrix(matrix, curvature_per_m, SOURCES[source_code],
+                                             tangent_order)
         return self._frame
 
     def update_from_curve(self, curve: ParametricCurve, u: float) -> LocalFrame:

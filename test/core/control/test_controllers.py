@@ -9,6 +9,7 @@ plant (core/plant.py) at 5 kHz with the torque held over the control period.
 """
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -24,7 +25,7 @@ from sr4c_contour.core.control.laws.local_frame_ccc import LocalFrameCrossCouple
 from sr4c_contour.core.control.references import TaskReference
 from sr4c_contour.core.control.registry import build_controller, controller_names
 from sr4c_contour.core.control.validation import (
-    ControllerInputError, ControllerNameError, GainError)
+    all_finite, ControllerInputError, ControllerNameError, GainError)
 from sr4c_contour.core.geometry.local_frame_rules import local_frame
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.inverse_kinematics import DEFAULT_SEED_Q, solve_ik
@@ -526,10 +527,10 @@ def test_tangent_integral_removes_a_constant_tangential_force():
 class _WindingController(LocalFrameCrossCoupledController):
     """The same law without anti-windup: the integrators never see the saturation."""
 
-    def _limit(self, tau):
-        clipped, saturated = super()._limit(tau)
-        self._saturated = False
-        return clipped, saturated
+    def compute(self, *args, **kwargs):
+        output = super().compute(*args, **kwargs)
+        self._saturated = False  # the next step's integrators are never frozen
+        return output
 
 
 def test_anti_windup_freezes_the_integral_while_saturated():
@@ -826,3 +827,120 @@ def test_the_frame_tracker_restarts_only_when_the_plane_normal_values_change():
     second, frame = step(z_axis)
     assert second is not first and abs(frame.binormal @ z_axis) == 1.0
     assert step(None)[0] is not second
+
+
+class _GeneralPathTracker(LocalFrameTracker):
+    """The default tracker without the hook of the compiled step: the laws' general path."""
+
+    kernel_arguments = None
+
+
+def _task_space_law(name: str, tracker_factory=LocalFrameTracker):
+    """Build a task-space law with its integral action on (the anti-windup freeze matters)."""
+    integral = {'local_frame_ccc': {'contour_integral_gain_per_s': 20.0,
+                                    'tangent_integral_gain_per_s': 5.0},
+                'classic_ccc': {}, 'cartesian_ct': {}}[name]
+    return build_controller(name, RobotModel(), frame_tracker_factory=tracker_factory,
+                            **integral)
+
+
+def _output_arrays(output) -> list[np.ndarray]:
+    """Every number of an output (frame and torque terms included)."""
+    terms = output.terms
+    return [output.tau_nm, output.tau_requested_nm, np.array([output.saturated]),
+            output.tracking_error_m, output.contour_components_m, output.frame.matrix,
+            np.array([output.frame.curvature_per_m, output.frame.tangent_order]),
+            output.orientation_error_rad, output.task_acceleration_cmd,
+            output.contour_integral_m_s, np.array([output.min_singular_value]),
+            terms.feedback_nm, terms.feedforward_nm, terms.friction_nm, terms.disturbance_nm,
+            terms.learned_nm]
+
+
+@pytest.mark.parametrize('planar', [True, False], ids=['plane', 'frenet'])
+@pytest.mark.parametrize('name', ['local_frame_ccc', 'classic_ccc', 'cartesian_ct'])
+def test_one_compiled_step_gives_the_bits_of_the_general_path(name, planar):
+    """
+    The frame, its rates, the law and the limits in one compiled call change no bit.
+
+    A closed loop with the default tracker (one compiled call per step) is replayed on the
+    same states through a tracker that hides that hook (the frame and its rates from the
+    tracker in Python, then the law's kernel, then the limits). A 5 cm start offset
+    saturates the drives in the first steps, so the limits and the anti-windup freeze are
+    in it. Without a plane normal the frame is a Frenet frame, whose torsion twist the
+    compiled step leaves to Python: both controllers then take the general path.
+    """
+    normal = PLANE_NORMAL if planar else None
+
+    def reference_at(t):
+        reference = moving_reference(0.3)(t)
+        return reference if planar else dataclasses.replace(reference, plane_normal=normal)
+
+    start = reference_at(0.0)
+    frame = LocalFrameTracker(PLANE_NORMAL).update(*start.path_derivatives)
+    q0, v0 = start_state(start, 0.05 * frame.normal)
+    outputs, states = run_closed_loop(_task_space_law(name), reference_at, q0, v0, 300)
+    general = _task_space_law(name, _GeneralPathTracker)
+    general.reset(q0, 0.0)
+    assert sum(o.saturated for o in outputs) > 5  # the limits acted
+    assert {o.frame.source for o in outputs} == {'plane' if planar else 'frenet'}
+    for k, (q, v) in enumerate(states):
+        replayed = general.compute(q, v, reference_at(k * CONTROL_DT_S), CONTROL_DT_S)
+        for ours, theirs in zip(_output_arrays(outputs[k]), _output_arrays(replayed)):
+            assert np.array_equal(ours, theirs), f'step {k}'
+
+
+def test_a_point_the_frame_rules_refuse_leaves_the_law_as_it_was():
+    """
+    The compiled step refuses a setpoint whose r', r'', r''' all vanish, and changes nothing.
+
+    The first setpoint of a fresh controller is degenerate (no previous frame to keep the
+    tangent from): compute raises the frame's error naming u, and the same controller then
+    gives the bits of a controller that never saw that setpoint.
+    """
+    reference_at = moving_reference(0.3)
+    q0, v0 = start_state(reference_at(0.0))
+    still = dataclasses.replace(reference_at(0.0), path_derivatives=np.zeros((3, 3)))
+    refused, fresh = _task_space_law('local_frame_ccc'), _task_space_law('local_frame_ccc')
+    refused.reset(q0, 0.0)
+    fresh.reset(q0, 0.0)
+    with pytest.raises(ControllerInputError, match='path_derivatives at u = 0.3.*vanish'):
+        refused.compute(q0, v0, still, CONTROL_DT_S)
+    for k in range(3):
+        reference = reference_at(k * CONTROL_DT_S)
+        ours = refused.compute(q0, v0, reference, CONTROL_DT_S)
+        theirs = fresh.compute(q0, v0, reference, CONTROL_DT_S)
+        for a, b in zip(_output_arrays(ours), _output_arrays(theirs)):
+            assert np.array_equal(a, b)
+
+
+def test_an_output_built_from_the_step_row_is_a_plain_frozen_output():
+    """The fields of ControlOutput.from_row are the row's spans, made at first use, kept."""
+    reference_at = moving_reference(0.3)
+    q0, v0 = start_state(reference_at(0.0))
+    law = _task_space_law('local_frame_ccc')
+    law.reset(q0, 0.0)
+    output = law.compute(q0, v0, reference_at(0.0), CONTROL_DT_S)
+    assert output.tau_nm is output.tau_nm  # made once, then kept
+    np.testing.assert_array_equal(output.terms.total(), output.tau_requested_nm)
+    np.testing.assert_array_equal(np.clip(output.tau_requested_nm, -law.model.effort_limits_nm,
+                                          law.model.effort_limits_nm), output.tau_nm)
+    assert output.contour_error_m == math.hypot(*output.contour_components_m[:2])
+    twin = copy.deepcopy(output)
+    for a, b in zip(_output_arrays(twin), _output_arrays(output)):
+        assert np.array_equal(a, b)
+    assert 'contour_integral_m_s=' in repr(output)
+    with pytest.raises(AttributeError, match='no attribute'):
+        output.tau  # noqa: B018
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        output.tau_nm = np.zeros(6)
+
+
+def test_all_finite_settles_on_the_sum_and_looks_closer_when_it_overflows():
+    """Finite entries whose sum overflows are finite; one NaN or inf anywhere is not."""
+    assert all_finite(np.array([1e308, 1e308, -1.0]))  # the sum is inf, the entries are not
+    assert all_finite(np.zeros((3, 3)))
+    for bad in (math.nan, math.inf, -math.inf):
+        values = np.ones((2, 3))
+        values[1, 2] = bad
+        assert not all_finite(values)
+    assert not all_finite(np.array([math.inf, -math.inf]))  # a NaN sum

@@ -6,6 +6,8 @@ frame can be checked against closed-form results (helix Frenet frame, lemniscate
 3 rho / a^2, the planar Eqs. 13-14 with the Eq. 13 misprint corrected).
 """
 
+import copy
+import dataclasses
 import math
 import re
 
@@ -588,3 +590,24 @@ def test_tracker_rows_of_a_wrong_shape_are_refused():
     with pytest.raises(LocalFrameError, match=re.escape('must have shape (3,), got shape ()')):
         tracker.update_rows(np.array([1.0, 0.0, 0.0]))
     assert tracker.frame is None
+
+
+def test_a_frame_from_its_matrix_has_read_only_rows_made_at_first_use():
+    """from_matrix keeps T; tangent, normal and binormal are its rows, taken when first read."""
+    matrix = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    frame = LocalFrame.from_matrix(matrix.copy(), 2.5, 'plane', 1)
+    assert 'tangent' not in frame.__dict__  # not made yet
+    np.testing.assert_array_equal(frame.tangent, matrix[2])
+    np.testing.assert_array_equal(frame.normal, matrix[1])
+    np.testing.assert_array_equal(frame.binormal, matrix[0])
+    assert frame.tangent is frame.tangent and frame.tangent.base is frame.matrix
+    assert not frame.tangent.flags.writeable and not frame.matrix.flags.writeable
+    built = LocalFrame(tangent=matrix[2], normal=matrix[1], binormal=matrix[0],
+                       curvature_per_m=2.5, source='plane', tangent_order=1)
+    assert repr(LocalFrame.from_matrix(matrix.copy(), 2.5, 'plane', 1)) == repr(built)
+    copied = copy.deepcopy(LocalFrame.from_matrix(matrix.copy(), 2.5, 'plane', 1))
+    np.testing.assert_array_equal(copied.normal, matrix[1])
+    with pytest.raises(AttributeError, match="no attribute 'torsion'"):
+        frame.torsion  # noqa: B018
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        frame.normal = matrix[0]
