@@ -79,9 +79,44 @@ def state_vector(name: str, value: np.ndarray) -> np.ndarray:
         raise PlantInputError(f'{name} must be 6 numbers, got {value!r}') from error
     if array.shape != (6,):
         raise PlantInputError(f'{name} must have shape (6,), got {array.shape}')
-    if not np.isfinite(array).all():
+    if not finite_vector(array):
         raise PlantInputError(f'{name} has non-finite entries: {array.tolist()}')
     return array
+
+
+@kernel
+def finite_vector(vector):
+    """
+    Tell whether every entry of a float vector is finite.
+
+    :param vector: (n,) float array.
+    :return: False at the first NaN or inf.
+    """
+    for i in range(vector.shape[0]):
+        if not math.isfinite(vector[i]):
+            return False
+    return True
+
+
+@kernel
+def saturate(command, limits, out, counts):
+    """
+    Clip a finite torque command to +-limits into out, counting each joint that was clipped.
+
+    :param command: (n,) finite torques, N m.
+    :param limits: (n,) positive limits, N m.
+    :param out: (n,), written: the clipped torques.
+    :param counts: (n,) int, incremented for each clipped joint.
+    :return: whether any joint was clipped.
+    """
+    clipped = False
+    for i in range(command.shape[0]):
+        value, bound = command[i], limits[i]
+        out[i] = min(max(value, -bound), bound)
+        if out[i] != value:
+            counts[i] += 1
+            clipped = True
+    return clipped
 
 
 class SimulatedPlant:
@@ -140,7 +175,6 @@ class SimulatedPlant:
                                     self._hard_upper, self._max_speed))
         self._limits = (None if config.torque_limits_nm is None
                         else np.array(config.torque_limits_nm))
-        self._lower_limits = None if self._limits is None else -self._limits
         self._step = 0.0 if config.encoder is None else config.encoder.joint_step_rad
         self._noise_std = config.noise_std_rad
         # The control period of the last step and its substep count (the same every step).
@@ -240,12 +274,9 @@ class SimulatedPlant:
             self._delay_line.append(command)
             command = self._delay_line.popleft()
         if self._limits is not None:
-            # np.clip for finite values, without its Python wrapper.
-            clamped = np.minimum(np.maximum(command, self._lower_limits), self._limits)
-            saturated = clamped != command
-            if saturated.any():
+            clamped = np.empty(6)
+            if saturate(command, self._limits, clamped, self.saturation_counts):
                 self.saturated_steps += 1
-                self.saturation_counts += saturated
             command = clamped
         self._applied = command
         self.control_steps += 1
@@ -254,19 +285,23 @@ class SimulatedPlant:
     def _substeps_with(self, tau: np.ndarray, count: int) -> None:
         """Integrate ``count`` substeps under the torque ``tau`` (the names bound once)."""
         model, data, dt = self._pin_model, self._pin_data, self._dt
-        constants = self._constants
+        constants, regions, smoothing = self._constants, self._regions, self._smoothing
         friction = self._has_friction
         crba, nle, aba = pin.crba, pin.nonLinearEffects, pin.aba
         friction_substep, ideal_substep = kernels.friction_substep, kernels.ideal_substep
-        for _ in range(count):
-            state, out = self._state, self._next
-            q, v = state[0], state[1]
+        # The substeps alternate between the two buffers: (state, out, q, v) of each parity,
+        # the row views taken once per control step.
+        first, second = self._state, self._next
+        buffers = ((first, second, first[0], first[1]), (second, first, second[0], second[1]))
+        for i in range(count):
+            state, out, q, v = buffers[i & 1]
             if friction:
                 status, inside = friction_substep(
                     crba(model, data, q), nle(model, data, q, v), tau, state, out, constants,
-                    self._regions, dt, self._smoothing, FRICTION_ITERATIONS)
+                    regions, dt, smoothing, FRICTION_ITERATIONS)
                 if status:
                     if status == kernels.NOT_SPD:
+                        self._state, self._next = state, out
                         raise PlantError('the step matrix is not positive definite at t = '
                                          f'{self.t:.6f} s')
                     self.friction_fallbacks += status == kernels.FALLBACK
@@ -275,10 +310,11 @@ class SimulatedPlant:
             if not inside:
                 # One combined test per substep in the kernel (NaN fails it); diagnose here.
                 # The state stays at the last valid substep.
+                self._state, self._next = state, out
                 self._check_state(out[0].copy(), out[1].copy(),
                                   self._t0 + (self._substeps + 1) * dt, PlantError)
-            self._state, self._next = out, state
             self._substeps += 1
+        self._state, self._next = buffers[count & 1][:2]
 
     def _check_state(self, q: np.ndarray, v: np.ndarray, t: float, error: type) -> None:
         message = None

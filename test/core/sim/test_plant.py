@@ -1,5 +1,7 @@
 """Simulated plant: integrator accuracy, friction, encoder, delay, saturation, failures."""
 
+import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +11,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eigh, expm
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import (
-    encoder_reading, NOISE_BLOCK_READINGS, PlantError, PlantInputError, SimulatedPlant)
+    encoder_reading, finite_vector, NOISE_BLOCK_READINGS, PlantError, PlantInputError,
+    saturate, SimulatedPlant)
 from sr4c_contour.core.sim.plant_config import EncoderConfig, FrictionConfig, PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
@@ -331,6 +334,66 @@ def test_saturation_clamps_and_counts():
     plant.step(hold, CONTROL_S)
     assert plant.saturated_steps == 1
     np.testing.assert_array_equal(plant.saturation_counts, [1, 0, 1, 0, 0, 0])
+
+
+def test_saturate_is_numpy_clip_and_counts_each_clipped_joint():
+    """The compiled clamp against np.clip on random torques, some exactly at the limit."""
+    rng = np.random.default_rng(5)
+    limits = np.array([20.0, 20.0, 12.0, 4.0, 4.0, 2.0])
+    counts = np.zeros(6, dtype=np.int64)
+    expected = np.zeros(6, dtype=np.int64)
+    for _ in range(500):
+        command = rng.normal(0.0, 1.0, 6) * limits * 1.5
+        command[rng.integers(6)] = limits[0] if rng.random() < 0.2 else command[0]
+        out = np.empty(6)
+        clipped = saturate(command, limits, out, counts)
+        np.testing.assert_array_equal(out, np.clip(command, -limits, limits))
+        expected += np.abs(command) > limits
+        assert clipped == bool(np.any(np.abs(command) > limits))
+    np.testing.assert_array_equal(counts, expected)
+    assert finite_vector(np.array([1e308, -1e308, 0.0]))
+    assert not finite_vector(np.array([0.0, math.inf]))
+    assert not finite_vector(np.array([math.nan, 0.0]))
+
+
+@pytest.mark.parametrize('substeps', [1, 2, 3])
+def test_substeps_alternate_buffers_with_the_bits_of_single_substeps(substeps):
+    """
+    One control step of n substeps equals n control steps of one substep, bit for bit.
+
+    The substep loop alternates between two state buffers (views taken once per control
+    step); with an odd and an even n the state must end in the right one. The friction
+    plant runs the implicit friction step, whose warm-started regions carry over too (no
+    actuator delay: it counts control steps).
+    """
+    model = RobotModel()
+    config = dataclasses.replace(realistic_plant_config(3000.0), actuator_delay_steps=0)
+    long_steps = SimulatedPlant(model, config, Q_FALL)
+    short_steps = SimulatedPlant(model, config, Q_FALL)
+    tau = model.gravity(Q_FALL) + np.array([2.0, -1.0, 0.5, 0.1, -0.1, 0.05])
+    for _ in range(7):
+        long_steps.step(tau, substeps / 3000.0)
+        for _ in range(substeps):
+            short_steps.step(tau, 1.0 / 3000.0)
+        assert np.array_equal(long_steps.q, short_steps.q)
+        assert np.array_equal(long_steps.v, short_steps.v)
+        assert long_steps.substeps == short_steps.substeps
+    assert not np.array_equal(long_steps.q, Q_FALL)
+
+
+def test_a_copied_plant_goes_on_with_the_bits_of_the_original():
+    """A deep copy (its own buffers, noise and delay line) steps exactly like the original."""
+    model = RobotModel()
+    plant = SimulatedPlant(model, realistic_plant_config(5000.0, seed=3), Q_WORK)
+    tau = model.gravity(Q_WORK)
+    for _ in range(3):
+        plant.step(tau, CONTROL_S)
+    twin = copy.deepcopy(plant)
+    for _ in range(20):
+        np.testing.assert_array_equal(twin.measure(), plant.measure())
+        plant.step(tau, CONTROL_S)
+        twin.step(tau, CONTROL_S)
+        assert np.array_equal(twin.q, plant.q) and np.array_equal(twin.v, plant.v)
 
 
 # --- failures ------------------------------------------------------------------------------
