@@ -72,6 +72,18 @@ class ContourEvaluator:
         """
         return self.model.tcp_position(q)
 
+    def tcp_positions(self, q_rows: np.ndarray) -> np.ndarray:
+        """
+        Return the TCP position of each row of joint positions (:meth:`tcp_position` per row).
+
+        :param q_rows: joint positions (n, 6).
+        :return: positions (n, 3), m.
+        """
+        positions = np.empty((len(q_rows), 3))
+        for k, q in enumerate(q_rows):
+            positions[k] = self.model.tcp_position(q)
+        return positions
+
     def track(self, x_actual: np.ndarray) -> 'tuple[TrackedPoints, TrackedPoints | None]':
         """
         Return the foot points of each x on the commanded path and on the exact curve.
@@ -117,7 +129,7 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     evaluator = ContourEvaluator(setup)
     n, period = setup.n_steps, config.control_period_s
     t = step_times_s(n, period)
-    x_desired, x_actual = np.empty((n, 3)), np.empty((n, 3))
+    x_desired, q_true = np.empty((n, 3)), np.empty((n, 6))
     u_desired = np.empty(n)
     estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))
     report_every = max(1, n // 50)
@@ -137,13 +149,15 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
             # The first step checks everything (rotation, normal), and a step whose setpoint
             # is not finite goes through the public checks, which say what is wrong.
             output = stack.step(q_measured, generator.sample(t[k]))
-        x_actual[k] = evaluator.tcp_position(plant.q)
+        q_true[k] = plant.q
         eps[k] = output.contour_components_m
         estimate[k] = math.hypot(eps[k, 0], eps[k, 1])
         tau[k] = output.tau_nm
         plant.step(output.tau_nm, period)
         if progress is not None and (k % report_every == 0 or k == n - 1):
             progress((k + 1) / n)
+    # The true TCP positions after the loop: the same calls, kept out of the step's way.
+    x_actual = evaluator.tcp_positions(q_true)
     commanded, exact = evaluator.errors(x_actual)
     return RunRecord(
         label=config.name, path_name=config['path.type'],
