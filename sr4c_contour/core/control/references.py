@@ -39,6 +39,10 @@ _PACKED_FIELDS = (
     ('path_derivatives', (3, 3), REF_DERIVATIVES),
     ('angular_velocity_rad_s', (3,), REF_ANGULAR_VELOCITY),
     ('angular_acceleration_rad_s2', (3,), REF_ANGULAR_ACCELERATION))
+#: Every field of a TaskReference that its packed row holds: name -> (start, stop, shape);
+#: the two scalars have the shape ().
+_ROW_FIELDS = {'t_s': (REF_T, REF_T + 1, ()), 'path_u': (REF_U, REF_U + 1, ()),
+               **{name: (start, stop, shape) for name, shape, (start, stop) in _PACKED_FIELDS}}
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -111,8 +115,36 @@ class TaskReference:
             object.__setattr__(self, 'plane_normal', normal)
 
     def _store(self, packed: np.ndarray) -> None:
-        """Set every field but the plane normal from the packed row (read-only views of it)."""
-        self.__dict__.update(_fields_of_row(packed))
+        """Keep the packed row; every field it holds is read from it at first use."""
+        fields = self.__dict__
+        fields['packed'] = packed
+        for name in _ROW_FIELDS:
+            del fields[name]
+
+    def __getattr__(self, name: str):
+        """
+        Return a field of the packed row: a read-only view (a float for t_s and path_u).
+
+        Made at the first use and kept, so a step that reads only :attr:`packed` (the compiled
+        laws) makes none of them.
+
+        :param name: the field.
+        :return: its value.
+        :raises AttributeError: for a name that is not such a field.
+        """
+        packed = self.__dict__.get('packed')
+        spec = _ROW_FIELDS.get(name)
+        if packed is None or spec is None:
+            raise AttributeError(f"'{type(self).__name__}' object has no attribute '{name}'")
+        start, stop, shape = spec
+        if not shape:
+            value = float(packed[start])
+        elif len(shape) == 1:
+            value = packed[start:stop]
+        else:
+            value = packed[start:stop].reshape(shape)
+        self.__dict__[name] = value
+        return value
 
     @classmethod
     def _from_row(cls, packed: np.ndarray,
@@ -133,21 +165,9 @@ class TaskReference:
         :param plane_normal: a read-only (3,) normal already accepted once, or None.
         :return: the reference.
         """
-        return frozen_record(cls, **_fields_of_row(packed), plane_normal=plane_normal)
-
-
-def _fields_of_row(packed: np.ndarray) -> dict:
-    """Return the fields of a reference but the plane normal, as read-only views of its row."""
-    return {'t_s': float(packed[REF_T]), 'path_u': float(packed[REF_U]),
-            'position_m': packed[REF_POSITION[0]:REF_POSITION[1]],
-            'velocity_m_s': packed[REF_VELOCITY[0]:REF_VELOCITY[1]],
-            'acceleration_m_s2': packed[REF_ACCELERATION[0]:REF_ACCELERATION[1]],
-            'rotation': packed[REF_ROTATION[0]:REF_ROTATION[1]].reshape((3, 3)),
-            'path_derivatives': packed[REF_DERIVATIVES[0]:REF_DERIVATIVES[1]].reshape((3, 3)),
-            'angular_velocity_rad_s': packed[REF_ANGULAR_VELOCITY[0]:REF_ANGULAR_VELOCITY[1]],
-            'angular_acceleration_rad_s2':
-                packed[REF_ANGULAR_ACCELERATION[0]:REF_ANGULAR_ACCELERATION[1]],
-            'packed': packed}
+        reference = object.__new__(cls)
+        reference.__dict__.update(packed=packed, plane_normal=plane_normal)
+        return reference
 
 
 def packed_rows(t_s: np.ndarray, path_u: np.ndarray, position_m: np.ndarray,

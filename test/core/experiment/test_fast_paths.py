@@ -125,6 +125,33 @@ def test_frozen_record_equals_the_constructor_and_is_frozen():
         frozen_record(TorqueTerms, **fields, extra=1.0)
 
 
+def test_reference_fields_are_views_of_the_packed_row_made_at_first_use(
+        reference_geometry_of_run):
+    """The public constructor and _from_row keep the row; each field is read from it once."""
+    _, rotation, normal = reference_geometry_of_run
+    rng = np.random.default_rng(2)
+    given = dict(t_s=0.25, path_u=1.5, position_m=rng.normal(size=3),
+                 velocity_m_s=rng.normal(size=3), acceleration_m_s2=rng.normal(size=3),
+                 rotation=np.array(rotation), path_derivatives=rng.normal(size=(3, 3)),
+                 angular_velocity_rad_s=rng.normal(size=3),
+                 angular_acceleration_rad_s2=rng.normal(size=3))
+    public = TaskReference(**given, plane_normal=normal)
+    assert 'position_m' not in public.__dict__  # not made yet
+    for name, value in given.items():
+        _assert_bitwise_equal(getattr(public, name), value, name)
+        field_value = getattr(public, name)
+        assert field_value is getattr(public, name)  # made once, then kept
+        if isinstance(field_value, np.ndarray):
+            assert field_value.base is public.packed and not field_value.flags.writeable
+    wrapped = TaskReference._from_row(public.packed, public.plane_normal)
+    _assert_same_reference(wrapped, public)
+    assert 'path_derivatives=' in repr(wrapped)
+    with pytest.raises(AttributeError, match="no attribute 'jerk'"):
+        wrapped.jerk  # noqa: B018
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        wrapped.position_m = np.zeros(3)
+
+
 # ---------------------------------------------------------------- (b) trusted closed loop
 
 
