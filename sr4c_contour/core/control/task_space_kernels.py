@@ -198,8 +198,10 @@ def task_space_step(gains, ref, plane, has_plane, previous, has_previous, rules,
     computed in Python), it returns before the law runs and nothing but ``frame`` is written:
     the caller then takes its general path, which raises the frame's error or adds the twist.
 
-    :param gains: the law's gain row.
-    :param ref: packed setpoint (:data:`REF_SIZE`,).
+    The law's arguments (``gains``, ``ref``, then ``position`` to ``dt``) are those of its
+    kernel (:func:`~sr4c_contour.core.control.laws.local_frame_ccc.local_frame_ccc_step`);
+    the frame and its rates, which that kernel takes, are made here:
+
     :param plane: unit plane normal (3,) (read only with ``has_plane``).
     :param has_plane: whether the path is planar.
     :param previous: the previous frame's matrix (3, 3) (read only with ``has_previous``).
@@ -207,21 +209,8 @@ def task_space_step(gains, ref, plane, has_plane, previous, has_previous, rules,
     :param rules: (4,) the frame kernel's options (``kernel_rules``).
     :param frame: (3, 3), written: the frame T, rows b, n, t.
     :param rates: (5, 3), written: the frame rates.
-    :param position: TCP position (3,).
-    :param rotation: TCP rotation (3, 3).
-    :param twist: TCP twist (6,).
-    :param jacobian: TCP Jacobian (6, 6).
-    :param bias: J-dot v (6,).
-    :param mass_upper: M, upper triangle (6, 6).
-    :param nonlinear: h (6,).
-    :param compensation: joint torques added before the limits (6,).
-    :param learned: learned linear feed-forward (3,).
-    :param has_learned: whether ``learned`` is used.
-    :param state: the law's state, updated in place.
-    :param freeze: the previous command saturated (the integrals hold).
-    :param dt: control period, s.
     :param limits: the effort limits (6,), N m.
-    :param out: the output row (:data:`OUT_SIZE`,).
+    :param out: the output row (:data:`OUT_SIZE`,), the limited torque at :data:`OUT_TAU`.
     :return: (frame status ``FRAME_*``, the SVD's Jacobi sweeps (-1: no convergence),
         saturated, signed curvature, binormal source code, tangent order).
     """
