@@ -9,7 +9,8 @@ subclasses choose the linear acceleration command, in a compiled step kernel tha
 with :func:`~sr4c_contour.core.control.task_space_kernels.task_space_tail`, and each law's
 kernel runs inside one compiled control step with the local frame, its rates and the torque
 limits (:func:`~sr4c_contour.core.control.task_space_kernels.task_space_step`). Both split the
-requested torque into its terms (:class:`TorqueTerms`) and add the joint-space compensation
+requested torque into its terms
+(:class:`~sr4c_contour.core.control.references.TorqueTerms`) and add the joint-space compensation
 they are given before the limits, so the saturation flag (which freezes integral action) sees
 the whole command.
 
@@ -219,8 +220,12 @@ class ModelBasedController:
                 # LocalFrameTracker takes the rows as they are; a tracker from another
                 # factory gets its update(r1, r2, r3).
                 self._update_rows = getattr(self._tracker, 'update_rows', None)
-                # LocalFrameTracker lets a compiled step run its rules (TaskSpaceController).
-                self._kernel_arguments = getattr(self._tracker, 'kernel_arguments', None)
+                # LocalFrameTracker lets a compiled step run its rules (TaskSpaceController)
+                # on a planar path; the frames of any other are Frenet frames, whose rates
+                # get the torsion twist in Python.
+                self._kernel_arguments = (
+                    getattr(self._tracker, 'kernel_arguments', None)
+                    if getattr(self._tracker, 'plane_normal', None) is not None else None)
                 self._plane_key = key
             self._plane_values = values
         # The same array object as at the last step has the same values (it is read-only).
@@ -287,7 +292,7 @@ class TaskSpaceController(ModelBasedController):
         super().__init_subclass__(**kwargs)
         own = cls.__dict__.get('_step_kernel')
         if own is not None:
-            cls._task_space_step = staticmethod(bound_step(own.__func__, cls.name))
+            cls._task_space_step = staticmethod(bound_step(own.__func__))
 
     def compute(self, q: np.ndarray, v: np.ndarray, reference: TaskReference, dt_s: float, *,
                 tau_applied_nm: Optional[np.ndarray] = None,
@@ -348,14 +353,19 @@ class TaskSpaceController(ModelBasedController):
         out = np.empty(OUT_SIZE)
         limits = self.model.effort_limits_nm
         frame = None
+        arguments = None
         if self._kernel_arguments is not None:
+            try:
+                arguments = self._kernel_arguments()
+            except LocalFrameError:
+                pass  # invalid tracker options: the general path raises, saying which
+        if arguments is not None:
             # The frame, its rates, the law and the limits in one compiled call.
             matrix = np.empty((3, 3))
             status, sweeps, saturated, curvature, source, order = self._task_space_step(
-                self._gain_row, reference.packed, *self._kernel_arguments(), matrix,
-                np.empty((5, 3)), translation, rotation, twist, jacobian, bias, mass,
-                nonlinear, joint_terms, learned, has_learned, self._state, self._saturated,
-                dt_s, limits, out)
+                self._gain_row, reference.packed, *arguments, matrix, np.empty((5, 3)),
+                translation, rotation, twist, jacobian, bias, mass, nonlinear, joint_terms,
+                learned, has_learned, self._state, self._saturated, dt_s, limits, out)
             if status == FRAME_OK and source != FRENET_CODE:
                 frame = self._tracker.accept(matrix, curvature, source, order)
         if frame is None:
@@ -369,8 +379,8 @@ class TaskSpaceController(ModelBasedController):
                 self._saturated, dt_s, out)
             saturated = limit_into(out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]], limits,
                                    out[OUT_TAU[0]:OUT_TAU[1]])
-        self._saturated = saturated
         if sweeps < 0:
             raise ControllerInputError(f'the SVD of the TCP Jacobian did not converge at q = '
                                        f'{q.tolist()}')
+        self._saturated = saturated
         return ControlOutput.from_row(out, frame, saturated, friction, disturbance, has_learned)

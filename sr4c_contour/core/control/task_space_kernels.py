@@ -230,13 +230,19 @@ def task_space_step(gains, ref, plane, has_plane, previous, has_previous, rules,
     return status, sweeps, saturated, curvature, source, order
 
 
-def bound_step(law_step, name: str):
+def bound_step(law_step):
     """
-    Return :func:`task_space_step` compiled with ``law_step`` as the law (once per name).
+    Return :func:`task_space_step` compiled with ``law_step`` as the law (once per kernel).
+
+    The compiled copy is named after the kernel's module and name, so two laws share it only
+    when they share their kernel. (As for every kernel, numba's cache checks the source of
+    this module only: a law kernel outside the core must be cached apart, see
+    :mod:`sr4c_contour.core.jit`.)
 
     :param law_step: a law's compiled step kernel (the arguments of
         :func:`~sr4c_contour.core.control.laws.local_frame_ccc.local_frame_ccc_step`).
-    :param name: the law's name (the compiled copy's name and cache entry).
     :return: the compiled step.
     """
+    function = law_step.py_func
+    name = f'{function.__module__}.{function.__qualname__}'.replace('.', '_')
     return bound_kernel(task_space_step, f'{name}_task_space_step', law_step=law_step)

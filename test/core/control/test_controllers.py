@@ -944,3 +944,29 @@ def test_all_finite_settles_on_the_sum_and_looks_closer_when_it_overflows():
         values[1, 2] = bad
         assert not all_finite(values)
     assert not all_finite(np.array([math.inf, -math.inf]))  # a NaN sum
+
+
+def test_each_law_kernel_gets_its_own_compiled_step():
+    """A law registered under a built-in name but with another kernel runs its own kernel."""
+    from sr4c_contour.core.control.laws.local_frame_ccc import local_frame_ccc_step
+
+    class Renamed(CartesianComputedTorqueController):
+        name = 'cartesian_ct'  # the name of the built-in law, another kernel
+        _step_kernel = staticmethod(local_frame_ccc_step)
+
+    bound = Renamed._task_space_step.py_func.__globals__['law_step']
+    assert bound is local_frame_ccc_step
+    assert Renamed._task_space_step is LocalFrameCrossCoupledController._task_space_step
+    assert (CartesianComputedTorqueController._task_space_step
+            is not LocalFrameCrossCoupledController._task_space_step)
+
+
+def test_invalid_tracker_options_are_the_controller_input_error_of_the_general_path():
+    """A tracker with a negative curvature floor: compute says which option, as before."""
+    reference_at = moving_reference(0.3)
+    q0, v0 = start_state(reference_at(0.0))
+    law = _task_space_law(
+        'local_frame_ccc', lambda normal: LocalFrameTracker(normal, curvature_floor_per_m=-1.0))
+    law.reset(q0, 0.0)
+    with pytest.raises(ControllerInputError, match='curvature_floor_per_m must be finite'):
+        law.compute(q0, v0, reference_at(0.0), CONTROL_DT_S)
