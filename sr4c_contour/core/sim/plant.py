@@ -293,28 +293,31 @@ class SimulatedPlant:
         # the row views taken once per control step.
         first, second = self._state, self._next
         buffers = ((first, second, first[0], first[1]), (second, first, second[0], second[1]))
-        for i in range(count):
-            state, out, q, v = buffers[i & 1]
-            if friction:
-                status, inside = friction_substep(
-                    crba(model, data, q), nle(model, data, q, v), tau, state, out, constants,
-                    regions, dt, smoothing, FRICTION_ITERATIONS)
-                if status:
-                    if status == kernels.NOT_SPD:
-                        self._state, self._next = state, out
-                        raise PlantError('the step matrix is not positive definite at t = '
-                                         f'{self.t:.6f} s')
-                    self.friction_fallbacks += status == kernels.FALLBACK
-            else:
-                inside = ideal_substep(aba(model, data, q, v, tau), state, out, constants, dt)
-            if not inside:
-                # One combined test per substep in the kernel (NaN fails it); diagnose here.
-                # The state stays at the last valid substep.
-                self._state, self._next = state, out
-                self._check_state(out[0].copy(), out[1].copy(),
-                                  self._t0 + (self._substeps + 1) * dt, PlantError)
-            self._substeps += 1
-        self._state, self._next = buffers[count & 1][:2]
+        start = self._substeps
+        try:
+            for i in range(count):
+                state, out, q, v = buffers[i & 1]
+                if friction:
+                    status, inside = friction_substep(
+                        crba(model, data, q), nle(model, data, q, v), tau, state, out,
+                        constants, regions, dt, smoothing, FRICTION_ITERATIONS)
+                    if status:
+                        if status == kernels.NOT_SPD:
+                            raise PlantError('the step matrix is not positive definite at '
+                                             f't = {self.t:.6f} s')
+                        self.friction_fallbacks += status == kernels.FALLBACK
+                else:
+                    inside = ideal_substep(aba(model, data, q, v, tau), state, out, constants,
+                                           dt)
+                if not inside:
+                    # One combined test per substep in the kernel (NaN fails it); diagnose
+                    # here. The state stays at the last valid substep.
+                    self._check_state(out[0].copy(), out[1].copy(),
+                                      self._t0 + (self._substeps + 1) * dt, PlantError)
+                self._substeps += 1
+        finally:
+            # The state of the last substep done, whatever stopped the loop (its time too).
+            self._state, self._next = buffers[(self._substeps - start) & 1][:2]
 
     def _check_state(self, q: np.ndarray, v: np.ndarray, t: float, error: type) -> None:
         message = None

@@ -398,6 +398,30 @@ def test_a_copied_plant_goes_on_with_the_bits_of_the_original():
 
 # --- failures ------------------------------------------------------------------------------
 
+def test_an_error_inside_a_step_leaves_state_and_time_of_the_last_substep_done(monkeypatch):
+    """Pinocchio failing at the 2nd of 3 substeps: q, v and t are those after the 1st."""
+    model = RobotModel()
+    config = ideal_plant_config(3000.0)
+    reference = SimulatedPlant(model, config, Q_FALL)
+    reference.step(model.gravity(Q_FALL) * 0.5, 1.0 / 3000.0)
+    plant = SimulatedPlant(model, config, Q_FALL)
+    calls = []
+    real_aba = pin.aba
+
+    def failing_aba(*args):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError('a Pinocchio failure')
+        return real_aba(*args)
+
+    monkeypatch.setattr(pin, 'aba', failing_aba)
+    with pytest.raises(RuntimeError, match='Pinocchio failure'):
+        plant.step(model.gravity(Q_FALL) * 0.5, 3.0 / 3000.0)
+    assert plant.substeps == 1 and plant.t == reference.t
+    assert np.array_equal(plant.q, reference.q) and np.array_equal(plant.v, reference.v)
+    assert not np.array_equal(plant.q, Q_FALL)
+
+
 def test_hard_stop_violation_names_joint_value_and_time():
     """Running joint 2 into its stop raises PlantError; the state stays finite and valid."""
     model = RobotModel()
