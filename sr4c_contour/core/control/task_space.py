@@ -8,11 +8,11 @@ assignable live), a local-frame tracker, the input checks and the torque limits.
 subclasses choose the linear acceleration command, in a compiled step kernel that ends
 with :func:`~sr4c_contour.core.control.task_space_kernels.task_space_tail`, and each law's
 kernel runs inside one compiled control step with the local frame, its rates and the torque
-limits (:func:`~sr4c_contour.core.control.task_space_kernels.task_space_step`). Both split the
-requested torque into its terms
-(:class:`~sr4c_contour.core.control.references.TorqueTerms`) and add the joint-space compensation
-they are given before the limits, so the saturation flag (which freezes integral action) sees
-the whole command.
+limits (:func:`~sr4c_contour.core.control.task_space_kernels.task_space_step`). Both split
+the requested torque into its terms
+(:class:`~sr4c_contour.core.control.references.TorqueTerms`) and add the joint-space
+compensation they are given before the limits, so the saturation flag (which freezes integral
+action) sees the whole command.
 
 Conventions (shared with :mod:`sr4c_contour.core.geometry.local_frame`): e = X - X_d (actual
 minus desired, the paper's Section 3); T has rows (b, n, t) and eps = T e = (eps_b, eps_n,
@@ -195,9 +195,7 @@ class ModelBasedController:
 
     def _frame(self, reference: TaskReference) -> LocalFrame:
         """Update the owned frame tracker, rebuilding it when the plane normal changes."""
-        normal = reference.plane_normal
-        if self._tracker is None or normal is not self._plane_seen:
-            self._check_plane(normal)
+        self._check_plane(reference.plane_normal)
         try:
             if self._update_rows is not None:
                 return self._update_rows(reference.path_derivatives)
@@ -209,6 +207,8 @@ class ModelBasedController:
 
     def _check_plane(self, normal: Optional[np.ndarray]) -> None:
         """Rebuild the frame tracker when the plane normal's values changed."""
+        if self._tracker is not None and normal is self._plane_seen:
+            return  # the same array object as at the last step: the same values (read-only)
         values = None if normal is None else normal.tolist()
         if self._tracker is None or values != self._plane_values:
             # The rounded unit normal decides whether the tracker must restart; the same
@@ -228,7 +228,6 @@ class ModelBasedController:
                     if getattr(self._tracker, 'plane_normal', None) is not None else None)
                 self._plane_key = key
             self._plane_values = values
-        # The same array object as at the last step has the same values (it is read-only).
         self._plane_seen = normal
 
     @staticmethod
@@ -320,9 +319,7 @@ class TaskSpaceController(ModelBasedController):
         :raises ControllerInputError: on malformed input.
         """
         q, v, dt_s = self._check_inputs(q, v, reference, dt_s)
-        normal = reference.plane_normal
-        if self._tracker is None or normal is not self._plane_seen:
-            self._check_plane(normal)
+        self._check_plane(reference.plane_normal)
         model, data, frame_id = self.model.model, self.model.data, self.model.tcp_frame_id
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacement(model, data, frame_id)

@@ -81,7 +81,7 @@ class ContourEvaluator:
         """
         positions = np.empty((len(q_rows), 3))
         for k, q in enumerate(q_rows):
-            positions[k] = self.model.tcp_position(q)
+            positions[k] = self.tcp_position(q)
         return positions
 
     def track(self, x_actual: np.ndarray) -> 'tuple[TrackedPoints, TrackedPoints | None]':

@@ -62,9 +62,9 @@ class LocalFrameTracker:
                             else readonly_vector(unit_plane_normal(plane_normal)))
         self._options = (curvature_floor_per_m, zero_derivative_tol, parameter_scale_u,
                          plane_tolerance_rad)
-        # Checked at the first update (as local_frame would), then known to be valid.
-        self._options_checked = False
-        self._rules: Optional[np.ndarray] = None  # the options as frame_kernel reads them
+        # The options as frame_kernel reads them, once they are checked: at the first update
+        # (as local_frame would), then known to be valid.
+        self._rules: Optional[np.ndarray] = None
         self._frame: Optional[LocalFrame] = None
 
     @property
@@ -121,9 +121,7 @@ class LocalFrameTracker:
 
     def _update_checked(self, d: np.ndarray) -> LocalFrame:
         """Compute the next frame from (2, 3) or (3, 3) float rows (finiteness: the kernel)."""
-        if not self._options_checked:
-            check_options(*self._options)
-            self._options_checked = True
+        self._checked_rules()
         self._frame = frame_from_rows(d, self._plane_rows, self._frame, *self._options)
         return self._frame
 
@@ -141,16 +139,19 @@ class LocalFrameTracker:
             floor, zero-derivative tolerance, parameter scale, sine of the plane tolerance).
         :raises LocalFrameError: when an option is invalid.
         """
-        if not self._options_checked:
-            check_options(*self._options)
-            self._options_checked = True
-        if self._rules is None:
-            self._rules = kernel_rules(*self._options)
+        rules = self._checked_rules()
         plane = self._plane_rows
         previous = self._frame
         return (NO_VECTOR if plane is None else plane, plane is not None,
                 NO_FRAME if previous is None else previous.matrix, previous is not None,
-                self._rules)
+                rules)
+
+    def _checked_rules(self) -> np.ndarray:
+        """Check the options at the first call; return them as frame_kernel reads them."""
+        if self._rules is None:
+            check_options(*self._options)
+            self._rules = kernel_rules(*self._options)
+        return self._rules
 
     def accept(self, matrix: np.ndarray, curvature_per_m: float, source_code: int,
                tangent_order: int) -> LocalFrame:
