@@ -22,7 +22,7 @@ B-spline does not interpolate its control points, so the commanded NURBS
 (:func:`lemniscate_nurbs`) lies slightly inside the exact lemniscate: name which one is meant.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import numpy as np
@@ -215,3 +215,22 @@ def lemniscate_nurbs(spec: 'LemniscateSpec | None' = None) -> NurbsCurve:
     spec = default_spec(spec)
     return NurbsCurve(spec.degree, clamped_uniform_knots(spec.n_points, spec.degree),
                       lemniscate_control_points(spec))
+
+
+def lemniscate_plane_nurbs(spec: 'LemniscateSpec | None' = None) -> NurbsCurve:
+    """
+    Return the commanded NURBS in the lemniscate's own frame, to be placed anywhere.
+
+    The crossing is the frame's origin and the figure lies in its xy plane; placed by
+    :func:`~sr4c_contour.core.geometry.placement.sr4c_placement` with the centre
+    ``(x_m, 0, center_z_m)`` it is :func:`lemniscate_nurbs` bit for bit (the frame's x is the
+    base frame's -y, its y the base frame's z). ``x_m`` and ``center_z_m`` of the spec are
+    not used.
+
+    :param spec: lemniscate parameters; default LemniscateSpec().
+    :return: a NurbsCurve on u in [0, 1] with control points (x, y, 0), m.
+    """
+    spec = default_spec(spec)
+    points = lemniscate_control_points(replace(spec, x_m=0.0, center_z_m=0.0))
+    local = np.column_stack((-points[:, 1], points[:, 2], np.zeros(len(points))))
+    return NurbsCurve(spec.degree, clamped_uniform_knots(spec.n_points, spec.degree), local)
