@@ -222,13 +222,42 @@ def u_of_s(s, length_m, u_grid, s_grid, coefficients, tolerance_m, max_iteration
 
 
 @kernel
+def s_ramp(tau, t1, t2, jerk_max, accel, s1, v1, s2, v2):
+    """
+    Arc length and its time derivatives of a jerk-limited ramp from rest, at time tau.
+
+    Jerk +J until t1, constant acceleration until t2, jerk -J after (the ramp's end is where
+    the caller stops using it). The state at t1 is (s1, v1) and at t2 (s2, v2).
+
+    :param tau: time since the ramp's start, s (within the ramp).
+    :param t1: end of the jerk-up phase, s.
+    :param t2: end of the constant-acceleration phase, s.
+    :param jerk_max: J, m/s^3.
+    :param accel: the acceleration reached, J t1, m/s^2.
+    :param s1: s at t1, m.
+    :param v1: ds/dt at t1, m/s.
+    :param s2: s at t2, m.
+    :param v2: ds/dt at t2, m/s.
+    :return: (s, ds/dt, d2s/dt2, d3s/dt3) of the ramp.
+    """
+    if tau < t1:
+        d, s_0, v_0, a_0, jerk = tau, 0.0, 0.0, 0.0, jerk_max
+    elif tau < t2:
+        d, s_0, v_0, a_0, jerk = tau - t1, s1, v1, accel, 0.0
+    else:
+        d, s_0, v_0, a_0, jerk = tau - t2, s2, v2, accel, -jerk_max
+    s_r = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
+    return s_r, v_0 + d * (a_0 + 0.5 * d * jerk), a_0 + d * jerk, jerk
+
+
+@kernel
 def s_curve(t, plan, out):
     """
     Arc length and its time derivatives of a 7-segment S-curve plan: ramp, cruise, ramp.
 
-    The start ramp has jerk +J until t1, constant acceleration until t2, jerk -J until the
-    ramp time; the stop ramp is the start ramp run backwards from T: s = L - s_up(T - t).
-    Outside [0, T] s holds its end value and the derivatives are zero.
+    The start ramp (:func:`s_ramp`) has jerk +J until t1, constant acceleration until t2,
+    jerk -J until the ramp time; the stop ramp is the start ramp run backwards from T:
+    s = L - s_up(T - t). Outside [0, T] s holds its end value and the derivatives are zero.
 
     :param t: (m,) times in s, not NaN.
     :param plan: the plan, indexed by the ``S_*`` constants.
@@ -241,21 +270,70 @@ def s_curve(t, plan, out):
         in_down = tc > duration - ramp
         in_up = not in_down and tc < ramp
         tau = duration - tc if in_down else min(tc, ramp)
-        if tau < t1:
-            d, s_0, v_0, a_0, jerk = tau, 0.0, 0.0, 0.0, j
-        elif tau < t2:
-            d, s_0, v_0, a_0, jerk = tau - t1, plan[S_S1], plan[S_V1], a_p, 0.0
-        else:
-            d, s_0, v_0, a_0, jerk = tau - t2, plan[S_S2], plan[S_V2], a_p, -j
-        s_r = s_0 + d * (v_0 + d * (0.5 * a_0 + d * jerk / 6.0))
+        s_r, v_r, a_r, jerk = s_ramp(tau, t1, t2, j, a_p, plan[S_S1], plan[S_V1], plan[S_S2],
+                                     plan[S_V2])
         if in_down:
-            s, v, acc = length - s_r, v_0 + d * (a_0 + 0.5 * d * jerk), -(a_0 + d * jerk)
+            s, v, acc = length - s_r, v_r, -a_r
         elif in_up:
-            s, v, acc = s_r, v_0 + d * (a_0 + 0.5 * d * jerk), a_0 + d * jerk
+            s, v, acc = s_r, v_r, a_r
         else:
             s, v, acc, jerk = s_r + plan[S_PEAK] * (tc - ramp), plan[S_PEAK], 0.0, 0.0
         if not 0.0 <= t[i] <= duration:
             v = acc = jerk = 0.0
+        out[0, i] = min(max(s, 0.0), length)
+        out[1, i] = v
+        out[2, i] = acc
+        out[3, i] = jerk
+
+
+# Columns of the phase table of :func:`block_feed_profile`: start time and arc length, the
+# velocity at the start, the phase's kind (0 cruise, +1 speeding up, -1 slowing down), and the
+# ramp of a speed change as :func:`s_ramp` takes it.
+(P_T0, P_S0, P_V0, P_SIGN, P_T1, P_T2, P_JERK, P_ACCEL, P_S1, P_V1, P_S2, P_V2) = range(12)
+
+
+@kernel
+def block_feed_profile(t, phases, out):
+    """
+    Arc length and its time derivatives of a piecewise plan of cruises and speed changes.
+
+    A cruise at v0 gives s = s0 + v0 tau; a change of speed from v0 gives
+    s = s0 + v0 tau + sign s_ramp(tau) (its velocity v0 + sign ds_ramp/dt), so a jerk-limited
+    ramp from rest serves every change of speed. The last row only holds the plan's duration
+    (``P_T0``) and length (``P_S0``). Outside [0, T] s holds its end value and the derivatives
+    are zero.
+
+    :param t: (m,) times in s, not NaN.
+    :param phases: (P + 1, 12) the phases in time order, columns ``P_*``, then the end row.
+    :param out: (4, m) written: s, ds/dt, d2s/dt2, d3s/dt3.
+    """
+    last = phases.shape[0] - 1
+    duration, length = phases[last, P_T0], phases[last, P_S0]
+    for i in range(t.shape[0]):
+        if not t[i] > 0.0:
+            s, v, acc, jerk = 0.0, 0.0, 0.0, 0.0
+        elif t[i] >= duration:
+            s, v, acc, jerk = length, 0.0, 0.0, 0.0
+        else:
+            lo, hi = 0, last
+            while hi - lo > 1:
+                centre = (lo + hi) // 2
+                if phases[centre, P_T0] <= t[i]:
+                    lo = centre
+                else:
+                    hi = centre
+            tau = t[i] - phases[lo, P_T0]
+            v0, sign = phases[lo, P_V0], phases[lo, P_SIGN]
+            s = phases[lo, P_S0] + v0 * tau
+            v, acc, jerk = v0, 0.0, 0.0
+            if sign != 0.0:
+                s_r, v_r, a_r, j_r = s_ramp(tau, phases[lo, P_T1], phases[lo, P_T2],
+                                            phases[lo, P_JERK], phases[lo, P_ACCEL],
+                                            phases[lo, P_S1], phases[lo, P_V1],
+                                            phases[lo, P_S2], phases[lo, P_V2])
+                s += sign * s_r
+                v += sign * v_r
+                acc, jerk = sign * a_r, sign * j_r
         out[0, i] = min(max(s, 0.0), length)
         out[1, i] = v
         out[2, i] = acc

@@ -9,17 +9,24 @@ Format (keys are exactly these; ``weights`` is optional, the others are required
     knots: [0, 0, 0, 0, 0.5, 1, 1, 1, 1]     # or the string 'clamped_uniform'
     weights: [1, 1, 1, 1, 1]                  # optional, default all ones
     control_points: [[420, 0, 715], ...]      # N x 3
+    feed_blocks:                              # optional: a feed per block (a G-code path)
+      - {u_end: 0.25, feed_m_s: 0.05, stop: true}   # stop: at rest at u_end (default false)
+      - {u_end: 1.0, feed_m_s: 0.025}               # the last block ends at the curve's end
 
 ``units`` is required on purpose: a control point of 420 means 0.42 m or 420 m, and a silent
-default would turn one into the other. Note that YAML 1.1 (PyYAML) reads ``1e-3`` as a string;
-write ``1.0e-3``.
+default would turn one into the other. ``feed_blocks`` (feeds always in m/s, whatever
+``units``) make the file a complete G-code path, so that a run's path definition alone rebuilds
+its time law (:class:`~sr4c_contour.core.geometry.block_feed_law.BlockFeedTimeLaw`).
+Note that YAML 1.1 (PyYAML) reads ``1e-3`` as a string; write ``1.0e-3``.
 """
 
+import math
 import os
 from typing import Mapping
 
 import numpy as np
 from sr4c_contour.core.errors import GeometryError
+from sr4c_contour.core.geometry.block_feed_law import FeedBlock
 from sr4c_contour.core.geometry.nurbs import NurbsCurve, NurbsDefinitionError
 import yaml
 
@@ -28,7 +35,8 @@ PATH_TYPES = ('nurbs',)
 # 420 * 1e-3 is not always.
 UNITS_PER_M = {'m': 1, 'mm': 1000}
 REQUIRED_KEYS = ('type', 'units', 'degree', 'knots', 'control_points')
-OPTIONAL_KEYS = ('weights',)
+OPTIONAL_KEYS = ('weights', 'feed_blocks')
+FEED_BLOCK_KEYS = ('u_end', 'feed_m_s', 'stop')
 CLAMPED_UNIFORM = 'clamped_uniform'
 
 
@@ -194,25 +202,84 @@ def load_nurbs_path(path_or_mapping) -> NurbsCurve:
             knots = _number_list(source, 'knots', knots)
         if weights is not None:
             weights = _number_list(source, 'weights', weights)
-        return NurbsCurve(degree, knots, points_m, weights)
+        curve = NurbsCurve(degree, knots, points_m, weights)
     except NurbsDefinitionError as exc:
         raise PathFileError(f'{source}: invalid NURBS: {exc}') from exc
+    _feed_blocks(source, data, curve)
+    return curve
 
 
-def nurbs_to_mapping(curve: NurbsCurve, units: str = 'mm') -> dict:
+def _feed_blocks(source: str, data: Mapping, curve: NurbsCurve) -> 'tuple[FeedBlock, ...] | None':
+    """
+    Check and return the feed blocks of a path mapping.
+
+    :param source: file name or '<mapping>', for messages.
+    :param data: the mapping.
+    :param curve: its curve (the last block must end at its end).
+    :return: the blocks, or None without the key.
+    :raises PathFileError: for a malformed list, an unknown key of a block, a feed that is not
+        positive, block ends that do not increase or do not end at the curve's end.
+    """
+    rows = data.get('feed_blocks')
+    if rows is None:
+        return None
+    if not isinstance(rows, (list, tuple)) or not rows:
+        raise PathFileError(f'{source}: feed_blocks must be a non-empty list of mappings, got '
+                            f'{_describe(rows)}')
+    blocks, previous = [], curve.u_start
+    for i, row in enumerate(rows):
+        if not isinstance(row, Mapping) or set(row) - set(FEED_BLOCK_KEYS) or not {
+                'u_end', 'feed_m_s'} <= set(row):
+            raise PathFileError(f'{source}: feed_blocks[{i}] must be a mapping of u_end, '
+                                f'feed_m_s and optionally stop, got {_describe(row)}')
+        u_end = _number(source, f'feed_blocks[{i}].u_end', row['u_end'])
+        feed = _number(source, f'feed_blocks[{i}].feed_m_s', row['feed_m_s'])
+        stop = row.get('stop', False)
+        if not isinstance(stop, bool):
+            raise PathFileError(f'{source}: feed_blocks[{i}].stop must be true or false, got '
+                                f'{_describe(stop)}')
+        if not (math.isfinite(feed) and feed > 0.0):
+            raise PathFileError(f'{source}: feed_blocks[{i}].feed_m_s must be positive, got '
+                                f'{feed!r}')
+        if not u_end > previous:
+            raise PathFileError(f'{source}: feed_blocks[{i}].u_end = {u_end!r} must be beyond '
+                                f'the previous block end {previous!r}')
+        blocks.append(FeedBlock(u_end, feed, stop))
+        previous = u_end
+    if previous != curve.u_end:
+        raise PathFileError(f'{source}: the last of feed_blocks must end at the curve end '
+                            f'u = {curve.u_end!r}, got {previous!r}')
+    return tuple(blocks)
+
+
+def load_feed_blocks(path_or_mapping) -> 'tuple[FeedBlock, ...] | None':
+    """
+    Return the feed blocks of a path file or mapping (the F words of a G-code path).
+
+    :param path_or_mapping: file path or mapping, as :func:`load_nurbs_path` takes it.
+    :return: the blocks, or None when the path has a single feed (no ``feed_blocks``).
+    :raises PathFileError: as :func:`load_nurbs_path`, and for malformed blocks.
+    """
+    source, data = _read(path_or_mapping)
+    return _feed_blocks(source, data, load_nurbs_path(data))
+
+
+def nurbs_to_mapping(curve: NurbsCurve, units: str = 'mm',
+                     feed_blocks: 'tuple[FeedBlock, ...] | None' = None) -> dict:
     """
     Write a curve as a path-file mapping (``yaml.safe_dump`` it to get a file).
 
     :param curve: the curve.
     :param units: unit of the written control points, 'm' or 'mm'.
-    :return: mapping with the keys type, units, degree, knots, weights, control_points, plain
-        Python numbers only.
+    :param feed_blocks: the path's feed blocks (a G-code path), written as ``feed_blocks``.
+    :return: mapping with the keys type, units, degree, knots, weights, control_points (and
+        feed_blocks), plain Python numbers only.
     :raises PathFileError: on an unknown unit.
     """
     if units not in UNITS_PER_M:
         raise PathFileError(f'units must be one of {", ".join(UNITS_PER_M)}, got '
                             f'{_describe(units)}')
-    return {
+    mapping = {
         'type': 'nurbs',
         'units': units,
         'degree': int(curve.degree),
@@ -220,3 +287,8 @@ def nurbs_to_mapping(curve: NurbsCurve, units: str = 'mm') -> dict:
         'weights': curve.weights.tolist(),
         'control_points': (curve.control_points * UNITS_PER_M[units]).tolist(),
     }
+    if feed_blocks is not None:
+        mapping['feed_blocks'] = [{'u_end': float(block.u_end),
+                                   'feed_m_s': float(block.feed_m_s), 'stop': bool(block.stop)}
+                                  for block in feed_blocks]
+    return mapping

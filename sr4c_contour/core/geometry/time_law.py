@@ -165,17 +165,19 @@ class LinearTimeLaw:
         return _sample(out, shape)
 
 
-def _constant_feed_at(t, plan, length_m, u_grid, s_grid, coefficients, tolerance_m,
-                      max_iterations, data, path, out, rows):
+def _feed_at(t, plan, length_m, u_grid, s_grid, coefficients, tolerance_m, max_iterations,
+             data, path, out, rows):
     """
-    Evaluate :meth:`ConstantFeedTimeLaw.evaluate` at one time, as one compiled call.
+    Evaluate an arc-length time law (:class:`ArcLengthTimeLaw`) at one time, in one call.
 
-    The same kernels in the same order as the evaluation of an array of times: the S-curve,
-    the arc-length inverse, the curve at u (the global ``evaluate(data, u, max_order, out)``,
-    the curve's point kernel, bound per curve kind) and the chain rule.
+    The same kernels in the same order as the evaluation of an array of times: the arc-length
+    profile (the global ``profile(t, plan, out)``: :func:`s_curve` for the constant feed, a
+    phase table for the feed per block), the arc-length inverse, the curve at u (the global
+    ``evaluate(data, u, max_order, out)``, the curve's point kernel) and the chain rule; both
+    globals are bound per law and curve kind.
 
     :param t: the time, s (not NaN).
-    :param plan: the S-curve plan.
+    :param plan: the profile's plan.
     :param length_m: the arc-length table's total length.
     :param u_grid: its parameter nodes.
     :param s_grid: its arc lengths at the nodes.
@@ -190,24 +192,166 @@ def _constant_feed_at(t, plan, length_m, u_grid, s_grid, coefficients, tolerance
     """
     times = np.empty(1)
     times[0] = t
-    s_curve(times, plan, path)
+    profile(times, plan, path)  # noqa: F821
     u_of_s(path[0], length_m, u_grid, s_grid, coefficients, tolerance_m, max_iterations,
            out[0])
     evaluate(data, out[0, 0], 3, rows)  # noqa: F821
     return arc_length_chain_rule(path, rows.reshape((4, 1, 3)), out)
 
 
-def _constant_feed_program(curve) -> 'tuple | None':
+def _feed_program(curve, profile) -> 'tuple | None':
     """Return (compiled one-time evaluation, curve data) for a curve with a point kernel."""
     point_kernel = getattr(curve, 'point_kernel', None)
     if point_kernel is None:
         return None
-    compiled = bound_kernel(_constant_feed_at, f'_constant_feed_at_{point_kernel.__name__}',
-                            evaluate=point_kernel)
+    name = '_constant_feed_at' if profile is s_curve else f'_feed_at_{profile.__name__}'
+    compiled = bound_kernel(_feed_at, f'{name}_{point_kernel.__name__}', evaluate=point_kernel,
+                            profile=profile)
     return compiled, curve.point_kernel_data
 
 
-class ConstantFeedTimeLaw:
+def ramp_time(peak_m_s: float, accel_max_m_s2: float, jerk_max_m_s3: float) -> float:
+    """
+    Return the duration of a jerk-limited change of speed by peak_m_s (from rest to it).
+
+    :param peak_m_s: the change of speed, m/s (>= 0).
+    :param accel_max_m_s2: bound A on the acceleration.
+    :param jerk_max_m_s3: bound J on the jerk.
+    :return: v / A + A / J when A is reached (v >= A^2 / J), else 2 sqrt(v / J), s.
+    """
+    a, j = accel_max_m_s2, jerk_max_m_s3
+    if peak_m_s >= a * a / j:
+        return peak_m_s / a + a / j
+    return 2.0 * math.sqrt(peak_m_s / j)
+
+
+def ramp_plan(peak_m_s: float, accel_max_m_s2: float, jerk_max_m_s3: float) -> tuple:
+    """
+    Return a jerk-limited ramp from rest to peak_m_s, as the kernel ``s_ramp`` takes it.
+
+    :param peak_m_s: the change of speed, m/s (> 0).
+    :param accel_max_m_s2: bound A on the acceleration.
+    :param jerk_max_m_s3: bound J on the jerk.
+    :return: (ramp duration, t1, t2, J, reached acceleration J t1, s1, v1, s2, v2).
+    """
+    j = jerk_max_m_s3
+    ramp = ramp_time(peak_m_s, accel_max_m_s2, jerk_max_m_s3)
+    t1 = min(accel_max_m_s2 / j, math.sqrt(peak_m_s / j))
+    a_p = j * t1
+    t_accel = max(0.0, ramp - 2.0 * t1)
+    v1, s1 = 0.5 * j * t1 ** 2, j * t1 ** 3 / 6.0
+    v2 = v1 + a_p * t_accel
+    s2 = s1 + v1 * t_accel + 0.5 * a_p * t_accel ** 2
+    return ramp, t1, t1 + t_accel, j, a_p, s1, v1, s2, v2
+
+
+def check_regular(arc_length_map: ArcLengthMap, law_name: str) -> None:
+    """
+    Refuse a curve whose parametric speed vanishes: a feed along it needs infinite du/dt.
+
+    :param arc_length_map: the curve's arc-length map.
+    :param law_name: the law's name, for the message.
+    :raises TimeLawError: when the speed drops below MIN_RELATIVE_SPEED of its mean.
+    """
+    if arc_length_map.min_speed <= MIN_RELATIVE_SPEED * arc_length_map.mean_speed:
+        raise TimeLawError(
+            f'{law_name} needs a regular curve, but its parametric speed drops to '
+            f'{arc_length_map.min_speed:.3e} m per unit u (mean '
+            f'{arc_length_map.mean_speed:.3e}); a rest-to-rest quintic stops at every via '
+            f'point: use LinearTimeLaw for it')
+
+
+class ArcLengthTimeLaw:
+    """
+    A time law planned along arc length: u(t) = u_of_s(s(t)), s(t) from a compiled profile.
+
+    Subclasses plan s(t) (a profile kernel ``profile(t, plan, out)`` and its plan) and call
+    :meth:`_set_profile`; this class evaluates it, inverts the arc length and applies the
+    chain rule.
+    """
+
+    def _set_profile(self, arc_length_map: ArcLengthMap, profile, plan: np.ndarray,
+                     duration_s: float) -> None:
+        """
+        Store the plan of s(t).
+
+        :param arc_length_map: arc-length map of the curve.
+        :param profile: the compiled profile kernel.
+        :param plan: its plan.
+        :param duration_s: the duration of the law, s.
+        """
+        self._arc = arc_length_map
+        self._length_m = arc_length_map.length_m
+        self._profile = profile
+        self._plan = plan
+        self._duration_s = duration_s
+        self._at_time = _feed_program(arc_length_map.curve, profile)
+
+    @property
+    def duration_s(self) -> float:
+        """Return the time to traverse the path, in seconds."""
+        return self._duration_s
+
+    @property
+    def length_m(self) -> float:
+        """Path length in metres."""
+        return self._length_m
+
+    @property
+    def arc_length_map(self) -> ArcLengthMap:
+        """Return the arc-length map the law was planned on."""
+        return self._arc
+
+    def arc_length_sample(self, t: 'float | np.ndarray') -> ArcLengthSample:
+        """
+        Evaluate s(t) and its first three time derivatives.
+
+        :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
+        :return: the sample, arrays of shape np.shape(t).
+        """
+        flat, shape = _times(t)
+        out = np.empty((4, flat.size))
+        self._profile(flat, self._plan, out)
+        return ArcLengthSample(*(row.reshape(shape) for row in out))
+
+    def evaluate(self, t: 'float | np.ndarray') -> TimeLawSample:
+        """
+        Evaluate u(t) = u_of_s(s(t)) and its time derivatives by the chain rule.
+
+        With sigma = |r'(u)|: du/ds = 1/sigma, d2u/ds2 = -(r'.r'')/sigma^4,
+        d3u/ds3 = -(|r''|^2 + r'.r''')/sigma^5 + 4 (r'.r'')^2/sigma^7.
+
+        :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
+        :return: the sample, arrays of shape np.shape(t).
+        :raises TimeLawError: for a NaN time, or where the curve's speed vanishes or overflows
+            (du/dt would not be finite).
+        """
+        if isinstance(t, float) and self._at_time is not None and t == t:
+            # One time on a curve with a point kernel (the controller's and the trajectory
+            # node's case): the same kernels as below, in one compiled call.
+            at_time, data = self._at_time
+            path, out, rows = np.empty((4, 1)), np.empty((4, 1)), np.empty((4, 3))
+            bad = at_time(t, self._plan, *self._arc.inverse_table, data, path, out, rows)
+            if bad < 0:
+                return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0], rows)
+            flat = np.array((t,))
+        else:
+            flat, shape = _times(t)
+            path = np.empty((4, flat.size))
+            self._profile(flat, self._plan, path)
+            out = np.empty((4, flat.size))
+            self._arc.u_of_s_into(path[0], out[0])
+            d = self._arc.curve.derivatives(out[0], 3)
+            bad = kernels.arc_length_chain_rule(path, d, out)
+        if bad >= 0:
+            raise TimeLawError(
+                f'the u derivatives are not finite at t = {float(flat[bad])!r} s '
+                f'(u = {float(out[0, bad])!r}): the parametric speed of the curve vanishes or '
+                f'overflows there')
+        return _sample(out, shape, d)
+
+
+class ConstantFeedTimeLaw(ArcLengthTimeLaw):
     """
     Constant feed along arc length with jerk-limited (7-segment S-curve) start and stop.
 
@@ -235,70 +379,38 @@ class ConstantFeedTimeLaw:
         self._feed_m_s = _positive('feed_m_s', feed_m_s)
         self._accel_max = _positive('accel_max_m_s2', accel_max_m_s2)
         self._jerk_max = _positive('jerk_max_m_s3', jerk_max_m_s3)
-        self._arc = arc_length_map
-        self._length_m = arc_length_map.length_m
-        self._at_time = _constant_feed_program(arc_length_map.curve)
-        if arc_length_map.min_speed <= MIN_RELATIVE_SPEED * arc_length_map.mean_speed:
-            raise TimeLawError(
-                f'ConstantFeedTimeLaw needs a regular curve, but its parametric speed drops to '
-                f'{arc_length_map.min_speed:.3e} m per unit u (mean '
-                f'{arc_length_map.mean_speed:.3e}); a rest-to-rest quintic stops at every via '
-                f'point: use LinearTimeLaw for it')
+        check_regular(arc_length_map, 'ConstantFeedTimeLaw')
+        length_m = arc_length_map.length_m
         peak = self._feed_m_s
-        needed_m = peak * self._ramp_time(peak)
-        self._feed_reduced = needed_m > self._length_m
+        needed_m = peak * ramp_time(peak, self._accel_max, self._jerk_max)
+        self._feed_reduced = needed_m > length_m
         if self._feed_reduced:
             if not reduce_feed:
                 raise TimeLawError(
-                    f'feed {peak} m/s cannot be reached on a {self._length_m:.6g} m path with '
+                    f'feed {peak} m/s cannot be reached on a {length_m:.6g} m path with '
                     f'accel_max {self._accel_max} m/s^2 and jerk_max {self._jerk_max} m/s^3: '
                     f'start and stop ramps need {needed_m:.6g} m; lower the feed, raise the '
                     f'bounds or pass reduce_feed=True')
-            peak = self._reachable_feed()
+            peak = self._reachable_feed(length_m)
         self._peak_m_s = peak
-        self._ramp_s = self._ramp_time(peak)
-        self._t_jerk_s = min(self._accel_max / self._jerk_max, math.sqrt(peak / self._jerk_max))
-        self._peak_accel = self._jerk_max * self._t_jerk_s
-        self._t_accel_s = max(0.0, self._ramp_s - 2.0 * self._t_jerk_s)
-        self._duration_s = self._length_m / peak + self._ramp_s
-        # Phase ends and the state at them: the plan of the compiled S-curve.
-        j, a_p, t1 = self._jerk_max, self._peak_accel, self._t_jerk_s
-        self._t2_s = t1 + self._t_accel_s
-        self._v1, self._s1 = 0.5 * j * t1 ** 2, j * t1 ** 3 / 6.0
-        self._v2 = self._v1 + a_p * self._t_accel_s
-        self._s2 = self._s1 + self._v1 * self._t_accel_s + 0.5 * a_p * self._t_accel_s ** 2
+        ramp, t1, t2, j, a_p, s1, v1, s2, v2 = ramp_plan(peak, self._accel_max, self._jerk_max)
+        self._ramp_s = ramp
+        self._peak_accel = a_p
+        duration = length_m / peak + ramp
         plan = np.empty(12)
         plan[[kernels.S_DURATION, kernels.S_RAMP, kernels.S_LENGTH, kernels.S_PEAK]] = (
-            self._duration_s, self._ramp_s, self._length_m, peak)
-        plan[[kernels.S_T1, kernels.S_T2, kernels.S_JERK, kernels.S_ACCEL]] = (
-            t1, self._t2_s, j, a_p)
-        plan[[kernels.S_S1, kernels.S_V1, kernels.S_S2, kernels.S_V2]] = (
-            self._s1, self._v1, self._s2, self._v2)
-        self._plan = plan
+            duration, ramp, length_m, peak)
+        plan[[kernels.S_T1, kernels.S_T2, kernels.S_JERK, kernels.S_ACCEL]] = (t1, t2, j, a_p)
+        plan[[kernels.S_S1, kernels.S_V1, kernels.S_S2, kernels.S_V2]] = (s1, v1, s2, v2)
+        self._set_profile(arc_length_map, kernels.s_curve, plan, duration)
 
-    def _ramp_time(self, v: float) -> float:
-        a, j = self._accel_max, self._jerk_max
-        if v >= a * a / j:
-            return v / a + a / j
-        return 2.0 * math.sqrt(v / j)
-
-    def _reachable_feed(self) -> float:
+    def _reachable_feed(self, length: float) -> float:
         # Largest v with v * ramp_time(v) == length (the ramps alone use the whole path).
-        a, j, length = self._accel_max, self._jerk_max, self._length_m
+        a, j = self._accel_max, self._jerk_max
         v = (0.5 * length * math.sqrt(j)) ** (2.0 / 3.0)
         if v < a * a / j:
             return v
         return 0.5 * a * (-a / j + math.sqrt((a / j) ** 2 + 4.0 * length / a))
-
-    @property
-    def duration_s(self) -> float:
-        """Total time: length / peak feed + one ramp time, in seconds."""
-        return self._duration_s
-
-    @property
-    def length_m(self) -> float:
-        """Path length in metres."""
-        return self._length_m
 
     @property
     def feed_m_s(self) -> float:
@@ -324,56 +436,3 @@ class ConstantFeedTimeLaw:
     def peak_accel_m_s2(self) -> float:
         """Largest |d2s/dt2| of the plan (accel_max_m_s2 or less), in m/s^2."""
         return self._peak_accel
-
-    @property
-    def arc_length_map(self) -> ArcLengthMap:
-        """Return the arc-length map the law was planned on."""
-        return self._arc
-
-    def arc_length_sample(self, t: 'float | np.ndarray') -> ArcLengthSample:
-        """
-        Evaluate s(t) and its first three time derivatives.
-
-        :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
-        :return: the sample, arrays of shape np.shape(t).
-        """
-        flat, shape = _times(t)
-        out = np.empty((4, flat.size))
-        kernels.s_curve(flat, self._plan, out)
-        return ArcLengthSample(*(row.reshape(shape) for row in out))
-
-    def evaluate(self, t: 'float | np.ndarray') -> TimeLawSample:
-        """
-        Evaluate u(t) = u_of_s(s(t)) and its time derivatives by the chain rule.
-
-        With sigma = |r'(u)|: du/ds = 1/sigma, d2u/ds2 = -(r'.r'')/sigma^4,
-        d3u/ds3 = -(|r''|^2 + r'.r''')/sigma^5 + 4 (r'.r'')^2/sigma^7.
-
-        :param t: time(s) in seconds; clamped to [0, T] with zero derivatives outside.
-        :return: the sample, arrays of shape np.shape(t).
-        :raises TimeLawError: for a NaN time, or where the curve's speed vanishes or overflows
-            (du/dt would not be finite).
-        """
-        if isinstance(t, float) and self._at_time is not None and t == t:
-            # One time on a curve with a point kernel (the controller's and the trajectory
-            # node's case): the same kernels as below, in one compiled call.
-            at_time, data = self._at_time
-            path, out, rows = np.empty((4, 1)), np.empty((4, 1)), np.empty((4, 3))
-            bad = at_time(t, self._plan, *self._arc.inverse_table, data, path, out, rows)
-            if bad < 0:
-                return TimeLawSample(out[0, 0], out[1, 0], out[2, 0], out[3, 0], rows)
-            flat = np.array((t,))
-        else:
-            flat, shape = _times(t)
-            path = np.empty((4, flat.size))
-            kernels.s_curve(flat, self._plan, path)
-            out = np.empty((4, flat.size))
-            self._arc.u_of_s_into(path[0], out[0])
-            d = self._arc.curve.derivatives(out[0], 3)
-            bad = kernels.arc_length_chain_rule(path, d, out)
-        if bad >= 0:
-            raise TimeLawError(
-                f'the u derivatives are not finite at t = {float(flat[bad])!r} s '
-                f'(u = {float(out[0, bad])!r}): the parametric speed of the curve vanishes or '
-                f'overflows there')
-        return _sample(out, shape, d)

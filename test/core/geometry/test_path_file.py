@@ -5,9 +5,11 @@ import pathlib
 
 import numpy as np
 import pytest
+from sr4c_contour.core.geometry.block_feed_law import FeedBlock
 from sr4c_contour.core.geometry.nurbs import NurbsCurve, NurbsDefinitionError
-from sr4c_contour.core.geometry.path_file import (clamped_uniform_knots, load_nurbs_path,
-                                                  nurbs_to_mapping, PathFileError)
+from sr4c_contour.core.geometry.path_file import (clamped_uniform_knots, load_feed_blocks,
+                                                  load_nurbs_path, nurbs_to_mapping,
+                                                  PathFileError)
 import yaml
 
 EXAMPLE = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'example_path.yaml'
@@ -189,3 +191,29 @@ def test_invalid_nurbs_error_is_chained():
     with pytest.raises(PathFileError) as info:
         load_nurbs_path(modified(weights=[1, 1, 1, -1, 1]))
     assert isinstance(info.value.__cause__, NurbsDefinitionError)
+
+
+def test_feed_blocks_round_trip_and_absence():
+    """feed_blocks are written and read back; a path without them has none."""
+    curve = load_nurbs_path(base_mapping())
+    assert load_feed_blocks(base_mapping()) is None
+    blocks = (FeedBlock(0.25, 0.05, True), FeedBlock(1.0, 0.025))
+    mapping = yaml.safe_load(yaml.safe_dump(nurbs_to_mapping(curve, 'mm', blocks)))
+    assert load_feed_blocks(mapping) == blocks
+    assert 'feed_blocks' not in nurbs_to_mapping(curve, 'mm')
+
+
+@pytest.mark.parametrize(('blocks', 'message'), [
+    ([], r'feed_blocks must be a non-empty list'),
+    ([{'u_end': 1.0}], r'feed_blocks\[0\] must be a mapping of u_end, feed_m_s'),
+    ([{'u_end': 1.0, 'feed_m_s': 0.05, 'speed': 1}], r'feed_blocks\[0\] must be a mapping'),
+    ([{'u_end': 1.0, 'feed_m_s': -0.05}], r'feed_blocks\[0\].feed_m_s must be positive'),
+    ([{'u_end': 1.0, 'feed_m_s': 0.05, 'stop': 'yes'}], r'feed_blocks\[0\].stop must be true'),
+    ([{'u_end': 0.5, 'feed_m_s': 0.05}, {'u_end': 0.5, 'feed_m_s': 0.05}],
+     r'feed_blocks\[1\].u_end = 0.5 must be beyond the previous block end 0.5'),
+    ([{'u_end': 0.5, 'feed_m_s': 0.05}], r'the last of feed_blocks must end at the curve end'),
+])
+def test_bad_feed_blocks_are_refused(blocks, message):
+    """Malformed feed blocks make the whole path mapping invalid, naming the block."""
+    with pytest.raises(PathFileError, match=message):
+        load_nurbs_path(modified(feed_blocks=blocks))
