@@ -22,6 +22,8 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 
 from sr4c_contour.core.geometry.curve import ParametricCurve
+from sr4c_contour.core.geometry.curve_corners import (corner_parameters, corners_in,
+                                                      nearest_across_corners)
 from sr4c_contour.core.geometry.foot_point import FootPoint, FootPointOutcome, ProjectionError
 from sr4c_contour.core.geometry.projection import (check_guess, check_iteration_options,
                                                    checked_point, project_checked,
@@ -58,7 +60,7 @@ def branch_increment(u_new, u, u_start, u_end, closed, window):
 
 
 def _track_points(data, points, scales, first, u_start, u_end, closed, window, tol_u,
-                  max_iterations, predict, reseed_distance_m, state, out_u, out_feet,
+                  max_iterations, predict, reseed_distance_m, corners, state, out_u, out_feet,
                   out_distance, out_iterations, work, r):
     """
     Update a tracker with points[first:] until a point needs the general (Python) path.
@@ -66,9 +68,9 @@ def _track_points(data, points, scales, first, u_start, u_end, closed, window, t
     Reads the global ``newton`` (the curve's compiled
     :func:`~sr4c_contour.core.geometry.projection_newton._newton_iterations`), bound per curve
     kind. A point is handled here when the warm-started Newton solve converged strictly inside
-    the window, no end of an open curve lies in the window and the distance is within the
-    re-seed bound; this is what :meth:`FootPointTracker.update` computes in that case. Any other
-    point stops the loop before the tracker state changes.
+    the window, no end of an open curve and no corner lies in the window and the distance is
+    within the re-seed bound; this is what :meth:`FootPointTracker.update` computes in that
+    case. Any other point stops the loop before the tracker state changes.
 
     :param data: the curve, as its point kernel takes it.
     :param points: (n, 3) points, m (finite).
@@ -82,6 +84,7 @@ def _track_points(data, points, scales, first, u_start, u_end, closed, window, t
     :param max_iterations: Newton iterations before the fallback.
     :param predict: whether the start is u + du (else u).
     :param reseed_distance_m: distance above which the general path re-seeds, m.
+    :param corners: sorted parameters of the curve's corners (empty for a smooth curve).
     :param state: (2,) the tracker's (u, du), updated in place per handled point.
     :param out_u: (n,) written: foot-point parameter of each handled point.
     :param out_feet: (n, 3) written: foot point, m.
@@ -106,6 +109,10 @@ def _track_points(data, points, scales, first, u_start, u_end, closed, window, t
             lo, hi = max(centre - window, u_start), min(centre + window, u_end)
             if lo <= u_start or hi >= u_end:
                 return i  # an end of the curve is a candidate: compared in Python
+        for j in range(corners.shape[0]):
+            for shift in (-period, 0.0, period):
+                if lo <= corners[j] + shift <= hi:
+                    return i  # both sides of a corner are candidates: compared in Python
         s, r_norm, g, f, fp, used, converged = newton(  # noqa: F821
             data, points[i, 0], points[i, 1], points[i, 2], scales[i], u_start, u_end, closed,
             centre, lo, hi, tol_u, max_iterations, work, r)
@@ -215,6 +222,7 @@ class FootPointTracker:
         self._domain = curve_domain(curve)
         self._newton = newton_program(curve)
         self._tracking = tracking_program(curve)
+        self._corners = corner_parameters(curve)
         self._work = np.empty((3, 3)), np.empty(3), np.empty(2)
         # tolerance and max_iterations are checked where project_point would check them, at
         # the first update, and then known to be valid.
@@ -332,7 +340,7 @@ class FootPointTracker:
         state[0], state[1] = self._u, self._du
         done = loop(data, points, scales, first, u_start, u_end, closed, self._window,
                     self._tolerance * (u_end - u_start), self._max_iterations, self._predict,
-                    self._reseed_distance_m, state, tracked.u, tracked.point_m,
+                    self._reseed_distance_m, self._corners, state, tracked.u, tracked.point_m,
                     tracked.distance_m, iterations, work, r)
         self._u, self._du = float(state[0]), float(state[1])
         return done
@@ -342,6 +350,21 @@ class FootPointTracker:
         if not self._options_checked:
             check_iteration_options(self._tolerance, self._max_iterations)
             self._options_checked = True
+
+    def _across_corners(self, problem: ProjectionProblem, foot: FootPoint,
+                        centre: float) -> FootPoint:
+        """Return the nearer of foot and the foot points beside the window's corners."""
+        u_start, u_end, closed = self._domain
+        period = u_end - u_start
+        half = min(self._window, 0.5 * period)
+        lo, hi = centre - half, centre + half
+        if not closed:
+            lo, hi = max(lo, u_start), min(hi, u_end)
+        inside = corners_in(self._corners, lo, hi, period, closed)
+        if not inside:
+            return foot
+        return nearest_across_corners(problem, foot, inside, lo, hi,
+                                      self._tolerance * period, self._max_iterations)
 
     def _update_general(self, point, u_hint: 'float | None') -> FootPoint:
         """Update with any point, in Python (see :meth:`update`); ``point`` is checked."""
@@ -364,6 +387,8 @@ class FootPointTracker:
             if foot.converged_by != FootPointOutcome.WINDOW_EDGE:
                 break
             centre = foot.u
+        if self._corners.size:
+            foot = self._across_corners(problem, foot, centre)
         if foot.distance_m > self._reseed_distance_m:
             seeded = project_point(self._curve, point, tolerance=self._tolerance,
                                    max_iterations=self._max_iterations)
