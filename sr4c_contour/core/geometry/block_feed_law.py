@@ -31,8 +31,9 @@ import numpy as np
 
 from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.s_curve_plan import ramp_plan, ramp_time
 from sr4c_contour.core.geometry.time_law import (_positive, ArcLengthTimeLaw, check_regular,
-                                                 ramp_plan, ramp_time, TimeLawError)
+                                                 TimeLawError)
 
 _BISECTIONS = 80
 

@@ -226,3 +226,35 @@ def tool_rotation(placement: Placement, pitch_rad: float, yaw_rad: float = 0.0,
     if spin_rad:
         rotation = rotation @ _rotation_about(2, spin_rad)
     return rotation
+
+
+def candidate_placements(nominal: Placement, step_m: float = 0.05, in_plane: int = 2,
+                         along_normal: int = 1) -> 'list[Placement]':
+    """
+    Return the centres an automatic placement tries: a grid about a nominal one, nearest first.
+
+    The grid spans ``+-in_plane`` steps along the path frame's x and y axes and
+    ``+-along_normal`` steps along its normal; every candidate keeps the nominal orientation
+    (the plane and the tool relative to it), so only where the path lies changes. The
+    nominal centre comes first, then by distance from it (ties in grid order).
+
+    :param nominal: the placement to search about.
+    :param step_m: grid spacing, m (> 0).
+    :param in_plane: steps each way in the plane (>= 0).
+    :param along_normal: steps each way along the normal (>= 0).
+    :return: the candidates, (2 in_plane + 1)^2 (2 along_normal + 1) of them.
+    :raises PlacementError: for a non-positive step or negative counts.
+    """
+    if isinstance(step_m, bool) or not isinstance(step_m, (int, float)) or not (
+            math.isfinite(step_m) and step_m > 0.0):
+        raise PlacementError(f'step_m must be a finite number > 0, got {step_m!r}')
+    for name, value in (('in_plane', in_plane), ('along_normal', along_normal)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise PlacementError(f'{name} must be an integer >= 0, got {value!r}')
+    axes = nominal.rotation.T
+    center = np.array(nominal.center_m)
+    offsets = [(i, j, k) for k in range(-along_normal, along_normal + 1)
+               for j in range(-in_plane, in_plane + 1) for i in range(-in_plane, in_plane + 1)]
+    offsets.sort(key=lambda ijk: ijk[0] ** 2 + ijk[1] ** 2 + ijk[2] ** 2)
+    return [Placement(center + step_m * (i * axes[0] + j * axes[1] + k * axes[2]),
+                      nominal.normal, nominal.x_axis) for i, j, k in offsets]
