@@ -41,7 +41,7 @@ _SAMPLES = np.linspace(0.0, 1.0, 257)
 _BISECTIONS = 60
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Corner:
     """
     A corner of the path: where, how sharp, and what became of it.

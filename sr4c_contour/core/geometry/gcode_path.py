@@ -74,7 +74,7 @@ class GcodeOptions:
                              f'got {value!r}', '<options>', 0, 0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GcodeReport:
     """
     What a program became.
@@ -116,7 +116,7 @@ class GcodeReport:
         return max((corner.deviation_m for corner in self.corners), default=0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GcodePath:
     """
     A program read into a path.

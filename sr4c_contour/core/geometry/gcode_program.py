@@ -70,7 +70,7 @@ _REFUSED_G = {
 FULL_CIRCLE_CHORD_M = 1e-12
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Move:
     """
     One feed move of the program: a line or an arc in program coordinates (m).
@@ -87,7 +87,7 @@ class Move:
     column: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Program:
     """
     A program read into feed moves.

@@ -35,7 +35,7 @@ class PrimitiveError(GeometryError):
     """A line, arc or blend is degenerate (zero length, zero radius, bad axis or sweep)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BezierPiece:
     """
     A rational quadratic Bezier piece: control points p0, p1, p2 (m), weights 1, w, 1.
@@ -98,7 +98,7 @@ def _point(value, name: str) -> np.ndarray:
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Line:
     """
     A straight segment from ``start`` to ``end`` (m).
@@ -152,7 +152,7 @@ class Line:
         return [BezierPiece(self.start, 0.5 * (self.start + self.end), self.end, 1.0)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Arc:
     """
     A circular arc: counter-clockwise about the unit ``axis`` by ``sweep_rad`` from ``start``.
@@ -263,7 +263,7 @@ class Arc:
         return pieces
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Conic:
     """
     A conic blend: one rational quadratic piece from p0 to p2, tangent to p1 - p0 and p2 - p1.

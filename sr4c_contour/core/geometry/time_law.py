@@ -9,9 +9,11 @@ outside [0, T] it holds the end value with zero derivatives. The Cartesian setpo
 The paper's law is u = t / T (:class:`LinearTimeLaw`); with clamped uniform knots the parametric
 speed of the NURBS is several times larger at the ends than in the middle, so that law has speed
 spikes at start and stop. :class:`ConstantFeedTimeLaw` moves at a constant feed along arc length
-instead, with jerk-limited start and stop ramps.
+instead, with jerk-limited start and stop ramps; :class:`~sr4c_contour.core.geometry.
+block_feed_law.BlockFeedTimeLaw` with a feed per block (a G-code program's F words), on the same
+:class:`ArcLengthTimeLaw`.
 
-Both laws are one compiled kernel each (:mod:`sr4c_contour.core.geometry.kernels`), for one t
+The laws are one compiled kernel each (:mod:`sr4c_contour.core.geometry.kernels`), for one t
 and for arrays: a float t and the same t inside an array give the same bits. A NaN t raises
 :class:`TimeLawError`; +-inf holds the end values like any t outside [0, T].
 """

@@ -38,7 +38,7 @@ class NoFeasiblePlacementError(RobotError):
     """No candidate placement keeps the whole path feasible; the message says why not."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PlacementChoice:
     """
     The placement an automatic search chose.
