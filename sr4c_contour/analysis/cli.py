@@ -18,6 +18,9 @@ MCAP file without footer), as the ``reindex`` command does
 ``--animate`` writes ``OUT/animation_RUN.gif`` and one frame of it as
 ``OUT/animation_RUN.png`` (:mod:`sr4c_contour.analysis.animate`).
 
+``analyze --sweep DIR`` draws the map and the table of best points of a sweep directory
+written by ``experiment sweep`` (:mod:`sr4c_contour.analysis.sweep_maps`) instead.
+
 Exit codes: 0 on success, 2 for bad input (a missing or unfinished bag, a bag without
 ``experiment_config`` or ``path_definition``, two bags of the same run).
 """
@@ -33,7 +36,9 @@ from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
 from sr4c_contour.analysis.reindex import describe, is_complete, reindex
 from sr4c_contour.analysis.results import sample_curve, write_results
+from sr4c_contour.analysis.sweep_maps import write_sweep_report
 from sr4c_contour.analysis.view import read_run_kinematics, VIEW_SUFFIX, write_view
+from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.run_record import RunRecord
 
 EXIT_OK = 0
@@ -121,8 +126,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     :return: process exit code (2 for bad input).
     """
     parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n\n')[0])
-    parser.add_argument('bags', nargs='+', metavar='BAG_DIR',
+    parser.add_argument('bags', nargs='*', metavar='BAG_DIR',
                         help='bag directories written by error_logger (or directories of them)')
+    parser.add_argument('--sweep', metavar='DIR', help='draw the map and the best points of '
+                        'a sweep directory (experiment sweep) instead of reading bags')
     parser.add_argument('--out', default=DEFAULT_OUT, help='output directory (default: '
                         f'{DEFAULT_OUT})')
     parser.add_argument('--namespace', default='/', help='namespace the graph ran in')
@@ -134,6 +141,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--animate', action='store_true', help='also write '
                         'OUT/animation_RUN.gif (arm, path, error-coloured trace) per bag')
     args = parser.parse_args(argv)
+    if args.sweep is not None:
+        return _sweep_report(args.sweep, args.bags)
+    if not args.bags:
+        parser.error('give at least one BAG_DIR (or --sweep DIR)')
     try:
         bags = expand_bag_dirs(args.bags, unclosed=args.reindex)
         for bag in bags if args.reindex else ():
@@ -167,6 +178,21 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{len(files.records)} records and {len(files.figures)} figures to {out}')
     for line in extra:
         print(line)
+    return EXIT_OK
+
+
+def _sweep_report(out_dir: str, bags: Sequence[str]) -> int:
+    """Draw a sweep's map and best points (``--sweep``)."""
+    if bags:
+        print('analyze: --sweep takes no BAG_DIR', file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        report = write_sweep_report(out_dir)
+    except (Sr4cError, OSError) as error:
+        print(f'analyze: {error}', file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(report.text)
+    print('wrote ' + ', '.join(str(path) for path in report.files))
     return EXIT_OK
 
 

@@ -6,6 +6,9 @@ process (see :mod:`sr4c_contour.core.experiment.closed_loop`). Every key is vali
 first
 run starts; an infeasible path is refused with the place and the reason.
 
+``experiment sweep SWEEP.yaml`` runs a parameter sweep on Dask instead
+(:mod:`sr4c_contour.analysis.sweep_cli`).
+
 ``experiment --emit-ros-params RUN OUT.yaml`` writes the ROS parameter file that configures the
 node graph for one run of the scenario (``/**: ros__parameters: {...}``); repeated, it writes
 one file per run in one process (``scripts/run_graph.sh`` writes all of a scenario's so).
@@ -98,9 +101,14 @@ def main(argv: list[str] | None = None) -> int:
     :param argv: command-line arguments without the program name.
     :return: process exit code (2 for invalid input).
     """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ['sweep']:
+        from sr4c_contour.analysis.sweep_cli import main as sweep_main
+        return sweep_main(argv[1:])
     parser = argparse.ArgumentParser(prog='experiment', description=__doc__.split('\n\n')[0])
     parser.add_argument('scenario', nargs='?', help='scenario YAML (default: the installed '
-                        f'{DEFAULT_SCENARIO})')
+                        f'{DEFAULT_SCENARIO}); or `sweep SWEEP.yaml ...` for a sweep '
+                        '(experiment sweep --help)')
     parser.add_argument('--runs', help='comma-separated run names (default: all)')
     parser.add_argument('--out', default='results/offline', help='output directory')
     parser.add_argument('--list-keys', action='store_true', help='print every run key')
