@@ -25,6 +25,8 @@ from sr4c_contour.core.experiment.sweep_table import read_manifest, read_table
 DPI = 120
 MAP_FILE = 'map.png'
 BEST_FILE = 'best.txt'
+#: Errors the table of best points shows beside the map's metric.
+EXTRA_COLUMNS = ('contour_commanded_max_um', 'contour_exact_rms_um')
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,7 @@ class Cell:
     value: float
     repeats: int
     failed: int
+    others: tuple[float, ...] = ()  # EXTRA_COLUMNS, reduced the same way
 
 
 @dataclass(frozen=True)
@@ -59,14 +62,18 @@ def map_cells(manifest: dict, rows: Sequence[dict]) -> list[Cell]:
     for row in sorted(rows, key=lambda r: r['point']):
         key = tuple(_hashable(row[c]) for c in columns)
         groups.setdefault(key, []).append(row)
-    cells = []
-    for key, members in groups.items():
-        ok = [float(r[metric]) for r in members if r['status'] == 'ok' and r[metric] is not None]
-        failed = len(members) - len(ok)
-        value = math.nan if failed or not ok else (
-            max(ok) if aggregate == 'max' else float(np.mean(ok)))
-        cells.append(Cell(key, value, len(members), failed))
-    return cells
+    return [Cell(key, _reduce(members, metric, aggregate), len(members),
+                 sum(r['status'] != 'ok' for r in members),
+                 tuple(_reduce(members, c, aggregate) for c in EXTRA_COLUMNS))
+            for key, members in groups.items()]
+
+
+def _reduce(members: Sequence[dict], column: str, aggregate: str) -> float:
+    """Return the max or mean of a column over repeats; NaN if any repeat did not finish."""
+    values = [r[column] for r in members]
+    if any(r['status'] != 'ok' for r in members) or any(v is None for v in values):
+        return math.nan
+    return max(values) if aggregate == 'max' else float(np.mean(values))
 
 
 def _hashable(value: Any) -> Any:
@@ -83,13 +90,12 @@ def _coordinate_text(manifest: dict, cell: Cell) -> str:
                      for axis, value in zip(manifest['axes'], cell.coordinates))
 
 
-def best_table(manifest: dict, cells: Sequence[Cell], rows: Sequence[dict]) -> str:
+def best_table(manifest: dict, cells: Sequence[Cell]) -> str:
     """
     Return the table of the best points (lowest metric) as text.
 
     :param manifest: the sweep's manifest.
     :param cells: the map's cells.
-    :param rows: the table (for the other errors of each point).
     :return: a text table, one line per point.
     """
     spec = manifest['map']
@@ -102,16 +108,12 @@ def best_table(manifest: dict, cells: Sequence[Cell], rows: Sequence[dict]) -> s
         holds = sum(c.value <= target for c in finite)
         lines.append(f'target {target:g} um holds at {holds} of {len(cells)} points; '
                      f'{sum(not math.isfinite(c.value) for c in cells)} failed')
-    header = ['rank', *columns, metric, 'contour_commanded_max_um', 'contour_exact_rms_um']
+    header = ['rank', *columns, metric, *EXTRA_COLUMNS]
     table = [header]
     for rank, cell in enumerate(finite[:spec['best']], 1):
-        first = next(r for r in rows if tuple(_hashable(r[c]) for c in columns)
-                     == cell.coordinates)
         table.append([str(rank), *(f'{v:.4g}' if isinstance(v, float) else str(v)
                                    for v in cell.coordinates), f'{cell.value:.4g}',
-                      f"{first['contour_commanded_max_um']:.4g}",
-                      f"{first['contour_exact_rms_um']:.4g}"
-                      if first['contour_exact_rms_um'] is not None else ''])
+                      *('' if math.isnan(v) else f'{v:.4g}' for v in cell.others)])
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     lines += ['  '.join(cell.rjust(w) for cell, w in zip(row, widths)) for row in table]
     return '\n'.join(lines)
@@ -249,7 +251,7 @@ def write_sweep_report(out_dir: 'str | pathlib.Path') -> SweepReport:
     manifest = read_manifest(out)
     rows = read_table(out)
     cells = map_cells(manifest, rows)
-    text = best_table(manifest, cells, rows)
+    text = best_table(manifest, cells)
     if len(rows) < manifest['n_points']:
         text = f"(partial: {len(rows)} of {manifest['n_points']} points)\n" + text
     (out / BEST_FILE).write_text(text + '\n')

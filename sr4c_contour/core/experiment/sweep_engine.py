@@ -22,6 +22,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 import os
 import pathlib
+import socket
 from typing import Callable, Iterator
 
 from distributed import as_completed, Client, KilledWorker, LocalCluster
@@ -39,6 +40,8 @@ CONNECT_TIMEOUT_S = 10.0
 #: Points in flight per worker thread (enough to keep every worker busy between two results).
 WINDOW_PER_THREAD = 4
 MIN_WINDOW = 16
+#: The embedded cluster's dashboard port (Dask's usual one; any free one when it is taken).
+DASHBOARD_PORT = 8787
 
 
 @dataclass(frozen=True)
@@ -101,13 +104,23 @@ def connect(scheduler: str | None = None, workers: int | None = None
     if count < 1:
         raise SweepError(f'--workers must be >= 1, got {workers}')
     cluster = LocalCluster(n_workers=count, threads_per_worker=1, processes=True,
-                           host='127.0.0.1')
+                           host='127.0.0.1', dashboard_address=_dashboard_address())
     client = Client(cluster)
     try:
         yield client
     finally:
         client.close()
         cluster.close()
+
+
+def _dashboard_address() -> str:
+    """Return Dask's usual dashboard address, or a free port's when another cluster has it."""
+    with socket.socket() as probe:
+        try:
+            probe.bind(('127.0.0.1', DASHBOARD_PORT))
+        except OSError:
+            return '127.0.0.1:0'
+    return f'127.0.0.1:{DASHBOARD_PORT}'
 
 
 def dashboard_of(client: Client) -> str | None:
@@ -160,6 +173,11 @@ def run_sweep(sweep: PreparedSweep, out_dir: 'str | pathlib.Path', *,
     table = SweepTable.check(out_dir, sweep, resume)
     resumed = len(table.done)
     pending = [p for p in sweep.points if p.index not in table.done]
+    if not pending:  # nothing left to run: no cluster needed
+        table.start()
+        table.finish()
+        return SweepSummary(pathlib.Path(out_dir), len(sweep.points), resumed, 0,
+                            table.failures(), 0.0, None)
     if client is None:
         with connect(scheduler, workers) as own:
             return run_sweep(sweep, out_dir, clock=clock, client=own, resume=resume,
