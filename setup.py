@@ -15,6 +15,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.urdf') + glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config', glob('config/*.rviz')),
+        ('share/' + PACKAGE + '/config/sweeps', glob('config/sweeps/*.yaml')),
         ('share/' + PACKAGE + '/scripts', glob('scripts/*.sh')),
     ],
     install_requires=['setuptools'],

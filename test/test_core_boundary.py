@@ -34,6 +34,21 @@ def test_core_modules_do_not_import_ros():
         'sys.exit(1 if bad else 0)\n')
 
 
+def test_only_the_sweep_engine_imports_dask():
+    """Every other core module imports without dask or distributed (the sweep engine needs it)."""
+    modules = sorted('.'.join(('sr4c_contour', 'core', *p.relative_to(CORE).with_suffix('').parts))
+                     for p in CORE.rglob('*.py')
+                     if p.stem not in ('__init__', 'sweep_engine'))
+    assert 'sr4c_contour.core.experiment.sweep_points' in modules
+    _assert_in_fresh_interpreter(
+        'import importlib, sys\n'
+        f'for name in {modules!r}:\n'
+        '    importlib.import_module(name)\n'
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed'))\n"
+        'print(bad)\n'
+        'sys.exit(1 if bad else 0)\n')
+
+
 def test_nodes_do_not_import_what_only_some_runs_use():
     """
     Importing a node's module leaves out scipy.signal (the learning filter's, loaded on use).

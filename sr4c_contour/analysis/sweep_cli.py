@@ -94,6 +94,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     args = parser.parse_args(argv)
     stream = sys.stderr
+    if args.scheduler is not None and args.workers is not None:
+        print('experiment sweep: --workers sizes the embedded cluster; with --scheduler the '
+              "cluster's own workers run the points (start more with `dask worker`)",
+              file=stream)
+        return EXIT_BAD_INPUT
     try:
         spec = load_sweep(args.sweep)
         sweep = prepare_sweep(spec)
