@@ -80,8 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: arguments after ``experiment sweep``.
     :return: the exit code.
     """
-    parser = argparse.ArgumentParser(prog='experiment sweep', description=__doc__.split(
-        '\n\n')[0].strip('` '))
+    parser = argparse.ArgumentParser(
+        prog='experiment sweep', description='Run a parameter sweep on Dask and draw its map.')
     parser.add_argument('sweep', help='sweep YAML file (see config/sweeps/)')
     parser.add_argument('--out', help='output directory (default: results/sweeps/NAME)')
     parser.add_argument('--scheduler', help='address of a running Dask scheduler, e.g. '
