@@ -8,7 +8,8 @@ A script, not a test (see bench/README.md). Sections, all from this one invocati
   x0.5..x1.5 on a 5 x 4 grid) on an embedded LocalCluster of 1 worker process and of 2, each
   warmed first (numba's cache loaded and the path's setup built on every worker), alternated
   ``--rounds`` times; the speed-up is the median 1-worker wall time over the median 2-worker
-  one.
+  one, and ``busy`` the share of the workers' time spent in points (what the engine controls:
+  on a machine whose cores other processes take, the speed-up drops, ``busy`` does not).
 - ``overhead``: per point, the sweep's wall time on 1 worker minus the points' own time on
   the worker (``wall_time_s``: validation, run, error table), i.e. scheduling, serialisation,
   the result's way back and its write; beside it the driver's cost of one record (append,
@@ -20,7 +21,7 @@ A script, not a test (see bench/README.md). Sections, all from this one invocati
   driver's result writer would become the limit.
 
 Usage: ``.venv/bin/python bench/benchmark_sweep.py [--rounds 2] [--memory-points 400]
-[--json OUT]``.
+[--feed-mm-s 50] [--json OUT]``.
 """
 
 import argparse
@@ -74,15 +75,17 @@ def _warm(client: Client, sweep) -> float:
     return time.perf_counter() - start
 
 
-def speedup(rounds: int, work: pathlib.Path) -> dict:
+def speedup(rounds: int, feed_mm_s: float, work: pathlib.Path) -> dict:
     """Time the 20-point sweep on 1 and on 2 workers, alternately."""
-    sweep = prepare_sweep(sweep_from_mapping(FULL, str(work / 'bench20.yaml')))
+    spec = {**FULL, 'base': {**BASE, 'overrides': {'time_law': {'feed_mm_s': feed_mm_s}}}}
+    sweep = prepare_sweep(sweep_from_mapping(spec, str(work / 'bench20.yaml')))
     clusters = {n: _cluster(n) for n in (1, 2)}
     result = {'points': len(sweep.points), 'warm_s': {}, 'wall_s': {1: [], 2: []},
-              'task_s': {1: [], 2: []}, 'overhead_per_point_s': []}
+              'task_s': {1: [], 2: []}, 'busy': {1: [], 2: []}, 'overhead_per_point_s': []}
     try:
         for n, (_, client) in clusters.items():
             result['warm_s'][n] = _warm(client, sweep)
+            print(f'  warm-up of {n} worker(s): {result["warm_s"][n]:.1f} s', flush=True)
         for k in range(rounds):
             for n, (_, client) in clusters.items():
                 out = work / f'speed_{n}_{k}'
@@ -93,6 +96,8 @@ def speedup(rounds: int, work: pathlib.Path) -> dict:
                 tasks = [r['wall_time_s'] for r in read_table(out)]
                 result['wall_s'][n].append(wall)
                 result['task_s'][n].append(statistics.median(tasks))
+                # the share of the workers' time spent in points (1.0: never idle)
+                result['busy'][n].append(sum(tasks) / (wall * n))
                 if n == 1:
                     result['overhead_per_point_s'].append((wall - sum(tasks)) / len(tasks))
                 print(f'  round {k}: {n} worker(s) {wall:.1f} s, median point '
@@ -205,13 +210,16 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--rounds', type=int, default=2)
     parser.add_argument('--memory-points', type=int, default=400)
+    parser.add_argument('--feed-mm-s', type=float, default=50.0, help='feed of the speed-up '
+                        "sweep's runs (50: the friction map's full runs; 100 halves them)")
     parser.add_argument('--json', help='write the numbers to this file')
     args = parser.parse_args()
     report = {'uptime_start': _uptime(), 'cpu_count': os.cpu_count()}
     print(f'start: {report["uptime_start"]}', flush=True)
     with tempfile.TemporaryDirectory(prefix='bench_sweep_') as tmp:
         work = pathlib.Path(tmp)
-        report['speedup'] = speedup(args.rounds, work)
+        report['feed_mm_s'] = args.feed_mm_s
+        report['speedup'] = speedup(args.rounds, args.feed_mm_s, work)
         s = report['speedup']
         print(f"speedup: 1 worker {s['wall_s'][1]} s, 2 workers {s['wall_s'][2]} s -> "
               f"{s['speedup']:.2f}x; point {s['point_s']:.2f} s, engine overhead "
