@@ -192,7 +192,7 @@ def real_time_factor(config: RunConfig, duration_s: float, repeats: int,
     result = {'rtf_median': median, 'wall_us_per_step': config.control_period_s / median * 1e6,
               'rtf_each': factors, 'rtf_cpu_median': float(np.median(cpu_factors)),
               'steps': setup.n_steps, 'simulated_s': simulated_s,
-              'plant_hz': config['rates.plant_hz'], 'control_hz': config['rates.control_hz']}
+              'plant_hz': config.rates.plant_hz, 'control_hz': config.rates.control_hz}
     if floor is not None:
         result.update(paired_floor_us_each=floors, paired_floor_ratio_each=ratios,
                       paired_floor_ratio_median=float(np.median(ratios)))
@@ -392,7 +392,7 @@ class FloorCalls:
         self.q_values = [np.asarray(q, dtype=float) for q in record['q_measured']]
         v = np.full(6, 0.1)
         tau = np.asarray(record['tau'][0], dtype=float)
-        dt = 1.0 / config['rates.plant_hz']
+        dt = 1.0 / config.rates.plant_hz
         matrix = np.eye(6) * 2.0
         rhs = np.ones(6)
 

@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
 import numpy as np
 
+from sr4c_contour.analysis.errors import AnimationError
 from sr4c_contour.analysis.figure_plan import describe
 from sr4c_contour.analysis.view import RunKinematics
 from sr4c_contour.ros.conversions import ERROR_COLOR_ANCHORS, nice_full_scale
@@ -32,10 +33,6 @@ from sr4c_contour.ros.conversions import ERROR_COLOR_ANCHORS, nice_full_scale
 MM_PER_M = 1e3
 UM_PER_M = 1e6
 ERROR_CMAP = LinearSegmentedColormap.from_list('contour_error', ERROR_COLOR_ANCHORS)
-
-
-class AnimationError(ValueError):
-    """Animation options out of range, or an output format that is not supported."""
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import (
     BagRecordError, convert_messages, effort_entries, latched_text, parse_experiment_config,
     position_entries, resolve_topic, StepTable)
-from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.ros.topics import EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_STATES
 
 LAP_TOPICS = (JOINT_STATES, JOINT_EFFORT_COMMAND)
@@ -64,7 +64,7 @@ def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
     tables = {}
     for topic, convert in ((JOINT_STATES, position_entries),
                            (JOINT_EFFORT_COMMAND, effort_entries)):
-        tables[topic] = StepTable(names[topic], config['rates.control_hz'])
+        tables[topic] = StepTable(names[topic], config.rates.control_hz)
         convert_messages(tables[topic], data.get(names[topic], []), convert)
     both = sorted(set(tables[JOINT_STATES].values) & set(tables[JOINT_EFFORT_COMMAND].values))
     if not both:

@@ -17,15 +17,12 @@ from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from sr4c_contour.analysis.errors import BagError
 import yaml
 
 NS_PER_S = 1_000_000_000
 Messages = list[tuple[int, object]]
 BagPath = Union[str, Path]
-
-
-class BagError(ValueError):
-    """A bag directory that is missing, unfinished, or not what the reader expects."""
 
 
 def _metadata(path: BagPath) -> tuple[Path, dict]:

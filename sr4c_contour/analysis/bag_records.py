@@ -39,12 +39,13 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
+from sr4c_contour.analysis.errors import BagRecordError
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
+from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_path import path_from_definition
 from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
-from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_index, step_time_s
 from sr4c_contour.ros import conversions
 from sr4c_contour.ros.conversions import (
@@ -58,10 +59,6 @@ STEP_TOPICS: tuple[str, ...] = (TRUE_JOINT_STATES, SETPOINT, CONTOUR_ERROR_LOCAL
 """The per-step topics a complete step needs, in the contract's (unresolved) names."""
 MAX_LISTED_STEPS = 8
 """How many step indices a note lists before it abbreviates."""
-
-
-class BagRecordError(ValueError):
-    """A bag that lacks what a run record needs, or holds it in a form that is not expected."""
 
 
 @dataclass(frozen=True)
@@ -286,7 +283,7 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
         raise BagRecordError(f'bag {str(bag)!r}: path_definition is not a valid path '
                              f'definition: {error}') from None
     setup = build_setup(config, definition)
-    control_hz = config['rates.control_hz']
+    control_hz = config.rates.control_hz
 
     tables = {}
     for topic in STEP_TOPICS:
@@ -363,8 +360,8 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
                    'missing_steps': {t: len(s) for t, s in missing.items()},
                    'notes': list(notes)}}
     record = RunRecord(
-        label=config.name, path_name=config['path.type'],
-        controller_name=config['controller.type'], plant_name=config['plant.preset'],
+        label=config.name, path_name=str(config.path.type),
+        controller_name=config.controller.type, plant_name=str(config.plant.preset),
         # t_k as run_closed_loop computes it; the stamp was checked to be that instant
         t_s=np.array([step_time_s(k, period) for k in complete]),
         x_desired_m=np.array([setpoints[k][0] for k in complete]),

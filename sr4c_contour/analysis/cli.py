@@ -31,6 +31,7 @@ from typing import Sequence
 from sr4c_contour.analysis.animate import render_animation
 from sr4c_contour.analysis.bag_reader import BagError
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
+from sr4c_contour.analysis.errors import AnalyzeInputError
 from sr4c_contour.analysis.reindex import describe, is_complete, reindex
 from sr4c_contour.analysis.results import sample_curve, write_results
 from sr4c_contour.analysis.view import read_run_kinematics, VIEW_SUFFIX, write_view
@@ -39,10 +40,6 @@ from sr4c_contour.core.experiment.run_record import RunRecord
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 DEFAULT_OUT = 'results/analysis'
-
-
-class AnalyzeInputError(ValueError):
-    """Command-line input that cannot be analysed as a set of runs."""
 
 
 def _is_bag(path: pathlib.Path, unclosed: bool) -> bool:

@@ -72,7 +72,7 @@ def main(argv: 'list[str] | None' = None) -> int:
         for note in lap.notes:
             print(f'note: {note}')
     print(f'friction identified on {source}, observer '
-          f'{result.config["controller.observer.bandwidth_hz"]:g} Hz); value +- standard '
+          f'{result.config.controller.observer.bandwidth_hz:g} Hz); value +- standard '
           'error (residuals AR(1)-corrected):')
     print(format_fits(result.fits))
     out = pathlib.Path(args.out)

@@ -13,12 +13,9 @@ import math
 from typing import Optional
 
 import numpy as np
+from sr4c_contour.analysis.errors import PlotError
 
 _CHUNK = 256
-
-
-class PlotError(ValueError):
-    """Plot input is invalid (no records, wrongly shaped samples, missing series)."""
 
 
 def check_samples(name: str, value, min_rows: int = 2) -> np.ndarray:

@@ -36,16 +36,13 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
 from sr4c_contour.analysis.bag_reader import bag_message_counts, BagError
+from sr4c_contour.analysis.errors import ReindexError
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 FOOTER_LENGTH = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary start, offset start, crc
 IDL_SEPARATOR = '=' * 80 + '\n'
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
-
-
-class ReindexError(BagError):
-    """A bag directory that cannot be rebuilt, with what was found in it."""
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import os
 import pathlib
 from typing import Any, Mapping, Optional, Union
 
+from sr4c_contour.analysis.errors import ReportError
 from sr4c_contour.core.experiment.error_table import (
     ErrorRow, ErrorTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
     ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z)
@@ -21,10 +22,6 @@ from sr4c_contour.core.experiment.run_record import json_default
 RESULTS_SCHEMA = 'sr4c_contour.results/1'
 _NAME_WIDTH = 34
 _COL_WIDTH = 13
-
-
-class ReportError(ValueError):
-    """Report input is invalid (no tables, unknown row name)."""
 
 
 def _fmt(value: Optional[float]) -> str:

@@ -12,6 +12,7 @@ serialises that with rosbags, so the bag holds exactly the CDR that DDS carries.
 
 import numpy as np
 from rosbags.typesys import get_typestore, Stores
+from sr4c_contour.analysis.errors import MessageConversionError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _DTYPES = {
@@ -20,10 +21,6 @@ _DTYPES = {
     'int64': np.int64, 'uint64': np.uint64, 'octet': np.uint8, 'byte': np.uint8,
     'char': np.uint8, 'boolean': np.bool_,
 }
-
-
-class MessageConversionError(ValueError):
-    """A message whose type or field the Jazzy typestore does not know."""
 
 
 def msgtype(msg) -> str:

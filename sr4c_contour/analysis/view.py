@@ -42,6 +42,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from sr4c_contour.analysis.arm_frames import ArmFrames, FrameTransform
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import BagRun, record_from_bag
+from sr4c_contour.analysis.errors import ViewError
 from sr4c_contour.analysis.results import sample_curve
 from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message, TYPESTORE
 from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
@@ -65,10 +66,6 @@ CONTOUR_ERROR_UM = '/contour_error_um'
 CONTOUR_ERROR_EXACT_UM = '/contour_error_exact_um'
 UM_PER_M = 1e6
 _TYPESTORE = TYPESTORE
-
-
-class ViewError(ValueError):
-    """A companion bag that cannot be written (no truth samples, an unexpected directory)."""
 
 
 def _qos(latched: bool) -> Qos:
@@ -206,7 +203,7 @@ def write_view(bag_dir: BagPath, out_dir: Optional[BagPath] = None, *, namespace
     """
     run = read_run_kinematics(bag_dir, namespace=namespace)
     info, steps, frames = run.info, run.steps, run.frames
-    control_hz = int(info.config['rates.control_hz'])
+    control_hz = info.config.rates.control_hz
     target = Path(out_dir) if out_dir is not None else view_path(bag_dir)
     errors = {'tcp': run.tcp_m, 'foot': run.foot_m, 'commanded': run.contour_error_m,
               'exact': run.contour_error_exact_m}
@@ -293,7 +290,7 @@ def read_run_kinematics(bag_dir: BagPath, *, namespace: str = '/') -> RunKinemat
     _, info = record_from_bag(bag_dir, namespace=namespace)
     truth_topic = TRUE_JOINT_STATES if TRUE_JOINT_STATES.startswith('/') else \
         namespace.rstrip('/') + '/' + TRUE_JOINT_STATES
-    control_hz = int(info.config['rates.control_hz'])
+    control_hz = info.config.rates.control_hz
     steps = truth_steps(read_bag(bag_dir, [truth_topic]).get(truth_topic, []), control_hz,
                         truth_topic)
     if not steps:

@@ -67,8 +67,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
+from sr4c_contour.core.experiment.run_config import keys_of, RunConfig
 from sr4c_contour.core.experiment.run_setup import reference_geometry
-from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
@@ -89,7 +89,7 @@ from trajectory_msgs.msg import JointTrajectory
 NODE_NAME = 'controller'
 CONTROLLER_GROUPS = ('controller', 'robot', 'rates', 'tool')
 """Run-setting groups the controller declares (ControllerStack and reference_geometry)."""
-CONTROLLER_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in CONTROLLER_GROUPS)
+CONTROLLER_KEYS = keys_of(*CONTROLLER_GROUPS)
 WARN_THROTTLE_S = 1.0
 
 
@@ -120,7 +120,7 @@ class ControllerNode(Node):
         self._tracking_every = parameters['tracking_error_every_steps']
         self._stale_state_s = stale_s
         self._stale_ns = ns_from_sec(stale_s)
-        self._control_hz = int(self._config['rates.control_hz'])
+        self._control_hz = self._config.rates.control_hz
 
         self._geometry = None
         self._definition_text: Optional[str] = None
@@ -154,11 +154,12 @@ class ControllerNode(Node):
             JointState, topics.JOINT_STATES, self._on_joint_state, qos.LATEST_QOS)
         # The one /clock subscription (the guard sees every tick; it drives the node clock).
         self._sim_clock = GuardedSimClock(
-            self, self._control_hz, int(self._config['rates.clock_period_steps']), self._on_clock)
+            self, self._control_hz, self._config.rates.clock_period_steps, self._on_clock)
         self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
-        settings = ', '.join(f'{key}={self._config[key]}' for key in CONTROLLER_KEYS)
+        settings = ', '.join(f'{key}={value}' for key, value in self._config.values.items()
+                             if key in CONTROLLER_KEYS)
         self.get_logger().info(
-            f'controller {self._config["controller.type"]} at {self._control_hz} Hz, '
+            f'controller {self._config.controller.type} at {self._control_hz} Hz, '
             f'stale_state_s={stale_s} (sim time), use_sim_time='
             f'{self.get_parameter("use_sim_time").value}; settings: {settings}; waiting for '
             f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
@@ -409,7 +410,7 @@ class ControllerNode(Node):
                           self._answered_ns)
         return controller_status(self._counts, text, self._fault, self._buffer,
                                  self._answered_ns, self._sim_clock.time_ns,
-                                 self._sim_clock.publishers_max, self._config['controller.type'])
+                                 self._sim_clock.publishers_max, self._config.controller.type)
 
 
 def main(args=None) -> int:

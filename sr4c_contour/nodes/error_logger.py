@@ -49,9 +49,9 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.ros import qos
 from sr4c_contour.ros.bag_writer import McapBagWriter
+from sr4c_contour.ros.errors import BagPathError, LoggerConfigError
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer, Status
-from sr4c_contour.ros.parameters import ParameterError
 from sr4c_contour.ros.topics import message_class, topic_spec, TopicSpec
 
 NODE_NAME = 'error_logger'
@@ -60,14 +60,6 @@ DRAIN_TIMEOUT_S = 2.0
 """How long, after SIGINT/SIGTERM, the logger keeps taking samples DDS already delivered (s)."""
 TAKE_BATCH_MAX = 500
 """Most further samples one callback takes from its own subscription (see _on_message)."""
-
-
-class BagPathError(ParameterError):
-    """The bag_path parameter names something the logger must not write into."""
-
-
-class LoggerConfigError(ParameterError):
-    """An invalid topics list or other logger parameter."""
 
 
 def _qos_time(duration: Duration) -> QosTime:

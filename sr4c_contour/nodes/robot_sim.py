@@ -51,8 +51,8 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
+from sr4c_contour.core.experiment.run_config import keys_of
 from sr4c_contour.core.experiment.run_setup import plan_run
-from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
@@ -75,7 +75,7 @@ from std_msgs.msg import String
 NODE_NAME = 'robot_sim'
 RUN_GROUPS = ('path', 'time_law', 'tool', 'robot', 'rates', 'plant')
 """Run-setting groups robot_sim declares: what q0, n_steps and the plant depend on."""
-RUN_KEYS = tuple(key for key in RUN_SCHEMA if key.split('.')[0] in RUN_GROUPS)
+RUN_KEYS = keys_of(*RUN_GROUPS)
 
 SAFE_CHUNK_S = 0.005
 """Wall time of safe-state stepping per callback before the executor runs other callbacks."""
@@ -134,7 +134,7 @@ class RobotSim(Node):
 
         self.plant = make_plant(self.config, self.setup.q0)
         loaded_s = load_plant_code(self.config, self.setup.q0)  # not at the first command
-        self._brake_model = RobotModel(armature_kg_m2=self.config['robot.armature_kg_m2'])
+        self._brake_model = RobotModel(armature_kg_m2=self.config.robot.armature_kg_m2)
         self._brake_damping: Optional[np.ndarray] = None
         self._dt_s = self.config.control_period_s
         self.n_steps = self.setup.n_steps
@@ -142,7 +142,7 @@ class RobotSim(Node):
 
         self._names = topics.JOINT_NAMES
         self._rejection_logged = False
-        self._clock_period_steps = int(self.config['rates.clock_period_steps'])
+        self._clock_period_steps = self.config.rates.clock_period_steps
         self._clock_due = True
 
         # One message object per stream, refilled by the builders every step.

@@ -62,15 +62,15 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sr4c_contour.core.errors import Sr4cError
+from sr4c_contour.core.experiment.run_config import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
-from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import WindowSource
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     done_msg, experiment_config_msg, path_definition_msg, path_msg, SetpointWindowWriter)
+from sr4c_contour.ros.errors import WindowParameterError
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
@@ -80,10 +80,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'trajectory'
 WARN_THROTTLE_S = 1.0
-
-
-class WindowParameterError(Sr4cError):
-    """setpoint_horizon_steps and setpoint_refill_steps do not fit together."""
 
 
 class TrajectoryNode(Node):
@@ -120,7 +116,7 @@ class TrajectoryNode(Node):
                 f'setpoint_refill_steps = {refill} with setpoint_horizon_steps = {horizon}: '
                 f'expected refill <= horizon and a horizon of at most {qos.WINDOW_DEPTH} windows '
                 f'(refill >= {-(-horizon // qos.WINDOW_DEPTH)} for this horizon)')
-        clock_period = int(config['rates.clock_period_steps'])
+        clock_period = config.rates.clock_period_steps
         if horizon - refill < clock_period:
             # Between two ticks the run goes on for clock_period steps the windows must cover.
             raise WindowParameterError(
@@ -131,7 +127,7 @@ class TrajectoryNode(Node):
         self._config = config
         self._setup_data = setup
         self._generator = SetpointGenerator(setup.commanded_path, setup.time_law)
-        self._control_hz = int(config['rates.control_hz'])
+        self._control_hz = config.rates.control_hz
         self._last_k = setup.n_steps - 1
         # The last /clock tick of the run: the last step that is a multiple of the period.
         self._last_tick_k = self._last_k - self._last_k % clock_period
@@ -170,13 +166,13 @@ class TrajectoryNode(Node):
         self._sim_clock = GuardedSimClock(self, self._control_hz, clock_period, self._on_clock)
         self._clock_guard = self._sim_clock.guard
         self._diagnostics = DiagnosticsTimer(self, 'setpoints', period_s, self._status)
-        law = config['time_law.type']
+        law = config.time_law.type
         self.get_logger().info(
-            f'run {config.name!r}: path {config["path.type"]} '
+            f'run {config.name!r}: path {config.path.type} '
             f'({setup.definition["type"]}, {len(definition.data)} bytes of YAML), time law '
             f'{law} ({setup.time_law.duration_s:.6g} s + settle '
-            f'{config["time_law.settle_s"]} s), {setup.n_steps} steps at {self._control_hz} Hz '
-            f'(last t = {self._end_time_s:.6g} s), tool pitch {config["tool.pitch_deg"]} deg, '
+            f'{config.time_law.settle_s} s), {setup.n_steps} steps at {self._control_hz} Hz '
+            f'(last t = {self._end_time_s:.6g} s), tool pitch {config.tool.pitch_deg} deg, '
             f'path checked: max cond(J) {setup.feasibility.max_condition_number:.3g}; '
             f'setpoint windows of {refill} steps on {self._setpoint_pub.topic_name}, {horizon} '
             f'steps ahead of {self._sim_clock.subscription.topic_name}')

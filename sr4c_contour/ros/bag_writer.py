@@ -27,6 +27,7 @@ from typing import Sequence
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.store import Typestore
+from sr4c_contour.ros.errors import BagWriterError
 
 MESSAGE_OPCODE = 0x05
 CHUNK_LIMIT_BYTES = 2**20
@@ -35,10 +36,6 @@ _MESSAGE_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, se
 _RECORD_FIXED = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
 _STORAGE_ATTRIBUTES = ('chunk', 'close_chunk', 'bio', 'channel_stats', 'message_start_time',
                        'message_end_time')
-
-
-class BagWriterError(RuntimeError):
-    """The installed rosbags does not have the MCAP writer internals this writer relies on."""
 
 
 class McapBagWriter:

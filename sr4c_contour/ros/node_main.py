@@ -68,6 +68,7 @@ from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sr4c_contour.core.errors import Sr4cError
+from sr4c_contour.ros.errors import ExecutorChoiceError
 
 EXIT_OK = 0
 BATCH_QUIET_S = 0.001
@@ -85,10 +86,6 @@ DEFAULT_EXECUTOR = EVENTS
 
 AnyExecutor = Union[SingleThreadedExecutor, object]
 """A SingleThreadedExecutor or an EventsExecutor (a pybind11 class, not an Executor)."""
-
-
-class ExecutorChoiceError(Sr4cError):
-    """SR4C_EXECUTOR (or the executor argument) names no known executor."""
 
 
 class ShutdownRequest:

@@ -31,7 +31,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 
-from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
+from sr4c_contour.core.experiment.run_config import RUN_SCHEMA
+from sr4c_contour.core.sim.protocol_settings import Mode
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import diagnostics_msg
 from sr4c_contour.ros.parameters import declare_node_parameters, NodeParameter, NodeParameters
@@ -39,8 +40,8 @@ from sr4c_contour.ros.parameters import declare_node_parameters, NodeParameter, 
 MIN_BRAKE_PERIODS = 10
 """robot_sim's brake_time_constant_s must be at least this many control periods."""
 
-MODES = ('lockstep', 'realtime')
-"""robot_sim's stepping modes (its ``mode`` parameter)."""
+MODES = tuple(mode.value for mode in Mode)
+"""robot_sim's stepping modes (its ``mode`` parameter): the values of ``Mode``."""
 
 _P = NodeParameter
 DIAGNOSTICS_PERIOD = _P('diagnostics_period_s', 1.0, 'Period of the diagnostics message, on '

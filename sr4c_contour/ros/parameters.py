@@ -32,12 +32,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from sr4c_contour.core.errors import format_value, Sr4cError
-from sr4c_contour.core.experiment.scenario import (make_run_config, RUN_SCHEMA, RunConfig,
-                                                   ScenarioError, Setting)
-
-
-class ParameterError(Sr4cError):
-    """A node parameter or parameter override is refused; the message names key and value."""
+from sr4c_contour.core.experiment.run_config import make_run_config, RUN_SCHEMA, RunConfig
+from sr4c_contour.core.experiment.settings import ScenarioError, Setting
+from sr4c_contour.ros.errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -218,7 +215,7 @@ def declare_node_parameters(node: Node, own: Sequence[NodeParameter], run_keys: 
         node.declare_parameter(parameter.key, values[parameter.key], descriptor(parameter),
                                ignore_override=True)
     for key in run_keys:
-        node.declare_parameter(key, config[key], descriptor(RUN_SCHEMA[key]),
+        node.declare_parameter(key, config.values[key], descriptor(RUN_SCHEMA[key]),
                                ignore_override=True)
     node.add_pre_set_parameters_callback(_integers_as_floats(node))
     return NodeParameters(MappingProxyType(values), config, tuple(unused))
@@ -262,7 +259,7 @@ def gain_update_callback(node: Node, get_config: Callable[[], RunConfig],
         if not changes:
             return SetParametersResult(successful=True)
         try:
-            updated = make_run_config(get_config().name, {**get_config().values, **changes})
+            updated = get_config().with_values(changes)
             apply(updated)
         except Sr4cError as error:
             node.get_logger().warning(f'parameter change refused: {error}')

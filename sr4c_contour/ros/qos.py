@@ -47,11 +47,14 @@ answers each state), so a dropped sample is not a stale value to be skipped but 
   a burst of 8000 into a reader that was not taking left exactly 5000), so the effective
   depth is 5000 samples per topic: still seconds of backlog at the graph's rates.
 
-``PROFILES`` maps the names used in :data:`sr4c_contour.ros.topics.TOPICS` to the profiles.
+``PROFILES`` maps the names (:class:`QosName`) used in :data:`sr4c_contour.ros.topics.TOPICS`
+to the profiles; a name says whether its profile is latched (transient_local) from the profile.
 """
 
+import enum
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sr4c_contour.core.errors import Sr4cError
+from sr4c_contour.ros.errors import UnknownQosError
 
 STATE_DEPTH = 1000
 COMMAND_DEPTH = 1000
@@ -78,21 +81,42 @@ MARKER_QOS = _reliable(MARKER_DEPTH, DurabilityPolicy.VOLATILE)
 RECORD_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.VOLATILE)
 RECORD_LATCHED_QOS = _reliable(RECORD_DEPTH, DurabilityPolicy.TRANSIENT_LOCAL)
 
-PROFILES: dict[str, QoSProfile] = {
-    'STATE_QOS': STATE_QOS,
-    'COMMAND_QOS': COMMAND_QOS,
-    'LATEST_QOS': LATEST_QOS,
-    'LATCHED_QOS': LATCHED_QOS,
-    'WINDOW_QOS': WINDOW_QOS,
-    'DIAGNOSTICS_QOS': DIAGNOSTICS_QOS,
-    'MARKER_QOS': MARKER_QOS,
-    'RECORD_QOS': RECORD_QOS,
-    'RECORD_LATCHED_QOS': RECORD_LATCHED_QOS,
+
+class QosName(enum.StrEnum):
+    """The profiles of this module by name (the topic contract's QoS column)."""
+
+    STATE = 'STATE_QOS'
+    COMMAND = 'COMMAND_QOS'
+    LATEST = 'LATEST_QOS'
+    LATCHED = 'LATCHED_QOS'
+    WINDOW = 'WINDOW_QOS'
+    DIAGNOSTICS = 'DIAGNOSTICS_QOS'
+    MARKER = 'MARKER_QOS'
+    RECORD = 'RECORD_QOS'
+    RECORD_LATCHED = 'RECORD_LATCHED_QOS'
+
+    @property
+    def profile(self) -> QoSProfile:
+        """Return the profile of this name (shared: do not modify it)."""
+        return PROFILES[self]
+
+    @property
+    def latched(self) -> bool:
+        """Tell whether the profile is transient_local (late readers get the last samples)."""
+        return self.profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
+PROFILES: dict[QosName, QoSProfile] = {
+    QosName.STATE: STATE_QOS,
+    QosName.COMMAND: COMMAND_QOS,
+    QosName.LATEST: LATEST_QOS,
+    QosName.LATCHED: LATCHED_QOS,
+    QosName.WINDOW: WINDOW_QOS,
+    QosName.DIAGNOSTICS: DIAGNOSTICS_QOS,
+    QosName.MARKER: MARKER_QOS,
+    QosName.RECORD: RECORD_QOS,
+    QosName.RECORD_LATCHED: RECORD_LATCHED_QOS,
 }
-
-
-class UnknownQosError(Sr4cError):
-    """A QoS profile name that is not defined here."""
 
 
 def profile(name: str) -> QoSProfile:

@@ -21,19 +21,15 @@ from sr4c_contour.core.sim.protocol_settings import Mode, ProtocolSettings
 from sr4c_contour.core.sim.protocol_states import RunOutcome, SimState
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros.conversions import CommandRejection
+from sr4c_contour.ros.errors import SimConfigError
 from sr4c_contour.ros.node_support import MIN_BRAKE_PERIODS
-from sr4c_contour.ros.parameters import ParameterError
-
-
-class SimConfigError(ParameterError):
-    """robot_sim's parameters do not fit together; the message names them and the rule."""
 
 
 @dataclass(frozen=True)
 class SimParameters:
     """The robot_sim node parameters (the run settings are in the RunConfig)."""
 
-    mode: str
+    mode: Mode
     command_timeout_s: float
     startup_timeout_s: float
     brake_time_constant_s: float
@@ -41,6 +37,10 @@ class SimParameters:
     exit_when_done: bool
     diagnostics_period_s: float
     max_command_age_s: float
+
+    def __post_init__(self) -> None:
+        """Hold the mode as its enum member (the parameter is its string)."""
+        object.__setattr__(self, 'mode', Mode(self.mode))
 
 
 def check_brake(time_constant_s: float, config) -> None:
@@ -56,7 +56,7 @@ def check_brake(time_constant_s: float, config) -> None:
         raise SimConfigError(
             f"parameter 'brake_time_constant_s' = {time_constant_s} s is shorter than "
             f'{MIN_BRAKE_PERIODS} control periods ({minimum} s at rates.control_hz = '
-            f"{config['rates.control_hz']}): the held damping torque would be badly "
+            f'{config.rates.control_hz}): the held damping torque would be badly '
             'discretised (see core.sim.brake.brake_damping)')
 
 
@@ -89,7 +89,7 @@ def protocol_settings(parameters: SimParameters, config, n_steps: int) -> Protoc
     """
     p = parameters
     return ProtocolSettings(
-        mode=Mode(p.mode), control_hz=int(config['rates.control_hz']), n_steps=n_steps,
+        mode=p.mode, control_hz=config.rates.control_hz, n_steps=n_steps,
         command_timeout_ns=int(p.command_timeout_s * NS_PER_S),
         startup_timeout_ns=int(p.startup_timeout_s * NS_PER_S),
         republish_ns=int((REPUBLISH_PERIOD_S - 0.5 * watchdog_period_s(p)) * NS_PER_S),
@@ -235,10 +235,10 @@ def configuration_line(parameters: SimParameters, config, setup) -> str:
     p, c = parameters, config
     q0 = ', '.join(f'{x:.6f}' for x in setup.q0)
     return (f'mode {p.mode}; {setup.n_steps} steps of {c.control_period_s * 1e3:g} ms '
-            f'(rates.control_hz {c["rates.control_hz"]}, plant {c["rates.plant_hz"]} Hz), '
-            f'end time {setup.end_time_s:.6f} s; path {c["path.type"]}, time law '
-            f'{c["time_law.type"]} ({setup.time_law.duration_s:.6f} s + settle '
-            f'{c["time_law.settle_s"]} s); plant {c["plant.preset"]} (seed {c["plant.seed"]}); '
+            f'(rates.control_hz {c.rates.control_hz}, plant {c.rates.plant_hz} Hz), '
+            f'end time {setup.end_time_s:.6f} s; path {c.path.type}, time law '
+            f'{c.time_law.type} ({setup.time_law.duration_s:.6f} s + settle '
+            f'{c.time_law.settle_s} s); plant {c.plant.preset} (seed {c.plant.seed}); '
             f'q0 [{q0}] rad; command_timeout_s {p.command_timeout_s}, startup_timeout_s '
             f'{p.startup_timeout_s}, brake_time_constant_s {p.brake_time_constant_s}, '
             f'exit_when_done {p.exit_when_done}, diagnostics every {p.diagnostics_period_s} s')

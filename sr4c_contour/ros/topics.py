@@ -64,7 +64,8 @@ machine-readable form of this list; tests and the README are generated from it.
 from dataclasses import dataclass
 import importlib
 
-from sr4c_contour.core.errors import Sr4cError
+from sr4c_contour.ros.errors import UnknownTopicError
+from sr4c_contour.ros.qos import QosName
 
 CLOCK = '/clock'
 JOINT_STATES = 'joint_states'
@@ -86,10 +87,6 @@ BASE_FRAME = 'base_link'
 LOCAL_TASK_FRAME = 'local_task_frame'
 
 
-class UnknownTopicError(Sr4cError):
-    """A topic name that is not part of the contract."""
-
-
 @dataclass(frozen=True)
 class TopicSpec:
     """
@@ -98,7 +95,7 @@ class TopicSpec:
     :param name: topic name, relative unless it starts with '/'.
     :param msgtype: ROS 2 type string, e.g. 'sensor_msgs/msg/JointState'.
     :param publisher: the node (or nodes) that publish it.
-    :param qos: name of the profile in :mod:`sr4c_contour.ros.qos`.
+    :param qos: the profile (:class:`~sr4c_contour.ros.qos.QosName`).
     :param rate: when it is published.
     :param frame: coordinate frame of the data ('' when not spatial).
     :param units: units of the numerical fields.
@@ -108,7 +105,7 @@ class TopicSpec:
     name: str
     msgtype: str
     publisher: str
-    qos: str
+    qos: QosName
     rate: str
     frame: str
     units: str
@@ -117,47 +114,48 @@ class TopicSpec:
     @property
     def latched(self) -> bool:
         """Tell whether the topic is transient_local (late subscribers get the last samples)."""
-        return self.qos in ('LATCHED_QOS', 'WINDOW_QOS')
+        return self.qos.latched
 
 
+_Q = QosName
 _STEP = 'every control step'
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', 'robot_sim', 'STATE_QOS',
+    TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', 'robot_sim', _Q.STATE,
               'every rates.clock_period_steps control steps (default 1: every step)', '', 's',
               'simulation time'),
-    TopicSpec(JOINT_STATES, 'sensor_msgs/msg/JointState', 'robot_sim', 'STATE_QOS', _STEP,
+    TopicSpec(JOINT_STATES, 'sensor_msgs/msg/JointState', 'robot_sim', _Q.STATE, _STEP,
               'joint space', 'rad',
               'measured joint positions (quantised, noisy), stamp = sim time of the sample, '
               'velocity empty'),
-    TopicSpec(TRUE_JOINT_STATES, 'sensor_msgs/msg/JointState', 'robot_sim', 'STATE_QOS', _STEP,
+    TopicSpec(TRUE_JOINT_STATES, 'sensor_msgs/msg/JointState', 'robot_sim', _Q.STATE, _STEP,
               'joint space', 'rad, rad/s, N m',
               'simulator truth q, v, applied effort; for analysis only'),
-    TopicSpec(SETPOINT, 'trajectory_msgs/msg/JointTrajectory', 'trajectory', 'WINDOW_QOS',
+    TopicSpec(SETPOINT, 'trajectory_msgs/msg/JointTrajectory', 'trajectory', _Q.WINDOW,
               'one window per setpoint_refill_steps steps, ahead', BASE_FRAME,
               'm, m/s, m/s^2; u, 1/s, 1/s^2',
               'window of setpoints ahead, joint_names tcp_x, tcp_y, tcp_z, path_u; point i is '
               'for header.stamp + time_from_start (on the control grid)'),
-    TopicSpec(PATH, 'nav_msgs/msg/Path', 'trajectory', 'LATCHED_QOS', 'once', BASE_FRAME, 'm',
+    TopicSpec(PATH, 'nav_msgs/msg/Path', 'trajectory', _Q.LATCHED, 'once', BASE_FRAME, 'm',
               'the path sampled for RViz'),
-    TopicSpec(PATH_DEFINITION, 'std_msgs/msg/String', 'trajectory', 'LATCHED_QOS', 'once',
+    TopicSpec(PATH_DEFINITION, 'std_msgs/msg/String', 'trajectory', _Q.LATCHED, 'once',
               BASE_FRAME, 'm', 'YAML path definition (NURBS or quintic), defines the path'),
-    TopicSpec(EXPERIMENT_CONFIG, 'std_msgs/msg/String', 'trajectory or launcher', 'LATCHED_QOS',
+    TopicSpec(EXPERIMENT_CONFIG, 'std_msgs/msg/String', 'trajectory or launcher', _Q.LATCHED,
               'once', '', 'SI', 'YAML of the scenario'),
-    TopicSpec(TRAJECTORY_DONE, 'std_msgs/msg/Bool', 'trajectory', 'LATCHED_QOS', 'on change', '',
+    TopicSpec(TRAJECTORY_DONE, 'std_msgs/msg/Bool', 'trajectory', _Q.LATCHED, 'on change', '',
               '', 'true when the time law has finished'),
-    TopicSpec(JOINT_EFFORT_COMMAND, 'sensor_msgs/msg/JointState', 'controller', 'COMMAND_QOS',
+    TopicSpec(JOINT_EFFORT_COMMAND, 'sensor_msgs/msg/JointState', 'controller', _Q.COMMAND,
               _STEP, 'joint space', 'N m',
               'joint efforts, stamp = stamp of the joint_states sample answered (lockstep)'),
-    TopicSpec(TRACKING_ERROR, 'geometry_msgs/msg/Vector3Stamped', 'controller', 'STATE_QOS',
+    TopicSpec(TRACKING_ERROR, 'geometry_msgs/msg/Vector3Stamped', 'controller', _Q.STATE,
               'every control step (every N-th: tracking_error_every_steps)', BASE_FRAME, 'm',
               'e = X - X_d; for viewers (analysis uses the truth)'),
     TopicSpec(CONTOUR_ERROR_LOCAL, 'geometry_msgs/msg/Vector3Stamped', 'controller',
-              'STATE_QOS', _STEP, LOCAL_TASK_FRAME, 'm',
+              _Q.STATE, _STEP, LOCAL_TASK_FRAME, 'm',
               'eps in the local task frame: x = eps_b, y = eps_n, z = eps_t'),
-    TopicSpec(ROBOT_DESCRIPTION, 'std_msgs/msg/String', 'robot_sim', 'LATCHED_QOS', 'once', '',
+    TopicSpec(ROBOT_DESCRIPTION, 'std_msgs/msg/String', 'robot_sim', _Q.LATCHED, 'once', '',
               'm, kg (URDF)', 'the URDF of the simulated arm, identical to config/sr4c.urdf'),
     TopicSpec(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', 'every node',
-              'DIAGNOSTICS_QOS', 'about 1 Hz wall time', '', 'counts',
+              _Q.DIAGNOSTICS, 'about 1 Hz wall time', '', 'counts',
               'counters: rejected commands, missed deadlines, timeouts, stale states, '
               'messages recorded'),
 )

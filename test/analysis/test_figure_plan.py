@@ -44,7 +44,9 @@ def paper_runs() -> list[RunRecord]:
     for run in scenario['runs']:
         settings = yaml.safe_load(yaml.safe_dump(scenario['defaults']))
         _merge(settings, {k: v for k, v in run.items() if k != 'name'})
-        records.append(_record(run['name'], make_run_config(run['name'], settings)))
+        # as recorded runs: their friction-model file is not read (it is relative to config/)
+        records.append(_record(run['name'], make_run_config(run['name'], settings,
+                                                            load_files=False)))
     return records
 
 

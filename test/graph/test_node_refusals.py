@@ -72,6 +72,22 @@ def test_bad_parameter_exits_2_with_one_fatal_line(name, ros_args, expected, sta
     assert 'Traceback' not in output and 'np.float64' not in output, output
 
 
+@pytest.mark.parametrize('coulomb_nm', [1e6, float('nan')])
+def test_a_bad_friction_model_file_exits_2_at_start_up(coulomb_nm, start_node, tmp_path):
+    """The controller reads its friction-model file at start-up and refuses it in one line."""
+    friction = tmp_path / 'friction.yaml'
+    friction.write_text(yaml.safe_dump({'type': 'joint_friction', 'joints': {
+        f'joint_{i}': {'coulomb_nm': coulomb_nm if i == 1 else 0.1,
+                       'viscous_nm_s_per_rad': 0.01} for i in range(1, 7)}}))
+    code, output = run_to_exit('controller', ['-p', f'controller.friction_model.file:={friction}'],
+                               start_node, tmp_path)
+    assert code == 2, output
+    fatal = [line for line in output.splitlines() if '[FATAL]' in line]
+    assert len(fatal) == 1, output
+    assert f"'controller.friction_model.file' = '{friction}'" in fatal[0], output
+    assert 'Traceback' not in output, output
+
+
 @pytest.mark.parametrize('section', ['/**', 'robot_sim'])
 def test_params_file_typo_exits_2(section, start_node, tmp_path):
     """A misspelt key in a params file, under /** or the node's name, is refused by name."""

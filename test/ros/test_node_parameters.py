@@ -84,6 +84,9 @@ def built(ros_context, tmp_path):
      r"'topics' must be a list of strings, got \[1\.0, 2\.0\]"),
     (ControllerNode, {'controller.local_frame_ccc.damping_ratio': 0.1}, ScenarioError,
      r"'controller\.local_frame_ccc\.damping_ratio' = 0\.1 is out of range \[0\.3, 2\.0\]"),
+    # the friction-model file is read at start-up, not when the path arrives
+    (ControllerNode, {'controller.friction_model.file': '/nonexistent.yaml'}, ScenarioError,
+     r"'controller\.friction_model\.file' = '/nonexistent\.yaml': cannot read .*No such file"),
 ])
 def test_bad_value_is_refused_with_key_value_and_rule(built, cls, overrides, error, pattern):
     """Each refusal is a Sr4cError (exit 2 in main) naming the key, the value and the rule."""

@@ -1,9 +1,8 @@
 """
-The controller's nominal joint friction model and its file format.
+The file of the controller's nominal joint friction model.
 
-``f_i(v) = F_c,i tanh(v / v_s) + B_i v``: Coulomb friction with a smooth sign (the
-feed-forward is evaluated at the *desired* velocity, which passes through zero at every joint
-reversal; a hard sign would step the torque there), plus viscous friction. The model is the
+The model is a :class:`~sr4c_contour.core.robot.joint_friction.JointFriction` (the one
+friction type; the controller feeds forward its smooth ``F_c tanh(v / v_s) + B v``). It is the
 controller's own: it comes from the ``controller.friction_model.*`` keys or from a file that
 friction identification writes, never from the simulated plant.
 
@@ -17,23 +16,17 @@ reads it)::
       ...                       # all six joints; the *_std entries (standard errors) optional
 """
 
-from dataclasses import dataclass, field
-import math
 import pathlib
-from typing import Any, Mapping, Optional, Sequence
-
-import numpy as np
+from typing import Any, Mapping
 
 from sr4c_contour.core.control.validation import ControlError
+from sr4c_contour.core.errors import Sr4cError
+from sr4c_contour.core.robot.joint_friction import (
+    DEFAULT_SMOOTHING_VELOCITY_RAD_S, JointFriction)
 from sr4c_contour.core.robot.tables import JOINT_NAMES
 import yaml
 
 FILE_TYPE = 'joint_friction'
-# v_s of the smooth sign. A joint that reverses slowly (joint 2 of the lemniscate: ~0.05
-# rad/s^2) spends 2 v_s / a inside the band, where the feed-forward gives less than the
-# Coulomb step the plant needs: 40 ms at 1e-3 rad/s (a 9 um contour spike at each such
-# reversal), 4 ms at 1e-4 (README, "Friction compensation").
-DEFAULT_SMOOTHING_VELOCITY_RAD_S = 1e-4
 _FIELDS = ('coulomb_nm', 'viscous_nm_s_per_rad')
 
 
@@ -41,78 +34,7 @@ class FrictionModelError(ControlError):
     """A friction model value or file is invalid; the message names the entry."""
 
 
-def _six(name: str, values: Any, allow_none: bool = False) -> Optional[tuple[float, ...]]:
-    if values is None and allow_none:
-        return None
-    try:
-        array = np.asarray(values, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise FrictionModelError(f'{name} must be 6 numbers, got {values!r}') from error
-    if array.shape != (6,) or not np.all(np.isfinite(array)) or np.any(array < 0.0):
-        raise FrictionModelError(f'{name} must be 6 finite numbers >= 0, got {values!r}')
-    return tuple(float(x) for x in array)
-
-
-@dataclass(frozen=True)
-class FrictionModel:
-    """
-    Nominal per-joint friction ``F_c tanh(v / v_s) + B v``.
-
-    :param coulomb_nm: F_c per joint (6,), N m, >= 0.
-    :param viscous_nm_s_per_rad: B per joint (6,), N m s/rad, >= 0.
-    :param smoothing_velocity_rad_s: v_s of the smooth sign, rad/s, > 0.
-    :param coulomb_std_nm: standard errors of F_c (6,) when identified, else None.
-    :param viscous_std_nm_s_per_rad: standard errors of B (6,) when identified, else None.
-    :raises FrictionModelError: on a wrong length, a negative or non-finite value.
-    """
-
-    coulomb_nm: Sequence[float]
-    viscous_nm_s_per_rad: Sequence[float]
-    smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S
-    coulomb_std_nm: Optional[Sequence[float]] = None
-    viscous_std_nm_s_per_rad: Optional[Sequence[float]] = None
-    _arrays: Any = field(default=None, init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        """Validate and store every vector as a tuple of floats."""
-        for name in ('coulomb_nm', 'viscous_nm_s_per_rad'):
-            object.__setattr__(self, name, _six(name, getattr(self, name)))
-        for name in ('coulomb_std_nm', 'viscous_std_nm_s_per_rad'):
-            object.__setattr__(self, name, _six(name, getattr(self, name), allow_none=True))
-        v_s = self.smoothing_velocity_rad_s
-        if isinstance(v_s, bool) or not isinstance(v_s, (int, float)) or not (
-                math.isfinite(v_s) and v_s > 0.0):
-            raise FrictionModelError(f'smoothing_velocity_rad_s must be a number > 0, got '
-                                     f'{v_s!r}')
-        object.__setattr__(self, 'smoothing_velocity_rad_s', float(v_s))
-        object.__setattr__(self, '_arrays', (np.array(self.coulomb_nm),
-                                             np.array(self.viscous_nm_s_per_rad)))
-
-    def torque(self, v_rad_s: np.ndarray) -> np.ndarray:
-        """
-        Return the friction torque the model predicts at joint velocities v.
-
-        :param v_rad_s: joint velocities (6,), rad/s.
-        :return: ``F_c tanh(v / v_s) + B v`` (6,), N m (opposes motion as a friction force
-            does when subtracted; add it to a command to compensate).
-        """
-        coulomb, viscous = self._arrays
-        return coulomb * np.tanh(v_rad_s / self.smoothing_velocity_rad_s) + viscous * v_rad_s
-
-    def scaled(self, coulomb_factor: float, viscous_factor: float) -> 'FrictionModel':
-        """
-        Return the model with every Coulomb and viscous value multiplied by a factor.
-
-        :param coulomb_factor: factor on F_c, >= 0.
-        :param viscous_factor: factor on B, >= 0.
-        :return: the scaled model (standard errors dropped).
-        """
-        return FrictionModel(tuple(coulomb_factor * x for x in self.coulomb_nm),
-                             tuple(viscous_factor * x for x in self.viscous_nm_s_per_rad),
-                             self.smoothing_velocity_rad_s)
-
-
-def friction_model_to_mapping(model: FrictionModel) -> dict[str, Any]:
+def friction_model_to_mapping(model: JointFriction) -> dict[str, Any]:
     """
     Return the file mapping of a model (the module docstring's format).
 
@@ -133,7 +55,7 @@ def friction_model_to_mapping(model: FrictionModel) -> dict[str, Any]:
 
 def friction_model_from_mapping(
         data: Any, smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S,
-        source: str = '<mapping>') -> FrictionModel:
+        source: str = '<mapping>') -> JointFriction:
     """
     Build a model from a file mapping.
 
@@ -170,16 +92,16 @@ def friction_model_from_mapping(
     std = {key: (None if any(v is None for v in values[f'{key}_std']) else values[f'{key}_std'])
            for key in _FIELDS}
     try:
-        return FrictionModel(values['coulomb_nm'], values['viscous_nm_s_per_rad'],
+        return JointFriction(values['coulomb_nm'], values['viscous_nm_s_per_rad'],
                              smoothing_velocity_rad_s, std['coulomb_nm'],
                              std['viscous_nm_s_per_rad'])
-    except FrictionModelError as error:
+    except Sr4cError as error:
         raise FrictionModelError(f'{source}: {error}') from error
 
 
 def load_friction_model(
         path: 'str | pathlib.Path',
-        smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S) -> FrictionModel:
+        smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S) -> JointFriction:
     """
     Read a friction model file.
 
@@ -194,11 +116,12 @@ def load_friction_model(
     except OSError as error:
         raise FrictionModelError(f'cannot read friction model file {path}: {error}') from error
     except yaml.YAMLError as error:
-        raise FrictionModelError(f'{path} is not valid YAML: {error}') from error
+        where = ' '.join(str(error).split())  # one line: the parser's text has several
+        raise FrictionModelError(f'{path} is not valid YAML: {where}') from error
     return friction_model_from_mapping(data, smoothing_velocity_rad_s, str(path))
 
 
-def write_friction_model(path: 'str | pathlib.Path', model: FrictionModel) -> None:
+def write_friction_model(path: 'str | pathlib.Path', model: JointFriction) -> None:
     """
     Write a model in the file format that :func:`load_friction_model` reads.
 

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from sr4c_contour.core.control.learning import LoopModel
 from sr4c_contour.core.control.validation import (
     as_array, check_gain, GainError, omega_of)
 from sr4c_contour.core.robot.model import RobotModel
@@ -91,6 +92,17 @@ class Gains:
 
     def _check_relations(self) -> None:
         """Check constraints between fields (override)."""
+
+    def learning_loop(self) -> LoopModel | None:
+        """
+        Return the nominal loop that learning over laps inverts, or None when there is none.
+
+        Learning over laps (``controller.learning.*``) needs a law whose task-space error obeys
+        ``eps'' + k_d eps' + k_p eps`` per local component; such a law's gains say which.
+
+        :return: the loop model, or None (this law cannot learn).
+        """
+        return None
 
     @classmethod
     def specs(cls) -> tuple[GainSpec, ...]:
@@ -167,6 +179,15 @@ class LocalFrameGains(Gains):
     orientation_bandwidth_hz: float = _bandwidth(10.0, 'the tool orientation loop')
     orientation_damping_ratio: float = _damping(1.0, 'the tool orientation loop')
 
+    def learning_loop(self) -> LoopModel:
+        """
+        Return the loops learning inverts: the contour gains on b and n, the tangent gains on t.
+
+        :return: the loop model.
+        """
+        return LoopModel.from_bandwidths(self.contour_bandwidth_hz, self.tangent_bandwidth_hz,
+                                         self.damping_ratio)
+
     def _check_relations(self) -> None:
         _routh_bound('contour_integral_gain_per_s', self.contour_integral_gain_per_s,
                      self.damping_ratio, self.contour_bandwidth_hz, 'contour_bandwidth_hz')
@@ -212,6 +233,15 @@ class CartesianGains(Gains):
     damping_ratio: float = _damping(1.0, 'the position loop')
     orientation_bandwidth_hz: float = _bandwidth(10.0, 'the tool orientation loop')
     orientation_damping_ratio: float = _damping(1.0, 'the tool orientation loop')
+
+    def learning_loop(self) -> LoopModel:
+        """
+        Return the loops learning inverts: the isotropic gains on every local component.
+
+        :return: the loop model.
+        """
+        return LoopModel.from_bandwidths(self.bandwidth_hz, self.bandwidth_hz,
+                                         self.damping_ratio)
 
 
 @dataclass(frozen=True)

@@ -26,12 +26,12 @@ from typing import Any, Optional
 import numpy as np
 
 from sr4c_contour.core.control.estimation import VelocityEstimator
-from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.references import (
     Compensation, Controller, ControlOutput, TaskReference, ZERO6)
 from sr4c_contour.core.control.task_space import DampedInverse
 from sr4c_contour.core.control.validation import ControlError
+from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.model import RobotModel
 
 
@@ -88,7 +88,7 @@ class ControlPipeline:
     def __init__(self, law: Controller, model: RobotModel, dt_s: float, q0: np.ndarray, *,
                  estimator: Optional[VelocityEstimator] = None,
                  observer: Optional[JointObserver] = None, observer_velocity: bool = False,
-                 friction_model: Optional[FrictionModel] = None,
+                 friction_model: Optional[JointFriction] = None,
                  disturbance_compensation: bool = False, delay_steps: int = 0) -> None:
         """Check the combination and start at rest at q0."""
         if (observer_velocity or disturbance_compensation) and observer is None:

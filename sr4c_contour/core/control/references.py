@@ -147,19 +147,19 @@ class TaskReference:
         return value
 
     @classmethod
-    def _from_row(cls, packed: np.ndarray,
-                  plane_normal: Optional[np.ndarray] = None) -> 'TaskReference':
+    def from_packed(cls, packed: np.ndarray,
+                    plane_normal: Optional[np.ndarray] = None) -> 'TaskReference':
         """
-        Wrap one row of :func:`packed_rows` as a reference, without checking it again.
+        Wrap one row of :func:`packed_rows` that this process packed as a reference, unchecked.
 
-        Private to the in-process closed loop
-        (:func:`sr4c_contour.core.experiment.closed_loop.run_closed_loop`): its setpoints come
-        from the package's own curve and time law, packed for many steps at once, and the
-        loop gives a row here only when every entry is finite (it sends any other step through
-        the public constructor, which raises its usual error); the rotation and the plane
-        normal are the run's, checked by the public constructor at the first step. The fields
-        are read-only views of the row, as with the public constructor. Anything received from
-        outside goes through the public one.
+        For the in-process closed loop (through
+        :meth:`~sr4c_contour.core.experiment.controller_stack.ControllerStack.step`): its
+        setpoints come from the package's own curve and time law, packed for many steps at
+        once, and it gives a row here only when every entry is finite (any other step goes
+        through the constructor, which raises its usual error); the rotation and the plane
+        normal are the run's, checked by the constructor at the first step. The fields are
+        read-only views of the row, as with the constructor. Anything received from outside
+        (a message) goes through the constructor.
 
         :param packed: a read-only row (:data:`REF_SIZE`,) of :func:`packed_rows`.
         :param plane_normal: a read-only (3,) normal already accepted once, or None.

@@ -32,6 +32,9 @@ from sr4c_contour.core.robot.model import RobotModel
 
 _REGISTRY: dict[str, type] = {}
 _VERSION = [0]
+#: Names a law cannot take: the namespaces of the controller stack's own keys
+#: (``controller.observer.*``, ``controller.friction_model.*``, ``controller.learning.*``).
+RESERVED_NAMES = ('observer', 'friction_model', 'learning')
 
 
 def register_controller(cls: type, *, replace: bool = False) -> type:
@@ -41,14 +44,17 @@ def register_controller(cls: type, *, replace: bool = False) -> type:
     :param cls: the law's class (see the module docstring for what it must provide).
     :param replace: allow replacing a registered law of the same name.
     :return: ``cls``.
-    :raises ControllerNameError: for a missing or taken name, or a name that is not a plain
-        identifier (it becomes a parameter namespace).
+    :raises ControllerNameError: for a missing, taken or reserved name, or a name that is not
+        a plain identifier (it becomes a parameter namespace).
     :raises GainError: when ``gains_type`` is not a :class:`Gains` dataclass.
     """
     name = getattr(cls, 'name', None)
     if not isinstance(name, str) or not name.isidentifier() or not name.islower():
         raise ControllerNameError(f'a controller needs a lower-case identifier as name, got '
                                   f'{name!r} on {getattr(cls, "__name__", cls)!r}')
+    if name in RESERVED_NAMES:
+        raise ControllerNameError(f'{name!r} names the controller keys {name}.*, not a law; '
+                                  f'reserved: {", ".join(RESERVED_NAMES)}')
     if name in _REGISTRY and not replace and _REGISTRY[name] is not cls:
         raise ControllerNameError(f'controller {name!r} is registered already '
                                   f'({_REGISTRY[name].__name__}); pass replace=True')

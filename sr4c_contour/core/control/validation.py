@@ -1,5 +1,5 @@
 """
-Input checks shared by the control code: arrays, scalars, rotations, gains; the control errors.
+The control errors, and the input checks of :mod:`sr4c_contour.core.checks` raising them.
 
 Every check raises a :class:`ControlError` subclass whose message names the value and what was
 expected, and costs as little as possible on the happy path (the loop calls them every step).
@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from sr4c_contour.core import checks
+from sr4c_contour.core.checks import finite_array, finite_scalar
 from sr4c_contour.core.errors import ControlError
 
 
@@ -28,7 +30,7 @@ class ControllerNameError(ControlError):
 
 def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     """
-    Return ``value`` as a finite float array of the given shape.
+    Return ``value`` as a finite float array of the given shape (:func:`core.checks.finite_array`).
 
     :param value: array-like.
     :param shape: expected shape.
@@ -36,46 +38,19 @@ def as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     :return: a float64 array (a copy when a conversion was needed).
     :raises ControllerInputError: on a wrong shape or a non-finite entry.
     """
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ControllerInputError(f'{name} must be a numeric array of shape {shape}, '
-                                   f'got {value!r}') from error
-    if array.shape != shape:
-        raise ControllerInputError(f'{name} must have shape {shape}, got shape {array.shape}')
-    if not all_finite(array):
-        raise ControllerInputError(f'{name} has non-finite entries: {array.tolist()}')
-    return array
-
-
-def all_finite(array: np.ndarray) -> bool:
-    """
-    Tell whether every entry is finite (on Python floats: cheaper than numpy for a few).
-
-    A sum with an inf or a NaN in it is not finite, so a finite sum settles it at once; only
-    a sum that is not finite (a non-finite entry, or finite ones that overflow) looks at each.
-
-    :param array: a float array.
-    :return: False when an entry is NaN or infinite.
-    """
-    values = array.ravel().tolist()
-    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
+    return finite_array(value, shape, name, ControllerInputError)
 
 
 def frozen_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    """Return a validated read-only copy of ``value``."""
-    array = np.array(as_array(value, shape, name), dtype=float)
-    array.setflags(write=False)
-    return array
+    """Return a validated read-only copy of ``value`` (ControllerInputError otherwise)."""
+    return checks.frozen_array(value, shape, name, ControllerInputError)
 
 
 def as_scalar(value: Any, name: str) -> float:
     """Return ``value`` as a finite float or raise :class:`ControllerInputError`."""
     if type(value) is float and math.isfinite(value):
-        return value  # the common case, without the abstract-class check of Real
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
-        raise ControllerInputError(f'{name} must be a finite number, got {value!r}')
-    return float(value)
+        return value  # the common case, without a call
+    return finite_scalar(value, name, ControllerInputError)
 
 
 def check_gain(name: str, value: Any, low: float, high: float, unit: str = '') -> float:

@@ -33,9 +33,9 @@ import numpy as np
 from sr4c_contour.core.control.task_space_kernels import REF_POSITION, REF_U
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
-from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.foot_point_tracker import FootPointTracker, TrackedPoints
 from sr4c_contour.core.geometry.projection import project_point
@@ -144,7 +144,7 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
             q_measured = plant.measure()
         row = k % SETPOINT_CHUNK_STEPS
         if k and finite[row]:
-            output = stack._step_packed(q_measured, rows[row])
+            output = stack.step(q_measured, rows[row])
         else:
             # The first step checks everything (rotation, normal), and a step whose setpoint
             # is not finite goes through the public checks, which say what is wrong.
@@ -160,8 +160,8 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     x_actual = evaluator.tcp_positions(q_true)
     commanded, exact = evaluator.errors(x_actual)
     return RunRecord(
-        label=config.name, path_name=config['path.type'],
-        controller_name=config['controller.type'], plant_name=config['plant.preset'],
+        label=config.name, path_name=str(config.path.type),
+        controller_name=config.controller.type, plant_name=str(config.plant.preset),
         t_s=t, x_desired_m=x_desired, x_actual_m=x_actual, u_desired=u_desired,
         contour_error_commanded_m=commanded,
         contour_error_exact_m=None if setup.exact_path is None else exact,

@@ -12,18 +12,17 @@ import time
 
 import numpy as np
 from sr4c_contour.core.control.estimation import VelocityEstimator
-from sr4c_contour.core.control.friction import FrictionModel, load_friction_model
 from sr4c_contour.core.control.lap_feedforward import LapFeedforward
-from sr4c_contour.core.control.learning import LearningGains, LoopModel
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.pipeline import ControlPipeline
 from sr4c_contour.core.control.references import ControlOutput, TaskReference
-from sr4c_contour.core.control.registry import controller_class, gains_from_values
-from sr4c_contour.core.experiment.controller_schema import gain_values
-from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
+from sr4c_contour.core.control.registry import controller_class
+from sr4c_contour.core.experiment.controller_section import VelocitySource
+from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.setpoints import SetpointSample, task_reference
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.local_frame import readonly_vector
+from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.model import RobotModel
 
 
@@ -34,11 +33,11 @@ def controller_model(config: RunConfig) -> RobotModel:
     :param config: the run (``controller.model_mass_scale``, ``robot.armature_kg_m2``).
     :return: the model the law, the observer and the feed-forward use.
     """
-    return RobotModel(mass_scale=config['controller.model_mass_scale'],
-                      armature_kg_m2=config['robot.armature_kg_m2'])
+    return RobotModel(mass_scale=config.controller.model_mass_scale,
+                      armature_kg_m2=config.robot.armature_kg_m2)
 
 
-def controller_friction_model(config: RunConfig) -> FrictionModel:
+def controller_friction_model(config: RunConfig) -> JointFriction:
     """
     Return the controller's own nominal friction model of a run (never the plant's).
 
@@ -46,11 +45,7 @@ def controller_friction_model(config: RunConfig) -> FrictionModel:
     :return: the model from the file if one is named, else from the two vectors.
     :raises FrictionModelError: when the file cannot be read or is invalid.
     """
-    smoothing = config['controller.friction_model.smoothing_velocity_rad_s']
-    if config['controller.friction_model.file']:
-        return load_friction_model(config['controller.friction_model.file'], smoothing)
-    return FrictionModel(config['controller.friction_model.coulomb_nm'],
-                         config['controller.friction_model.viscous_nm_s_per_rad'], smoothing)
+    return config.controller.friction_model.model()
 
 
 def lap_feedforward(config: RunConfig, curve: ParametricCurve,
@@ -58,37 +53,20 @@ def lap_feedforward(config: RunConfig, curve: ParametricCurve,
     """
     Return the learning over laps of a run, or None when ``controller.learning.gain`` is 0.
 
-    The learning inverts the nominal loop of the law in use: the contour and tangent gains of
-    ``local_frame_ccc``, the isotropic gains of ``cartesian_ct``.
+    The learning inverts the nominal loop of the law in use, which its gains give
+    (:meth:`~sr4c_contour.core.control.gains.Gains.learning_loop`; a run whose law has none
+    is refused when its configuration is made).
 
     :param config: the run.
     :param curve: the commanded path.
     :param plane_normal: its plane normal, or None.
     :return: the learned feed-forward, or None.
-    :raises ScenarioError: when learning is asked of another law.
     """
-    gain = config['controller.learning.gain']
-    if gain == 0.0:
+    controller = config.controller
+    if not controller.learning.on:
         return None
-    kind = config['controller.type']
-    if kind == 'local_frame_ccc':
-        prefix = 'controller.local_frame_ccc.'
-        model = LoopModel.from_bandwidths(config[prefix + 'contour_bandwidth_hz'],
-                                          config[prefix + 'tangent_bandwidth_hz'],
-                                          config[prefix + 'damping_ratio'])
-    elif kind == 'cartesian_ct':
-        prefix = 'controller.cartesian_ct.'
-        model = LoopModel.from_bandwidths(config[prefix + 'bandwidth_hz'],
-                                          config[prefix + 'bandwidth_hz'],
-                                          config[prefix + 'damping_ratio'])
-    else:
-        raise ScenarioError(f"run {config.name!r}: 'controller.learning.gain' = {gain} needs "
-                            'controller.type local_frame_ccc or cartesian_ct, got '
-                            f'{kind!r}')
-    gains = LearningGains(learning_gain=gain, cutoff_hz=config['controller.learning.cutoff_hz'],
-                          filter_order=config['controller.learning.filter_order'])
-    return LapFeedforward(gains, model, config.control_period_s, curve.u_end - curve.u_start,
-                          plane_normal)
+    return LapFeedforward(controller.learning.gains(), controller.gains.learning_loop(),
+                          config.control_period_s, curve.u_end - curve.u_start, plane_normal)
 
 
 class ControllerStack:
@@ -120,49 +98,53 @@ class ControllerStack:
         self.q0 = np.asarray(q0, dtype=float)
         self.config = config
         period = config.control_period_s
-        self.estimator = VelocityEstimator(period, config['controller.velocity_filter_hz'],
-                                           q0=self.q0)
-        kind = config['controller.type']
-        gains = gains_from_values(kind, gain_values(config, kind))
-        self.controller = controller_class(kind)(self.model, gains)
+        settings = config.controller
+        self.estimator = VelocityEstimator(period, settings.velocity_filter_hz, q0=self.q0)
+        self.controller = controller_class(settings.type)(self.model, settings.gains)
         self.controller.reset(self.q0, 0.0)
-        use_observer = config['controller.velocity_source'] == 'observer'
-        compensate = config['controller.disturbance_compensation']
-        observer = (JointObserver(self.model, period, config['controller.observer.bandwidth_hz'],
-                                  self.q0) if use_observer or compensate else None)
-        friction = (controller_friction_model(config) if config['controller.friction_feedforward']
-                    else None)
+        use_observer = settings.velocity_source is VelocitySource.OBSERVER
+        compensate = settings.disturbance_compensation
+        observer = (JointObserver(self.model, period, settings.observer.bandwidth_hz, self.q0)
+                    if use_observer or compensate else None)
+        friction = controller_friction_model(config) if settings.friction_feedforward else None
         self.pipeline = ControlPipeline(
             self.controller, self.model, period, self.q0, estimator=self.estimator,
             observer=observer, observer_velocity=use_observer, friction_model=friction,
-            disturbance_compensation=compensate,
-            delay_steps=config['controller.actuator_delay_steps'])
+            disturbance_compensation=compensate, delay_steps=settings.actuator_delay_steps)
         self.learning = lap_feedforward(config, curve, plane_normal)
 
     def update_gains(self, config: RunConfig) -> None:
         """
         Apply new gains of the law in use; it keeps its integral and frame state.
 
-        :param config: the run with the new gains.
+        :param config: the run with the new gains (of the same law).
         :raises GainError: when the law refuses them (the old gains stay).
         """
-        kind = self.config['controller.type']
-        self.controller.gains = gains_from_values(kind, gain_values(config, kind))
+        self.controller.gains = config.controller.gains
         self.config = config
 
-    def step(self, q_measured: np.ndarray, sample: SetpointSample) -> ControlOutput:
+    def step(self, q_measured: np.ndarray, setpoint: 'SetpointSample | np.ndarray'
+             ) -> ControlOutput:
         """
         Compute the torque command for one control step.
 
+        The setpoint is a :class:`SetpointSample` (what the controller node gets from its
+        messages: every field is checked, and the run's rotation and plane normal with it), or
+        a row of :meth:`SetpointGenerator.packed_references
+        <sr4c_contour.core.experiment.setpoints.SetpointGenerator.packed_references>` of this
+        run's own setpoints (the in-process loop's, packed for many steps at once: the same
+        values as the sample of its step, bit for bit). A row must be finite and must follow a
+        first step with a sample, which checked the run's rotation and normal; it is wrapped
+        without checking them again (:meth:`TaskReference.from_packed`).
+
         :param q_measured: measured joint positions (6,), rad.
-        :param sample: the setpoint for the same time.
+        :param setpoint: the setpoint for the same time.
         :return: the controller output (torques and the errors it estimated).
         """
-        reference = task_reference(sample, self.curve, self.rotation, self.plane_normal)
-        return self._step_reference(q_measured, reference)
-
-    def _step_reference(self, q_measured: np.ndarray, reference: TaskReference
-                        ) -> ControlOutput:
+        if type(setpoint) is np.ndarray:
+            reference = TaskReference.from_packed(setpoint, self.plane_normal)
+        else:
+            reference = task_reference(setpoint, self.curve, self.rotation, self.plane_normal)
         if self.learning is None:
             return self.pipeline.step(q_measured, reference)
         k = int(round(reference.t_s / self.config.control_period_s))
@@ -170,23 +152,6 @@ class ControllerStack:
         output = self.pipeline.step(q_measured, reference, learned)
         self.learning.after_step(output.tracking_error_m)
         return output
-
-    def _step_packed(self, q_measured: np.ndarray, packed: np.ndarray) -> ControlOutput:
-        """
-        Do :meth:`step` for a setpoint this process packed itself, after one :meth:`step`.
-
-        The in-process loop's shortcut: ``packed`` is a finite row of
-        :meth:`SetpointGenerator.packed_references` (the same values as :meth:`step` builds
-        from the sample, bit for bit), wrapped without checking the run's rotation and normal
-        and the setpoint's shapes again (``TaskReference._from_row``). The node, whose
-        setpoints arrive in messages, uses :meth:`step`.
-
-        :param q_measured: measured joint positions (6,), rad.
-        :param packed: a finite, read-only packed reference row of this run.
-        :return: the controller output.
-        """
-        return self._step_reference(q_measured,
-                                    TaskReference._from_row(packed, self.plane_normal))
 
 
 def load_compiled_code(config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
@@ -210,7 +175,7 @@ def load_compiled_code(config: RunConfig, curve: ParametricCurve, rotation: np.n
     :raises Sr4cError: when the throwaway stack refuses the run (as the real one would).
     """
     start = time.perf_counter()
-    q = np.asarray(config['tool.ik_seed_rad'], dtype=float)
+    q = np.asarray(config.tool.ik_seed_rad, dtype=float)
     stack = ControllerStack(config, curve, rotation, plane_normal, q)
     u = float(curve.u_start)
     at_rest = np.zeros(3)

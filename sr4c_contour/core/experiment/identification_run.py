@@ -13,22 +13,23 @@ observer's velocity and ``-d`` (:mod:`sr4c_contour.core.control.identification`)
 the controller knows enters the fit: measured positions and its own commands.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Callable, Optional
 
 import numpy as np
 
-from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.identification import (
     fit_friction, IdentificationError, JointFrictionFit)
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.pipeline import DelayLine
+from sr4c_contour.core.experiment.controller_section import VelocitySource
 from sr4c_contour.core.experiment.controller_stack import controller_model, ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
+from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_setup import build_setup
-from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
+from sr4c_contour.core.robot.joint_friction import JointFriction
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class FrictionIdentification:
     q_measured_rad: np.ndarray
     command_nm: np.ndarray
 
-    def model(self, smoothing_velocity_rad_s: Optional[float] = None) -> FrictionModel:
+    def model(self, smoothing_velocity_rad_s: Optional[float] = None) -> JointFriction:
         """
         Return the identified model, with the standard errors, for the controller.
 
@@ -59,9 +60,9 @@ class FrictionIdentification:
         :return: the model.
         """
         if smoothing_velocity_rad_s is None:
-            smoothing_velocity_rad_s = self.config[
-                'controller.friction_model.smoothing_velocity_rad_s']
-        return FrictionModel(tuple(f.coulomb_nm for f in self.fits),
+            smoothing_velocity_rad_s = self.config.controller.friction_model.\
+                smoothing_velocity_rad_s
+        return JointFriction(tuple(f.coulomb_nm for f in self.fits),
                              tuple(f.viscous_nm_s_per_rad for f in self.fits),
                              smoothing_velocity_rad_s,
                              tuple(f.coulomb_std_nm for f in self.fits),
@@ -77,14 +78,17 @@ def identification_config(config: RunConfig, observer_bandwidth_hz: Optional[flo
     :param observer_bandwidth_hz: observer pole, Hz (default: the run's).
     :return: the lap's configuration, named ``<run>_identification``.
     """
-    bandwidth = (config['controller.observer.bandwidth_hz'] if observer_bandwidth_hz is None
+    controller = config.controller
+    bandwidth = (controller.observer.bandwidth_hz if observer_bandwidth_hz is None
                  else observer_bandwidth_hz)
-    values = dict(config.values)
-    values.update({'time_law.laps': 1, 'controller.velocity_source': 'observer',
-                   'controller.observer.bandwidth_hz': bandwidth,
-                   'controller.disturbance_compensation': True,
-                   'controller.friction_feedforward': False, 'controller.learning.gain': 0.0})
-    return make_run_config(f'{config.name}_identification', values)
+    lap = replace(config, name=f'{config.name}_identification',
+                  time_law=replace(config.time_law, laps=1),
+                  controller=replace(
+                      controller, velocity_source=VelocitySource.OBSERVER,
+                      observer=replace(controller.observer, bandwidth_hz=bandwidth),
+                      disturbance_compensation=True, friction_feedforward=False,
+                      learning=replace(controller.learning, gain=0.0)))
+    return lap
 
 
 def replay_observer(config: RunConfig, q_measured_rad: np.ndarray, command_nm: np.ndarray,
@@ -116,11 +120,11 @@ def replay_observer(config: RunConfig, q_measured_rad: np.ndarray, command_nm: n
                                   f'the same K >= 2 steps, got {q.shape} and {tau.shape}')
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(tau))):
         raise IdentificationError('a recorded lap has non-finite positions or commands')
-    bandwidth = (config['controller.observer.bandwidth_hz'] if observer_bandwidth_hz is None
+    bandwidth = (config.controller.observer.bandwidth_hz if observer_bandwidth_hz is None
                  else observer_bandwidth_hz)
     model = controller_model(config)
     observer = JointObserver(model, config.control_period_s, bandwidth, q[0])
-    delay_line = DelayLine(model.gravity(q[0]), config['controller.actuator_delay_steps'])
+    delay_line = DelayLine(model.gravity(q[0]), config.controller.actuator_delay_steps)
     velocity, friction = np.empty_like(q), np.empty_like(q)
     velocity[0], friction[0] = observer.velocity_rad_s, -observer.disturbance_nm
     for k in range(1, len(q)):
@@ -147,10 +151,10 @@ def identify_from_measurements(config: RunConfig, q_measured_rad: np.ndarray,
     if observer_bandwidth_hz is not None:
         config = config.with_values(controller__observer__bandwidth_hz=observer_bandwidth_hz)
     velocity, friction = replay_observer(config, q_measured_rad, command_nm)
+    controller = config.controller
     # The lag of the disturbance estimate is searched up to five observer time constants.
-    options = {'smoothing_velocity_rad_s':
-               config['controller.friction_model.smoothing_velocity_rad_s'],
-               'max_lag_s': 5.0 / (2.0 * math.pi * config['controller.observer.bandwidth_hz']),
+    options = {'smoothing_velocity_rad_s': controller.friction_model.smoothing_velocity_rad_s,
+               'max_lag_s': 5.0 / (2.0 * math.pi * controller.observer.bandwidth_hz),
                **fit_options}
     fits = fit_friction(velocity, friction, config.control_period_s, **options)
     return FrictionIdentification(config, fits, velocity, friction,

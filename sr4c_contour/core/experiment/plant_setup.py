@@ -10,10 +10,12 @@ import dataclasses
 import time
 
 import numpy as np
-from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.core.experiment.run_config import RunConfig
+from sr4c_contour.core.experiment.run_sections import PlantPreset, PlantSwitch
+from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import SimulatedPlant
-from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig
+from sr4c_contour.core.sim.plant_config import PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
 
@@ -34,22 +36,23 @@ def plant_config(config: RunConfig) -> PlantConfig:
     :param config: the run.
     :return: the plant configuration.
     """
-    rate, seed = float(config['rates.plant_hz']), config['plant.seed']
-    preset = (ideal_plant_config if config['plant.preset'] == 'ideal'
+    settings = config.plant
+    rate, seed = float(config.rates.plant_hz), settings.seed
+    preset = (ideal_plant_config if settings.preset is PlantPreset.IDEAL
               else realistic_plant_config)(rate, seed)
     realistic, ideal = realistic_plant_config(rate, seed), ideal_plant_config(rate, seed)
     changes = {}
     for part, fields in PLANT_SWITCHES.items():
-        switch = config[f'plant.{part}']
-        if switch != 'preset':
-            source = realistic if switch == 'on' else ideal
+        switch = settings.switch(part)
+        if switch is not PlantSwitch.PRESET:
+            source = realistic if switch is PlantSwitch.ON else ideal
             changes.update({name: getattr(source, name) for name in fields})
     plant = dataclasses.replace(preset, **changes)
     if plant.friction is None:
         return plant
-    friction = FrictionConfig(config['plant.viscous_friction_nm_s_per_rad'],
-                              config['plant.coulomb_friction_nm'],
-                              plant.friction.smoothing_velocity_rad_s)
+    friction = JointFriction(coulomb_nm=settings.coulomb_friction_nm,
+                             viscous_nm_s_per_rad=settings.viscous_friction_nm_s_per_rad,
+                             smoothing_velocity_rad_s=plant.friction.smoothing_velocity_rad_s)
     return dataclasses.replace(plant, friction=friction)
 
 
@@ -61,7 +64,7 @@ def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:
     :param q0: initial joint positions.
     :return: the plant.
     """
-    model = RobotModel(armature_kg_m2=config['robot.armature_kg_m2'])
+    model = RobotModel(armature_kg_m2=config.robot.armature_kg_m2)
     return SimulatedPlant(model, plant_config(config), q0)
 
 

@@ -10,7 +10,9 @@ from typing import Any, Mapping
 
 import numpy as np
 from sr4c_contour.core.errors import ExperimentError
-from sr4c_contour.core.experiment.scenario import RunConfig, ScenarioError
+from sr4c_contour.core.experiment.run_config import RunConfig
+from sr4c_contour.core.experiment.run_sections import PathType, TimeLawType
+from sr4c_contour.core.experiment.settings import ScenarioError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
@@ -33,10 +35,10 @@ def lemniscate_spec(config: RunConfig) -> LemniscateSpec:
     :param config: the run.
     :return: the spec.
     """
+    path = config.path
     return LemniscateSpec(
-        x_m=config['path.x_mm'] * 1e-3, center_z_m=config['path.center_z_mm'] * 1e-3,
-        a_m=config['path.a_mm'] * 1e-3, n_points=config['path.n_points'],
-        degree=config['path.degree'], parametrisation=config['path.parametrisation'])
+        x_m=path.x_mm * 1e-3, center_z_m=path.center_z_mm * 1e-3, a_m=path.a_mm * 1e-3,
+        n_points=path.n_points, degree=path.degree, parametrisation=path.parametrisation)
 
 
 def path_definition(config: RunConfig) -> dict[str, Any]:
@@ -49,19 +51,19 @@ def path_definition(config: RunConfig) -> dict[str, Any]:
     :raises PathDefinitionError: when the path file of ``path.type: file`` cannot be read or
         is invalid (the message names ``path.file``).
     """
-    kind = config['path.type']
-    if kind == 'file':
+    path = config.path
+    if path.type is PathType.FILE:
         try:
-            curve = load_nurbs_path(config['path.file'])
+            curve = load_nurbs_path(path.file)
         except PathFileError as error:
-            raise PathDefinitionError(f"'path.file' = {config['path.file']!r} (path.type is "
+            raise PathDefinitionError(f"'path.file' = {path.file!r} (path.type is "
                                       f"'file'): {error}") from error
         return nurbs_to_mapping(curve, units='m')
     spec = lemniscate_spec(config)
-    if kind == 'nurbs':
+    if path.type is PathType.NURBS:
         return nurbs_to_mapping(lemniscate_nurbs(spec), units='m')
-    points = via_points(config['path.via_points'], spec)
-    return {'type': kind, 'units': 'm', 'via_points': points.tolist()}
+    points = via_points(path.via_points, spec)
+    return {'type': path.type.value, 'units': 'm', 'via_points': points.tolist()}
 
 
 def path_from_definition(definition: Mapping[str, Any]) -> ParametricCurve:
@@ -115,13 +117,13 @@ def build_time_law(config: RunConfig, curve: ParametricCurve) -> TimeLaw:
     :param curve: the commanded path.
     :return: the time law.
     """
-    if config['time_law.type'] == 'linear':
-        law = LinearTimeLaw(config['time_law.duration_s'], curve.u_start, curve.u_end)
+    settings = config.time_law
+    if settings.type is TimeLawType.LINEAR:
+        law = LinearTimeLaw(settings.duration_s, curve.u_start, curve.u_end)
     else:
-        law = ConstantFeedTimeLaw(ArcLengthMap(curve), config['time_law.feed_mm_s'] * 1e-3,
-                                  config['time_law.accel_mm_s2'] * 1e-3,
-                                  config['time_law.jerk_mm_s3'] * 1e-3)
-    laps = config['time_law.laps']
+        law = ConstantFeedTimeLaw(ArcLengthMap(curve), settings.feed_mm_s * 1e-3,
+                                  settings.accel_mm_s2 * 1e-3, settings.jerk_mm_s3 * 1e-3)
+    laps = settings.laps
     if laps == 1:
         return law
     try:

@@ -12,9 +12,10 @@ import math
 from typing import Any, Mapping
 
 import numpy as np
+from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_path import (
     build_time_law, definition_points, lemniscate_spec, path_definition, path_from_definition)
-from sr4c_contour.core.experiment.scenario import RunConfig
+from sr4c_contour.core.experiment.run_sections import PathType
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.lemniscate import exact_lemniscate
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of
@@ -66,7 +67,7 @@ def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
     :return: (commanded path, desired tool rotation, unit plane normal or None if not planar).
     """
     curve = path_from_definition(definition)
-    rotation = tool_orientation(math.radians(config['tool.pitch_deg']))
+    rotation = tool_orientation(math.radians(config.tool.pitch_deg))
     # plane_normal_of fixes the sign (largest component positive), so every path of a
     # scenario gets the same binormal.
     normal = plane_normal_of(definition_points(definition))
@@ -77,15 +78,16 @@ def _plan(config: RunConfig, definition: Mapping[str, Any] | None,
           check: bool) -> RunPlan | RunSetup:
     definition = path_definition(config) if definition is None else definition
     curve, rotation, normal = reference_geometry(config, definition)
-    exact = None if config['path.type'] == 'file' else exact_lemniscate(lemniscate_spec(config))
+    exact = (None if config.path.type is PathType.FILE
+             else exact_lemniscate(lemniscate_spec(config)))
     law = build_time_law(config, curve)
     model = RobotModel()
     times = np.linspace(0.0, law.duration_s, FEASIBILITY_SAMPLES)
     u = law.evaluate(times).u
     positions = curve.derivatives(u, 0)[0]
-    seed = np.asarray(config['tool.ik_seed_rad'])
+    seed = np.asarray(config.tool.ik_seed_rad)
     period = config.control_period_s
-    n_steps = int(round((law.duration_s + config['time_law.settle_s']) / period)) + 1
+    n_steps = int(round((law.duration_s + config.time_law.settle_s) / period)) + 1
     report = None
     try:
         if check:

@@ -26,6 +26,7 @@ from typing import Optional
 
 import numpy as np
 
+from sr4c_contour.core.checks import finite_array
 from sr4c_contour.core.errors import GeometryError
 
 #: Below this sine of the angle between r' and r'' the Frenet frame is not defined (the same
@@ -67,10 +68,7 @@ class FrenetRates:
 
 
 def _vector(value, name: str) -> np.ndarray:
-    vec = np.asarray(value, dtype=float)
-    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-        raise FrameRatesError(f'{name} must be 3 finite numbers, got {value!r}')
-    return vec
+    return finite_array(value, (3,), name, FrameRatesError)
 
 
 def torsion_and_rate(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray,

@@ -23,6 +23,7 @@ B-spline does not interpolate its control points, so the commanded NURBS
 """
 
 from dataclasses import dataclass
+import enum
 import math
 
 import numpy as np
@@ -33,7 +34,16 @@ from sr4c_contour.core.geometry.nurbs import NurbsCurve
 from sr4c_contour.core.geometry.path_errors import check_choice, check_order, PathSpecError
 from sr4c_contour.core.geometry.path_file import clamped_uniform_knots
 
-PARAMETRISATIONS: tuple[str, ...] = ('rational', 'paper_literal', 'paper_lobes')
+
+class Parametrisation(enum.StrEnum):
+    """The readings of Eq. 36 (see the module docstring)."""
+
+    RATIONAL = 'rational'
+    PAPER_LITERAL = 'paper_literal'
+    PAPER_LOBES = 'paper_lobes'
+
+
+PARAMETRISATIONS: tuple[str, ...] = tuple(member.value for member in Parametrisation)
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ from typing import Optional
 
 import numpy as np
 
+from sr4c_contour.core.checks import finite_array
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.local_frame import (LocalFrame, LocalFrameError,
                                                     PlaneNormalError, readonly_vector)
@@ -22,12 +23,7 @@ def _vector3(value, name: str) -> np.ndarray:
     :return: a new float64 array of shape (3,).
     :raises LocalFrameError: if the shape is not (3,) or an entry is not finite.
     """
-    vec = np.array(value, dtype=float)
-    if vec.shape != (3,):
-        raise LocalFrameError(f'{name} must have shape (3,), got shape {vec.shape}')
-    if not np.all(np.isfinite(vec)):
-        raise LocalFrameError(f'{name} must be finite, got {vec}')
-    return vec
+    return np.array(finite_array(value, (3,), name, LocalFrameError))
 
 
 class LocalFrameTracker:

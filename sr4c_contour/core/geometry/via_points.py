@@ -1,5 +1,7 @@
 """Via points of the five-order polynomial paths: the lemniscate's points or NURBS samples."""
 
+import enum
+
 import numpy as np
 
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
@@ -7,7 +9,15 @@ from sr4c_contour.core.geometry.lemniscate import (default_spec, lemniscate_cont
                                                    lemniscate_nurbs, LemniscateSpec)
 from sr4c_contour.core.geometry.path_errors import check_choice, PathSpecError
 
-VIA_SOURCES: tuple[str, ...] = ('control_points', 'nurbs_samples')
+
+class ViaPointSource(enum.StrEnum):
+    """Where the via points of the quintic paths come from (see :func:`via_points`)."""
+
+    CONTROL_POINTS = 'control_points'
+    NURBS_SAMPLES = 'nurbs_samples'
+
+
+VIA_SOURCES: tuple[str, ...] = tuple(member.value for member in ViaPointSource)
 VIA_SAMPLINGS: tuple[str, ...] = ('equal_u', 'equal_arc_length')
 
 

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from sr4c_contour.core.checks import finite_array
 from sr4c_contour.core.errors import RobotError
 from sr4c_contour.core.robot.model import RobotModel
 
@@ -91,12 +92,7 @@ def check_rotation(rotation: np.ndarray, name: str = 'rotation') -> np.ndarray:
 
 def check_vector(value: np.ndarray, size: int, name: str) -> np.ndarray:
     """Return value as a finite float (size,) array; raise KinematicsInputError otherwise."""
-    array = np.asarray(value, dtype=float)
-    if array.shape != (size,):
-        raise KinematicsInputError(f'{name} must have shape ({size},), got {array.shape}')
-    if not np.all(np.isfinite(array)):
-        raise KinematicsInputError(f'{name} has non-finite entries: {array.tolist()}')
-    return array
+    return finite_array(value, (size,), name, KinematicsInputError)
 
 
 def _pose_error(model: RobotModel, q: np.ndarray, position_m: np.ndarray,

@@ -166,7 +166,7 @@ class SimulatedPlant:
         friction = config.friction
         self._has_friction = friction is not None
         self._viscous_dt = (np.zeros(6) if friction is None
-                            else np.array(friction.viscous_nm_s_rad) * self._dt)
+                            else np.array(friction.viscous_nm_s_per_rad) * self._dt)
         self._coulomb_impulse = (np.zeros(6) if friction is None
                                  else np.array(friction.coulomb_nm) * self._dt)
         self._smoothing = 0.0 if friction is None else friction.smoothing_velocity_rad_s

@@ -1,8 +1,8 @@
 """The two plant presets: ideal (no non-idealities) and realistic (a small harmonic-drive arm)."""
 
+from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
-from sr4c_contour.core.sim.plant_config import (EncoderConfig, FrictionConfig, PlantConfig,
-                                                Vector6)
+from sr4c_contour.core.sim.plant_config import EncoderConfig, PlantConfig, Vector6
 
 
 def ideal_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
@@ -55,7 +55,9 @@ def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
     """
     return PlantConfig(
         rate_hz=rate_hz,
-        friction=FrictionConfig(REALISTIC_VISCOUS_NM_S_RAD, REALISTIC_COULOMB_NM, 0.0),
+        friction=JointFriction(coulomb_nm=REALISTIC_COULOMB_NM,
+                               viscous_nm_s_per_rad=REALISTIC_VISCOUS_NM_S_RAD,
+                               smoothing_velocity_rad_s=0.0),
         encoder=EncoderConfig(REALISTIC_ENCODER_COUNTS, REALISTIC_GEAR_RATIO, 'motor'),
         noise_std_rad=1.0e-6,
         seed=seed,

@@ -6,7 +6,9 @@ from typing import Optional, Sequence, Union
 from builtin_interfaces.msg import Time
 import numpy as np
 from rosgraph_msgs.msg import Clock
-from sr4c_contour.core.errors import format_value, Sr4cError
+from sr4c_contour.core.checks import labelled_non_finite
+from sr4c_contour.core.errors import format_value
+from sr4c_contour.ros.errors import MessageError
 
 
 NS_PER_S = 1_000_000_000
@@ -14,10 +16,6 @@ _MAX_TIME_NS = (2**31 - 1) * NS_PER_S + NS_PER_S - 1  # builtin_interfaces/Time.
 
 Stamp = Union[Time, int]
 """A stamp argument: a builtin_interfaces/Time or an integer number of nanoseconds."""
-
-
-class MessageError(Sr4cError):
-    """A message, or an array meant for one, that does not satisfy the topic contract."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -106,11 +104,9 @@ def _finite_vector(what: str, values, length: Optional[int] = None,
         raise MessageError(f'{what} must be 1-D, got shape {array.shape}')
     if length is not None and array.shape[0] != length:
         raise MessageError(f'{what} has {array.shape[0]} values, expected {length}')
-    bad = np.flatnonzero(~np.isfinite(array))
-    if bad.size:
-        i = int(bad[0])
-        label = labels[i] if labels is not None and i < len(labels) else f'index {i}'
-        raise MessageError(f'{what} is not finite at {label}: {format_value(array[i])}')
+    bad = labelled_non_finite(array, labels)
+    if bad:
+        raise MessageError(f'{what} is not finite at {bad}')
     return array
 
 

@@ -23,7 +23,7 @@ from typing import Optional, Sequence
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
 import numpy as np
-from sr4c_contour.ros.conversions.base import MessageError
+from sr4c_contour.ros.errors import MarkerInputError
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -33,10 +33,6 @@ ERROR_COLOR_ANCHORS = np.array([[0.10, 0.75, 0.20], [0.95, 0.80, 0.10], [0.85, 0
 PATH_RGBA = (0.85, 0.85, 0.85, 1.0)
 EXACT_RGBA = (0.20, 0.60, 1.00, 0.8)
 FOOT_RGBA = (1.0, 1.0, 1.0, 1.0)
-
-
-class MarkerInputError(MessageError):
-    """Marker input of the wrong shape, non-finite, or a scale that is not positive."""
 
 
 def error_colors(errors_m, full_scale_m: float) -> np.ndarray:

@@ -2,17 +2,15 @@
 
 from typing import Any, Mapping
 
-from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig, ScenarioError
+from sr4c_contour.core.experiment.run_config import make_run_config, RunConfig
+from sr4c_contour.core.experiment.scenario import run_entry_settings, ScenarioError
 from sr4c_contour.ros.conversions.base import MessageError
+from sr4c_contour.ros.errors import DefinitionRoundTripError
 from std_msgs.msg import Bool, String
 import yaml
 
 
 _YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)  # same float constructor
-
-
-class DefinitionRoundTripError(MessageError):
-    """The YAML of a path definition does not read back to exactly the same values."""
 
 
 def path_definition_yaml(definition: Mapping[str, Any]) -> str:
@@ -112,8 +110,11 @@ def parse_experiment_config(text: str) -> RunConfig:
     settings = {k: v for k, v in data.items() if k != 'name'}
     if set(settings) == {'config'} and isinstance(settings['config'], Mapping):
         settings = settings['config']
+    where = f'experiment_config of run {name!r}'
     try:
-        return make_run_config(name, settings, where=f'experiment_config of run {name!r}')
+        # A recorded run's friction-model file may be on another machine: not read here.
+        return make_run_config(name, run_entry_settings(settings, where), where=where,
+                               load_files=False)
     except ScenarioError as error:
         raise MessageError(str(error)) from None
 

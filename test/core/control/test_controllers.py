@@ -25,7 +25,7 @@ from sr4c_contour.core.control.laws.local_frame_ccc import LocalFrameCrossCouple
 from sr4c_contour.core.control.references import TaskReference
 from sr4c_contour.core.control.registry import build_controller, controller_names
 from sr4c_contour.core.control.validation import (
-    all_finite, ControllerInputError, ControllerNameError, GainError)
+    ControllerInputError, ControllerNameError, GainError)
 from sr4c_contour.core.geometry.local_frame_rules import local_frame
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 from sr4c_contour.core.robot.inverse_kinematics import DEFAULT_SEED_Q, solve_ik
@@ -933,17 +933,6 @@ def test_an_output_built_from_the_step_row_is_a_plain_frozen_output():
         output.tau  # noqa: B018
     with pytest.raises(dataclasses.FrozenInstanceError):
         output.tau_nm = np.zeros(6)
-
-
-def test_all_finite_settles_on_the_sum_and_looks_closer_when_it_overflows():
-    """Finite entries whose sum overflows are finite; one NaN or inf anywhere is not."""
-    assert all_finite(np.array([1e308, 1e308, -1.0]))  # the sum is inf, the entries are not
-    assert all_finite(np.zeros((3, 3)))
-    for bad in (math.nan, math.inf, -math.inf):
-        values = np.ones((2, 3))
-        values[1, 2] = bad
-        assert not all_finite(values)
-    assert not all_finite(np.array([math.inf, -math.inf]))  # a NaN sum
 
 
 def test_each_law_kernel_gets_its_own_compiled_step():

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from sr4c_contour.core.control.friction import (
-    FrictionModel, FrictionModelError, load_friction_model, write_friction_model)
+    FrictionModelError, load_friction_model, write_friction_model)
+from sr4c_contour.core.robot.joint_friction import JointFriction
 
 
 def test_torque_is_smooth_coulomb_plus_viscous():
     """F_c tanh(v / v_s) + B v, checked on single joints by hand."""
-    model = FrictionModel((0.4, 0.4, 0.24, 0.08, 0.08, 0.04),
+    model = JointFriction((0.4, 0.4, 0.24, 0.08, 0.08, 0.04),
                           (0.04, 0.04, 0.03, 0.01, 0.01, 0.01), 1e-3)
     v = np.array([0.5, -0.5, 0.0, 1e-3, -2e-3, 1.0])
     torque = model.torque(v)
@@ -24,7 +25,7 @@ def test_torque_is_smooth_coulomb_plus_viscous():
 
 def test_file_round_trip_with_standard_errors(tmp_path):
     """What write_friction_model writes, load_friction_model reads back exactly."""
-    model = FrictionModel((0.1, 0.2, 0.3, 0.4, 0.5, 0.6), (1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 6e-3),
+    model = JointFriction((0.1, 0.2, 0.3, 0.4, 0.5, 0.6), (1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 6e-3),
                           2e-3, (1e-4,) * 6, (2e-5,) * 6)
     path = tmp_path / 'friction.yaml'
     write_friction_model(path, model)

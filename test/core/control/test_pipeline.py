@@ -5,7 +5,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.pipeline import ControlPipeline, PipelineError
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant, plant_config
@@ -13,8 +12,9 @@ from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator, task_reference
 from sr4c_contour.core.robot.inverse_kinematics import solve_ik
+from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.sim.plant import SimulatedPlant
-from sr4c_contour.core.sim.plant_config import FrictionConfig, PlantConfig
+from sr4c_contour.core.sim.plant_config import PlantConfig
 
 REALISTIC = {'plant.preset': 'realistic', 'time_law.type': 'constant_feed'}
 
@@ -66,10 +66,13 @@ def test_the_controller_cannot_see_the_plant_friction():
     stack_b, _ = _stack(other, setup)
     assert stack_a.pipeline.friction_model == stack_b.pipeline.friction_model
     assert stack_a.pipeline.friction_model is not stack_b.pipeline.friction_model
-    forbidden = (SimulatedPlant, PlantConfig, FrictionConfig)
-    found = [type(obj).__name__ for obj in _reachable_objects(stack_a)
-             if isinstance(obj, forbidden)]
+    forbidden = (SimulatedPlant, PlantConfig)
+    reachable = list(_reachable_objects(stack_a))
+    found = [type(obj).__name__ for obj in reachable if isinstance(obj, forbidden)]
     assert found == []
+    # The plant's friction is of the controller's type: the one reachable is the stack's own.
+    frictions = [obj for obj in reachable if isinstance(obj, JointFriction)]
+    assert frictions and all(obj is stack_a.pipeline.friction_model for obj in frictions)
     # and a different nominal model is what the controller's own keys say
     low = base.with_values(controller__friction_model__coulomb_nm=[0.0] * 6)
     assert _stack(low, setup)[0].pipeline.friction_model.coulomb_nm == (0.0,) * 6
@@ -171,5 +174,5 @@ def test_pipeline_refuses_missing_parts():
         ControlPipeline(law, model, 1e-3, stack.q0)
     with pytest.raises(PipelineError, match='delay_steps'):
         ControlPipeline(law, model, 1e-3, stack.q0, estimator=stack.estimator, delay_steps=-1)
-    assert FrictionModel((0,) * 6, (0,) * 6).torque(np.ones(6)).tolist() == [0.0] * 6
+    assert JointFriction((0,) * 6, (0,) * 6).torque(np.ones(6)).tolist() == [0.0] * 6
     assert task_reference  # the public path the node uses stays importable

@@ -84,7 +84,7 @@ def test_packed_references_equal_the_public_ones_field_by_field(
         shared_normal.setflags(write=False)
     for k, t_k in enumerate(t):
         public = task_reference(generator.sample(t_k), curve, rotation, normal)
-        packed = TaskReference._from_row(rows[k], shared_normal)
+        packed = TaskReference.from_packed(rows[k], shared_normal)
         _assert_same_reference(packed, public)
     # The setpoints differ from row to row: the comparison is not of one value with itself.
     assert len({row.tobytes() for row in rows[:-1]}) == len(t) - 1
@@ -107,7 +107,7 @@ def test_packed_rows_flag_each_non_finite_row(reference_geometry_of_run):
                            velocity_m_s=values['velocity_m_s'][2],
                            acceleration_m_s2=values['acceleration_m_s2'][2], rotation=rotation,
                            path_derivatives=values['path_derivatives'][2])
-    _assert_same_reference(TaskReference._from_row(rows[2]), public)
+    _assert_same_reference(TaskReference.from_packed(rows[2]), public)
 
 
 def test_frozen_record_equals_the_constructor_and_is_frozen():
@@ -127,7 +127,7 @@ def test_frozen_record_equals_the_constructor_and_is_frozen():
 
 def test_reference_fields_are_views_of_the_packed_row_made_at_first_use(
         reference_geometry_of_run):
-    """The public constructor and _from_row keep the row; each field is read from it once."""
+    """The public constructor and from_packed keep the row; each field is read from it once."""
     _, rotation, normal = reference_geometry_of_run
     rng = np.random.default_rng(2)
     given = dict(t_s=0.25, path_u=1.5, position_m=rng.normal(size=3),
@@ -143,7 +143,7 @@ def test_reference_fields_are_views_of_the_packed_row_made_at_first_use(
         assert field_value is getattr(public, name)  # made once, then kept
         if isinstance(field_value, np.ndarray):
             assert field_value.base is public.packed and not field_value.flags.writeable
-    wrapped = TaskReference._from_row(public.packed, public.plane_normal)
+    wrapped = TaskReference.from_packed(public.packed, public.plane_normal)
     _assert_same_reference(wrapped, public)
     assert 'path_derivatives=' in repr(wrapped)
     with pytest.raises(AttributeError, match="no attribute 'jerk'"):

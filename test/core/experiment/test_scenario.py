@@ -124,6 +124,10 @@ def test_file_names_in_a_scenario_are_relative_to_it(tmp_path, monkeypatch):
     """A scenario and its path and friction files move together, whatever the working dir."""
     folder = tmp_path / 'cell'
     folder.mkdir()
+    # A named friction-model file is read when the run is made: both must exist.
+    friction = (CONFIG / 'identified_friction.yaml').read_text()
+    (folder / 'friction.yaml').write_text(friction)
+    (tmp_path / 'elsewhere.yaml').write_text(friction)
     (folder / 'scenario.yaml').write_text(
         'runs:\n'
         '  - name: relative\n'

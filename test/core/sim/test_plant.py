@@ -9,11 +9,12 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import eigh, expm
+from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import (
     encoder_reading, finite_vector, NOISE_BLOCK_READINGS, PlantError, PlantInputError,
     saturate, SimulatedPlant)
-from sr4c_contour.core.sim.plant_config import EncoderConfig, FrictionConfig, PlantConfig
+from sr4c_contour.core.sim.plant_config import EncoderConfig, PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
 # A configuration well inside the limits, away from singularities, that stays inside the
@@ -29,7 +30,8 @@ def _energy(model: RobotModel, q: np.ndarray, v: np.ndarray) -> float:
 
 
 def _friction_only(rate_hz: float, viscous, coulomb, smoothing: float = 0.0) -> PlantConfig:
-    return PlantConfig(rate_hz=rate_hz, friction=FrictionConfig(viscous, coulomb, smoothing))
+    return PlantConfig(rate_hz=rate_hz, friction=JointFriction(
+        coulomb_nm=coulomb, viscous_nm_s_per_rad=viscous, smoothing_velocity_rad_s=smoothing))
 
 
 # --- integrator ----------------------------------------------------------------------------
@@ -183,7 +185,7 @@ def test_wrist_breakaway_is_smooth_and_matches_analytic_velocity():
     config = realistic_plant_config(rate)
     model = RobotModel()
     friction = config.friction
-    plant = SimulatedPlant(model, _friction_only(rate, friction.viscous_nm_s_rad,
+    plant = SimulatedPlant(model, _friction_only(rate, friction.viscous_nm_s_per_rad,
                                                  friction.coulomb_nm), Q_WORK)
     coulomb = np.array(friction.coulomb_nm)
     delta = 0.5 * coulomb
@@ -197,7 +199,7 @@ def test_wrist_breakaway_is_smooth_and_matches_analytic_velocity():
     wrist = np.array(wrist)
     assert np.all(np.diff(wrist) > 0.0), 'the wrist velocity must rise monotonically'
     m66 = model.dynamics(plant.q, np.zeros(6)).mass_matrix[5, 5]
-    b6 = friction.viscous_nm_s_rad[5]
+    b6 = friction.viscous_nm_s_per_rad[5]
     final = (delta[5] - coulomb[5]) / b6
     t = np.arange(1, wrist.size + 1) / rate
     analytic = final * (1.0 - np.exp(-b6 * t / m66))

@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
-from sr4c_contour.core.sim.plant_config import (
-    EncoderConfig, FrictionConfig, PlantConfig, PlantConfigError)
+from sr4c_contour.core.sim.plant_config import EncoderConfig, PlantConfig, PlantConfigError
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
 
 
@@ -17,15 +16,12 @@ from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_pl
     (lambda: PlantConfig(rate_hz=1e3, actuator_delay_steps=1.5), r'actuator_delay_steps must'),
     (lambda: PlantConfig(rate_hz=1e3, seed=-3), r'seed = -3'),
     (lambda: PlantConfig(rate_hz=1e3, torque_limits_nm=(1, 1, 1, 1, 1, 0)),
-     r'torque_limits_nm must be finite and > 0'),
+     r'torque_limits_nm must be 6 finite numbers > 0'),
     (lambda: PlantConfig(rate_hz=1e3, torque_limits_nm=(1, 1, 1)),
      r'torque_limits_nm must have 6 entries'),
     (lambda: PlantConfig(rate_hz=1e3, joint_limit_margin_rad=math.nan),
      r'joint_limit_margin_rad = nan'),
-    (lambda: PlantConfig(rate_hz=1e3, friction=(0.1,) * 6), r'friction must be a Friction'),
-    (lambda: FrictionConfig((0.1,) * 5 + (-0.1,), (0.0,) * 6), r'viscous_nm_s_rad must be '
-                                                               r'finite and >= 0'),
-    (lambda: FrictionConfig((0.1,) * 6, (0.0,) * 6, -1.0), r'smoothing_velocity_rad_s'),
+    (lambda: PlantConfig(rate_hz=1e3, friction=(0.1,) * 6), r'friction must be a JointFriction'),
     (lambda: EncoderConfig(1, 50.0), r'counts_per_revolution = 1'),
     (lambda: EncoderConfig(4096, 0.0), r'gear_ratio = 0.0'),
     (lambda: EncoderConfig(4096, 50.0, 'wrist'), r"side must be one of .*'wrist'"),
@@ -47,5 +43,6 @@ def test_presets():
     assert EncoderConfig(2**17, 50.0, 'joint').joint_step_rad == pytest.approx(
         2 * math.pi / 2**17, rel=1e-15)
     assert np.allclose(real.friction.coulomb_nm, 0.02 * np.array(EFFORT_LIMIT_NM))
-    assert all(0.01 <= b <= 0.05 for b in real.friction.viscous_nm_s_rad)
+    assert all(0.01 <= b <= 0.05 for b in real.friction.viscous_nm_s_per_rad)
+    assert real.friction.smoothing_velocity_rad_s == 0.0  # exact stick-slip
     assert real.torque_limits_nm == tuple(EFFORT_LIMIT_NM)
