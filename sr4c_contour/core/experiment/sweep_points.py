@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping
 from sr4c_contour.core.experiment.closed_loop import run_closed_loop
 from sr4c_contour.core.experiment.error_table import compute_error_table
 from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
-from sr4c_contour.core.experiment.scenario import (FILE_KEYS, flatten, load_scenario,
+from sr4c_contour.core.experiment.scenario import (file_keys, flatten, load_scenario,
                                                    make_run_config, RunConfig)
 from sr4c_contour.core.experiment.sweep_columns import metric_values, Status, table_columns
 from sr4c_contour.core.experiment.sweep_spec import SweepError, SweepSpec
@@ -94,10 +94,10 @@ def resolve_files(values: Mapping[str, Any], base_dir: pathlib.Path) -> dict[str
 
     :param values: flat values.
     :param base_dir: the sweep file's directory.
-    :return: a copy with :data:`FILE_KEYS` resolved.
+    :return: a copy with the keys of :func:`file_keys` resolved.
     """
     out = dict(values)
-    for key in FILE_KEYS:
+    for key in file_keys():
         value = out.get(key)
         if isinstance(value, str) and value and not pathlib.Path(value).is_absolute():
             out[key] = str(base_dir / value)
