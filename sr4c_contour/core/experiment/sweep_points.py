@@ -83,7 +83,7 @@ def settle_window_s(config: RunConfig) -> float:
     :param config: the run.
     :return: the settle window, s.
     """
-    return config.values['metrics.settle_window_s']
+    return config.metrics.settle_window_s
 
 
 # --- expansion and validation -----------------------------------------------------------------
