@@ -1,6 +1,5 @@
 """A sweep's point task in process: the same numbers as the experiment's own path."""
 
-from collections.abc import Mapping
 import math
 import pathlib
 import time
@@ -9,7 +8,7 @@ from sr4c_contour.core.experiment import sweep_points
 from sr4c_contour.core.experiment.closed_loop import run_closed_loop
 from sr4c_contour.core.experiment.error_table import compute_error_table, ROW_CONTOUR_COMMANDED
 from sr4c_contour.core.experiment.run_setup import build_setup
-from sr4c_contour.core.experiment.scenario import make_run_config, RunConfig
+from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.experiment.sweep_columns import Status
 from sr4c_contour.core.experiment.sweep_points import (check_point_setup, PointTask,
                                                        prepare_sweep, run_point,
@@ -20,21 +19,35 @@ ROOT = pathlib.Path(__file__).resolve().parents[3]
 SHORT = {'time_law': {'type': 'linear', 'duration_s': 0.3}, 'plant': {'preset': 'realistic'}}
 
 
-class _Recording(Mapping):
-    """A run's values that remember which keys were read."""
+class _RecordingSection:
+    """A section of a run configuration that remembers which of its keys were read."""
 
-    def __init__(self, values):
-        self.values, self.read = dict(values), set()
+    def __init__(self, section, read):
+        self._section, self._read = section, read
 
-    def __getitem__(self, key):
-        self.read.add(key)
-        return self.values[key]
+    def __getattr__(self, name):
+        value = getattr(self._section, name)
+        if name in {f.name for f in self._section.declared()}:
+            self._read.add(f'{self._section.prefix}.{name}')
+        elif hasattr(value, 'declared'):  # a subsection
+            return _RecordingSection(value, self._read)
+        return value
 
-    def __iter__(self):
-        return iter(self.values)
 
-    def __len__(self):
-        return len(self.values)
+class _RecordingConfig:
+    """A run configuration whose sections remember which keys were read."""
+
+    def __init__(self, config):
+        self._config, self.read = config, set()
+
+    def __getattr__(self, name):
+        value = getattr(self._config, name)
+        if hasattr(value, 'declared'):
+            return _RecordingSection(value, self.read)
+        if name in ('control_period_s', 'plant_substeps'):
+            self.read.update({'rates.control_hz'} if name == 'control_period_s'
+                             else {'rates.control_hz', 'rates.plant_hz'})
+        return value
 
 
 def test_build_setup_reads_only_the_setup_keys():
@@ -42,8 +55,8 @@ def test_build_setup_reads_only_the_setup_keys():
     for overrides in ({}, {'path': {'type': 'quintic_spline'}},
                       {'time_law': {'type': 'constant_feed'}, 'path': {'a_mm': 20.0}}):
         config = make_run_config('probe', {**SHORT, **overrides})
-        recording = _Recording(config.values)
-        build_setup(RunConfig(config.name, recording))
+        recording = _RecordingConfig(config)
+        build_setup(recording)
         outside = {key for key in recording.read
                    if not key.startswith(SETUP_KEY_PREFIXES) and key not in SETUP_KEYS_EXACT}
         assert recording.read and not outside, outside
