@@ -18,20 +18,24 @@ path definition arrived, with q0 = that measurement (the offline loop starts fro
 measurement too). A changed path definition after that is refused (the stack's frame and
 integral belong to the first one).
 
-Pairing (doc/node_graph.md). The node samples its setpoint buffer at the stamp of each new
-joint state (the point of that stamp, bit for bit what the trajectory node computed; between
-points the quintic through both). When it has the setpoint and the stamp was not answered yet,
-it steps the stack once and publishes ``joint_effort_command`` (stamped like the joint state it
-answers, effort only), ``tracking_error`` (e = X - X_d, base_link; every step, or every
-``tracking_error_every_steps``-th, or never) and ``contour_error_local`` (eps_b, eps_n, eps_t
-in local_task_frame). A joint state repeating the answered stamp
-(robot_sim re-publishes step 0 at start-up, or a command was lost) is answered with the cached
-command, without stepping the stack again. Older stamps are ignored. Before the first window
-arrives a joint state is held until one does (start-up). A joint state beyond the last buffered
-point is the fault "setpoint window ran out": counted, logged as an error, reported with level
-ERROR in diagnostics, and the node sends no command from then on (the simulator times out into
-its safe state); it never holds the last setpoint. A stamp before the first buffered point
-(time went back past the buffer) is counted and not answered.
+Pairing (doc/node_graph.md). The lockstep pairing is plain code in the core,
+:class:`~sr4c_contour.core.experiment.controller_pairing.ControllerPairing` (tested alone):
+this node converts each message, hands it over with the guarded sim time, publishes what the
+pairing answers and logs its notices. The pairing samples its setpoint buffer at the stamp of
+each new joint state (the point of that stamp, bit for bit what the trajectory node computed;
+between points the quintic through both). When it has the setpoint and the stamp was not
+answered yet, it steps the stack once and the node publishes ``joint_effort_command``
+(stamped like the joint state it answers, effort only), ``tracking_error`` (e = X - X_d,
+base_link; every step, or every ``tracking_error_every_steps``-th, or never) and
+``contour_error_local`` (eps_b, eps_n, eps_t in local_task_frame). A joint state repeating
+the answered stamp (robot_sim re-publishes step 0 at start-up, or a command was lost) is
+answered with the cached command, without stepping the stack again. Older stamps are
+ignored. Before the first window arrives a joint state is held until one does (start-up). A
+joint state beyond the last buffered point is the fault "setpoint window ran out": counted,
+logged as an error, reported with level ERROR in diagnostics, and the node sends no command
+from then on (the simulator times out into its safe state); it never holds the last setpoint.
+A stamp before the first buffered point (time went back past the buffer) is counted and not
+answered.
 
 Safety. No torque before a path definition, a setpoint and a joint state. A joint state whose
 stamp is more than ``stale_state_s`` behind the sim clock is not answered (counted, throttled
@@ -59,6 +63,8 @@ both ways); the three outgoing messages are refilled in place each step (publish
 at once, so reusing the objects is safe). Nothing is logged per step.
 """
 
+import math
+import time
 from typing import Optional
 
 from geometry_msgs.msg import Vector3Stamped
@@ -66,17 +72,17 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
+from sr4c_contour.core.experiment.controller_pairing import (
+    Answer, ControllerPairing, Kind, Level)
 from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
 from sr4c_contour.core.experiment.run_config import keys_of, RunConfig
 from sr4c_contour.core.experiment.run_setup import reference_geometry
-from sr4c_contour.core.experiment.setpoint_window import (
-    BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
+from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
-from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.controller_status import controller_status, COUNTERS, state_text
+from sr4c_contour.ros.controller_status import controller_status, state_text
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, parse_path_definition,
+    arrays_from_joint_state, joint_state_msg, MessageError, parse_path_definition,
     vector3_stamped, window_from_msg)
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
@@ -94,7 +100,7 @@ WARN_THROTTLE_S = 1.0
 
 
 class ControllerNode(Node):
-    """Lockstep torque controller around ControllerStack (see the module docstring)."""
+    """Lockstep torque controller: the shell of ControllerPairing (see the module docstring)."""
 
     def __init__(self, **kwargs) -> None:
         """
@@ -113,23 +119,14 @@ class ControllerNode(Node):
 
     def _setup(self) -> None:
         parameters = declare_parameters(self, NODE_NAME, CONTROLLER_KEYS)
-        self._config = parameters.run
+        config = parameters.run
         stale_s = parameters['stale_state_s']
-        period_s = parameters['diagnostics_period_s']
         self._min_error_subscribers = parameters['min_error_subscribers']
         self._tracking_every = parameters['tracking_error_every_steps']
-        self._stale_state_s = stale_s
-        self._stale_ns = ns_from_sec(stale_s)
-        self._control_hz = self._config.rates.control_hz
-
-        self._geometry = None
-        self._definition_text: Optional[str] = None
-        self._stack: Optional[ControllerStack] = None
-        self._state: Optional[tuple[int, np.ndarray, object]] = None  # (ns, q, header.stamp)
-        self._buffer = SetpointBuffer(self._control_hz)
-        self._fault: Optional[str] = None
-        self._answered_ns = -1
-        self._counts = dict.fromkeys(COUNTERS, 0)
+        self._control_hz = config.rates.control_hz
+        gate = self._subscribers_ready if self._min_error_subscribers else None
+        self._pairing = ControllerPairing(config, stale_s, self._tracking_every, gate)
+        self._logged: dict[str, float] = {}  # when each kind of notice was last logged (wall)
 
         # refilled by the builders every step (publishing serialises at once)
         self._command = JointState()
@@ -144,7 +141,7 @@ class ControllerNode(Node):
                                                   qos.STATE_QOS)
 
         self.add_on_set_parameters_callback(
-            gain_update_callback(self, lambda: self._config, self._apply_config))
+            gain_update_callback(self, lambda: self._pairing.config, self._pairing.apply_config))
 
         self._definition_sub = self.create_subscription(
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
@@ -154,12 +151,13 @@ class ControllerNode(Node):
             JointState, topics.JOINT_STATES, self._on_joint_state, qos.LATEST_QOS)
         # The one /clock subscription (the guard sees every tick; it drives the node clock).
         self._sim_clock = GuardedSimClock(
-            self, self._control_hz, self._config.rates.clock_period_steps, self._on_clock)
-        self._diagnostics = DiagnosticsTimer(self, 'controller', period_s, self._status)
-        settings = ', '.join(f'{key}={value}' for key, value in self._config.values.items()
+            self, self._control_hz, config.rates.clock_period_steps, self._on_clock)
+        self._diagnostics = DiagnosticsTimer(self, 'controller',
+                                             parameters['diagnostics_period_s'], self._status)
+        settings = ', '.join(f'{key}={value}' for key, value in config.values.items()
                              if key in CONTROLLER_KEYS)
         self.get_logger().info(
-            f'controller {self._config.controller.type} at {self._control_hz} Hz, '
+            f'controller {config.controller.type} at {self._control_hz} Hz, '
             f'stale_state_s={stale_s} (sim time), use_sim_time='
             f'{self.get_parameter("use_sim_time").value}; settings: {settings}; waiting for '
             f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
@@ -168,29 +166,34 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------------- inspection
 
     @property
+    def pairing(self) -> ControllerPairing:
+        """Return the lockstep pairing this node is the shell of."""
+        return self._pairing
+
+    @property
     def config(self) -> RunConfig:
         """Return the run settings in use (with the current gains)."""
-        return self._config
+        return self._pairing.config
 
     @property
     def stack(self) -> Optional[ControllerStack]:
         """Return the controller stack, or None before the first joint state after the path."""
-        return self._stack
+        return self._pairing.stack
 
     @property
     def has_path(self) -> bool:
         """Tell whether a valid path definition arrived."""
-        return self._geometry is not None
+        return self._pairing.geometry is not None
 
     @property
     def counters(self) -> dict[str, int]:
         """Return a copy of the counts named in COUNTERS."""
-        return dict(self._counts)
+        return dict(self._pairing.counts)
 
     @property
     def buffer(self) -> SetpointBuffer:
         """Return the setpoint buffer: the windows received, sampled at each joint state."""
-        return self._buffer
+        return self._pairing.buffer
 
     @property
     def sim_time_ns(self) -> Optional[int]:
@@ -200,46 +203,28 @@ class ControllerNode(Node):
     @property
     def fault(self) -> Optional[str]:
         """Return why the node stopped commanding (the setpoint window ran out), or None."""
-        return self._fault
+        return self._pairing.fault
 
     @property
     def answered_stamp_ns(self) -> int:
         """Return the stamp of the last joint state answered by a computed command (-1: none)."""
-        return self._answered_ns
-
-    # ------------------------------------------------------------------------- parameters
-
-    def _apply_config(self, config: RunConfig) -> None:
-        # The stack rebuilds its gains first (it may refuse them: Sr4cError), then the config
-        # changes.
-        if self._stack is not None:
-            self._stack.update_gains(config)
-        self._config = config
+        return self._pairing.answered_ns
 
     # ------------------------------------------------------------------------- inputs
 
     def _on_path_definition(self, msg: String) -> None:
-        text = msg.data
-        if text == self._definition_text:
+        pairing = self._pairing
+        accepted = pairing.path_definition(
+            msg.data, lambda text: reference_geometry(pairing.config, parse_path_definition(text)))
+        self._log_notices()
+        if not accepted:
             return
-        if self._stack is not None:
-            self._counts['rejected_path_definitions'] += 1
-            self.get_logger().error('path_definition changed while controlling: ignored (the '
-                                    'controller keeps the first path; restart it for a new one)')
-            return
-        try:
-            geometry = reference_geometry(self._config, parse_path_definition(text))
-        except Sr4cError as error:
-            self._counts['rejected_path_definitions'] += 1
-            self.get_logger().error(f'path_definition rejected: {error}')
-            return
-        self._geometry, self._definition_text = geometry, text
-        curve, rotation, normal = geometry
+        curve, rotation, normal = pairing.geometry
         plane = 'not planar' if normal is None else f'plane normal {np.round(normal, 9).tolist()}'
         self.get_logger().info(f'path definition received: {type(curve).__name__}, u in '
                                f'[{curve.u_start}, {curve.u_end}], {plane}')
         try:
-            loaded_s = load_compiled_code(self._config, curve, rotation, normal)
+            loaded_s = load_compiled_code(pairing.config, curve, rotation, normal)
         except Sr4cError as error:  # the stack made at the first joint state will say so
             self.get_logger().warning(f'compiled code not loaded ahead: {error}')
             return
@@ -249,168 +234,86 @@ class ControllerNode(Node):
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         try:
             window = window_from_msg(msg)
-            self._buffer.insert(window.stamps_ns, window.rows)
-        except (MessageError, SetpointWindowError) as error:
-            self._counts['rejected_setpoints'] += 1
-            self.get_logger().warning(f'setpoint window rejected: {error}',
-                                      throttle_duration_sec=WARN_THROTTLE_S)
+        except MessageError as error:
+            self._pairing.reject('rejected_setpoints', f'setpoint window rejected: {error}')
+            self._log_notices()
             return
-        self._counts['setpoint_windows'] += 1
-        state = self._state
-        if state is not None and state[0] != self._answered_ns and not self._is_stale(state[0]):
-            self._step()  # a joint state that waited for the first window (start-up)
+        self._answer(self._pairing.setpoint_window(window.stamps_ns, window.rows,
+                                                   self._sim_clock.time_ns))
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
             arrays = arrays_from_joint_state(msg, topics.JOINT_NAMES)
         except MessageError as error:
-            self._counts['rejected_joint_states'] += 1
-            self.get_logger().warning(f'joint_states rejected: {error}',
-                                      throttle_duration_sec=WARN_THROTTLE_S)
+            self._pairing.reject('rejected_joint_states', f'joint_states rejected: {error}')
+            self._log_notices()
             return
-        if self._fault is not None:
-            return  # no command after a fault (diagnostics report it)
-        ns = arrays.stamp_ns
-        if ns == self._answered_ns:
-            self._command_pub.publish(self._command)
-            self._counts['duplicates_answered'] += 1
-            return
-        held = self._state
-        if ns < self._answered_ns or (held is not None and ns < held[0]):
-            self._counts['old_inputs'] += 1
-            return
-        if self._is_stale(ns):
-            return
-        if self._geometry is None:
-            self._counts['skipped_no_path'] += 1
-            return
-        if held is not None and held[0] != ns:
-            self._counts['skipped_no_setpoint'] += 1
-        if self._stack is None:
-            self._create_stack(arrays.q, ns)
-        self._state = (ns, arrays.q, msg.header.stamp)
-        self._step()
+        self._answer(self._pairing.joint_state(arrays.stamp_ns, arrays.q, msg.header.stamp,
+                                               self._sim_clock.time_ns))
 
     def _on_clock(self, ns: int, tick: Tick) -> None:
         if tick in REFUSED:
-            self._counts['clock_jumps'] += 1
+            self._pairing.clock_jump()
             now = self._sim_clock.time_ns
             self.get_logger().warning(
                 f'/clock tick at {ns * 1e-9:.6f} s not followed ({tick}; the sim clock is at '
                 f'{"none" if now is None else f"{now * 1e-9:.6f} s"}): a second /clock '
                 'publisher or a jump of the clock', throttle_duration_sec=WARN_THROTTLE_S)
 
-    def _is_stale(self, ns: int) -> bool:
-        """Tell (and count, and drop a held state) when stamp ns is too old for a command."""
-        now_ns = self._sim_clock.time_ns
-        if now_ns is None or now_ns - ns <= self._stale_ns:
-            return False
-        self._counts['stale_states'] += 1
-        if self._state is not None and self._state[0] == ns:
-            self._state = None
-        self.get_logger().warning(
-            f'joint state stamped {ns * 1e-9:.6f} s is {(now_ns - ns) * 1e-9:.6f} s behind the '
-            f'clock (> stale_state_s = {self._stale_state_s} s): not commanding',
-            throttle_duration_sec=WARN_THROTTLE_S)
-        return True
+    # ------------------------------------------------------------------------- outputs
 
-    def _create_stack(self, q0: np.ndarray, ns: int) -> None:
-        curve, rotation, normal = self._geometry
-        self._stack = ControllerStack(self._config, curve, rotation, normal, q0)
-        self.get_logger().info(f'controller stack created at t = {ns * 1e-9:.6f} s from the '
-                               f'first joint state, q0 = {np.round(q0, 6).tolist()} rad')
-
-    # ------------------------------------------------------------------------- step
-
-    def _subscribers_missing(self) -> bool:
-        """Tell whether the first command must wait for a recorder to match (counted)."""
+    def _subscribers_ready(self) -> bool:
+        """Tell whether the recorder has matched the error topics and the command (+1)."""
         need = self._min_error_subscribers
-        if need == 0 or self._answered_ns >= 0:
-            return False
-        if ((self._tracking_every == 0 or self._tracking_pub.get_subscription_count() >= need)
+        return ((self._tracking_every == 0
+                 or self._tracking_pub.get_subscription_count() >= need)
                 and self._contour_pub.get_subscription_count() >= need
-                and self._command_pub.get_subscription_count() >= need + 1):
-            return False
-        self._counts['waiting_for_subscribers'] += 1
-        self._state = None  # the simulator re-publishes step 0 until it is answered
-        self.get_logger().info('first command held back until the recorder has matched',
-                               throttle_duration_sec=WARN_THROTTLE_S)
-        return True
+                and self._command_pub.get_subscription_count() >= need + 1)
 
-    def _step(self) -> None:
-        """Step the stack on the held joint state and the buffer's setpoint at its stamp."""
-        if self._fault is not None or self._subscribers_missing():
-            return
-        ns, q, stamp = self._state
-        try:
-            sample = self._buffer.sample(ns)
-        except WindowRanOutError as error:
-            if self._counts['setpoint_windows'] == 0:
-                return  # start-up: the state waits for the first window
-            self._window_fault(ns, str(error))
-            return
-        except BeforeWindowError as error:
-            self._counts['before_window'] += 1
-            self._state = None
-            self.get_logger().warning(f'no command for t = {ns * 1e-9:.6f} s: {error}',
-                                      throttle_duration_sec=WARN_THROTTLE_S)
-            return
-        try:
-            output = self._stack.step(q, sample)
-        except Sr4cError as error:
-            self._fail(ns, f'the controller raised: {error}')
-            return
-        try:
-            command = joint_state_msg(topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp,
-                                      msg=self._command)
-        except MessageError as error:
-            self._fail(ns, f'non-finite torque: {error}')
-            return
-        self._command_pub.publish(command)
-        self._answered_ns = ns
-        self._state = None
-        self._counts['commands_sent'] += 1
-        try:
-            tracking = vector3_stamped(output.tracking_error_m, stamp=stamp,
-                                       frame_id=topics.BASE_FRAME, msg=self._tracking)
-            contour = vector3_stamped(output.contour_components_m, stamp=stamp,
-                                      frame_id=topics.LOCAL_TASK_FRAME, msg=self._contour)
-        except MessageError as error:
-            self._fail(ns, f'the command went out, but the errors are not finite: {error}')
-            return
-        if self._publishes_tracking(ns):
-            self._tracking_pub.publish(tracking)
-        self._contour_pub.publish(contour)
+    def _answer(self, answer: Answer) -> None:
+        """Publish what the pairing answered (the command first), then log its notices."""
+        if answer.kind is Kind.REPEAT:
+            self._command_pub.publish(self._command)
+        elif answer.kind is Kind.COMMAND:
+            output, stamp = answer.output, answer.stamp
+            self._command_pub.publish(joint_state_msg(
+                topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp, msg=self._command))
+            if answer.errors:
+                if answer.tracking:
+                    self._tracking_pub.publish(vector3_stamped(
+                        output.tracking_error_m, stamp=stamp, frame_id=topics.BASE_FRAME,
+                        msg=self._tracking))
+                self._contour_pub.publish(vector3_stamped(
+                    output.contour_components_m, stamp=stamp,
+                    frame_id=topics.LOCAL_TASK_FRAME, msg=self._contour))
+        self._log_notices()
 
-    def _publishes_tracking(self, ns: int) -> bool:
-        """Tell whether the step stamped ns gets a tracking_error (tracking_error_every_steps)."""
-        every = self._tracking_every
-        if every <= 1:
-            return every == 1
-        k = step_index(ns, self._control_hz)
-        return k is not None and k % every == 0
-
-    def _window_fault(self, ns: int, reason: str) -> None:
-        self._counts['window_ran_out'] += 1
-        self._state = None
-        self._fault = f'setpoint window ran out at t = {ns * 1e-9:.6f} s'
-        self.get_logger().error(f'{self._fault} ({reason}); no command from now on: the '
-                                'simulator goes to its safe state')
-
-    def _fail(self, ns: int, reason: str) -> None:
-        self._counts['controller_errors'] += 1
-        self._state = None
-        self.get_logger().error(f'no command for t = {ns * 1e-9:.6f} s: {reason}',
-                                throttle_duration_sec=WARN_THROTTLE_S)
+    def _log_notices(self) -> None:
+        """Log the pairing's notices; each kind of repeated one at most once a second."""
+        logger = self.get_logger()
+        for notice in self._pairing.take_notices():
+            if notice.kind is not None:
+                now = time.monotonic()
+                if now - self._logged.get(notice.kind, -math.inf) < WARN_THROTTLE_S:
+                    continue
+                self._logged[notice.kind] = now
+            # one call site per severity: rclpy's logger refuses a site whose severity changes
+            if notice.level is Level.ERROR:
+                logger.error(notice.text)
+            elif notice.level is Level.WARNING:
+                logger.warning(notice.text)
+            else:
+                logger.info(notice.text)
 
     # ------------------------------------------------------------------------- diagnostics
 
     def _status(self) -> Status:
-        text = state_text(self._fault, self._geometry is not None, self._stack is not None,
-                          self._answered_ns)
-        return controller_status(self._counts, text, self._fault, self._buffer,
-                                 self._answered_ns, self._sim_clock.time_ns,
-                                 self._sim_clock.publishers_max, self._config.controller.type)
+        pairing = self._pairing
+        text = state_text(pairing.fault, pairing.geometry is not None,
+                          pairing.stack is not None, pairing.answered_ns)
+        return controller_status(pairing.counts, text, pairing.fault, pairing.buffer,
+                                 pairing.answered_ns, self._sim_clock.time_ns,
+                                 self._sim_clock.publishers_max, pairing.config.controller.type)
 
 
 def main(args=None) -> int:

@@ -29,7 +29,8 @@ Stamps are the simulated times t_k as integer nanoseconds, exact; the node's own
 not used for them and never follows ``/clock``. Other /clock publishers are counted from the
 graph (``clock_publishers`` in the diagnostics, with a warning), not followed: the clock
 consumers guard themselves (:class:`sr4c_contour.core.sim.clock_guard.ClockGuard`). Messages
-are built by :mod:`sr4c_contour.ros.conversions` (one object per stream, refilled each step);
+are built by :mod:`sr4c_contour.ros.conversions` (one object per stream, refilled each step:
+:class:`~sr4c_contour.ros.sim_streams.SimStreams`, the measured state first);
 parameters, counters beside the protocol's and reports are in :mod:`sr4c_contour.ros.sim_support`.
 The trajectory node checks the whole path; robot_sim needs only q0 and the number of steps
 (:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
@@ -45,10 +46,8 @@ from typing import Optional
 
 import numpy as np
 from rclpy.clock import Clock as RclpyClock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
 from sr4c_contour.core.experiment.run_config import keys_of
@@ -62,11 +61,12 @@ from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcom
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
-    clock_msg, command_rejection, effort_from_command, joint_state_msg, MessageError,
-    ns_from_time, robot_description_msg, time_from_ns)
+    command_rejection, effort_from_command, MessageError, ns_from_time, robot_description_msg,
+    time_from_ns)
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer,
                                            wait_for_acknowledgements)
+from sr4c_contour.ros.sim_streams import SimStreams, without_event_handlers
 from sr4c_contour.ros.sim_support import (
     check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
     watchdog_period_s)
@@ -92,14 +92,6 @@ EXIT_SAFE_STATE = 3
 """Exit code of a run that reached its last step in the safe state (not a controlled run)."""
 EXIT_CODES = {RunOutcome.COMPLETE: EXIT_OK, RunOutcome.SAFE_STATE: EXIT_SAFE_STATE,
               RunOutcome.FAILED: EXIT_RUN_FAILED}
-
-
-def _without_event_handlers() -> PublisherEventCallbacks:
-    # The default QoS-event handlers (incompatible QoS / type warnings) are two waitables per
-    # publisher that the executor rebuilds into its wait set on every wake-up; on the per-step
-    # path that costs more than the publishing. The command subscription keeps them: that is
-    # where a mismatched controller would show.
-    return PublisherEventCallbacks(use_default_callbacks=False)
 
 
 class RobotSim(Node):
@@ -142,16 +134,8 @@ class RobotSim(Node):
 
         self._names = topics.JOINT_NAMES
         self._rejection_logged = False
-        self._clock_period_steps = self.config.rates.clock_period_steps
-        self._clock_due = True
-
-        # One message object per stream, refilled by the builders every step.
-        self._clock_msg = Clock()
-        self._state_msg = JointState()
-        self._true_msg = JointState()
-        self._clock_pub = self._publisher(Clock, topics.CLOCK, qos.STATE_QOS)
-        self._true_pub = self._publisher(JointState, topics.TRUE_JOINT_STATES, qos.STATE_QOS)
-        self._state_pub = self._publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
+        # One message object per stream, refilled every step; the measured state first.
+        self._streams = SimStreams(self, self.config.rates.clock_period_steps)
         # The URDF the plant's model is built from (config/sr4c.urdf is the same text), latched
         # for RViz, Foxglove and robot_state_publisher users.
         self._description_pub = self.create_publisher(String, topics.ROBOT_DESCRIPTION,
@@ -178,11 +162,7 @@ class RobotSim(Node):
         self._diagnostics = DiagnosticsTimer(
             self, 'simulation', p.diagnostics_period_s, self._status,
             stamp=lambda: time_from_ns(self._protocol.stamp_ns),
-            publisher_options={'event_callbacks': _without_event_handlers()})
-
-    def _publisher(self, msg_type: type, topic: str, profile):
-        return self.create_publisher(msg_type, topic, profile,
-                                     event_callbacks=_without_event_handlers())
+            publisher_options={'event_callbacks': without_event_handlers()})
 
     def _force_wall_clock(self) -> None:
         # robot_sim *is* the clock: following its own /clock would also cost a subscription
@@ -237,37 +217,15 @@ class RobotSim(Node):
     # ------------------------------------------------------------------------- publishing
 
     def _publish_new_step(self) -> None:
-        """
-        Refill the three messages with the step the protocol prepared, and publish them.
-
-        The measured state goes out first, before the other two are even built: it is the one
-        message on the lockstep critical path (the controller answers it while this node
-        publishes ``/clock`` and the truth), and latency counts from its publication.
-        """
-        sample = self._protocol.sample
-        stamp = time_from_ns(sample.stamp_ns)
-        joint_state_msg(self._names, sample.q_measured, stamp=stamp, msg=self._state_msg)
-        self._publish_state()
-        self._clock_due = sample.k % self._clock_period_steps == 0
-        if self._clock_due:
-            clock_msg(stamp, msg=self._clock_msg)
-        joint_state_msg(self._names, sample.q, sample.v, sample.applied_torque_nm, stamp=stamp,
-                        msg=self._true_msg)
-        self._publish_companions()
+        """Publish the step the protocol prepared (the measured state first, SimStreams)."""
+        self._streams.publish_new(self._protocol.sample, self._mark_published)
 
     def _publish_step(self) -> None:
         """Publish the current step's three messages again (state first)."""
-        self._publish_state()
-        self._publish_companions()
+        self._streams.republish(self._mark_published)
 
-    def _publish_state(self) -> None:
-        self._state_pub.publish(self._state_msg)
+    def _mark_published(self) -> None:
         self._protocol.mark_published(time.monotonic_ns())
-
-    def _publish_companions(self) -> None:
-        if self._clock_due:
-            self._clock_pub.publish(self._clock_msg)
-        self._true_pub.publish(self._true_msg)
 
     def _handle(self, outcome: Outcome) -> None:
         """React to the protocol's notices, then do what the outcome says."""
@@ -379,8 +337,7 @@ class RobotSim(Node):
         self.get_logger().info(self.summary())
         if self.parameters.exit_when_done:
             pending = wait_for_acknowledgements(
-                (self._clock_pub, self._true_pub, self._state_pub, self._diagnostics.publisher),
-                ACK_TIMEOUT_S)
+                (*self._streams.publishers, self._diagnostics.publisher), ACK_TIMEOUT_S)
             if pending:
                 self.get_logger().info(
                     f'not acknowledged within {ACK_TIMEOUT_S} s (readers acknowledge at the '
@@ -405,7 +362,7 @@ class RobotSim(Node):
 
     def _status(self):
         """Count the /clock publishers of the graph; return the diagnostics status."""
-        topic = self._clock_pub.topic_name
+        topic = self._streams.clock_pub.topic_name
         count = self.count_publishers(topic)
         if self._report.count_clock_publishers(count):
             self.get_logger().warning(

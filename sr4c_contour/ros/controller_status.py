@@ -1,7 +1,8 @@
 """
 The controller node's counters and its diagnostics status, built from them.
 
-The node counts what it did with every input (:data:`COUNTERS`); :func:`controller_status`
+The pairing counts what it did with every input
+(:data:`~sr4c_contour.core.experiment.controller_pairing.COUNTERS`); :func:`controller_status`
 turns the counts, the setpoint buffer's and the clock's state into the DiagnosticStatus level,
 summary and values the node publishes about once a second. Any of :data:`BAD_COUNTERS`
 (refused inputs, stale states, clock jumps) or a second /clock publisher makes it WARN; the
@@ -14,23 +15,6 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
 from sr4c_contour.ros.node_support import Status
 
-COUNTERS = (
-    'commands_sent',            # stack stepped, command published
-    'duplicates_answered',      # cached command re-sent for a repeated joint-state stamp
-    'stale_states',             # joint state older than stale_state_s on the sim clock
-    'skipped_no_path',          # fresh joint state before any path definition
-    'skipped_no_setpoint',      # joint state superseded before the first setpoint window came
-    'old_inputs',               # joint state or setpoint older than the one held / answered
-    'rejected_joint_states',    # MessageError
-    'rejected_setpoints',       # MessageError (a setpoint window that breaks the contract)
-    'setpoint_windows',         # setpoint windows buffered
-    'window_ran_out',           # FAULT: a joint state beyond the last buffered setpoint
-    'before_window',            # a joint state before the first buffered setpoint
-    'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
-    'controller_errors',        # the stack raised, or returned a non-finite torque
-    'waiting_for_subscribers',  # first command held back until a recorder has matched
-    'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
-)
 BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
                 'rejected_path_definitions', 'controller_errors', 'before_window',
                 'clock_jumps')
@@ -64,7 +48,7 @@ def controller_status(counts: dict[str, int], text: str, fault: Optional[str],
     """
     Return the controller's diagnostics: level, summary and values.
 
-    :param counts: the counters (:data:`COUNTERS`).
+    :param counts: the counters (``controller_pairing.COUNTERS``).
     :param text: :func:`state_text`.
     :param fault: the fault, or None.
     :param buffer: the setpoint buffer.

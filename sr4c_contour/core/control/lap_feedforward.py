@@ -22,8 +22,9 @@ from typing import Optional
 
 import numpy as np
 
+from sr4c_contour.core.control.lap_learning import LapLearning, LapSummary
 from sr4c_contour.core.control.learning import (
-    LapLearning, LapSummary, LearningError, LearningGains, LoopModel, scipy_signal)
+    LearningError, LearningGains, LoopModel, scipy_signal)
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
 
 

@@ -26,15 +26,16 @@ from typing import Any, Callable, Optional
 import numpy as np
 import pinocchio as pin
 
+from sr4c_contour.core.control.damped_inverse import (
+    damped_inverse_solve, DampedInverse, mass_matrix)
 from sr4c_contour.core.control.frame_rates import frame_rates_row
 from sr4c_contour.core.control.gains import Gains
 from sr4c_contour.core.control.kernels import (
-    damped_solve, damping_squared, jacobi_svd, limit_into, MAX_DAMPING,
-    SINGULAR_VALUE_THRESHOLD, singular_values, symmetric_from_upper)
+    limit_into, MAX_DAMPING, SINGULAR_VALUE_THRESHOLD)
 from sr4c_contour.core.control.references import (
     Compensation, ControlOutput, TaskReference, ZERO6)
 from sr4c_contour.core.control.task_space_kernels import (
-    bound_step, FRENET_CODE, OUT_SIZE, OUT_TAU, OUT_TAU_REQUESTED)
+    bound_step, FRENET_CODE, LawInputs, OUT_SIZE, OUT_TAU, OUT_TAU_REQUESTED, RobotState)
 from sr4c_contour.core.control.validation import (
     as_array, as_scalar, ControllerInputError, GainError, omega_of)
 from sr4c_contour.core.geometry.local_frame import LocalFrame, LocalFrameError
@@ -49,72 +50,6 @@ _LWA = pin.LOCAL_WORLD_ALIGNED
 # Inputs of the step kernels when a law gets no learning or compensation (never written).
 _NO_LEARNING = np.zeros(3)
 _NO_COMPENSATION = np.zeros(6)
-
-
-class DampedInverse:
-    """
-    Solve J x = rhs, with damped least squares near a singularity (one SVD, many solves).
-
-    With the SVD ``J = U diag(s) V^T``, ``x = V diag(s / (s^2 + l^2)) U^T rhs`` where
-    ``l^2 = (1 - (s_min / s0)^2) l_max^2`` below the threshold s0 and 0 above it, so away from
-    singularities this is the exact inverse. The SVD is the compiled one-sided Jacobi of
-    :mod:`~sr4c_contour.core.control.kernels`, the same the task-space step kernels use.
-
-    :param jacobian: (6, 6).
-    :raises ControllerInputError: when the SVD does not converge (e.g. a non-finite J).
-    """
-
-    def __init__(self, jacobian: np.ndarray) -> None:
-        """Decompose J."""
-        jacobian = np.ascontiguousarray(jacobian, dtype=float)
-        self._av, self._v, self._s = np.empty((6, 6)), np.empty((6, 6)), np.empty(6)
-        if jacobi_svd(jacobian, self._av, self._v) < 0:
-            raise ControllerInputError(
-                f'the SVD of the TCP Jacobian did not converge: {jacobian.tolist()}')
-        self.s_min = singular_values(self._av, self._s)
-        self._damping2 = damping_squared(self.s_min)
-
-    @property
-    def singular_values(self) -> np.ndarray:
-        """Return the singular values of J (6,), in the order of V's columns (unsorted)."""
-        return self._s.copy()
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        """
-        Return x with J x = rhs (damped near a singularity).
-
-        :param rhs: (6,).
-        :return: x (6,).
-        """
-        out = np.empty(6)
-        damped_solve(self._av, self._v, self._s, self._damping2,
-                     np.ascontiguousarray(rhs, dtype=float), out)
-        return out
-
-
-def damped_inverse_solve(jacobian: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float]:
-    """
-    Solve J x = rhs once (:class:`DampedInverse`).
-
-    :param jacobian: (6, 6).
-    :param rhs: (6,).
-    :return: (x, smallest singular value).
-    """
-    inverse = DampedInverse(jacobian)
-    return inverse.solve(rhs), inverse.s_min
-
-
-def mass_matrix(model: RobotModel, q: np.ndarray) -> np.ndarray:
-    """
-    Return M(q) of a model, symmetric (CRBA fills the upper triangle).
-
-    :param model: the robot model.
-    :param q: joint positions (6,), rad.
-    :return: (6, 6) mass matrix, kg m^2.
-    """
-    mass = np.empty((6, 6))
-    symmetric_from_upper(pin.crba(model.model, model.data, q), mass)
-    return mass
 
 
 class ModelBasedController:
@@ -320,19 +255,7 @@ class TaskSpaceController(ModelBasedController):
         """
         q, v, dt_s = self._check_inputs(q, v, reference, dt_s)
         self._check_plane(reference.plane_normal)
-        model, data, frame_id = self.model.model, self.model.data, self.model.tcp_frame_id
-        pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacement(model, data, frame_id)
-        jacobian = pin.getFrameJacobian(model, data, frame_id, _LWA)
-        twist = pin.getFrameVelocity(model, data, frame_id, _LWA).vector
-        bias = pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA).vector
-        if self._data_views is None or self._data_views[0] is not data:
-            # Views of the Data that the calls above write in place (M, h, the TCP
-            # placement): taken once, not converted anew at every step.
-            placement = data.oMf[frame_id]
-            self._data_views = (data, data.M, data.nle, placement.translation,
-                                placement.rotation)
-        _, mass, nonlinear, translation, rotation = self._data_views
+        robot = self._robot_state(q, v)
         # Writable float arrays only, of one layout each: every other combination of array
         # types would be one more compiled specialisation of the kernel.
         if learned_acceleration_m_s2 is None:
@@ -347,37 +270,73 @@ class TaskSpaceController(ModelBasedController):
         else:
             friction, disturbance = compensation.friction_nm, compensation.disturbance_nm
             joint_terms = np.add(friction, disturbance, dtype=float)
+        law = LawInputs(compensation=joint_terms, learned=learned, has_learned=has_learned,
+                        state=self._state, freeze=self._saturated, dt=dt_s)
         out = np.empty(OUT_SIZE)
-        limits = self.model.effort_limits_nm
-        frame = None
-        arguments = None
-        if self._kernel_arguments is not None:
-            try:
-                arguments = self._kernel_arguments()
-            except LocalFrameError:
-                pass  # invalid tracker options: the general path raises, saying which
-        if arguments is not None:
-            # The frame, its rates, the law and the limits in one compiled call.
-            matrix = np.empty((3, 3))
-            status, sweeps, saturated, curvature, source, order = self._task_space_step(
-                self._gain_row, reference.packed, *arguments, matrix, np.empty((5, 3)),
-                translation, rotation, twist, jacobian, bias, mass, nonlinear, joint_terms,
-                learned, has_learned, self._state, self._saturated, dt_s, limits, out)
-            if status == FRAME_OK and source != FRENET_CODE:
-                frame = self._tracker.accept(matrix, curvature, source, order)
+        frame, sweeps, saturated = self._compiled_step(reference, robot, law, out)
         if frame is None:
-            # Another tracker, a Frenet frame (its rates get the torsion twist in Python) or
-            # a point the frame rules refuse (the tracker raises, saying why).
-            frame = self._frame(reference)
-            sweeps = self._step_kernel(
-                self._gain_row, reference.packed, frame.matrix,
-                frame_rates_row(reference, frame), translation, rotation, twist, jacobian,
-                bias, mass, nonlinear, joint_terms, learned, has_learned, self._state,
-                self._saturated, dt_s, out)
-            saturated = limit_into(out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]], limits,
-                                   out[OUT_TAU[0]:OUT_TAU[1]])
+            frame, sweeps, saturated = self._step_by_parts(reference, robot, law, out)
         if sweeps < 0:
             raise ControllerInputError(f'the SVD of the TCP Jacobian did not converge at q = '
                                        f'{q.tolist()}')
         self._saturated = saturated
         return ControlOutput.from_row(out, frame, saturated, friction, disturbance, has_learned)
+
+    def _robot_state(self, q: np.ndarray, v: np.ndarray) -> RobotState:
+        """Ask Pinocchio for the TCP kinematics and the dynamics at (q, v), in one pass."""
+        model, data, frame_id = self.model.model, self.model.data, self.model.tcp_frame_id
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacement(model, data, frame_id)
+        if self._data_views is None or self._data_views[0] is not data:
+            # Views of the Data that the calls above write in place (M, h, the TCP
+            # placement): taken once, not converted anew at every step.
+            placement = data.oMf[frame_id]
+            self._data_views = (data, data.M, data.nle, placement.translation,
+                                placement.rotation)
+        _, mass, nonlinear, translation, rotation = self._data_views
+        return RobotState(
+            position=translation, rotation=rotation,
+            twist=pin.getFrameVelocity(model, data, frame_id, _LWA).vector,
+            jacobian=pin.getFrameJacobian(model, data, frame_id, _LWA),
+            bias=pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA).vector,
+            mass_upper=mass, nonlinear=nonlinear)
+
+    def _compiled_step(self, reference: TaskReference, robot: RobotState, law: LawInputs,
+                       out: np.ndarray) -> tuple[Optional[LocalFrame], int, bool]:
+        """
+        Run the frame, its rates, the law and the limits in one compiled call, if it can.
+
+        :return: (the frame, or None when the general path must take the step: another
+            tracker, a Frenet frame, a point the frame rules refuse; the SVD's sweeps;
+            saturated).
+        """
+        if self._kernel_arguments is None:
+            return None, 0, False
+        try:
+            tracker = self._kernel_arguments()
+        except LocalFrameError:
+            return None, 0, False  # invalid tracker options: the general path raises, saying which
+        matrix = np.empty((3, 3))
+        status, sweeps, saturated, curvature, source, order = self._task_space_step(
+            self._gain_row, reference.packed, *tracker, matrix, np.empty((5, 3)), *robot, *law,
+            self.model.effort_limits_nm, out)
+        if status != FRAME_OK or source == FRENET_CODE:
+            return None, sweeps, saturated
+        return self._tracker.accept(matrix, curvature, source, order), sweeps, saturated
+
+    def _step_by_parts(self, reference: TaskReference, robot: RobotState, law: LawInputs,
+                       out: np.ndarray) -> tuple[LocalFrame, int, bool]:
+        """
+        Take the step one piece at a time: the tracker's frame, its rates, the law, the limits.
+
+        Another tracker, a Frenet frame (its rates get the torsion twist in Python) or a
+        point the frame rules refuse (the tracker raises, saying why).
+
+        :return: (the frame, the SVD's sweeps, saturated).
+        """
+        frame = self._frame(reference)
+        sweeps = self._step_kernel(self._gain_row, reference.packed, frame.matrix,
+                                   frame_rates_row(reference, frame), *robot, *law, out)
+        saturated = limit_into(out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]],
+                               self.model.effort_limits_nm, out[OUT_TAU[0]:OUT_TAU[1]])
+        return frame, sweeps, saturated

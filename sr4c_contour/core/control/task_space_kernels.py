@@ -15,10 +15,13 @@ the torque limits in one compiled call per control step.
 
 The setpoint arrives packed (:attr:`TaskReference.packed`, layout ``REF_*`` below) and the
 Pinocchio results as the arrays Pinocchio returns: one argument per array is what a compiled
-call costs.
+call costs. A law kernel's arguments are ``(gains, ref, frame, rates, *RobotState,
+*LawInputs, out)``: the two named tuples below say what each position is, so a caller builds
+them by name and unpacks them into the call.
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,6 +56,49 @@ OUT_LEARNED = (36, 42)
 OUT_MIN_SINGULAR_VALUE = 42
 OUT_TAU = (43, 49)
 OUT_SIZE = 49
+
+
+class RobotState(NamedTuple):
+    """
+    The arm at (q, v) as a law's step kernel takes it: after the frame rates, in this order.
+
+    :param position: TCP position X (3,), world, m.
+    :param rotation: TCP rotation R (3, 3).
+    :param twist: TCP twist (6,), linear first, LOCAL_WORLD_ALIGNED.
+    :param jacobian: TCP Jacobian (6, 6), LOCAL_WORLD_ALIGNED.
+    :param bias: J-dot v (6,), classical.
+    :param mass_upper: M with (at least) its upper triangle (6, 6).
+    :param nonlinear: h = C v + g (6,).
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+    twist: np.ndarray
+    jacobian: np.ndarray
+    bias: np.ndarray
+    mass_upper: np.ndarray
+    nonlinear: np.ndarray
+
+
+class LawInputs(NamedTuple):
+    """
+    What a law's step kernel takes after the arm's state, in this order (before ``out``).
+
+    :param compensation: joint torques added to the request (6,), N m.
+    :param learned: learned linear feed-forward (3,).
+    :param has_learned: whether ``learned`` is used.
+    :param state: the law's state, updated in place (its integrals; may be empty).
+    :param freeze: the previous command saturated (integrals hold).
+    :param dt: control period, s.
+    """
+
+    compensation: np.ndarray
+    learned: np.ndarray
+    has_learned: bool
+    state: np.ndarray
+    freeze: bool
+    dt: float
+
 
 #: The frame code of a Frenet frame (:data:`SOURCES`): its rates need the torsion twist,
 #: which :func:`task_space_step` leaves to the caller.

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 from scipy import signal
+from sr4c_contour.core.control.lap_learning import LapLearning
 from sr4c_contour.core.control.learning import (
-    convergence_factor, LapLearning, learning_update, LearningError, LearningGains, LoopModel,
-    q_filter)
+    convergence_factor, learning_update, LearningError, LearningGains, LoopModel, q_filter)
 
 H = 1e-3            # control period, s
 N = 1000            # samples per lap: a 1 s lap
