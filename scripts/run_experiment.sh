@@ -18,4 +18,4 @@ if [ "${1:-}" = "--offline" ]; then
   exec "$ROOT/.colcon/install/sr4c_contour/lib/sr4c_contour/experiment" \
     --out "$ROOT/results/offline" "$@"
 fi
-exec "$ROOT/scripts/run_graph.sh" "$@"
+exec "$ROOT/.colcon/install/sr4c_contour/lib/sr4c_contour/graph" "$@"

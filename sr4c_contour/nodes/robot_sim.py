@@ -34,16 +34,24 @@ parameters, counters beside the protocol's and reports are in :mod:`sr4c_contour
 The trajectory node checks the whole path; robot_sim needs only q0 and the number of steps
 (:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
 
+Held start. With ``hold_first_step`` the node publishes step 0 (and re-publishes it) but takes
+no command until the parameter is set false (``ros2 param set``, or the graph supervisor once
+the recorder has recorded the start-up topics); it then publishes step 0 again at once, and
+``startup_timeout_s`` counts from that release. A supervisor can so start every node of a run
+together, or ahead of its turn, and still have every step in the bag.
+
 Exit: after the last step the node logs a summary and, with ``exit_when_done``, shuts its
 context down (:func:`sr4c_contour.ros.node_main.run_node` then cleans up). :func:`main` returns
 0 for a completed run, 3 for a run that reached its end in the safe state (not a result), 1 for
-a plant error or a start-up timeout, 2 for a refused configuration.
+a plant error or a start-up timeout, 2 for a refused configuration, and 128 + the signal
+number (130 for SIGINT, 143 for SIGTERM) for a run interrupted before its end (not a result).
 """
 
 import time
 from typing import Optional
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
@@ -88,6 +96,9 @@ publishers together (:func:`~sr4c_contour.ros.node_support.wait_for_acknowledgem
 effort: readers acknowledge at the writer's next heartbeat, which may come later."""
 
 EXIT_RUN_FAILED = 1
+EXIT_SIGNAL_BASE = 128
+"""An interrupted run exits with this + the signal number (the shell's convention)."""
+HOLD_PARAMETER = 'hold_first_step'
 EXIT_SAFE_STATE = 3
 """Exit code of a run that reached its last step in the safe state (not a controlled run)."""
 EXIT_CODES = {RunOutcome.COMPLETE: EXIT_OK, RunOutcome.SAFE_STATE: EXIT_SAFE_STATE,
@@ -173,6 +184,10 @@ class RobotSim(Node):
         self._protocol = StepProtocol(protocol_settings(p, self.config, self.n_steps),
                                       self.plant, self._brake_torque, time.monotonic_ns())
         self._report = SimReport(self._protocol, p.mode)
+        self._held = p.hold_first_step
+        self.add_on_set_parameters_callback(self._on_set_hold)
+        if self._held:
+            self.get_logger().info(f'holding step 0 until {HOLD_PARAMETER} is set false')
         self._publish_new_step()
         self._watchdog = self.create_timer(watchdog_s, self._on_watchdog, clock=self._wall)
         self._diagnostics = DiagnosticsTimer(
@@ -316,9 +331,27 @@ class RobotSim(Node):
         self._rejection_logged = False
         return tau
 
+    def _on_set_hold(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Release the held step 0 when hold_first_step is set false; refuse setting it."""
+        for parameter in parameters:
+            if parameter.name != HOLD_PARAMETER:
+                continue
+            if parameter.value is not False:
+                return SetParametersResult(
+                    successful=False, reason=f'{HOLD_PARAMETER} can only be set false (a run '
+                    'cannot be held again)')
+            if self._held:
+                self._held = False
+                self._protocol.restart_startup(time.monotonic_ns())
+                self.get_logger().info('step 0 released: taking commands')
+                self._publish_step()
+        return SetParametersResult(successful=True)
+
     def _on_command(self, msg: JointState) -> None:
         now = time.monotonic_ns()
         protocol = self._protocol
+        if self._held:
+            return  # the controller answers step 0 again once it is re-published
         if not protocol.accepts_commands:
             protocol.ignore_command()
             return
@@ -364,7 +397,10 @@ class RobotSim(Node):
                 return
 
     def _on_watchdog(self) -> None:
-        self._handle(self._protocol.watchdog(time.monotonic_ns()))
+        now = time.monotonic_ns()
+        if self._held:
+            self._protocol.restart_startup(now)  # the start-up timeout counts from the release
+        self._handle(self._protocol.watchdog(now))
 
     def _on_tick(self) -> None:
         self._handle(self._protocol.tick(time.monotonic_ns()))
@@ -423,25 +459,30 @@ class RobotSim(Node):
             self.get_logger().warning('interrupted: ' + self.summary())
 
 
+def exit_code(node: RobotSim, signum: Optional[int]) -> int:
+    """
+    Return the exit code of a robot_sim process.
+
+    :param node: the node, after its clean-up.
+    :param signum: the signal that stopped it, or None when it ended by itself.
+    :return: 128 + signum for a run stopped by a signal before its end (interrupted: not a
+        result), else the code of how the run ended (:attr:`RobotSim.exit_code`).
+    """
+    if signum is not None and not node.done:
+        return EXIT_SIGNAL_BASE + signum
+    return node.exit_code
+
+
 def main(args=None) -> int:
     """
     Run robot_sim until the run ends (or SIGINT/SIGTERM).
 
     :param args: command line arguments; None for sys.argv.
     :return: exit code: 0 for a completed run, 3 for a run that ended in the safe state, 1
-        for a plant error or no controller at start-up, 2 for a refused configuration.
+        for a plant error or no controller at start-up, 2 for a refused configuration, 130
+        (SIGINT) or 143 (SIGTERM) for a run interrupted before its end.
     """
-    created: list[RobotSim] = []
-
-    def robot_sim() -> RobotSim:
-        node = RobotSim()
-        created.append(node)
-        return node
-
-    code = run_node(robot_sim, args)
-    if code == EXIT_OK and created:
-        return created[0].exit_code
-    return code
+    return run_node(RobotSim, args, exit_code=exit_code)
 
 
 if __name__ == '__main__':

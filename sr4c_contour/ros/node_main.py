@@ -49,8 +49,19 @@ builds a new callback generator, and with it a new rcl timer for the timeout, on
 rclpy keeps its generator and creates one timeout timer per ``spin_period_s`` instead of one
 per callback. The EventsExecutor's ``spin_once(timeout_sec=...)`` is an asio ``run_one_for``,
 which creates nothing.
+
+Stacks of a hung node. Every executable registers :mod:`faulthandler` on
+:data:`STACK_DUMP_SIGNAL` (SIGUSR1) for all threads: the signal writes the Python stack of every
+thread to stderr (the node's log under a supervisor) from the C signal handler, so it also works
+while the main thread is blocked in C (an rmw call, a DDS wait) and does not end the process.
+The graph supervisor sends it to a node that did not exit after SIGINT before it kills it.
+
+Exit code. :func:`run_node` returns 0 after a signal or an external shutdown; a node whose
+exit code depends on how it ended (robot_sim: an interrupted run is not a result) passes
+``exit_code``, which gets the node and the signal that stopped it.
 """
 
+import faulthandler
 import os
 import signal
 import sys
@@ -76,6 +87,8 @@ BATCH_ATTRIBUTE = 'spin_batch_period_s'
 """A node with this attribute > 0 is spun in batches of that period (s): see the module doc."""
 EXIT_BAD_CONFIGURATION = 2
 _HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+"""The signal on which every node writes the Python stacks of its threads to stderr."""
 
 EXECUTOR_ENV = 'SR4C_EXECUTOR'
 """Environment variable that selects the executor: one of :data:`EXECUTORS`."""
@@ -253,6 +266,19 @@ def _drain(executor: AnyExecutor, context: Context, timeout_s: float, quiet_s: f
         return 0
 
 
+def register_stack_dump() -> bool:
+    """
+    Make :data:`STACK_DUMP_SIGNAL` write every thread's Python stack to stderr.
+
+    :return: False when stderr has no file descriptor (nothing registered).
+    """
+    try:
+        faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
+    except (AttributeError, ValueError, OSError, RuntimeError):
+        return False  # no usable stderr (closed, or not a file)
+    return True
+
+
 def _node_name(node_class: Callable[..., Node]) -> str:
     module = sys.modules.get(getattr(node_class, '__module__', ''), None)
     return getattr(module, 'NODE_NAME', None) or getattr(node_class, '__name__', 'node')
@@ -261,7 +287,8 @@ def _node_name(node_class: Callable[..., Node]) -> str:
 def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = None, *,
              spin_period_s: float = 0.1, drain_timeout_s: float = 0.0,
              drain_quiet_s: float = 0.05, executor: Optional[str] = None,
-             name: Optional[str] = None) -> int:
+             name: Optional[str] = None,
+             exit_code: Optional[Callable[[Node, Optional[int]], int]] = None) -> int:
     """
     Run one node until SIGINT, SIGTERM or an external shutdown, then clean up.
 
@@ -279,13 +306,17 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
         events). A node with guard conditions is always spun by the SingleThreadedExecutor.
     :param name: the node name for the FATAL line of a refusal; default the ``NODE_NAME`` of
         the node's module.
-    :return: process exit code: 0, or 2 when the node refused its configuration (a
-        :class:`~sr4c_contour.core.errors.Sr4cError` from its constructor, or an rclpy
-        parameter exception from ``Node.__init__`` for a parameter rclpy declares itself such
-        as ``use_sim_time``; logged as ``[FATAL] [<node>]: refusing to start: ...`` without a
-        traceback) or the executor choice is invalid. Any other exception is a bug and
+    :param exit_code: ``exit_code(node, signum) -> code`` of a node that was created, called
+        after the clean-up with the signal that stopped it (None when it ended otherwise);
+        None for 0.
+    :return: process exit code: that of ``exit_code`` (else 0), or 2 when the node refused its
+        configuration (a :class:`~sr4c_contour.core.errors.Sr4cError` from its constructor, or
+        an rclpy parameter exception from ``Node.__init__`` for a parameter rclpy declares
+        itself such as ``use_sim_time``; logged as ``[FATAL] [<node>]: refusing to start: ...``
+        without a traceback) or the executor choice is invalid. Any other exception is a bug and
         propagates with its traceback.
     """
+    register_stack_dump()
     request = ShutdownRequest()
     request.install()
     node = None
@@ -345,4 +376,6 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
             rclpy.try_shutdown()
             spinner = None  # destroys an EventsExecutor, which resets SIGINT/SIGTERM to SIG_DFL
             request.restore()
+    if exit_code is not None and node is not None:
+        return exit_code(node, request.signum)
     return EXIT_OK

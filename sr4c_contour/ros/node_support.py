@@ -99,6 +99,10 @@ ROBOT_SIM_PARAMETERS = (
        'it takes them would overwrite samples in the keep-last writer history, qos.py); 0 = as '
        'fast as possible', '', minimum=0.0, maximum=1000.0),
     _P('exit_when_done', True, 'Shut down (exit 0) after the last step instead of idling'),
+    _P('hold_first_step', False, 'Publish step 0 (again every 0.1 s) but take no command '
+       'until this is set false, e.g. by a supervisor once the recorder has the start-up '
+       'topics; startup_timeout_s then counts from that release. Can only be cleared',
+       read_only=False),
     DIAGNOSTICS_PERIOD,
     _P('max_command_age_s', 0.02, 'realtime: when the command held is older than this (sim '
        'time; the controller answers, but too late for the loop to stay stable), the '

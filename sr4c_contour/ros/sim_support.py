@@ -41,6 +41,7 @@ class SimParameters:
     exit_when_done: bool
     diagnostics_period_s: float
     max_command_age_s: float
+    hold_first_step: bool = False
 
 
 def check_brake(time_constant_s: float, config) -> None:

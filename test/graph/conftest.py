@@ -4,7 +4,8 @@ What the multi-process tests share: which executable to start, and a process sta
 :func:`node_command` chooses how a node starts: the executable of an install space whose
 Python sources equal this checkout's (a sourced workspace first, then this repository's
 ``.colcon/install``), else ``python -m sr4c_contour.nodes.<name>`` from the checkout, so a
-test never runs stale code. :class:`NodeProcess` runs it in its own process group with the
+test never runs stale code (the ``install`` fixture builds a private install space for the
+tests that run the graph command). :class:`NodeProcess` runs it in its own process group with the
 session's ROS_DOMAIN_ID, its output in a file; the ``start_node`` fixture reaps every process
 it started (SIGKILL to the process group of one still running, never by name).
 """
@@ -23,6 +24,7 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[2]
 COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
 REAP_TIMEOUT_S = 15.0
+BUILD_TIMEOUT_S = 120.0
 SITE_PACKAGES = pathlib.Path('lib') / f'python{sys.version_info[0]}.{sys.version_info[1]}' / \
     'site-packages'
 
@@ -156,3 +158,24 @@ def start_node(ros_subprocess_env, tmp_path):
     finally:
         for proc in started:
             proc.close()
+
+
+@pytest.fixture(scope='session')
+def install(tmp_path_factory) -> pathlib.Path:
+    """
+    Build the checkout with colcon into a private install space; return its setup.bash.
+
+    The graph commands run exactly the checkout's code, whatever another build left in
+    .colcon/install; one build serves every test of the session that runs the commands.
+    """
+    base = tmp_path_factory.mktemp('colcon')
+    command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
+               '--base-paths', str(REPO), '--build-base', str(base / 'build'),
+               '--install-base', str(base / 'install'),
+               '--event-handlers', 'console_cohesion-', 'summary-']
+    done = subprocess.run(command, cwd=base, capture_output=True, text=True,
+                          timeout=BUILD_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stdout + done.stderr
+    setup = base / 'install' / 'setup.bash'
+    assert setup.is_file()
+    return setup

@@ -39,7 +39,6 @@ from sr4c_contour.ros.topics import JOINT_NAMES
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SCRIPT = REPO / 'scripts' / 'run_graph.sh'
-BUILD_TIMEOUT_S = 120.0
 GRAPH_TIMEOUT_S = 360.0   # three runs: start-up of four interpreters each, on a loaded machine
 KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
 MIN_RECORDED_STEPS = 50   # ... once the bag has this many of its steps
@@ -85,22 +84,6 @@ runs:
   - name: graph_kill
     plant: {preset: ideal}
 """
-
-
-@pytest.fixture(scope='module')
-def install(tmp_path_factory) -> pathlib.Path:
-    """Build the checkout with colcon into a private install space; return its setup.bash."""
-    base = tmp_path_factory.mktemp('colcon')
-    command = [sys.executable, '-m', 'colcon', '--log-base', str(base / 'log'), 'build',
-               '--base-paths', str(REPO), '--build-base', str(base / 'build'),
-               '--install-base', str(base / 'install'),
-               '--event-handlers', 'console_cohesion-', 'summary-']
-    done = subprocess.run(command, cwd=base, capture_output=True, text=True,
-                          timeout=BUILD_TIMEOUT_S, stdin=subprocess.DEVNULL)
-    assert done.returncode == 0, done.stdout + done.stderr
-    setup = base / 'install' / 'setup.bash'
-    assert setup.is_file()
-    return setup
 
 
 def graph_env(ros_subprocess_env) -> dict:

@@ -14,6 +14,7 @@ its process group, never by name.
 """
 
 import pathlib
+import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -171,6 +172,36 @@ def test_controller_that_stops_answering_leads_to_the_safe_state(ros_context, sp
     assert int(probe.diagnostics['command_timeouts']) == 1
     assert int(probe.diagnostics['safe_state_steps']) == N_STEPS - answered
     assert max(probe.stamps) == (N_STEPS - 1) * PERIOD_NS
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_exits_with_128_plus_the_signal(ros_context, spin_until, start_sim,
+                                                           tmp_path, signum):
+    """
+    SIGINT or SIGTERM mid-run (issue 25, 5d): not a result, so not exit 0.
+
+    The probe answers 150 of the 401 steps and then waits (the command timeout is long, so
+    robot_sim waits too, mid-run); the signal ends robot_sim with 128 + its number.
+    """
+    answered = 150
+    sim = start_sim(write_params(tmp_path, command_timeout_s=600.0))
+    probe = Controller(ros_context, answered)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe.node)
+    try:
+        assert spin_until(executor, lambda: not sim.alive() or probe.matched(),
+                          START_TIMEOUT_S), sim.output()
+        assert spin_until(executor, lambda: answered * PERIOD_NS in probe.stamps,
+                          RUN_TIMEOUT_S), sim.output()
+    finally:
+        executor.shutdown()
+        probe.node.destroy_node()
+    sim.signal(signum)
+    code = sim.wait(EXIT_TIMEOUT_S)
+    output = sim.output()
+    assert code == 128 + signum, output
+    assert f'interrupted: run running: {answered}/{N_STEPS} steps' in output, output
+    assert 'run complete' not in output and 'Traceback' not in output, output
 
 
 def test_refused_configuration_exits_2_naming_the_key(start_sim, tmp_path):

@@ -9,6 +9,7 @@ that ``measure()`` is called exactly once per step. Runs are short (tens to hund
 """
 
 import math
+import signal
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
@@ -25,7 +26,7 @@ from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
-from sr4c_contour.nodes.robot_sim import RobotSim
+from sr4c_contour.nodes.robot_sim import exit_code as robot_sim_exit_code, RobotSim
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import joint_state_msg, ns_from_time, time_from_ns
 from sr4c_contour.ros.parameters import ParameterError
@@ -349,6 +350,47 @@ def test_exit_when_done_shuts_the_context_down(ros_context, graph, spin_until):
     assert spin_until(executor, lambda: sim.done or not ros_context.ok(), RUN_TIMEOUT_S)
     assert sim.state == 'done' and sim.outcome == 'complete' and sim.exit_code == 0
     assert not ros_context.ok()
+
+
+def test_a_held_step_0_takes_no_command_until_released(graph, spin_until):
+    """
+    A held step 0 waits for its release (hold_first_step), then the run goes on.
+
+    Step 0 is re-published, a command for it changes nothing and the start-up timeout does not
+    run out; once the parameter is cleared the step goes out again at once and the run
+    completes. Holding again is refused.
+    """
+    model = RobotModel(armature_kg_m2=ARMATURE)
+    sim, probe, executor = graph(short_run(hold_first_step=True, startup_timeout_s=0.3))
+    assert spin_until(executor, lambda: len(probe.states) >= 1, 2.0)
+    probe.send(model.gravity(sim.setup.q0), 0)
+    # re-published six times (0.6 s) after the command: longer than startup_timeout_s
+    assert spin_until(executor, lambda: int(probe.diagnostics.get('republished_step_0', '0'))
+                      >= 6, 5.0)
+    assert sim.step_index == 0 and sim.state == 'startup' and not sim.done
+    assert probe.diagnostics['latency_samples'] == '0'  # the command was not taken
+    before = len(probe.states)
+    [result] = sim.set_parameters([Parameter('hold_first_step', value=False)])
+    assert result.successful, result.reason
+    assert spin_until(executor, lambda: len(probe.states) > before, 2.0)
+    probe.sent.clear()
+    probe.answer = perturbed_gravity(model)
+    probe.send(model.gravity(sim.setup.q0), 0)
+    assert spin_until(executor, lambda: sim.done, RUN_TIMEOUT_S), sim.summary()
+    assert sim.outcome == 'complete' and sim.exit_code == 0
+    [refused] = sim.set_parameters([Parameter('hold_first_step', value=True)])
+    assert not refused.successful and 'can only be set false' in refused.reason
+
+
+def test_exit_code_of_an_interrupted_run(ros_context):
+    """128 + the signal for a run that had not ended; None (no signal) keeps the outcome."""
+    sim = RobotSim(context=ros_context, parameter_overrides=short_run())
+    try:
+        assert robot_sim_exit_code(sim, signal.SIGINT) == 130
+        assert robot_sim_exit_code(sim, signal.SIGTERM) == 143
+        assert robot_sim_exit_code(sim, None) == 0
+    finally:
+        sim.destroy_node()
 
 
 # ----------------------------------------------------------------------------- configuration

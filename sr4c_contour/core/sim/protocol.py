@@ -174,6 +174,15 @@ class StepProtocol:
         self._publish_ns[self._k % PUBLISH_TIMES] = now_ns
         self._wait_start_ns = now_ns
 
+    def restart_startup(self, now_ns: int) -> None:
+        """
+        Let the start-up timeout count from now_ns (the node held step 0 until now).
+
+        :param now_ns: wall time, ns.
+        """
+        if self._state is SimState.STARTUP:
+            self._start_ns = now_ns
+
     def ignore_command(self) -> None:
         """Count a command that came when commands no longer matter (safe state, end)."""
         self._counters['ignored_commands'] += 1
