@@ -14,8 +14,10 @@ real-time factor and ``uptime``'s load averages before and after. Variants:
   lockstep;
 - ``shell``: ``scripts/run_graph.sh`` of ``--baseline-commit`` (the shell supervisor this
   package had before, default e09ef6c), taken from git and run against the same install. Its
-  per-run overhead is the wall time between two of its ``run R: N steps`` lines (the last:
-  to analyze's first line) minus the lockstep it prints, as this script saw the lines.
+  per-run overhead is the wall time between two of its ``run R: N steps`` lines, as this
+  script saw them, minus the lockstep it prints; for the last run (analyze follows, which
+  prints nothing before it has read every bag) the wall time it prints for the run itself,
+  which leaves out its bag check (about 2.6 s on a quiet machine).
 
 Every variant runs the same installed executables (``.colcon/install`` of this checkout; build
 it first, e.g. ``scripts/bootstrap.sh``), with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the
@@ -44,8 +46,7 @@ SCENARIO = ROOT / 'config' / 'paper_experiment.yaml'
 VARIANTS = ('lockstep', 'end', 'never', 'shell')
 SHELL_START = re.compile(r'^\[run_graph\] run (\S+): \d+ steps, ')
 SHELL_LOCKSTEP = re.compile(r'^\[run_graph\] run (\S+): [0-9.]+ s of sim time in ([0-9.]+) s '
-                            r'of lockstep')
-ANALYZE_FIRST = re.compile(r'^\S+: \S+ -- \d+ of \d+ steps')
+                            r'of lockstep .*; ([0-9.]+) s in all with start-up')
 
 
 def uptime() -> str:
@@ -115,22 +116,21 @@ def shell_variant(commit: str, runs: str, out: pathlib.Path, env: dict,
     started = time.monotonic()
     code, lines = run_command(command, env, out.with_suffix('.log'))
     wall_s = time.monotonic() - started
-    starts, lockstep, analyze_at = [], {}, None
+    starts, lockstep, own_wall = [], {}, {}
     for t, line in lines:
         if SHELL_START.match(line):
             starts.append((t, SHELL_START.match(line).group(1)))
         elif SHELL_LOCKSTEP.match(line):
             match = SHELL_LOCKSTEP.match(line)
             lockstep[match.group(1)] = float(match.group(2))
-        elif analyze_at is None and ANALYZE_FIRST.match(line):
-            analyze_at = t
-    ends = [t for t, _ in starts[1:]] + [analyze_at or lines[-1][0]]
-    per_run = [{'run': name, 'lockstep_s': lockstep.get(name, 0.0), 'slot_s': end - t,
-                'overhead_s': end - t - lockstep.get(name, 0.0)}
-               for (t, name), end in zip(starts, ends)]
+            own_wall[match.group(1)] = float(match.group(3))
+    per_run = []
+    for index, (t, name) in enumerate(starts):
+        slot = starts[index + 1][0] - t if index + 1 < len(starts) else own_wall.get(name, 0.0)
+        per_run.append({'run': name, 'lockstep_s': lockstep.get(name, 0.0), 'slot_s': slot,
+                        'overhead_s': slot - lockstep.get(name, 0.0)})
     return {'exit_code': code, 'wall_s': wall_s, 'lockstep_s': sum(lockstep.values()),
-            'analyze_s': wall_s - (analyze_at - started) if analyze_at else None,
-            'sim_s': None, 'runs': per_run}
+            'analyze_s': None, 'sim_s': None, 'runs': per_run}
 
 
 def summary(name: str, results: list[dict]) -> dict:
@@ -154,6 +154,7 @@ def main(argv=None) -> int:
     parser.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID',
                                                                             '21')))
     parser.add_argument('--json', help='write the results here')
+    parser.add_argument('--keep', help='keep every output directory and log here')
     args = parser.parse_args(argv)
     variants = [v for v in args.variants.split(',') if v]
     unknown = set(variants) - set(VARIANTS)
@@ -165,7 +166,8 @@ def main(argv=None) -> int:
     results: dict[str, list] = {v: [] for v in variants}
     loads = {'before': uptime()}
     with tempfile.TemporaryDirectory(prefix='graph_overhead_') as tmp:
-        tmp = pathlib.Path(tmp)
+        tmp = pathlib.Path(args.keep or tmp)
+        tmp.mkdir(parents=True, exist_ok=True)
         for round_ in range(args.rounds):
             order = variants if round_ % 2 == 0 else variants[::-1]
             for variant in order:

@@ -8,7 +8,7 @@ records and figures with :func:`sr4c_contour.analysis.results.write_results`, ex
 ``experiment`` does for the in-process runs. robot_sim's last diagnostics found in a bag
 (timeouts, rejected commands, real-time factor, ...) are printed and stored in
 ``graph_diagnostics.json`` and ``results.json``. A directory that holds bag directories (such as
-``run_graph.sh``'s ``OUT/bags``) stands for all of them (companion ``*_view`` bags excepted).
+``graph``'s ``OUT/bags``) stands for all of them (companion ``*_view`` bags excepted).
 ``--reindex`` first rebuilds bags that their recorder did not close (no ``metadata.yaml`` or an
 MCAP file without footer), as the ``reindex`` command does
 (:mod:`sr4c_contour.analysis.reindex`).

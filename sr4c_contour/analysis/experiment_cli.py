@@ -8,7 +8,7 @@ run starts; an infeasible path is refused with the place and the reason.
 
 ``experiment --emit-ros-params RUN OUT.yaml`` writes the ROS parameter file that configures the
 node graph for one run of the scenario (``/**: ros__parameters: {...}``); repeated, it writes
-one file per run in one process (``scripts/run_graph.sh`` writes all of a scenario's so).
+one file per run in one process (the ``graph`` command writes them in its own process).
 """
 
 import argparse

@@ -14,6 +14,7 @@ worker thread), and :func:`~sr4c_contour.supervisor.verdict.decide` says what it
 from concurrent.futures import Future as ThreadFuture, ThreadPoolExecutor
 from dataclasses import dataclass
 import enum
+import math
 import re
 import signal
 import time
@@ -53,11 +54,14 @@ class AttemptState:
     :param phase: where it is.
     :param released: whether robot_sim was released.
     :param lockstep_running: released and its lockstep not ended.
+    :param remaining_s: wall time its lockstep still needs at robot_sim's real-time factor
+        (s), None when not known (not running, or no report yet).
     """
 
     phase: Phase
     released: bool
     lockstep_running: bool
+    remaining_s: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -66,13 +70,16 @@ class Limits:
     The supervisor's wall-time limits (s) and the attempts a run gets.
 
     :param stop_timeout_s: a node has this long to exit after SIGINT.
-    :param gate_timeout_s: from its promotion, the recorder has this long to record the
-        start-up topics.
+    :param gate_timeout_s: from robot_sim's first report (it is up and publishing step 0),
+        the recorder has this long to record the start-up topics.
+    :param startup_bound_s: from its promotion, robot_sim has this long to report at all (its
+        start-up may include a compilation of the plant's kernels: tens of seconds).
     :param max_attempts: attempts of a run whose recorder missed samples.
     """
 
     stop_timeout_s: float = 15.0
     gate_timeout_s: float = 60.0
+    startup_bound_s: float = 600.0
     max_attempts: int = 3
 
 
@@ -132,6 +139,7 @@ class Attempt:
         self._release = None
         self._check: Optional[ThreadFuture] = None
         self.sim: dict[str, str] = {}
+        self._sim_up: Optional[float] = None   # when robot_sim's first report came
         watch.reset()
         run.logs.mkdir(parents=True, exist_ok=True)
         run.bag.parent.mkdir(parents=True, exist_ok=True)
@@ -177,7 +185,16 @@ class Attempt:
 
     def state(self) -> AttemptState:
         """Return what the schedule needs to know of it."""
-        return AttemptState(self.phase, self.released is not None, self.lockstep_running)
+        remaining = None
+        if self.lockstep_running:
+            try:
+                sim_s, rtf = float(self.sim['sim_time_s']), float(self.sim['real_time_factor'])
+            except (KeyError, ValueError):
+                sim_s, rtf = 0.0, math.nan
+            if sim_s > 0.0 and rtf > 0.0:
+                remaining = max(0.0, self.run.end_time_s - sim_s) / rtf
+        return AttemptState(self.phase, self.released is not None, self.lockstep_running,
+                            remaining)
 
     # ----------------------------------------------------------------------- following
 
@@ -223,7 +240,9 @@ class Attempt:
         """
         now = time.monotonic()
         exited = self._record_exits()
-        self.sim = self.watch.values(SIMULATION) or self.sim
+        if self.phase in (Phase.STARTING, Phase.STEPPING, Phase.STOPPING):
+            # afterwards the domain may already serve the next attempt
+            self.sim = self.watch.values(SIMULATION) or self.sim
         if self.phase is Phase.STARTING:
             self._poll_starting(now, exited)
         elif self.phase is Phase.STEPPING:
@@ -234,13 +253,19 @@ class Attempt:
             self._finish()
 
     def _poll_starting(self, now: float, exited: list[str]) -> None:
+        if self.sim and self._sim_up is None:
+            self._sim_up = now
         if exited:
             self.stop()
-        elif self.promoted is not None and now - self.promoted > self.limits.gate_timeout_s:
+        elif self._sim_up is not None and self.promoted is not None and \
+                now - max(self._sim_up, self.promoted) > self.limits.gate_timeout_s:
             recorder = self.watch.values(RECORDER)
             self.stop(f'{self.limits.gate_timeout_s:g} s passed before error_logger had '
                       f'recorded {", ".join(self.gate())} (its counts: '
                       f'{recorder or "not reported"})')
+        elif self.promoted is not None and now - self.promoted > self.limits.startup_bound_s:
+            self.stop(f'robot_sim of run {self.run.name} did not report within '
+                      f'{self.limits.startup_bound_s:g} s of its start')
 
     def _poll_stepping(self, now: float, exited: list[str]) -> None:
         if self._release is not None and self._release.done():

@@ -5,11 +5,13 @@ Scheduling. Each run in flight has a ROS domain of its own (a *slot*), so the no
 runs never see each other. At most one lockstep runs at a time. The next attempt's nodes are
 started (:attr:`Schedule.prepare`):
 
-- ``lockstep``: as soon as the current lockstep has begun and a slot is free, at nice
-  :data:`PREPARE_NICE`, so that their start-up (about 1.5 s of CPU per interpreter) takes
-  only what the lockstep leaves idle; they get the supervisor's priority back when their turn
-  comes. Needs the permission to raise a priority again (CAP_SYS_NICE, or RLIMIT_NICE); without
-  it the schedule falls back to ``end``;
+- ``lockstep``: while the current lockstep runs, once it has at most :data:`PREPARE_LEAD_S`
+  left (at robot_sim's real-time factor; at once when that is not known yet) and a slot is
+  free, at nice :data:`PREPARE_NICE`, so that their start-up (about 1.5 s of CPU per
+  interpreter) takes only what the lockstep leaves idle, and they do not wait long at step 0
+  (its re-publication ten times a second is recorded); they get the supervisor's priority
+  back when their turn comes. Needs the permission to raise a priority again (CAP_SYS_NICE,
+  or RLIMIT_NICE); without it the schedule falls back to ``end``;
 - ``end``: when the current lockstep has ended (its shutdown and bag check overlap the next
   run's start-up);
 - ``never``: when the previous run is completely finished (one domain suffices).
@@ -43,6 +45,9 @@ PREPARE_NICE = 19
 TICK_S = 0.02
 """Period of the supervisor's loop (s): how late it sees an exit or a lockstep's end."""
 PREPARE = ('lockstep', 'end', 'never')
+PREPARE_LEAD_S = 20.0
+"""Under ``lockstep``, the next run's nodes start once the current lockstep has this much wall
+time left (s): enough for four interpreters' start-up on the idle CPU of a 2-core machine."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,8 @@ def may_start(prepare: str, states: Sequence[AttemptState], free_slot: bool) -> 
     :param states: the states of the attempts in flight.
     :param free_slot: whether a domain is free (no process of an earlier attempt runs on it).
     :return: the decision: never while one is starting; ``never`` waits for none in flight,
-        ``end`` for no lockstep running or to come, ``lockstep`` only for a free slot.
+        ``end`` for no lockstep running or to come, ``lockstep`` for a free slot and a
+        lockstep that ends within :data:`PREPARE_LEAD_S`.
     """
     if not free_slot or any(s.phase is Phase.STARTING for s in states):
         return False
@@ -76,7 +82,7 @@ def may_start(prepare: str, states: Sequence[AttemptState], free_slot: bool) -> 
         return not states
     if prepare == 'end':
         return not any(s.lockstep_running or not s.released for s in states)
-    return True
+    return all(s.remaining_s is None or s.remaining_s <= PREPARE_LEAD_S for s in states)
 
 
 def nice_for(prepare: str, states: Sequence[AttemptState]) -> int:

@@ -3,19 +3,23 @@
 import pytest
 from sr4c_contour.supervisor.attempt import AttemptState, Phase
 from sr4c_contour.supervisor.cli import domain_ids, parse_arguments, UsageError
-from sr4c_contour.supervisor.runner import may_start, nice_for, PREPARE_NICE
+from sr4c_contour.supervisor.runner import may_start, nice_for, PREPARE_LEAD_S, PREPARE_NICE
 
 STARTING = AttemptState(Phase.STARTING, False, False)
 STEPPING = AttemptState(Phase.STEPPING, True, True)
 ENDING = AttemptState(Phase.STEPPING, True, False)      # lockstep over, robot_sim not exited
 STOPPING = AttemptState(Phase.STOPPING, True, False)
 FAILED_EARLY = AttemptState(Phase.STOPPING, False, False)
+LONG = AttemptState(Phase.STEPPING, True, True, PREPARE_LEAD_S + 1.0)
+ENDS_SOON = AttemptState(Phase.STEPPING, True, True, PREPARE_LEAD_S - 1.0)
 
 
 @pytest.mark.parametrize('prepare, states, free, expected', [
     ('lockstep', [], True, True),
     ('lockstep', [STEPPING], True, True),            # prepared during the lockstep
     ('lockstep', [STEPPING], False, False),          # but only on a free domain
+    ('lockstep', [LONG], True, False),               # not long before its turn
+    ('lockstep', [ENDS_SOON], True, True),
     ('lockstep', [STEPPING, STARTING], True, False),  # one prepared at a time
     ('end', [STEPPING], True, False),
     ('end', [ENDING], True, True),                   # the lockstep has ended
