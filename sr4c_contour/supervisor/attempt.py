@@ -56,12 +56,14 @@ class AttemptState:
     :param lockstep_running: released and its lockstep not ended.
     :param remaining_s: wall time its lockstep still needs at robot_sim's real-time factor
         (s), None when not known (not running, or no report yet).
+    :param running_s: wall time since its release (s), 0 before.
     """
 
     phase: Phase
     released: bool
     lockstep_running: bool
     remaining_s: Optional[float] = None
+    running_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -193,8 +195,9 @@ class Attempt:
                 sim_s, rtf = 0.0, math.nan
             if sim_s > 0.0 and rtf > 0.0:
                 remaining = max(0.0, self.run.end_time_s - sim_s) / rtf
+        running = time.monotonic() - self.released if self.released is not None else 0.0
         return AttemptState(self.phase, self.released is not None, self.lockstep_running,
-                            remaining)
+                            remaining, running)
 
     # ----------------------------------------------------------------------- following
 

@@ -6,7 +6,7 @@ runs never see each other. At most one lockstep runs at a time. The next attempt
 started (:attr:`Schedule.prepare`):
 
 - ``lockstep``: while the current lockstep runs, once it has at most :data:`PREPARE_LEAD_S`
-  left (at robot_sim's real-time factor; at once when that is not known yet) and a slot is
+  left (at robot_sim's real-time factor, known from its first report) and a slot is
   free, at nice :data:`PREPARE_NICE`, so that their start-up (about 1.5 s of CPU per
   interpreter) takes only what the lockstep leaves idle, and they do not wait long at step 0
   (its re-publication ten times a second is recorded); they get the supervisor's priority
@@ -45,6 +45,8 @@ PREPARE_NICE = 19
 TICK_S = 0.02
 """Period of the supervisor's loop (s): how late it sees an exit or a lockstep's end."""
 PREPARE = ('lockstep', 'end', 'never')
+UNKNOWN_REMAINING_S = 5.0
+"""A lockstep whose remaining time is still unknown after this long (s) counts as ending now."""
 PREPARE_LEAD_S = 20.0
 """Under ``lockstep``, the next run's nodes start once the current lockstep has this much wall
 time left (s): enough for four interpreters' start-up on the idle CPU of a 2-core machine."""
@@ -82,7 +84,13 @@ def may_start(prepare: str, states: Sequence[AttemptState], free_slot: bool) -> 
         return not states
     if prepare == 'end':
         return not any(s.lockstep_running or not s.released for s in states)
-    return all(s.remaining_s is None or s.remaining_s <= PREPARE_LEAD_S for s in states)
+    return all(_ends_soon(s) for s in states if s.lockstep_running)
+
+
+def _ends_soon(state: AttemptState) -> bool:
+    if state.remaining_s is None:  # no report yet: soon only if none comes
+        return state.running_s > UNKNOWN_REMAINING_S
+    return state.remaining_s <= PREPARE_LEAD_S
 
 
 def nice_for(prepare: str, states: Sequence[AttemptState]) -> int:

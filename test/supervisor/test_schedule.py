@@ -6,7 +6,9 @@ from sr4c_contour.supervisor.cli import domain_ids, parse_arguments, UsageError
 from sr4c_contour.supervisor.runner import may_start, nice_for, PREPARE_LEAD_S, PREPARE_NICE
 
 STARTING = AttemptState(Phase.STARTING, False, False)
-STEPPING = AttemptState(Phase.STEPPING, True, True)
+STEPPING = AttemptState(Phase.STEPPING, True, True, 1.0)
+JUST_RELEASED = AttemptState(Phase.STEPPING, True, True, None, 0.1)   # no report yet
+SILENT = AttemptState(Phase.STEPPING, True, True, None, 60.0)         # no report at all
 ENDING = AttemptState(Phase.STEPPING, True, False)      # lockstep over, robot_sim not exited
 STOPPING = AttemptState(Phase.STOPPING, True, False)
 FAILED_EARLY = AttemptState(Phase.STOPPING, False, False)
@@ -20,6 +22,8 @@ ENDS_SOON = AttemptState(Phase.STEPPING, True, True, PREPARE_LEAD_S - 1.0)
     ('lockstep', [STEPPING], False, False),          # but only on a free domain
     ('lockstep', [LONG], True, False),               # not long before its turn
     ('lockstep', [ENDS_SOON], True, True),
+    ('lockstep', [JUST_RELEASED], True, False),      # its remaining time is not known yet
+    ('lockstep', [SILENT], True, True),
     ('lockstep', [STEPPING, STARTING], True, False),  # one prepared at a time
     ('end', [STEPPING], True, False),
     ('end', [ENDING], True, True),                   # the lockstep has ended
