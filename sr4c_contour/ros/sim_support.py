@@ -37,6 +37,7 @@ class SimParameters:
     exit_when_done: bool
     diagnostics_period_s: float
     max_command_age_s: float
+    hold_first_step: bool = False
 
     def __post_init__(self) -> None:
         """Hold the mode as its enum member (the parameter is its string)."""
