@@ -141,7 +141,7 @@ def plan_graph(scenario: Optional[str], runs: Optional[str], out: pathlib.Path,
         bag = out / 'bags' / config.name
         planned.append(GraphRun(
             name=config.name, n_steps=setup.n_steps, end_time_s=setup.end_time_s,
-            control_hz=int(config['rates.control_hz']),
+            control_hz=int(config.rates.control_hz),
             timeout_s=run_timeout_s(setup.end_time_s, timeout_override_s),
             params=out / 'params' / f'{config.name}.yaml', bag=bag,
             logs=out / 'logs' / config.name))
