@@ -291,6 +291,7 @@ class ControllerNode(Node):
         self._step()
 
     def _on_clock(self, ns: int, tick: Tick) -> None:
+        self._counts['clock_ticks'] += 1
         if tick in REFUSED:
             self._counts['clock_jumps'] += 1
             now = self._sim_clock.time_ns

@@ -29,7 +29,9 @@ jumps forward or back, or is off the control grid (a stray ``ros2 topic pub --on
 ...``, a second simulator), is counted (``clock_jumps_forward``, ``clock_jumps_back``,
 ``off_grid_stamps``), logged (throttled) and turns the diagnostics to WARN; no window is
 published for it and ``trajectory_done`` cannot latch on it. Two consecutive steps after a
-jump are followed (``clock_resyncs``; windows start again there after a jump back). The
+jump are followed (``clock_resyncs``; windows start again there after a jump back). Nothing is
+followed before two consecutive ticks (``clock_unconfirmed`` counts the ticks before them), so
+a stray tick present at start-up is not taken for the run's time either. The
 /clock publishers matched to the node's subscription are counted (``clock_publishers_max``).
 
 The first windows (``setpoint_horizon_steps`` steps from t = 0) go out at start-up. The node
@@ -67,7 +69,7 @@ from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import WindowSource
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
-from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
+from sr4c_contour.core.sim.clock_guard import REFUSED, Tick, WAITING
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import (
     done_msg, experiment_config_msg, path_definition_msg, path_msg, SetpointWindowWriter)
@@ -206,8 +208,14 @@ class TrajectoryNode(Node):
                 'clock_jumps_back': ticks[Tick.JUMP_BACK],
                 'clock_jumps_forward': ticks[Tick.JUMP_FORWARD],
                 'clock_resyncs': ticks[Tick.RESYNC],
+                'clock_unconfirmed': ticks[Tick.UNCONFIRMED],
                 'clock_publishers_max': self._sim_clock.publishers_max,
                 'nonfinite_setpoints': 0 if failed is None else 1}
+
+    @property
+    def clock_ticks(self) -> int:
+        """Return how many /clock ticks the node has taken (every kind, refused ones too)."""
+        return sum(self._clock_guard.counts.values())
 
     @property
     def last_stamp_ns(self) -> int:
@@ -242,6 +250,8 @@ class TrajectoryNode(Node):
         if ns == self._last_ns:
             self._repeated += 1
             return
+        if tick in WAITING:
+            return  # before the guard has accepted the run's clock (two consecutive ticks)
         k = guard.step
         if tick is Tick.RESYNC and ns < self._last_ns:
             self.get_logger().warning(

@@ -30,6 +30,7 @@ COUNTERS = (
     'controller_errors',        # the stack raised, or returned a non-finite torque
     'waiting_for_subscribers',  # first command held back until a recorder has matched
     'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
+    'clock_ticks',              # /clock ticks taken, of every kind
 )
 BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
                 'rejected_path_definitions', 'controller_errors', 'before_window',

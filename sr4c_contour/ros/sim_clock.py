@@ -12,7 +12,8 @@ clock to each tick the guard accepts, so ``get_clock().now()`` (diagnostics and 
 stamps) is the guarded sim time: a stray tick from a second publisher is counted and reaches
 neither the node's logic nor its stamps. ``use_sim_time`` is fixed at start-up (a change is
 refused with the reason), since switching it on again would bring the TimeSource's
-subscription back.
+subscription back. Before the guard has accepted a tick (it waits for two consecutive ones,
+whatever came first) the node clock is not moved.
 """
 
 from typing import Callable
@@ -24,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
-from sr4c_contour.core.sim.clock_guard import ClockGuard, REFUSED, Tick
+from sr4c_contour.core.sim.clock_guard import ACCEPTED, ClockGuard, Tick
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 
@@ -81,7 +82,7 @@ class GuardedSimClock:
         stamp = msg.clock
         ns = stamp.sec * NS_PER_S + stamp.nanosec
         tick = self.guard.classify(ns)
-        if self._follow and tick not in REFUSED:
+        if self._follow and tick in ACCEPTED:
             self._clock.set_ros_time_override(Time(nanoseconds=ns,
                                                    clock_type=ClockType.ROS_TIME))
         self._on_tick(ns, tick)

@@ -19,6 +19,8 @@ import sys
 from typing import Callable, Optional
 
 import pytest
+import rclpy
+import yaml
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 COLCON_INSTALL = REPO / '.colcon' / 'install' / 'sr4c_contour'
@@ -94,15 +96,17 @@ class NodeProcess:
     """
 
     def __init__(self, env_for: Callable[[list[str]], dict], name: str, args: list[str],
-                 log: pathlib.Path, cwd: Optional[pathlib.Path] = None) -> None:
-        """Start the process; see node_command for which executable."""
+                 log: pathlib.Path, cwd: Optional[pathlib.Path] = None,
+                 prefix: tuple[str, ...] = ()) -> None:
+        """Start the process (after ``prefix``, e.g. a limit); see node_command for which."""
         how = node_command(name)
         self.name = name
         self.description = how.description
         self.log = log
         self._log_file = open(log, 'wb')
         self.process = subprocess.Popen(
-            how.command + args, env=env_for(how.pythonpath), cwd=cwd, stdout=self._log_file,
+            [*prefix, *how.command, *args], env=env_for(how.pythonpath), cwd=cwd,
+            stdout=self._log_file,
             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
 
     def output(self) -> str:
@@ -138,16 +142,16 @@ class NodeProcess:
 @pytest.fixture
 def start_node(ros_subprocess_env, tmp_path):
     """
-    Provide ``start(name, args, cwd=None) -> NodeProcess``; every process is reaped after.
+    Provide ``start(name, args, cwd=None, prefix=()) -> NodeProcess``; all are reaped after.
 
     Logs go to ``tmp_path/<name><n>.log``.
     """
     started: list[NodeProcess] = []
 
-    def start(name: str, args: list[str],
-              cwd: Optional[pathlib.Path] = None) -> NodeProcess:
+    def start(name: str, args: list[str], cwd: Optional[pathlib.Path] = None,
+              prefix: tuple[str, ...] = ()) -> NodeProcess:
         proc = NodeProcess(ros_subprocess_env, name, args,
-                           tmp_path / f'{name}{len(started)}.log', cwd)
+                           tmp_path / f'{name}{len(started)}.log', cwd, prefix)
         started.append(proc)
         return proc
 
@@ -156,3 +160,100 @@ def start_node(ros_subprocess_env, tmp_path):
     finally:
         for proc in started:
             proc.close()
+
+
+# ------------------------------------------------------------------------------------------
+# A short run of the real graph, and a probe that watches it (the fault tests of issue 25)
+
+SCENARIO = REPO / 'config' / 'paper_experiment.yaml'
+GRAPH_START_TIMEOUT_S = 60.0  # interpreter re-exec, imports, path check and discovery
+GRAPH_RUN_TIMEOUT_S = 120.0   # a few thousand lockstep steps on a loaded machine
+
+
+def write_run_params(path: pathlib.Path, run: str = 'nurbs_ideal', duration_s: float = 0.3,
+                     nodes: Optional[dict] = None, **settings) -> pathlib.Path:
+    """
+    Write the parameter file ``experiment --emit-ros-params`` gives for a run, shortened.
+
+    :param path: the file to write.
+    :param run: the run of config/paper_experiment.yaml.
+    :param duration_s: the linear time law's duration (plus 0.1 s of settling).
+    :param nodes: node name -> its own parameters.
+    :param settings: further run settings (dotted keys, ``__`` for the dot).
+    :return: the path.
+    """
+    from sr4c_contour.analysis.experiment_cli import main as experiment_main
+    emitted = path.with_suffix('.emitted.yaml')
+    assert experiment_main([str(SCENARIO), '--emit-ros-params', run, str(emitted)]) == 0
+    data = yaml.safe_load(emitted.read_text())
+    parameters = data['/**']['ros__parameters']
+    # the 100 mm lemniscate in 0.3 s is beyond the arm under control: a 5 mm one is not
+    parameters.update({'time_law.duration_s': duration_s, 'time_law.type': 'linear',
+                       'time_law.settle_s': 0.1, 'path.a_mm': 5.0 * duration_s / 0.3})
+    parameters.update({k.replace('__', '.'): v for k, v in settings.items()})
+    for node, values in (nodes or {}).items():
+        data[node] = {'ros__parameters': dict(values)}
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+class GraphWatch:
+    """
+    A node of the test process that sees the graph run: the last diagnostics of every node.
+
+    The controllers of these tests run with ``min_error_subscribers: 2``: their first command
+    waits until tracking_error and contour_error_local have two subscribers and
+    joint_effort_command three (the recorder, this probe, robot_sim). :meth:`open_gate`
+    subscribes to them once this probe sees what it must see, so the run cannot start before.
+    """
+
+    def __init__(self, context) -> None:
+        """Create the node and its diagnostics subscription."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sr4c_contour.ros import qos, topics
+        self.node = rclpy.create_node('graph_watch', context=context)
+        self.status: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
+                                      qos.DIAGNOSTICS_QOS)
+        self.gate: list = []
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            self.status[status.name.split(':')[0]] = {kv.key: kv.value for kv in status.values}
+
+    def value(self, node: str, key: str, default: str = '') -> str:
+        """Return the last diagnostics value of a node (e.g. '/robot_sim', 'steps')."""
+        return self.status.get(node, {}).get(key, default)
+
+    def open_gate(self) -> None:
+        """Subscribe to what the controllers wait for (the errors and the commands)."""
+        from geometry_msgs.msg import Vector3Stamped
+        from sensor_msgs.msg import JointState
+        from sr4c_contour.ros import qos, topics
+        ignore = lambda msg: None  # noqa: E731
+        self.gate = [self.node.create_subscription(Vector3Stamped, topic, ignore, qos.RECORD_QOS)
+                     for topic in (topics.TRACKING_ERROR, topics.CONTOUR_ERROR_LOCAL)]
+        self.gate.append(self.node.create_subscription(
+            JointState, topics.JOINT_EFFORT_COMMAND, ignore, qos.RECORD_QOS))
+
+
+@pytest.fixture
+def graph_watch(ros_context):
+    """Yield a :class:`GraphWatch` and an executor spinning it; destroyed afterwards."""
+    from rclpy.executors import SingleThreadedExecutor
+    watch = GraphWatch(ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(watch.node)
+    try:
+        yield watch, executor
+    finally:
+        executor.shutdown()
+        watch.node.destroy_node()
+
+
+@pytest.fixture
+def run_params(tmp_path):
+    """Provide ``write(name='params.yaml', **kwargs)``: :func:`write_run_params` in tmp_path."""
+    def write(name: str = 'params.yaml', **kwargs) -> pathlib.Path:
+        return write_run_params(tmp_path / name, **kwargs)
+    return write

@@ -148,9 +148,12 @@ class ClockDriver:
 
     def tick(self, node, ns: int) -> None:
         """Publish one tick and spin until the node has taken it."""
+        before = node.clock_ticks
         self.clock_pub.publish(clock_msg(ns))
-        assert self.spin_until(self.executor, lambda: node.last_stamp_ns == ns,
+        assert self.spin_until(self.executor, lambda: node.clock_ticks > before,
                                DELIVERY_TIMEOUT_S), f'tick at {ns} ns not taken'
+        # the first tick alone is no clock yet (ClockGuard): from the second on it is followed
+        assert node.last_stamp_ns == (ns if before else -1), (ns, node.last_stamp_ns)
 
     def points(self) -> list[tuple[int, np.ndarray]]:
         """Return (t_ns, row) of every point received, in order."""
@@ -212,7 +215,7 @@ def test_windows_ahead_equal_the_generator(make_trajectory, probe, executor, spi
                              'repeated_ticks': 0, 'off_grid_stamps': 0,
                              'clock_jumps_back': 0, 'nonfinite_setpoints': 0,
                              'clock_jumps_forward': 0, 'clock_resyncs': 0,
-                             'clock_publishers_max': 1}
+                             'clock_unconfirmed': 1, 'clock_publishers_max': 1}
 
 
 def test_one_clock_subscription_drives_the_node_clock(make_trajectory, probe, executor,
@@ -257,6 +260,7 @@ def test_repeated_off_grid_and_backward_ticks(make_trajectory, probe, executor, 
     driver.wait_matched()
     driver.wait_windows(2)
     driver.tick(node, 0)
+    driver.tick(node, 1_000_000)  # two consecutive ticks: the run's clock from here on
     points = node.counters['points_published']
 
     def ignored(ns: int, counter: str, count: int = 1) -> None:
@@ -266,12 +270,12 @@ def test_repeated_off_grid_and_backward_ticks(make_trajectory, probe, executor, 
 
     ignored(12_345_678, 'off_grid_stamps')  # 12.345678 ms: not a 1 kHz step
     ignored(1000 * NS_PER_S, 'clock_jumps_forward')  # the stray tick of the issue
-    assert node.counters['points_published'] == points and node.last_stamp_ns == 0
+    assert node.counters['points_published'] == points and node.last_stamp_ns == 1_000_000
     assert not node.done
-    driver.clock_pub.publish(clock_msg(0))
+    driver.clock_pub.publish(clock_msg(1_000_000))
     assert spin_until(executor, lambda: node.counters['repeated_ticks'] == 1,
                       DELIVERY_TIMEOUT_S), 'repeated tick not counted'
-    for k in range(1, 7):
+    for k in range(2, 7):
         driver.tick(node, k * 1_000_000)
     ignored(1_000_000, 'clock_jumps_back')  # back to step 1, alone: not followed
     assert node.last_stamp_ns == 6_000_000

@@ -13,12 +13,22 @@ real state for an old one.
 
 :class:`ClockGuard` classifies each tick (:class:`Tick`) against the last accepted one:
 
-- FIRST, NEXT (the tick after the accepted one), REPEAT (the accepted tick again): the run's
-  own sequence, accepted (REPEAT answers again what was answered);
+- UNCONFIRMED: before anything was accepted, a tick that is not yet known to be the run's:
+  the first tick the guard sees, or another that does not follow it. The guarded time stays
+  unknown (None). Whatever publishes first, a stray tick or the simulator, the guard does not
+  anchor on one tick: a consumer that started while a stray publisher of /clock at 1000 s was
+  present would otherwise take 1000 s as the time of the run and every real state as 1000 s
+  old, while the simulator repeats step 0 and never gets an answer;
+- FIRST: the first tick accepted, the one right after the last unconfirmed tick (two
+  consecutive ticks of the clock's grid: the simulator's step 0, repeated while it waits, then
+  step 1 once it was answered);
+- NEXT (the tick after the accepted one), REPEAT (the accepted tick, or the unconfirmed one,
+  again): the run's own sequence (REPEAT answers again what was answered);
 - JUMP_FORWARD, JUMP_BACK (a tick on the grid, but not the next one) and OFF_GRID (a stamp that
   is no tick of the clock's grid): not accepted; the consumer reports them and leaves its time
   where it is;
-- RESYNC: the tick right after a jump target (the jump target plus one period): two
+- RESYNC: the tick right after a jump target (the jump target plus one period; the last
+  CANDIDATES ticks not followed count as targets, so strays in between do not hide it): two
   consecutive ticks mean the jump was real (ticks lost by a consumer that fell behind in
   real-time mode), so the guard follows it. A single stray tick is never followed: the run's
   next tick arrives instead and is NEXT again.
@@ -35,6 +45,7 @@ from sr4c_contour.core.sim.step_time import step_index
 class Tick(enum.StrEnum):
     """How a clock tick relates to the last accepted one."""
 
+    UNCONFIRMED = 'unconfirmed'
     FIRST = 'first'
     NEXT = 'next'
     REPEAT = 'repeat'
@@ -48,6 +59,10 @@ ACCEPTED = frozenset({Tick.FIRST, Tick.NEXT, Tick.RESYNC})
 """Ticks that move the guarded time to a new step (REPEAT keeps it)."""
 REFUSED = frozenset({Tick.JUMP_FORWARD, Tick.JUMP_BACK, Tick.OFF_GRID})
 """Ticks the guarded time does not follow."""
+WAITING = frozenset({Tick.UNCONFIRMED, Tick.REPEAT})
+"""Ticks that leave the guarded time where it is without being refused."""
+CANDIDATES = 4
+"""Recent ticks not followed that the next tick may confirm (the run's, among strays)."""
 
 
 class ClockGuard:
@@ -68,7 +83,7 @@ class ClockGuard:
         self.period_steps = period_steps
         self._k: Optional[int] = None
         self._ns: Optional[int] = None
-        self._candidate: Optional[int] = None
+        self._candidates: tuple[int, ...] = ()  # recent unfollowed ticks, newest last
         self.counts: dict[Tick, int] = dict.fromkeys(Tick, 0)
         self.last_refused_ns: Optional[int] = None
 
@@ -107,18 +122,32 @@ class ClockGuard:
             return Tick.OFF_GRID
         last = self._k
         if last is None:
-            self._accept(k, stamp_ns)
-            return Tick.FIRST
+            return self._confirm(k, stamp_ns)
         if k == last:
             return Tick.REPEAT
         if k == last + period:
             self._accept(k, stamp_ns)
             return Tick.NEXT
-        if self._candidate is not None and k == self._candidate + period:
+        if k - period in self._candidates:
             self._accept(k, stamp_ns)
             return Tick.RESYNC
-        self._candidate = k
+        self._remember(k)
         return Tick.JUMP_FORWARD if k > last else Tick.JUMP_BACK
 
+    def _confirm(self, k: int, stamp_ns: int) -> Tick:
+        """Before the first accepted tick: accept k only when it follows a recent tick."""
+        if k - self.period_steps in self._candidates:
+            self._accept(k, stamp_ns)
+            return Tick.FIRST
+        if self._candidates and k == self._candidates[-1]:
+            return Tick.REPEAT
+        self._remember(k)
+        return Tick.UNCONFIRMED
+
+    def _remember(self, k: int) -> None:
+        # A few recent ticks, so that a stray publisher interleaving its ticks with the run's
+        # (k, stray, k + 1) cannot keep the run's next tick from following k.
+        self._candidates = tuple(c for c in self._candidates if c != k)[-CANDIDATES + 1:] + (k,)
+
     def _accept(self, k: int, stamp_ns: int) -> None:
-        self._k, self._ns, self._candidate = k, stamp_ns, None
+        self._k, self._ns, self._candidates = k, stamp_ns, ()

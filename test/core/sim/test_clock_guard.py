@@ -1,7 +1,7 @@
 """ClockGuard: the run's own tick sequence is followed, stray and jumping ticks are not."""
 
 import pytest
-from sr4c_contour.core.sim.clock_guard import ACCEPTED, ClockGuard, REFUSED, Tick
+from sr4c_contour.core.sim.clock_guard import ACCEPTED, ClockGuard, REFUSED, Tick, WAITING
 from sr4c_contour.core.sim.step_time import step_stamp_ns
 
 HZ = 1000
@@ -14,12 +14,44 @@ def feed(guard: ClockGuard, steps) -> list[Tick]:
 
 
 def test_the_run_sequence_is_followed_with_repeats_of_step_0():
-    """0, 0, 0, 1, 2, ... : first, repeats (start-up re-publication), then next steps."""
+    """0, 0, 0, 1, 2, ... : step 0 waits (re-published at start-up), 1 confirms it, then next."""
     guard = ClockGuard(HZ)
     assert guard.step is None and guard.time_ns is None
-    kinds = feed(guard, [0, 0, 0, 1, 2, 3])
-    assert kinds == [Tick.FIRST, Tick.REPEAT, Tick.REPEAT, Tick.NEXT, Tick.NEXT, Tick.NEXT]
+    kinds = feed(guard, [0, 0, 0])
+    assert kinds == [Tick.UNCONFIRMED, Tick.REPEAT, Tick.REPEAT]
+    assert guard.step is None and guard.time_ns is None  # one tick is no clock yet
+    kinds = feed(guard, [1, 2, 3])
+    assert kinds == [Tick.FIRST, Tick.NEXT, Tick.NEXT]
     assert guard.step == 3 and guard.time_ns == 3_000_000 and guard.refused == 0
+
+
+@pytest.mark.parametrize('stray_first', [True, False], ids=['stray first', 'run first'])
+def test_a_stray_tick_at_start_up_is_not_taken_for_the_run_time(stray_first):
+    """
+    Issue 25 item 3: {sec: 1000} present when the consumer starts, before or after step 0.
+
+    Before, the first tick anchored the guard: a stray 1000 s first made every state of the
+    run 1000 s old. Whatever comes first, the run's step 0 then 1 is what is accepted.
+    """
+    guard = ClockGuard(HZ)
+    stray = 1000 * 10**9
+    order = [stray, 0, 0, stray, 0] if stray_first else [0, stray, 0, stray, 0]
+    kinds = [guard.classify(ns) for ns in order]
+    assert guard.time_ns is None and Tick.FIRST not in kinds, kinds
+    assert guard.classify(step_stamp_ns(1, HZ)) is Tick.FIRST
+    assert guard.classify(stray) is Tick.JUMP_FORWARD
+    assert guard.classify(step_stamp_ns(2, HZ)) is Tick.NEXT
+    assert guard.step == 2
+
+
+def test_a_stray_publisher_interleaving_its_ticks_at_start_up_does_not_hide_the_run():
+    """ros2 topic pub -r 1000 /clock {sec: 1000} from the start: 0, stray, 1 is confirmed."""
+    guard = ClockGuard(HZ)
+    stray = 1000 * 10**9
+    kinds = [guard.classify(ns) for ns in (stray, 0, stray, step_stamp_ns(1, HZ), stray)]
+    assert kinds == [Tick.UNCONFIRMED, Tick.UNCONFIRMED, Tick.UNCONFIRMED, Tick.FIRST,
+                     Tick.JUMP_FORWARD]
+    assert guard.step == 1
 
 
 @pytest.mark.parametrize('stray', [1_000_000, 10, 0, None])
@@ -49,7 +81,7 @@ def test_two_consecutive_steps_after_a_gap_resynchronise():
     """Ticks lost by a slow consumer (real time): k, k + 5, k + 6 follows from k + 6 on."""
     guard = ClockGuard(HZ)
     kinds = feed(guard, [0, 1, 2, 7, 8, 9])
-    assert kinds == [Tick.FIRST, Tick.NEXT, Tick.NEXT, Tick.JUMP_FORWARD, Tick.RESYNC,
+    assert kinds == [Tick.UNCONFIRMED, Tick.FIRST, Tick.NEXT, Tick.JUMP_FORWARD, Tick.RESYNC,
                      Tick.NEXT]
     assert guard.step == 9
 
@@ -65,17 +97,17 @@ def test_a_second_simulator_interleaved_with_the_run_is_not_followed():
 
 
 def test_accepted_and_refused_partition_the_kinds():
-    """Every kind is accepted, refused, or the repeat: no kind is in both or neither."""
-    assert not ACCEPTED & REFUSED
-    assert ACCEPTED | REFUSED | {Tick.REPEAT} == set(Tick)
+    """Every kind is accepted, refused, or waiting: no kind is in two or in none."""
+    assert not ACCEPTED & REFUSED and not ACCEPTED & WAITING and not REFUSED & WAITING
+    assert ACCEPTED | REFUSED | WAITING == set(Tick)
 
 
 def test_a_clock_every_n_steps_is_followed_tick_by_tick():
     """rates.clock_period_steps = 10: the next tick is 10 steps on; steps between are off grid."""
     guard = ClockGuard(HZ, 10)
     kinds = feed(guard, [0, 0, 10, 20, 25, 30, 1, 50, 60, 70])
-    assert kinds == [Tick.FIRST, Tick.REPEAT, Tick.NEXT, Tick.NEXT, Tick.OFF_GRID, Tick.NEXT,
-                     Tick.OFF_GRID, Tick.JUMP_FORWARD, Tick.RESYNC, Tick.NEXT]
+    assert kinds == [Tick.UNCONFIRMED, Tick.REPEAT, Tick.FIRST, Tick.NEXT, Tick.OFF_GRID,
+                     Tick.NEXT, Tick.OFF_GRID, Tick.JUMP_FORWARD, Tick.RESYNC, Tick.NEXT]
     assert guard.step == 70 and guard.time_ns == 70_000_000 and guard.refused == 3
 
 
