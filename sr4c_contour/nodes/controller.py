@@ -82,6 +82,7 @@ from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
 from sr4c_contour.ros.parameters import gain_update_callback
+from sr4c_contour.ros.reader_watch import ReaderWatch
 from sr4c_contour.ros.sim_clock import GuardedSimClock
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -143,6 +144,8 @@ class ControllerNode(Node):
         self._contour_pub = self.create_publisher(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,
                                                   qos.STATE_QOS)
 
+        self._readers = ReaderWatch((self._command_pub, self._tracking_pub, self._contour_pub),
+                                    self.get_logger())
         self.add_on_set_parameters_callback(
             gain_update_callback(self, lambda: self._config, self._apply_config))
 
@@ -408,9 +411,12 @@ class ControllerNode(Node):
     def _status(self) -> Status:
         text = state_text(self._fault, self._geometry is not None, self._stack is not None,
                           self._answered_ns)
-        return controller_status(self._counts, text, self._fault, self._buffer,
-                                 self._answered_ns, self._sim_clock.time_ns,
-                                 self._sim_clock.publishers_max, self._config['controller.type'])
+        self._readers.check()
+        level, message, values = controller_status(
+            self._counts, text, self._fault, self._buffer, self._answered_ns,
+            self._sim_clock.time_ns, self._sim_clock.publishers_max,
+            self._config['controller.type'])
+        return level, message, {**values, **self._readers.values()}
 
 
 def main(args=None) -> int:

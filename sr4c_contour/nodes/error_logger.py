@@ -18,6 +18,10 @@ Latched topics (transient_local in the contract) are subscribed transient_local,
 published before the logger started is recorded, and are written with a transient_local offered
 QoS so that ``ros2 bag play`` republishes them latched. Other topics record the contract's QoS.
 
+Transport. The recorder's DDS participant is reached by UDP only
+(:mod:`sr4c_contour.ros.transport`): a recorder killed with SIGKILL could otherwise leave a
+shared-memory port locked and block the control loop's writers.
+
 The bag is closed (``metadata.yaml`` written) by :meth:`ErrorLogger.on_shutdown`, which
 :func:`sr4c_contour.ros.node_main.run_node` calls on SIGINT and SIGTERM after draining the
 callbacks that were already ready.
@@ -53,6 +57,7 @@ from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer, Status
 from sr4c_contour.ros.parameters import ParameterError
 from sr4c_contour.ros.topics import message_class, topic_spec, TopicSpec
+from sr4c_contour.ros.transport import transport_note, use_udp_only
 
 NODE_NAME = 'error_logger'
 DEFAULT_BAG_PREFIX = 'sr4c_bag_'
@@ -206,7 +211,7 @@ class ErrorLogger(Node):
         self.get_logger().info(
             f'recording {len(self._topics)} topics to {str(self._bag_path)!r} '
             f'(rosbag2 v9, MCAP; use_sim_time={use_sim_time}; chunks flushed every '
-            f'{flush_period_s} s; diagnostics every {period_s} s): '
+            f'{flush_period_s} s; diagnostics every {period_s} s; {transport_note()}): '
             + ', '.join(f'{t} [{s.msgtype}, {"latched" if s.latched else "volatile"}]'
                         for t, s in zip(self._topics, specs)))
 
@@ -333,6 +338,7 @@ def main(args=None) -> int:
     :param args: command line arguments; None for sys.argv.
     :return: exit code (0, or 2 for a refused configuration such as an existing bag_path).
     """
+    use_udp_only()  # a killed recorder must not block the loop: sr4c_contour.ros.transport
     return run_node(ErrorLogger, args, drain_timeout_s=DRAIN_TIMEOUT_S)
 
 

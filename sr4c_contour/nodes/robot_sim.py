@@ -67,6 +67,7 @@ from sr4c_contour.ros.conversions import (
 from sr4c_contour.ros.node_main import EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer,
                                            wait_for_acknowledgements)
+from sr4c_contour.ros.reader_watch import ReaderWatch
 from sr4c_contour.ros.sim_support import (
     check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
     watchdog_period_s)
@@ -157,6 +158,8 @@ class RobotSim(Node):
         self._description_pub = self.create_publisher(String, topics.ROBOT_DESCRIPTION,
                                                       qos.LATCHED_QOS)
         self._description_pub.publish(robot_description_msg(generate_urdf()))
+        self._readers = ReaderWatch((self._clock_pub, self._true_pub, self._state_pub),
+                                    self.get_logger())
         self._command_sub = self.create_subscription(
             JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
@@ -411,7 +414,9 @@ class RobotSim(Node):
             self.get_logger().warning(
                 f'{count - 1} other publisher(s) of {topic}: the clock of this run is '
                 'robot_sim alone; the clock consumers ignore ticks that jump')
-        return self._report.status(time.monotonic_ns())
+        self._readers.check()
+        level, message, values = self._report.status(time.monotonic_ns())
+        return level, message, {**values, **self._readers.values()}
 
     def publish_diagnostics(self) -> None:
         """Publish the counters as one DiagnosticStatus now (the timer does it periodically)."""

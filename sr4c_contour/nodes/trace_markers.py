@@ -38,6 +38,7 @@ from sr4c_contour.ros.conversions import nice_full_scale, trace_marker_array, UM
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import declare_parameters, NODE_PARAMETERS
 from sr4c_contour.ros.parameters import python_value
+from sr4c_contour.ros.transport import transport_note, use_udp_only
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
@@ -95,7 +96,7 @@ class TraceMarkers(Node):
             f'{self.resolve_topic_name(CONTOUR_TRACE)} every {values["publish_period_s"]} s '
             f'(wall); up to {self._max_points} points; colour full scale '
             f'{self._live["color_full_scale_um"] or "auto"} um, deviation x'
-            f'{self._live["deviation_magnification"]:g}')
+            f'{self._live["deviation_magnification"]:g}; {transport_note()}')
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         for parameter in parameters:
@@ -208,6 +209,7 @@ def main(args=None) -> int:
     :param args: command line arguments; None for sys.argv.
     :return: exit code.
     """
+    use_udp_only()  # off the critical path: see sr4c_contour.ros.transport
     return run_node(TraceMarkers, args)
 
 
