@@ -97,3 +97,20 @@ def test_integer_for_float_starts_and_stops_cleanly(start_node, tmp_path):
     text = process.output()
     assert 'controller.local_frame_ccc.contour_bandwidth_hz=25.0' in text, text
     assert 'FATAL' not in text and 'Traceback' not in text, text
+
+
+def test_a_path_that_does_not_move_the_tool_is_refused_by_the_trajectory_node(start_node,
+                                                                              tmp_path):
+    """Issue 25, item 7: five equal control points; before, 'path checked' and a hung graph."""
+    path = tmp_path / 'degenerate.yaml'
+    path.write_text(yaml.safe_dump({'type': 'nurbs', 'units': 'mm', 'degree': 3,
+                                    'knots': 'clamped_uniform',
+                                    'control_points': [[420.0, 0.0, 715.0]] * 5}))
+    code, output = run_to_exit('trajectory', ['-p', 'path.type:=file', '-p',
+                                              f'path.file:={path}', '-p', 'time_law.type:=linear',
+                                              '-p', 'time_law.duration_s:=0.5'],
+                               start_node, tmp_path)
+    assert code == 2, output
+    fatal = [line for line in output.splitlines() if '[FATAL]' in line]
+    assert len(fatal) == 1 and 'the path does not move the tool' in fatal[0], output
+    assert 'Traceback' not in output and 'path checked' not in output, output

@@ -1,10 +1,10 @@
 """
 Everything a run needs before its first step: path, time law, geometry, start pose, feasibility.
 
-:func:`build_setup` checks the whole path once (inverse kinematics along it, the conditioning
-of the Jacobian, joint limits), as the trajectory node does before it publishes anything;
-:func:`plan_run` builds only what robot_sim needs (the start pose, bit for bit the checked
-setup's).
+:func:`build_setup` checks the whole path once (that it moves the tool at all, inverse
+kinematics along it, the conditioning of the Jacobian, joint limits), as the trajectory node
+does before it publishes anything; :func:`plan_run` builds only what robot_sim needs (the
+start pose, bit for bit the checked setup's).
 """
 
 from dataclasses import dataclass
@@ -17,6 +17,7 @@ from sr4c_contour.core.experiment.run_path import (
 from sr4c_contour.core.experiment.scenario import RunConfig
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.lemniscate import exact_lemniscate
+from sr4c_contour.core.geometry.path_travel import check_tool_travel
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of
 from sr4c_contour.core.geometry.time_law import TimeLaw
 from sr4c_contour.core.robot.inverse_kinematics import InverseKinematicsError, solve_ik
@@ -64,8 +65,10 @@ def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
     :param config: the run (tool.pitch_deg).
     :param definition: the path definition.
     :return: (commanded path, desired tool rotation, unit plane normal or None if not planar).
+    :raises DegeneratePathError: for a path that does not move the tool (zero length).
     """
     curve = path_from_definition(definition)
+    check_tool_travel(curve)
     rotation = tool_orientation(math.radians(config['tool.pitch_deg']))
     # plane_normal_of fixes the sign (largest component positive), so every path of a
     # scenario gets the same binormal.
@@ -134,5 +137,6 @@ def build_setup(config: RunConfig, definition: Mapping[str, Any] | None = None) 
     :return: the setup.
     :raises PathInfeasibleError: when the path leaves the workspace, passes a joint limit or
         comes too close to a singularity (the message says where and why).
+    :raises DegeneratePathError: when the path does not move the tool.
     """
     return _plan(config, definition, check=True)
