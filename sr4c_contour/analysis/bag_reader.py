@@ -7,16 +7,24 @@ recorded (resolved names such as ``/joint_states``), each list in bag-time order
 decoded to objects with the ROS field names (``msg.header.stamp.sec``, ``msg.position`` ...), so
 the helpers below accept either. ``t_ns`` is the bag (receive) time; the time a sample is *for*
 is its header stamp, which the series helpers use.
+
+Before reading, :func:`verify_bag` checks every MCAP file of the bag
+(:mod:`sr4c_contour.analysis.mcap_check`): a file cut short (no footer) or a chunk whose CRC
+fails is refused with a :class:`BagError` that says so and how ``reindex`` recovers the rest,
+instead of a reader's traceback or, worse, values that were changed on disk.
 """
 
 from pathlib import Path
 from typing import Iterable, Optional, Sequence, Union
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag2 import ReaderError
 from rosbags.typesys import get_typestore, Stores
+from sr4c_contour.analysis.mcap_check import check_chunks, ChunkCheck, describe_damage
 import yaml
 
 NS_PER_S = 1_000_000_000
@@ -26,6 +34,11 @@ BagPath = Union[str, Path]
 
 class BagError(ValueError):
     """A bag directory that is missing, unfinished, or not what the reader expects."""
+
+
+REINDEX_HINT = '`reindex BAG_DIR` (or `analyze --reindex`) rebuilds it from its complete chunks'
+REPAIR_HINT = ('`reindex --force BAG_DIR` rebuilds the bag from its intact chunks (the messages '
+               'of a damaged chunk are lost, and analysis then reports the missing steps)')
 
 
 def _metadata(path: BagPath) -> tuple[Path, dict]:
@@ -53,6 +66,41 @@ def _metadata(path: BagPath) -> tuple[Path, dict]:
     return path, info
 
 
+def verify_bag(path: BagPath) -> tuple[ChunkCheck, ...]:
+    """
+    Check every storage file of a bag: it ends with its footer, no chunk fails its CRC.
+
+    :param path: the bag directory.
+    :return: one check per MCAP file (chunks without a CRC are counted, not refused).
+    :raises BagError: for a missing or unfinished bag, a file cut short, or a damaged chunk.
+    """
+    path, info = _metadata(path)
+    checks = []
+    for relative in info.get('relative_file_paths', []):
+        file = path / relative
+        if file.suffix != '.mcap':
+            continue
+        check = check_chunks(file)
+        if check.damaged:
+            raise BagError(f'bag {str(path)!r} is damaged: {describe_damage(check)} (its bytes '
+                           f'changed after they were written); {REPAIR_HINT}')
+        if not check.footer and check.stopped not in (None, 'EndOfFile'):
+            raise BagError(f'bag {str(path)!r} is damaged: {file.name} has a record after '
+                           f'{check.chunks} complete chunks that cannot be read '
+                           f'({check.stopped}); {REPAIR_HINT}')
+        if not check.footer:
+            raise BagError(f'bag {str(path)!r}: {file.name} ends without its MCAP footer after '
+                           f'{check.chunks} complete chunks (truncated: its recorder was killed '
+                           f'or the file was cut short); {REINDEX_HINT}')
+        checks.append(check)
+    return tuple(checks)
+
+
+def _unreadable(path: Path, error: Exception) -> BagError:
+    return BagError(f'bag {str(path)!r} cannot be read: {error} (a damaged file, or not a '
+                    'rosbag2 bag of this package?)')
+
+
 def bag_message_counts(path: BagPath) -> dict[str, int]:
     """
     Return the message count per topic that a bag's metadata.yaml states.
@@ -70,26 +118,47 @@ def _select(topics: Optional[Iterable[str]]) -> Optional[set[str]]:
     return None if topics is None else set(topics)
 
 
-def read_bag(path: BagPath, topics: Optional[Iterable[str]] = None) -> dict[str, Messages]:
+def bag_topics(path: BagPath) -> list[str]:
+    """
+    Return the topics a bag's metadata.yaml lists.
+
+    :param path: the bag directory.
+    :return: resolved topic names, in the order of the metadata.
+    :raises BagError: for a missing or unfinished bag directory.
+    """
+    return list(bag_message_counts(path))
+
+
+def read_bag(path: BagPath, topics: Optional[Iterable[str]] = None, *,
+             verify: bool = True) -> dict[str, Messages]:
     """
     Read a rosbag2 bag with rosbags.
 
     :param path: the bag directory.
     :param topics: only these topics (resolved names); None for all.
+    :param verify: check the storage files first (:func:`verify_bag`); False when the caller
+        just did.
     :return: {topic: [(bag time in ns, message), ...]} in bag-time order; every topic of the
         bag is a key, with an empty list when it has no messages.
-    :raises BagError: for a missing or unfinished bag directory.
+    :raises BagError: for a missing, unfinished, truncated, damaged or unreadable bag.
     """
     path, _ = _metadata(path)
+    if verify:
+        verify_bag(path)
     wanted = _select(topics)
     out: dict[str, Messages] = {}
-    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        for connection in connections:
-            out.setdefault(connection.topic, [])
-        for connection, timestamp, raw in reader.messages(connections=connections):
-            out[connection.topic].append(
-                (timestamp, reader.deserialize(raw, connection.msgtype)))
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            for connection in connections:
+                out.setdefault(connection.topic, [])
+            if not connections:
+                return out  # rosbags reads every connection for an empty list
+            for connection, timestamp, raw in reader.messages(connections=connections):
+                out[connection.topic].append(
+                    (timestamp, reader.deserialize(raw, connection.msgtype)))
+    except (AnyReaderError, ReaderError) as error:
+        raise _unreadable(path, error) from None
     return out
 
 
@@ -100,7 +169,8 @@ def read_bag_mcap(path: BagPath, topics: Optional[Iterable[str]] = None) -> dict
     :param path: the bag directory.
     :param topics: only these topics (resolved names); None for all.
     :return: the same structure as :func:`read_bag`, with mcap_ros2 decoded messages.
-    :raises BagError: for a missing or unfinished bag, or one whose storage is not MCAP.
+    :raises BagError: for a missing or unfinished bag, one whose storage is not MCAP, a
+        truncated, damaged or unreadable one.
     """
     path, info = _metadata(path)
     if info.get('storage_identifier') != 'mcap':
@@ -112,12 +182,16 @@ def read_bag_mcap(path: BagPath, topics: Optional[Iterable[str]] = None) -> dict
         name = entry['topic_metadata']['name']
         if wanted is None or name in wanted:
             out.setdefault(name, [])
+    verify_bag(path)
     for relative in info['relative_file_paths']:
         with open(path / relative, 'rb') as stream:
             reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-            for _, channel, message, decoded in reader.iter_decoded_messages(
-                    topics=None if wanted is None else sorted(wanted), log_time_order=True):
-                out.setdefault(channel.topic, []).append((message.log_time, decoded))
+            try:
+                for _, channel, message, decoded in reader.iter_decoded_messages(
+                        topics=None if wanted is None else sorted(wanted), log_time_order=True):
+                    out.setdefault(channel.topic, []).append((message.log_time, decoded))
+            except (McapError, ValueError) as error:
+                raise _unreadable(path, error) from None
     for messages in out.values():
         messages.sort(key=lambda item: item[0])  # stable: across files only
     return out

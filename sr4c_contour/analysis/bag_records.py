@@ -38,7 +38,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from sr4c_contour.analysis.bag_reader import BagPath, read_bag
+from sr4c_contour.analysis.bag_reader import bag_topics, BagPath, read_bag
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
 from sr4c_contour.core.experiment.run_path import path_from_definition
@@ -144,11 +144,31 @@ def _format_steps(steps: Sequence[int]) -> str:
     return shown + (f', ... ({len(steps)} in all)' if len(steps) > MAX_LISTED_STEPS else '')
 
 
+def namespaces_of(bag: Path, name: str) -> list[str]:
+    """
+    Return the namespaces under which a bag holds a contract topic.
+
+    :param bag: the bag directory.
+    :param name: the topic's contract (unresolved) name, e.g. 'experiment_config'.
+    :return: e.g. ['/arm1'] for a bag with /arm1/experiment_config; '/' for the root.
+    """
+    suffix = '/' + name
+    return sorted(topic[:-len(suffix)] or '/' for topic in bag_topics(bag)
+                  if topic.endswith(suffix))
+
+
 def latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
     """Return the last message of a latched String topic, or refuse naming the topic."""
     messages = data.get(topic)
     if not messages:
         state = 'is not in the bag' if messages is None else 'has no message'
+        found = namespaces_of(bag, topic.rsplit('/', 1)[-1]) if messages is None else []
+        if found:
+            raise BagRecordError(
+                f'bag {str(bag)!r}: topic {topic} {state}, but '
+                + ', '.join(f'{ns.rstrip("/")}/{topic.rsplit("/", 1)[-1]}' for ns in found)
+                + f' is: the graph ran under namespace {", ".join(found)}; give --namespace '
+                f'{found[0]}')
         raise BagRecordError(
             f'bag {str(bag)!r}: topic {topic} {state}; a run record needs experiment_config '
             'and path_definition (latched, published by the trajectory node or the launcher '

@@ -10,14 +10,17 @@ recorder was writing when it died), and written again, raw, through ``rosbags.ro
 (version 9, MCAP), which gives the file its summary and footer and writes ``metadata.yaml``
 exactly as rosbags writes it for a closed bag (message counts, start and duration, offered QoS,
 type description hashes computed from the recorded definitions). Bag times and serialized bytes
-are kept unchanged. The new MCAP file replaces the old ones only once it is complete; then
-``metadata.yaml`` is put in place.
+are kept unchanged. A chunk whose CRC fails (bytes changed on disk)
+is left out and counted: its messages are lost, the rest of the file is kept
+(``reindex --force`` rebuilds a closed bag that analysis refused as damaged). The new MCAP
+file replaces the old ones only once it is complete; then ``metadata.yaml`` is put in place.
 
 A bag that already has ``metadata.yaml`` and whose MCAP files have a footer is complete and is
 left alone (``force=True`` rebuilds it anyway). Do not reindex a bag that is still being written.
 
 Exit codes of ``reindex BAG_DIR [BAG_DIR ...]``: 0 when every bag is complete or was rebuilt,
-2 for a bag that cannot be rebuilt (not a directory, no MCAP file, no complete chunk).
+2 for a bag that cannot be rebuilt (not a directory, no MCAP file, no complete chunk, not a
+ROS 2 recording, no room to write the new file).
 """
 
 import argparse
@@ -28,18 +31,18 @@ import shutil
 import sys
 from typing import Iterator, Sequence
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.stream_reader import breakup_chunk
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
-from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
+from rosbags.typesys import (get_types_from_idl, get_types_from_msg, get_typestore, Stores,
+                             TypesysError)
 from sr4c_contour.analysis.bag_reader import bag_message_counts, BagError
+from sr4c_contour.analysis.mcap_check import chunk_is_damaged, has_footer, stream_records
 
-MCAP_MAGIC = b'\x89MCAP0\r\n'
-FOOTER_LENGTH = 1 + 8 + 8 + 8 + 4  # opcode, record length, summary start, offset start, crc
 IDL_SEPARATOR = '=' * 80 + '\n'
+ROS2_ENCODINGS = ('ros2msg', 'ros2idl')
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 
@@ -61,27 +64,13 @@ class ReindexResult:
     """Messages per topic in the bag afterwards (of the files read, when rebuilt)."""
     truncated_files: tuple[str, ...]
     """Source files that ended inside a record or without a footer (the recorder's crash)."""
+    damaged_chunks: int = 0
+    """Chunks left out because their CRC failed (their messages are lost)."""
 
     @property
     def message_count(self) -> int:
         """Messages in the bag afterwards."""
         return sum(self.message_counts.values())
-
-
-def has_footer(path: pathlib.Path) -> bool:
-    """
-    Tell whether an MCAP file ends with a footer record and the closing magic.
-
-    :param path: the file.
-    :return: True for a file closed by its writer.
-    """
-    size = path.stat().st_size
-    if size < len(MCAP_MAGIC) * 2 + FOOTER_LENGTH:
-        return False
-    with open(path, 'rb') as stream:
-        stream.seek(size - len(MCAP_MAGIC) - FOOTER_LENGTH)
-        tail = stream.read()
-    return tail[0] == 0x02 and tail[-len(MCAP_MAGIC):] == MCAP_MAGIC
 
 
 def is_complete(bag_dir: pathlib.Path) -> bool:
@@ -95,27 +84,43 @@ def is_complete(bag_dir: pathlib.Path) -> bool:
     return (bag_dir / 'metadata.yaml').is_file() and bool(files) and all(map(has_footer, files))
 
 
-def _stream_records(path: pathlib.Path) -> Iterator[object]:
-    """Yield the records of an MCAP file up to the first incomplete or unreadable one."""
-    with open(path, 'rb') as stream:
-        reader = StreamReader(stream, validate_crcs=True)
-        try:
-            yield from reader.records
-        except (McapError, ValueError, EOFError, UnicodeDecodeError):
+def _stream_records(path: pathlib.Path, damaged: list[Chunk]) -> Iterator[object]:
+    """
+    Yield the records of an MCAP file up to the first incomplete or unreadable one.
+
+    Chunks are opened here: one whose CRC fails is left out (appended to ``damaged``), so a
+    damaged chunk costs its own messages, not the rest of the file.
+    """
+    for record in stream_records(path):
+        if isinstance(record, str):
             return  # the record the writer was in when it stopped: nothing after it is whole
+        if not isinstance(record, Chunk):
+            yield record
+        elif chunk_is_damaged(record):
+            damaged.append(record)
+        else:
+            yield from breakup_chunk(record)
 
 
-def _rihs01(msgtype: str, encoding: str, text: str) -> str:
+def _rihs01(path: pathlib.Path, msgtype: str, encoding: str, text: str) -> str:
     """Return the type description hash of a recorded definition (as rosbags' readers do)."""
+    if encoding not in ROS2_ENCODINGS:
+        raise ReindexError(f'{str(path)!r} is not a ROS 2 recording: type {msgtype!r} has '
+                           f'schema encoding {encoding!r}, expected one of '
+                           f'{", ".join(ROS2_ENCODINGS)}')
     store = get_typestore(Stores.EMPTY)
-    if encoding == 'ros2msg':
-        store.register(get_types_from_msg(text, msgtype))
-    elif text.startswith(IDL_SEPARATOR + 'IDL: '):
-        for part in text.split(IDL_SEPARATOR)[1:]:
-            store.register(get_types_from_idl(part.split('\n', 1)[1]))
-    else:
-        store.register(get_types_from_idl(text))
-    return store.hash_rihs01(msgtype)
+    try:
+        if encoding == 'ros2msg':
+            store.register(get_types_from_msg(text, msgtype))
+        elif text.startswith(IDL_SEPARATOR + 'IDL: '):
+            for part in text.split(IDL_SEPARATOR)[1:]:
+                store.register(get_types_from_idl(part.split('\n', 1)[1]))
+        else:
+            store.register(get_types_from_idl(text))
+        return store.hash_rihs01(msgtype)
+    except (TypesysError, KeyError, IndexError) as error:
+        raise ReindexError(f'{str(path)!r}: the recorded definition of {msgtype!r} cannot be '
+                           f'read ({type(error).__name__}: {error})') from None
 
 
 class _Rebuild:
@@ -125,6 +130,7 @@ class _Rebuild:
         self._writer = writer
         self._connections: dict[tuple, Connection] = {}
         self.counts: dict[str, int] = {}
+        self.damaged: list[Chunk] = []
 
     def copy(self, path: pathlib.Path) -> bool:
         """
@@ -137,7 +143,7 @@ class _Rebuild:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Connection] = {}
         footer = False
-        for record in _stream_records(path):
+        for record in _stream_records(path, self.damaged):
             if isinstance(record, Message):
                 connection = channels.get(record.channel_id)
                 if connection is None:
@@ -159,13 +165,17 @@ class _Rebuild:
         if schema is None:
             raise ReindexError(f'{str(path)!r}: channel {channel.topic!r} refers to schema '
                                f'{channel.schema_id}, which the file never defines')
-        text = schema.data.decode()
+        try:
+            text = schema.data.decode()
+        except UnicodeDecodeError:
+            raise ReindexError(f'{str(path)!r}: the definition of {schema.name!r} is not '
+                               'text; not a ROS 2 recording') from None
         qos_text = channel.metadata.get('offered_qos_profiles', '')
         key = (channel.topic, schema.name, text, qos_text, channel.message_encoding)
         if key not in self._connections:
             self._connections[key] = self._writer.add_connection(
                 channel.topic, schema.name, msgdef=text,
-                rihs01=_rihs01(schema.name, schema.encoding, text),
+                rihs01=_rihs01(path, schema.name, schema.encoding, text),
                 serialization_format=channel.message_encoding,
                 offered_qos_profiles=parse_qos(qos_text) if qos_text else ())
             self.counts.setdefault(channel.topic, 0)
@@ -223,7 +233,8 @@ def reindex(bag_dir: 'str | pathlib.Path', *, force: bool = False) -> ReindexRes
         os.replace(target / 'metadata.yaml', bag_dir / 'metadata.yaml')
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    return ReindexResult(bag_dir, True, names, dict(rebuild.counts), truncated)
+    return ReindexResult(bag_dir, True, names, dict(rebuild.counts), truncated,
+                         len(rebuild.damaged))
 
 
 def describe(result: ReindexResult) -> str:
@@ -239,6 +250,9 @@ def describe(result: ReindexResult) -> str:
                 f'{result.message_count} messages ({counts})')
     state = (f'{", ".join(result.truncated_files)} ended without a footer (recorder stopped '
              'before closing the bag)' if result.truncated_files else 'closed files rebuilt')
+    if result.damaged_chunks:
+        state += (f'; {result.damaged_chunks} damaged chunk(s) left out (their CRC failed: '
+                  'their messages are lost)')
     return (f'{result.bag_dir}: rebuilt metadata.yaml and {result.bag_dir.name}.mcap from '
             f'{", ".join(result.source_files)}; {state}; recovered {result.message_count} '
             f'messages ({counts})')

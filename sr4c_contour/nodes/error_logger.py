@@ -155,7 +155,7 @@ class ErrorLogger(Node):
         Declare parameters, open the bag, subscribe to every recorded topic.
 
         :param kwargs: forwarded to Node (tests pass context= and parameter_overrides=).
-        :raises BagPathError: for an existing non-empty bag_path.
+        :raises BagPathError: for an existing non-empty bag_path, or one that cannot be created.
         :raises LoggerConfigError: for an invalid topics list.
         :raises ParameterError: for an unknown override or a parameter of the wrong type.
         """
@@ -178,7 +178,11 @@ class ErrorLogger(Node):
 
         typestore = get_typestore(Stores.ROS2_JAZZY)
         writer = McapBagWriter(self._bag_path)
-        writer.open()
+        try:
+            writer.open()
+        except OSError as error:  # under /proc, on a read-only filesystem, no permission
+            raise BagPathError(f'bag_path {str(self._bag_path)!r} cannot be created: '
+                               f'{error.strerror or error}') from None
         self._writer = writer
 
         self._topics: list[str] = []

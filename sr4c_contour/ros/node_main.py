@@ -64,6 +64,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, ShutdownException, \
     SingleThreadedExecutor, TimeoutException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -253,6 +254,19 @@ def _drain(executor: AnyExecutor, context: Context, timeout_s: float, quiet_s: f
         return 0
 
 
+def init_error_text(error: Exception) -> str:
+    """
+    Return rcl's refusal of the command line in one line, without its C source locations.
+
+    :param error: the RCLError of ``rclpy.init`` (e.g. for a params file that is missing or
+        not YAML).
+    :return: the text, e.g. ``failed to initialize rcl: Couldn't parse params file:
+        '--params-file /x.yaml'. Error: Error opening YAML file``.
+    """
+    text = ' '.join(str(error).split())
+    return text.split(', at /')[0].rstrip(' ,')
+
+
 def _node_name(node_class: Callable[..., Node]) -> str:
     module = sys.modules.get(getattr(node_class, '__module__', ''), None)
     return getattr(module, 'NODE_NAME', None) or getattr(node_class, '__name__', 'node')
@@ -283,8 +297,9 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
         :class:`~sr4c_contour.core.errors.Sr4cError` from its constructor, or an rclpy
         parameter exception from ``Node.__init__`` for a parameter rclpy declares itself such
         as ``use_sim_time``; logged as ``[FATAL] [<node>]: refusing to start: ...`` without a
-        traceback) or the executor choice is invalid. Any other exception is a bug and
-        propagates with its traceback.
+        traceback), rcl refused the command line (a ``--params-file`` that is missing or not
+        a parameter file, malformed ``--ros-args``) or the executor choice is invalid. Any
+        other exception is a bug and propagates with its traceback.
     """
     request = ShutdownRequest()
     request.install()
@@ -297,7 +312,11 @@ def run_node(node_class: Callable[..., Node], args: Optional[Sequence[str]] = No
         except ExecutorChoiceError as error:
             get_logger(name).fatal(f'refusing to start: {error}')
             return EXIT_BAD_CONFIGURATION
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except _rclpy.RCLError as error:  # a missing or malformed --params-file, bad --ros-args
+            get_logger(name).fatal(f'refusing to start: {init_error_text(error)}')
+            return EXIT_BAD_CONFIGURATION
         try:
             node = node_class()
         except (Sr4cError, ParameterException) as error:

@@ -173,3 +173,26 @@ def test_command_line_reports_and_refuses(reference, tmp_path, capsys):
     (empty / 'notes.txt').write_text('x')
     assert reindex_module.main([str(empty)]) == 2
     assert 'has no .mcap file (found: notes.txt)' in capsys.readouterr().err
+
+
+def test_a_recording_that_is_not_ros_2_is_refused_with_one_line(tmp_path, capsys):
+    """Issue 25, item 5: an MCAP file of JSON messages (not a ROS 2 bag), was a traceback."""
+    from mcap.writer import Writer as McapWriter
+    bag = tmp_path / 'json'
+    bag.mkdir()
+    with open(bag / 'x.mcap', 'wb') as stream:
+        writer = McapWriter(stream)
+        writer.start()
+        schema = writer.register_schema(name='Foo', encoding='jsonschema', data=b'{}')
+        channel = writer.register_channel(topic='/foo', message_encoding='json',
+                                          schema_id=schema)
+        for k in range(3):
+            writer.add_message(channel, log_time=k, data=b'{}', publish_time=k)
+        writer.finish()
+    with pytest.raises(ReindexError, match="not a ROS 2 recording: type 'Foo' has schema "
+                                           "encoding 'jsonschema'"):
+        reindex(bag)
+    assert reindex_module.main([str(bag)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'not a ROS 2 recording' in err[0], err
+    assert sorted(p.name for p in bag.iterdir()) == ['x.mcap']  # nothing left behind

@@ -54,6 +54,14 @@ CASES = [
      ["'use_sim_time' to 'abc' of type 'STRING', expecting type 'BOOL'"]),
     ('trace_markers', ['-p', 'trace_period_s:=0'],
      ["'trace_period_s' = 0.0 in s is out of range [0.001, 10.0]"]),
+    # issue 25, item 5: refusals that were tracebacks (exit 1)
+    ('error_logger', ['-p', 'bag_path:=/proc/sr4c_bag'],
+     ["bag_path '/proc/sr4c_bag' cannot be created: No such file or directory"]),
+    ('controller', ['--params-file', '/nonexistent/params.yaml'],
+     ["Couldn't parse params file: '--params-file /nonexistent/params.yaml'",
+      'Error opening YAML file']),
+    ('controller', ['-p', 'controller.type:=joint_pd', '-p', 'controller.learning.gain:=0.5'],
+     ["'controller.learning.gain' = 0.5 needs controller.type local_frame_ccc or cartesian_ct"]),
 ]
 
 
@@ -114,3 +122,14 @@ def test_a_path_that_does_not_move_the_tool_is_refused_by_the_trajectory_node(st
     fatal = [line for line in output.splitlines() if '[FATAL]' in line]
     assert len(fatal) == 1 and 'the path does not move the tool' in fatal[0], output
     assert 'Traceback' not in output and 'path checked' not in output, output
+
+
+def test_a_params_file_that_is_not_a_parameter_file_exits_2(start_node, tmp_path):
+    """Issue 25, item 5: YAML rcl cannot read as parameters, one FATAL line (was exit 1)."""
+    path = tmp_path / 'params.yaml'
+    path.write_text('::: [\n')
+    code, output = run_to_exit('robot_sim', ['--params-file', str(path)], start_node, tmp_path)
+    assert code == 2, output
+    fatal = [line for line in output.splitlines() if '[FATAL]' in line]
+    assert len(fatal) == 1 and "Couldn't parse params file" in fatal[0], output
+    assert 'Traceback' not in output and ', at /' not in fatal[0], output

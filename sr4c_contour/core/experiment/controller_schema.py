@@ -24,6 +24,23 @@ from sr4c_contour.core.experiment.settings import _s, Setting
 from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
 
 VELOCITY_SOURCES = ('filter', 'observer')
+LEARNING_LAWS = ('local_frame_ccc', 'cartesian_ct')
+"""The laws learning over laps can invert: it learns in the local frame, with their gains."""
+
+
+def learning_law_error(values: dict[str, Any]) -> str | None:
+    """
+    Tell why learning over laps cannot run with a run's law, if it cannot.
+
+    :param values: the validated run settings (dotted keys).
+    :return: the reason (naming the key, the value and the laws that can), or None.
+    """
+    gain, kind = values['controller.learning.gain'], values['controller.type']
+    if gain == 0.0 or kind in LEARNING_LAWS:
+        return None
+    return (f"'controller.learning.gain' = {gain} needs controller.type "
+            f"{' or '.join(LEARNING_LAWS)} (learning over laps works in the local task frame), "
+            f'got {kind!r}; set controller.learning.gain to 0 for it')
 
 
 def stack_settings() -> tuple[Setting, ...]:

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Optional
 
 from sr4c_contour.core.control.registry import gains_from_values, registry_version
 from sr4c_contour.core.errors import ControlError
-from sr4c_contour.core.experiment.controller_schema import controller_settings
+from sr4c_contour.core.experiment.controller_schema import controller_settings, learning_law_error
 from sr4c_contour.core.experiment.settings import _s, ScenarioError, Setting
 from sr4c_contour.core.geometry.laps import MAX_LAPS
 from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
@@ -269,6 +269,9 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '') -> Ru
         raise ScenarioError(f'{where}: controller.{kind}: {error}') from error
     if checked['path.type'] == 'file' and not checked['path.file']:
         raise ScenarioError(f"{where}: 'path.file' must name a file when path.type is 'file'")
+    learning = learning_law_error(checked)
+    if learning is not None:  # found when the run is loaded, not when its laps begin
+        raise ScenarioError(f'{where}: {learning}')
     return RunConfig(name, MappingProxyType(checked))
 
 

@@ -39,10 +39,12 @@ def test_laps_on_an_open_path_and_learning_on_other_laws_are_refused():
         build_time_law(config, path_from_definition(path_definition(config)))
     with pytest.raises(ScenarioError, match='time_law.laps'):
         make_run_config('bad', {'time_law': {'laps': 0}})
-    joint_pd = make_run_config('pd', {**SMALL, 'controller': {'type': 'joint_pd',
-                                                              'learning': {'gain': 0.5}}})
-    with pytest.raises(ScenarioError, match="'controller.learning.gain' = 0.5 needs"):
-        run_closed_loop(joint_pd)
+    # issue 25, item 5: refused when the run is loaded, not when the laps begin
+    with pytest.raises(ScenarioError, match="'controller.learning.gain' = 0.5 needs "
+                                            'controller.type local_frame_ccc or cartesian_ct'
+                                            ".*got 'joint_pd'"):
+        make_run_config('pd', {**SMALL, 'controller': {'type': 'joint_pd',
+                                                       'learning': {'gain': 0.5}}})
 
 
 def test_learning_over_laps_removes_the_friction_error_on_the_arm():
