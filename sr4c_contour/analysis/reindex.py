@@ -6,11 +6,12 @@ no ``metadata.yaml``: rosbags and the mcap summary reader refuse it, although ev
 reached the file is intact. Like ``ros2 bag reindex``, :func:`reindex` rebuilds what readers
 need from what was written, by streaming the MCAP files: schemas, channels (with their offered
 QoS) and messages are read record by record up to the first incomplete one (the chunk the
-recorder was writing when it died), and written again, raw, through ``rosbags.rosbag2.Writer``
-(version 9, MCAP), which gives the file its summary and footer and writes ``metadata.yaml``
-exactly as rosbags writes it for a closed bag (message counts, start and duration, offered QoS,
-type description hashes computed from the recorded definitions). Bag times and serialized bytes
-are kept unchanged. A chunk whose CRC fails (bytes changed on disk)
+recorder was writing when it died), and written again, raw, through the recorder's own writer
+(:class:`~sr4c_contour.ros.bag_writer.McapBagWriter`: rosbags' ``rosbag2.Writer``, version 9,
+MCAP, with chunk CRCs), which gives the file its summary and footer and writes
+``metadata.yaml`` exactly as rosbags writes it for a closed bag (message counts, start and
+duration, offered QoS, type description hashes computed from the recorded definitions). Bag
+times and serialized bytes are kept unchanged. A chunk whose CRC fails (bytes changed on disk)
 is left out and counted: its messages are lost, the rest of the file is kept
 (``reindex --force`` rebuilds a closed bag that analysis refused as damaged). The new MCAP
 file replaces the old ones only once it is complete; then ``metadata.yaml`` is put in place.
@@ -34,12 +35,12 @@ from typing import Iterator, Sequence
 from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import breakup_chunk
 from rosbags.interfaces import Connection
-from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import (get_types_from_idl, get_types_from_msg, get_typestore, Stores,
                              TypesysError)
 from sr4c_contour.analysis.bag_reader import bag_message_counts, BagError
 from sr4c_contour.analysis.mcap_check import chunk_is_damaged, has_footer, stream_records
+from sr4c_contour.ros.bag_writer import McapBagWriter
 
 IDL_SEPARATOR = '=' * 80 + '\n'
 ROS2_ENCODINGS = ('ros2msg', 'ros2idl')
@@ -126,7 +127,7 @@ def _rihs01(path: pathlib.Path, msgtype: str, encoding: str, text: str) -> str:
 class _Rebuild:
     """Copy the readable records of MCAP files into a rosbags Writer."""
 
-    def __init__(self, writer: Writer) -> None:
+    def __init__(self, writer: McapBagWriter) -> None:
         self._writer = writer
         self._connections: dict[tuple, Connection] = {}
         self.counts: dict[str, int] = {}
@@ -209,7 +210,7 @@ def reindex(bag_dir: 'str | pathlib.Path', *, force: bool = False) -> ReindexRes
     work.mkdir()
     try:
         target = work / bag_dir.name  # rosbags names the file <directory name>.mcap
-        writer = Writer(target, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = McapBagWriter(target)
         writer.open()
         rebuild = _Rebuild(writer)
         try:

@@ -14,6 +14,12 @@ added for a recorder that receives thousands of messages per second:
 - :meth:`McapBagWriter.flush` closes the pending chunk, flushes and fsyncs the file, so that a
   recorder killed afterwards has every message written so far on disk (``reindex`` rebuilds
   the summary); rosbags itself writes a chunk only when it is full.
+- every chunk carries the CRC-32 of its uncompressed records, which rosbags leaves at 0 (no
+  CRC): :meth:`McapBagWriter.close_chunk` lets rosbags write the chunk, then writes the CRC
+  into its record's ``uncompressed_crc`` field. Readers check it (rosbags and the ``mcap``
+  package refuse a chunk whose CRC fails; ``analyze`` checks every chunk first:
+  :mod:`sr4c_contour.analysis.mcap_check`), so bytes changed on disk are found instead of
+  read as values.
 
 Both rely on the MCAP storage's attributes (``chunk``, ``close_chunk``, ``bio``,
 ``channel_stats``), checked when the bag is opened, of the rosbags version requirements.txt pins.
@@ -22,7 +28,8 @@ Both rely on the MCAP storage's attributes (``chunk``, ``close_chunk``, ``bio``,
 import os
 import pathlib
 import struct
-from typing import Sequence
+from typing import Any, Sequence
+import zlib
 
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -35,6 +42,10 @@ _MESSAGE_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, se
 _RECORD_FIXED = 2 + 4 + 8 + 8  # channel id, sequence, log time, publish time
 _STORAGE_ATTRIBUTES = ('chunk', 'close_chunk', 'bio', 'channel_stats', 'message_start_time',
                        'message_end_time')
+CHUNK_CRC_OFFSET = 1 + 8 + 8 + 8 + 8
+"""Offset of ``uncompressed_crc`` in a chunk record: opcode, record length, message start
+time, message end time, uncompressed size (MCAP specification, Chunk record)."""
+_CRC = struct.Struct('<I')
 
 
 class BagWriterError(RuntimeError):
@@ -69,19 +80,21 @@ class McapBagWriter:
                 ' (another rosbags version than requirements.txt pins?)')
         self._storage = storage
 
-    def add_connection(self, topic: str, msgtype: str, *, typestore: Typestore,
-                       offered_qos_profiles: Sequence[Qos] = ()) -> Connection:
+    def add_connection(self, topic: str, msgtype: str, *, typestore: Typestore | None = None,
+                       offered_qos_profiles: Sequence[Qos] = (), **kwargs: Any) -> Connection:
         """
         Add a topic (rosbags ``Writer.add_connection``).
 
         :param topic: resolved topic name.
         :param msgtype: e.g. ``sensor_msgs/msg/JointState``.
-        :param typestore: where the message definition and its hash come from.
+        :param typestore: where the message definition and its hash come from (or give
+            rosbags' ``msgdef`` and ``rihs01`` instead, as reindex does).
         :param offered_qos_profiles: QoS stored in the metadata.
+        :param kwargs: further arguments of rosbags' ``add_connection``.
         :return: the connection to pass to :meth:`write`.
         """
         return self._writer.add_connection(topic, msgtype, typestore=typestore,
-                                           offered_qos_profiles=offered_qos_profiles)
+                                           offered_qos_profiles=offered_qos_profiles, **kwargs)
 
     def write(self, connection: Connection, timestamp: int, data: bytes) -> None:
         """
@@ -114,18 +127,32 @@ class McapBagWriter:
                                        timestamp, timestamp))
         bio.write(data)
         if bio.tell() > CHUNK_LIMIT_BYTES:
-            storage.close_chunk()
+            self.close_chunk()
+
+    def close_chunk(self) -> None:
+        """Write the pending chunk (rosbags ``close_chunk``) with the CRC of its records."""
+        storage = self._storage
+        crc = zlib.crc32(storage.chunk.bio.getbuffer())
+        file = storage.bio
+        start = file.tell()
+        storage.close_chunk()
+        end = file.tell()
+        file.seek(start + CHUNK_CRC_OFFSET)
+        file.write(_CRC.pack(crc))
+        file.seek(end)
 
     def flush(self) -> None:
         """Close the pending chunk (if it holds a message), flush and fsync the MCAP file."""
         storage = self._storage
         if storage.chunk.msgs:  # a chunk without messages would have no time range
-            storage.close_chunk()
+            self.close_chunk()
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
 
     def close(self) -> None:
         """Write the last chunk, the MCAP summary and metadata.yaml (rosbags ``close``)."""
+        if self._storage is not None and self._storage.chunk.bio.tell():
+            self.close_chunk()  # rosbags would close it without a CRC
         self._writer.close()
         self._storage = None
 

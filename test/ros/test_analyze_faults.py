@@ -7,10 +7,14 @@ them: cut short, recorded under a namespace. Every command refuses them with exi
 line that names the problem and, where one exists, the way out.
 """
 
+import struct
+
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.analysis import cli, identify_cli
+from sr4c_contour.analysis.bag_records import record_from_bag
+from sr4c_contour.analysis.reindex import reindex
 
 # the probe graph of test_analyze (same directory): the contract topics into a real recorder
 from test_analyze import Graph, publish_run
@@ -116,3 +120,36 @@ def test_a_bag_of_a_namespaced_graph_names_its_namespace(command, offline, graph
     line = one_line(capsys)
     assert '/arm1/experiment_config' in line and 'give --namespace /arm1' in line, line
     assert cli.main([str(bag), '--namespace', '/arm1', '--out', str(out)]) == 0
+
+
+def test_eight_changed_bytes_of_a_joint_position_fail_the_chunk_crc(offline, graph, ros_context,
+                                                                    tmp_path, capsys):
+    """
+    Issue 25, item 5b: one recorded true joint position changed on disk is found, not read.
+
+    Before, the recorder wrote no chunk CRC (0 of 20 chunks had one) and analyze took the
+    changed value for the truth (a contour maximum of 282 instead of 180.56 um, bag
+    'complete'). Now analyze refuses the bag naming the chunk; ``reindex --force`` keeps the
+    intact chunk, and the steps of the damaged one are reported missing.
+    """
+    _, _, setup, q_steps = offline
+    bag = recorded_bag(graph, offline, ros_context)
+    mcap = bag / f'{bag.name}.mcap'
+    raw = bytearray(mcap.read_bytes())
+    k = setup.n_steps - 20  # in the second chunk
+    value = struct.pack('<d', float(q_steps[k][2]))
+    assert raw.count(value) == 1, 'the position must be found once to change that one'
+    at = raw.index(value)
+    raw[at:at + 8] = struct.pack('<d', float(q_steps[k][2]) + 0.01)  # 10 mrad on joint 3
+    mcap.write_bytes(bytes(raw))
+    capsys.readouterr()
+    assert cli.main([str(bag), '--out', str(tmp_path / 'out')]) == 2
+    line = one_line(capsys)
+    assert 'is damaged: chunk 2' in line and 'fails its CRC check' in line, line
+    assert '`reindex --force BAG_DIR`' in line, line
+
+    result = reindex(bag, force=True)
+    assert result.damaged_chunks == 1, result
+    _, info = record_from_bag(bag)
+    assert not info.complete and k not in info.steps, info.notes
+    assert info.steps == tuple(range(len(info.steps)))  # the first chunk's steps, intact

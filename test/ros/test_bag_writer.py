@@ -1,11 +1,17 @@
-"""McapBagWriter writes byte for byte what rosbags' own rosbag2 writer writes."""
+"""McapBagWriter writes byte for byte what rosbags' own rosbag2 writer writes, with chunk CRCs."""
 
 import filecmp
 import pathlib
+import struct
+import zlib
+
+from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import CRCValidationError, StreamReader
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.nodes.error_logger import rosbag_qos
 from sr4c_contour.ros import qos
@@ -51,10 +57,43 @@ def test_files_and_metadata_equal_rosbags_writer(tmp_path, n, flush_every):
     ours, theirs = tmp_path / 'ours' / 'bag', tmp_path / 'theirs' / 'bag'
     write(ours, McapBagWriter, data, flush_every)
     write(theirs, Writer, data, flush_every)
-    for name in ('bag.mcap', 'metadata.yaml'):
-        assert filecmp.cmp(ours / name, theirs / name, shallow=False), name
+    assert filecmp.cmp(ours / 'metadata.yaml', theirs / 'metadata.yaml', shallow=False)
+    # rosbags writes 0 (no CRC) into every chunk; ours differs exactly there, by the CRC-32
+    # of the chunk's records as the mcap package decodes them from rosbags' own file
+    expected = bytearray((theirs / 'bag.mcap').read_bytes())
+    with open(theirs / 'bag.mcap', 'rb') as stream:
+        offsets = [c.chunk_start_offset for c in make_reader(stream).get_summary().chunk_indexes]
+    with open(theirs / 'bag.mcap', 'rb') as stream:
+        chunks = [r for r in StreamReader(stream, emit_chunks=True).records
+                  if isinstance(r, Chunk)]
+    assert len(chunks) == len(offsets) >= 1
+    for offset, chunk in zip(offsets, chunks):
+        assert chunk.uncompressed_crc == 0 and chunk.compression == ''
+        crc_at = offset + 1 + 8 + 8 + 8 + 8  # opcode, length, start, end, uncompressed size
+        expected[crc_at:crc_at + 4] = struct.pack('<I', zlib.crc32(chunk.data))
+    assert (ours / 'bag.mcap').read_bytes() == bytes(expected)
     if n == 3000 and flush_every > n:  # 6 MB: rosbags' own 1 MiB chunk limit applied
         assert (ours / 'bag.mcap').stat().st_size > 4 * 2**20
     with Reader(ours) as reader:
         back = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
     assert sorted(back) == sorted((TOPICS[i][0], t, p) for i, t, p in data)
+
+
+def test_a_changed_byte_fails_the_chunk_crc_for_both_readers(tmp_path):
+    """Flip one byte of a message payload: rosbags and the mcap reader both refuse the chunk."""
+    data = messages(200, seed=7)
+    bag = tmp_path / 'bag'
+    write(bag, McapBagWriter, data, flush_every=50)
+    raw = bytearray((bag / 'bag.mcap').read_bytes())
+    payload = next(p for _, _, p in data[120:] if len(p) >= 64)  # in the third chunk or later
+    at = raw.index(payload) + 32
+    assert raw.count(payload) == 1
+    raw[at] ^= 0xFF
+    (bag / 'bag.mcap').write_bytes(bytes(raw))
+    with pytest.raises(ReaderError, match='Chunk checksum mismatch'):
+        with Reader(bag) as reader:
+            for _ in reader.messages():
+                pass
+    with open(bag / 'bag.mcap', 'rb') as stream, pytest.raises(CRCValidationError):
+        for _ in make_reader(stream, validate_crcs=True).iter_messages():
+            pass
