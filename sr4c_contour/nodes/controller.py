@@ -54,6 +54,10 @@ refused change returns the reason and the old value stays. The effect is visible
 command on. Counters (:mod:`sr4c_contour.ros.controller_status`) go out on ``diagnostics``
 about once a second (wall time).
 
+Run. The command's ``header.frame_id`` states its origin, ``sender=<this node> run=<digest of
+the start-up configuration>`` (robot_sim obeys one commander, of its own run); an
+``experiment_config`` of another run than this node's makes it refuse to command and exit 2.
+
 Messages. Every message is parsed and built by :mod:`sr4c_contour.ros.conversions` (validating
 both ways); the three outgoing messages are refilled in place each step (publishing serialises
 at once, so reusing the objects is safe). Nothing is logged per step.
@@ -67,6 +71,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
+from sr4c_contour.core.experiment.run_digest import run_digest
 from sr4c_contour.core.experiment.run_setup import reference_geometry
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA, RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
@@ -76,13 +81,14 @@ from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.controller_status import controller_status, COUNTERS, state_text
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, parse_path_definition,
-    vector3_stamped, window_from_msg)
-from sr4c_contour.ros.node_main import run_node
+    arrays_from_joint_state, joint_state_msg, MessageError, ns_from_sec, origin_text,
+    parse_path_definition, vector3_stamped, window_from_msg)
+from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
 from sr4c_contour.ros.parameters import gain_update_callback
 from sr4c_contour.ros.reader_watch import ReaderWatch
+from sr4c_contour.ros.run_check import config_mismatch
 from sr4c_contour.ros.sim_clock import GuardedSimClock
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -114,7 +120,7 @@ class ControllerNode(Node):
 
     def _setup(self) -> None:
         parameters = declare_parameters(self, NODE_NAME, CONTROLLER_KEYS)
-        self._config = parameters.run
+        self._config = self._config_at_start = parameters.run
         stale_s = parameters['stale_state_s']
         period_s = parameters['diagnostics_period_s']
         self._min_error_subscribers = parameters['min_error_subscribers']
@@ -122,6 +128,9 @@ class ControllerNode(Node):
         self._stale_state_s = stale_s
         self._stale_ns = ns_from_sec(stale_s)
         self._control_hz = int(self._config['rates.control_hz'])
+        self.run_digest = run_digest(self._config.values)  # of the start-up configuration
+        self._origin = origin_text(self.get_fully_qualified_name(), self.run_digest)
+        self.refusal: Optional[str] = None
 
         self._geometry = None
         self._definition_text: Optional[str] = None
@@ -151,6 +160,8 @@ class ControllerNode(Node):
 
         self._definition_sub = self.create_subscription(
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
+        self._config_sub = self.create_subscription(
+            String, topics.EXPERIMENT_CONFIG, self._on_experiment_config, qos.LATCHED_QOS)
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
         self._state_sub = self.create_subscription(
@@ -165,7 +176,8 @@ class ControllerNode(Node):
             f'stale_state_s={stale_s} (sim time), use_sim_time='
             f'{self.get_parameter("use_sim_time").value}; settings: {settings}; waiting for '
             f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
-            f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name}')
+            f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name} as '
+            f'{self._origin!r}')
 
     # ------------------------------------------------------------------------- inspection
 
@@ -247,6 +259,17 @@ class ControllerNode(Node):
             return
         self.get_logger().info(f'compiled code of the control step loaded in {loaded_s:.3f} s '
                                '(before the first joint state, not at it)')
+
+    def _on_experiment_config(self, msg: String) -> None:
+        reason = config_mismatch(msg.data, self._config_at_start, self.run_digest,
+                                 'this controller')
+        if reason is None:
+            self.get_logger().info(f'experiment_config is this run (digest {self.run_digest})')
+            return
+        # not the run of the path and setpoints it would follow: never command it
+        self.refusal = self._fault = f'mixed configuration: {reason}'
+        self.get_logger().fatal(f'refusing to command: {reason}')
+        self.context.try_shutdown()
 
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         try:
@@ -365,7 +388,7 @@ class ControllerNode(Node):
             return
         try:
             command = joint_state_msg(topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp,
-                                      msg=self._command)
+                                      frame_id=self._origin, msg=self._command)
         except MessageError as error:
             self._fail(ns, f'non-finite torque: {error}')
             return
@@ -415,7 +438,7 @@ class ControllerNode(Node):
         level, message, values = controller_status(
             self._counts, text, self._fault, self._buffer, self._answered_ns,
             self._sim_clock.time_ns, self._sim_clock.publishers_max,
-            self._config['controller.type'])
+            self._config['controller.type'], self.run_digest)
         return level, message, {**values, **self._readers.values()}
 
 
@@ -424,9 +447,19 @@ def main(args=None) -> int:
     Run the controller node until SIGINT or SIGTERM.
 
     :param args: command line arguments; None for sys.argv.
-    :return: exit code (0, or 2 for a refused configuration).
+    :return: exit code (0, or 2 for a refused configuration, also one found running: the
+        trajectory node's experiment_config describes another run).
     """
-    return run_node(ControllerNode, args)
+    created: list[ControllerNode] = []
+
+    def controller() -> ControllerNode:
+        created.append(ControllerNode())
+        return created[0]
+
+    code = run_node(controller, args)
+    if code == EXIT_OK and created and created[0].refusal is not None:
+        return EXIT_BAD_CONFIGURATION
+    return code
 
 
 if __name__ == '__main__':

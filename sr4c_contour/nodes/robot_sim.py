@@ -34,10 +34,18 @@ parameters, counters beside the protocol's and reports are in :mod:`sr4c_contour
 The trajectory node checks the whole path; robot_sim needs only q0 and the number of steps
 (:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
 
+Commander and run (:mod:`sr4c_contour.ros.commander`, :mod:`sr4c_contour.ros.run_check`): the
+node obeys the origin of the first valid command and refuses any other (a second controller);
+a command for another run, or an ``experiment_config`` of another run, ends the run at once
+as a refused configuration. Every stream publisher's lost readers are counted
+(:mod:`sr4c_contour.ros.reader_watch`).
+
 Exit: after the last step the node logs a summary and, with ``exit_when_done``, shuts its
 context down (:func:`sr4c_contour.ros.node_main.run_node` then cleans up). :func:`main` returns
-0 for a completed run, 3 for a run that reached its end in the safe state (not a result), 1 for
-a plant error or a start-up timeout, 2 for a refused configuration.
+0 for a completed run, 3 for a run that reached its end in the safe state (not a result), 4 for
+a run that had a second commander (not a result), 1 for a plant error or a start-up timeout,
+2 for a refused configuration (also one found running: another run's commander or
+experiment_config).
 """
 
 import time
@@ -51,6 +59,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
+from sr4c_contour.core.experiment.run_digest import run_digest
 from sr4c_contour.core.experiment.run_setup import plan_run
 from sr4c_contour.core.experiment.scenario import RUN_SCHEMA
 from sr4c_contour.core.robot.model import RobotModel
@@ -61,13 +70,15 @@ from sr4c_contour.core.sim.protocol_settings import Mode
 from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcome, SimState
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.commander import Commanders, EXIT_CONTESTED
 from sr4c_contour.ros.conversions import (
     clock_msg, command_rejection, effort_from_command, joint_state_msg, MessageError,
     ns_from_time, robot_description_msg, time_from_ns)
-from sr4c_contour.ros.node_main import EXIT_OK, run_node
+from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer,
                                            wait_for_acknowledgements)
 from sr4c_contour.ros.reader_watch import ReaderWatch
+from sr4c_contour.ros.run_check import config_mismatch
 from sr4c_contour.ros.sim_support import (
     check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
     watchdog_period_s)
@@ -129,6 +140,9 @@ class RobotSim(Node):
         self._force_wall_clock()
         parameters = declare_parameters(self, NODE_NAME, RUN_KEYS)
         self.config = parameters.run
+        self.run_digest = run_digest(self.config.values)
+        self._commanders = Commanders(self.run_digest, self.get_logger())
+        self._refused: Optional[str] = None  # a configuration refused during the run
         self.parameters = SimParameters(**parameters.node)
         check_brake(self.parameters.brake_time_constant_s, self.config)
         self.setup = plan_run(self.config)
@@ -162,6 +176,9 @@ class RobotSim(Node):
                                     self.get_logger())
         self._command_sub = self.create_subscription(
             JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
+        # the trajectory node's run: it must be this one (a latched message, once)
+        self._config_sub = self.create_subscription(
+            String, topics.EXPERIMENT_CONFIG, self._on_experiment_config, qos.LATCHED_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
         # The lockstep safe state steps on a timer made when it begins (a timer, not a guard
         # condition: rclpy's EventsExecutor refuses guard conditions, and this node then could
@@ -170,12 +187,13 @@ class RobotSim(Node):
         self._safe_start = (0, 0)
         self._tick_timer = None
         p = self.parameters
-        self.get_logger().info(configuration_line(p, self.config, self.setup))
+        self.get_logger().info(configuration_line(p, self.config, self.setup)
+                               + f'; run digest {self.run_digest}')
         self.get_logger().info(f'compiled code of the plant step loaded in {loaded_s:.3f} s')
         watchdog_s = watchdog_period_s(p)
         self._protocol = StepProtocol(protocol_settings(p, self.config, self.n_steps),
                                       self.plant, self._brake_torque, time.monotonic_ns())
-        self._report = SimReport(self._protocol, p.mode)
+        self._report = SimReport(self._protocol, p.mode, self._commanders)
         self._publish_new_step()
         self._watchdog = self.create_timer(watchdog_s, self._on_watchdog, clock=self._wall)
         self._diagnostics = DiagnosticsTimer(
@@ -226,7 +244,13 @@ class RobotSim(Node):
     def exit_code(self) -> int:
         """Return the exit code of the run so far: 0 until it ends (see main)."""
         outcome = self._protocol.outcome
-        return EXIT_OK if outcome is None else EXIT_CODES[outcome]
+        if outcome is None:
+            return EXIT_OK
+        if self._refused is not None:
+            return EXIT_BAD_CONFIGURATION
+        if outcome is not RunOutcome.FAILED and self._commanders.contested:
+            return EXIT_CONTESTED
+        return EXIT_CODES[outcome]
 
     def counters(self) -> dict[str, float]:
         """
@@ -321,6 +345,10 @@ class RobotSim(Node):
 
     def _on_command(self, msg: JointState) -> None:
         now = time.monotonic_ns()
+        if not self._commanders.admit(msg.header.frame_id):  # one commander, of this run
+            if self._commanders.refusal is not None:
+                self._refuse(self._commanders.refusal, now)
+            return
         protocol = self._protocol
         if not protocol.accepts_commands:
             protocol.ignore_command()
@@ -329,6 +357,18 @@ class RobotSim(Node):
         if tau is None:
             return
         self._handle(protocol.command(tau, ns_from_time(msg.header.stamp), now))
+
+    def _on_experiment_config(self, msg: String) -> None:
+        reason = config_mismatch(msg.data, self.config, self.run_digest, 'this simulator')
+        if reason is None:
+            self.get_logger().info(f'experiment_config is this run (digest {self.run_digest})')
+            return
+        self._refuse(reason, time.monotonic_ns())
+
+    def _refuse(self, reason: str, now_ns: int) -> None:
+        if self._refused is None:
+            self._refused = reason
+        self._handle(self._protocol.abort(f'mixed configuration: {reason}', now_ns))
 
     # ------------------------------------------------------------------------- stepping
 
@@ -407,13 +447,15 @@ class RobotSim(Node):
         return self._report.summary(time.monotonic_ns())
 
     def _status(self):
-        """Count the /clock publishers of the graph; return the diagnostics status."""
+        """Count the /clock and command publishers of the graph; return the diagnostics."""
         topic = self._clock_pub.topic_name
         count = self.count_publishers(topic)
         if self._report.count_clock_publishers(count):
             self.get_logger().warning(
                 f'{count - 1} other publisher(s) of {topic}: the clock of this run is '
                 'robot_sim alone; the clock consumers ignore ticks that jump')
+        topic = self._command_sub.topic_name
+        self._commanders.count_publishers(topic, self.count_publishers(topic))
         self._readers.check()
         level, message, values = self._report.status(time.monotonic_ns())
         return level, message, {**values, **self._readers.values()}
@@ -433,8 +475,9 @@ def main(args=None) -> int:
     Run robot_sim until the run ends (or SIGINT/SIGTERM).
 
     :param args: command line arguments; None for sys.argv.
-    :return: exit code: 0 for a completed run, 3 for a run that ended in the safe state, 1
-        for a plant error or no controller at start-up, 2 for a refused configuration.
+    :return: exit code: 0 for a completed run, 3 for a run that ended in the safe state, 4
+        for a run with a second commander, 1 for a plant error or no controller at start-up,
+        2 for a refused configuration.
     """
     created: list[RobotSim] = []
 

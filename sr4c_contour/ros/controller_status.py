@@ -61,7 +61,8 @@ def state_text(fault: Optional[str], has_path: bool, has_stack: bool, answered_n
 
 def controller_status(counts: dict[str, int], text: str, fault: Optional[str],
                       buffer: SetpointBuffer, answered_ns: int, sim_time_ns: Optional[int],
-                      clock_publishers_max: int, controller_type: str) -> Status:
+                      clock_publishers_max: int, controller_type: str,
+                      run_digest: str = '') -> Status:
     """
     Return the controller's diagnostics: level, summary and values.
 
@@ -73,6 +74,7 @@ def controller_status(counts: dict[str, int], text: str, fault: Optional[str],
     :param sim_time_ns: the guarded sim time, or None before a tick.
     :param clock_publishers_max: most /clock publishers matched at once.
     :param controller_type: the law in use.
+    :param run_digest: the digest of the run configuration it started with.
     :return: (level, message, values).
     """
     bad = any(counts[key] for key in BAD_COUNTERS) or clock_publishers_max > 1
@@ -86,5 +88,5 @@ def controller_status(counts: dict[str, int], text: str, fault: Optional[str],
               'setpoints_replaced': window.replaced, 'setpoint_points': window.points,
               'setpoint_ahead_ns': ahead, 'answered_stamp_ns': answered_ns,
               'sim_time_ns': sim_time_ns, 'clock_publishers_max': clock_publishers_max,
-              'controller_type': controller_type}
+              'controller_type': controller_type, 'run_digest': run_digest}
     return level, f'{text}: {counts["commands_sent"]} commands', values

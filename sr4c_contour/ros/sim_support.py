@@ -108,12 +108,15 @@ class SimReport:
 
     :param protocol: the run's stepping protocol (read, never driven, from here).
     :param mode: robot_sim's ``mode`` parameter, reported in the diagnostics.
+    :param commanders: who commands the run (:class:`~sr4c_contour.ros.commander.Commanders`),
+        or None (no commander bookkeeping: tests of the report alone).
     """
 
-    def __init__(self, protocol: StepProtocol, mode: str) -> None:
+    def __init__(self, protocol: StepProtocol, mode: str, commanders=None) -> None:
         """Start with no rejection and robot_sim as the only /clock publisher."""
         self._protocol = protocol
         self._mode = mode
+        self._commanders = commanders
         self.rejected = dict.fromkeys(CommandRejection, 0)
         self.clock_publishers = 1
         self.clock_publishers_max = 1
@@ -149,6 +152,8 @@ class SimReport:
         out.update({f'rejected_commands.{r}': n for r, n in self.rejected.items()})
         out['clock_publishers'] = self.clock_publishers
         out['clock_publishers_max'] = self.clock_publishers_max
+        if self._commanders is not None:
+            out.update(self._commanders.values())
         return out
 
     def summary(self, now_ns: int) -> str:
@@ -162,6 +167,9 @@ class SimReport:
         c = self.counters(now_ns)
         rejected = ', '.join(f'{r} {n}' for r, n in self.rejected.items() if n)
         outcome = OUTCOME_TEXT.get(p.outcome, f'run {p.state}')
+        contest = '' if self._commanders is None else self._commanders.describe()
+        if contest and p.outcome is not RunOutcome.FAILED:
+            outcome = f'run NOT a result, it had {contest}; {outcome}'
         return (f'{outcome}: {c["steps"]}/{p.settings.n_steps} steps, '
                 f'{c["command_timeouts"]} command timeouts, {c["rejected_commands"]} rejected '
                 'commands' + (f' ({rejected})' if rejected else '')
@@ -212,7 +220,7 @@ class SimReport:
             level, message = DiagnosticStatus.ERROR, p.failure or 'failed'
         else:
             warn = (state is SimState.SAFE_STATE or counters['command_timeouts'] > 0
-                    or self.clock_publishers_max > 1)
+                    or self.clock_publishers_max > 1 or counters.get('contested', False))
             level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
             message = f'{state}, step {p.k} of {p.settings.n_steps}'
             if outcome is RunOutcome.SAFE_STATE:

@@ -42,7 +42,9 @@ machine-readable form of this list; tests and the README are generated from it.
 ``joint_effort_command`` -- sensor_msgs/msg/JointState
     publisher controller; QoS COMMAND_QOS; once per control step; joint space; N m.
     Effort for joint_1..joint_6 (position and velocity empty); header.stamp = sim time of the
-    joint_states sample it answers (the simulator matches on it in lockstep).
+    joint_states sample it answers (the simulator matches on it in lockstep); header.frame_id =
+    its origin, ``sender=<node> run=<digest of its run configuration>``: robot_sim obeys one
+    commander, of its own run (:mod:`sr4c_contour.ros.commander`).
 ``tracking_error`` -- geometry_msgs/msg/Vector3Stamped
     publisher controller; QoS STATE_QOS; once per control step (the controller's
     ``tracking_error_every_steps``: every N-th step, 0 = never); base_link; m.
@@ -147,7 +149,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               '', 'true when the time law has finished'),
     TopicSpec(JOINT_EFFORT_COMMAND, 'sensor_msgs/msg/JointState', 'controller', 'COMMAND_QOS',
               _STEP, 'joint space', 'N m',
-              'joint efforts, stamp = stamp of the joint_states sample answered (lockstep)'),
+              'joint efforts, stamp = stamp of the joint_states sample answered (lockstep), '
+              'frame_id = its origin (sender=<node> run=<config digest>)'),
     TopicSpec(TRACKING_ERROR, 'geometry_msgs/msg/Vector3Stamped', 'controller', 'STATE_QOS',
               'every control step (every N-th: tracking_error_every_steps)', BASE_FRAME, 'm',
               'e = X - X_d; for viewers (analysis uses the truth)'),

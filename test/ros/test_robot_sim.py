@@ -414,7 +414,8 @@ def test_realtime_holds_the_latest_command_and_counts_consistently(graph, spin_u
     assert spin_until(executor, lambda: probe.diagnostics.get('state') == 'done', 2.0)
     n = sim.n_steps
     c = {key: float(value) for key, value in probe.diagnostics.items()
-         if key not in ('mode', 'state', 'outcome')}
+         if key not in ('mode', 'state', 'outcome', 'commander', 'run_digest', 'foreign_senders',
+                        'contested')}
     assert c['steps'] == n and c['command_timeouts'] == 0 and c['safe_state_steps'] == 0
     assert 1 <= c['latency_samples'] <= n
     assert c['latency_p50_ms'] <= c['latency_p99_ms']

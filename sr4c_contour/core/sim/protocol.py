@@ -294,6 +294,19 @@ class StepProtocol:
             return self._advance(self._braking_torque(), now_ns)
         return self._advance(self._held_tau, now_ns)
 
+    def abort(self, reason: str, now_ns: int) -> Outcome:
+        """
+        End the run as FAILED at once (the node refused something it cannot run with).
+
+        :param reason: why, for the log and the diagnostics.
+        :param now_ns: wall time, ns.
+        :return: ENDED, or NONE when the run had already ended.
+        """
+        if self.done:
+            return Outcome.NONE
+        self._fail(reason, now_ns)
+        return Outcome.ENDED
+
     def safe_step(self, now_ns: int) -> Outcome:
         """
         Lockstep safe state: integrate step k with the brake torque, without a command.

@@ -11,6 +11,7 @@ integers of nanoseconds (float seconds from a parameter are rounded to the neare
 
 - :mod:`.base`: times, ``rosgraph_msgs/Clock``, the shared checks and :class:`MessageError`;
 - :mod:`.joint_state`: ``sensor_msgs/JointState`` (states and torque commands);
+- :mod:`.origin`: who sent a torque command and for which run (its ``header.frame_id``);
 - :mod:`.setpoint`: ``trajectory_msgs/JointTrajectory`` (setpoint and setpoint windows);
 - :mod:`.geometry`: ``geometry_msgs/Vector3Stamped`` and ``nav_msgs/Path``;
 - :mod:`.diagnostics`: ``diagnostic_msgs/DiagnosticArray``;
@@ -33,6 +34,7 @@ from sr4c_contour.ros.conversions.joint_state import (  # noqa: F401
 from sr4c_contour.ros.conversions.markers import (  # noqa: F401
     ERROR_COLOR_ANCHORS, error_colors, EXACT_RGBA, FOOT_RGBA, MarkerInputError, nice_full_scale,
     path_marker_array, PATH_RGBA, trace_marker_array, UM_PER_M)
+from sr4c_contour.ros.conversions.origin import Origin, origin_text, parse_origin  # noqa: F401
 from sr4c_contour.ros.conversions.setpoint import (  # noqa: F401
     setpoint_from_msg, setpoint_msg, setpoint_window_msg, SetpointArrays, SetpointWindowArrays,
     SetpointWindowWriter, window_from_msg, WINDOW_ROW_SIZE)
