@@ -17,10 +17,13 @@ import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import (
-    BagRecordError, convert_messages, effort_entries, latched_text, parse_experiment_config,
-    position_entries, resolve_topic, StepTable)
+    BagRecordError, convert_messages, effort_entries, last_diagnostics, latched_text,
+    parse_experiment_config, position_entries, resolve_topic, StepTable)
+from sr4c_contour.analysis.bag_verdict import (command_notes, keep_commander, robot_sim_values,
+                                               verdict)
 from sr4c_contour.core.experiment.scenario import RunConfig
-from sr4c_contour.ros.topics import EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_STATES
+from sr4c_contour.ros.topics import (DIAGNOSTICS, EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND,
+                                     JOINT_STATES)
 
 LAP_TOPICS = (JOINT_STATES, JOINT_EFFORT_COMMAND)
 """The per-step topics a recorded lap needs, in the contract's (unresolved) names."""
@@ -35,7 +38,10 @@ class RecordedLap:
     :param first_step: index of the first step.
     :param q_measured_rad: (K, 6) measured positions, rad.
     :param command_nm: (K, 6) torque commands, N m.
-    :param notes: what was left out (steps after a gap), for the user.
+    :param notes: what was left out (steps after a gap, malformed messages, the commands of
+        a second commander), for the user.
+    :param not_a_result: why the lap is not a result (a second commander, nodes of several
+        runs); empty when it is one.
     """
 
     config: RunConfig
@@ -43,6 +49,7 @@ class RecordedLap:
     q_measured_rad: np.ndarray
     command_nm: np.ndarray
     notes: tuple[str, ...] = ()
+    not_a_result: tuple[str, ...] = ()
 
 
 def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
@@ -58,9 +65,14 @@ def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
     """
     bag = Path(bag_dir)
     names = {topic: resolve_topic(namespace, topic)
-             for topic in (EXPERIMENT_CONFIG, *LAP_TOPICS)}
+             for topic in (EXPERIMENT_CONFIG, DIAGNOSTICS, *LAP_TOPICS)}
     data = read_bag(bag, names.values())
     config = parse_experiment_config(latched_text(data, names[EXPERIMENT_CONFIG], bag))
+    sim = robot_sim_values(last_diagnostics(data.get(names[DIAGNOSTICS], [])))
+    origins, commander = keep_commander(data, names[JOINT_EFFORT_COMMAND], sim)
+    reasons = verdict(steps=None, n_steps=0, sim={**sim, 'outcome': ''}, origins=origins,
+                      commander=commander, config_values=config.values,
+                      config_texts=[str(m.data) for _, m in data[names[EXPERIMENT_CONFIG]]])
     tables = {}
     for topic, convert in ((JOINT_STATES, position_entries),
                            (JOINT_EFFORT_COMMAND, effort_entries)):
@@ -81,11 +93,15 @@ def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
         raise BagRecordError(f'bag {str(bag)!r}: step {first} is followed by a gap; an '
                              'identification needs consecutive steps with a measurement and '
                              'a command')
-    notes = []
+    notes = command_notes(origins, commander)
+    for table in tables.values():
+        if table.malformed:
+            notes.append(f'{table.malformed} malformed {table.topic} messages skipped, the '
+                         f'first {table.first_malformed}')
     if steps[-1] != both[-1]:
         notes.append(f'steps {steps[-1] + 1} and later were left out: step {steps[-1] + 1} '
                      f'lacks a measurement or a command ({len(both) - len(steps)} steps with '
                      'both come after the gap)')
     q = np.array([tables[JOINT_STATES].values[k][0] for k in steps])
     tau = np.array([tables[JOINT_EFFORT_COMMAND].values[k][0] for k in steps])
-    return RecordedLap(config, first, q, tau, tuple(notes))
+    return RecordedLap(config, first, q, tau, tuple(notes), reasons)

@@ -39,6 +39,8 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from sr4c_contour.analysis.bag_reader import bag_topics, BagPath, read_bag
+from sr4c_contour.analysis.bag_verdict import (command_notes, keep_commander, robot_sim_values,
+                                               verdict)
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
 from sr4c_contour.core.experiment.run_path import path_from_definition
@@ -87,6 +89,9 @@ class BagRun:
     :param diagnostics: last status of every diagnostics source in the bag, by status name:
         ``{'level': int, 'message': str, 'values': {key: value}}``.
     :param notes: human-readable remarks (truncation, missing steps, conflicts).
+    :param not_a_result: why the run is not a result (:mod:`sr4c_contour.analysis.bag_verdict`);
+        empty for a result.
+    :param command_origins: the commands' origins (frame_id -> count).
     """
 
     bag_dir: Path
@@ -101,6 +106,8 @@ class BagRun:
     truncated: bool
     diagnostics: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    not_a_result: tuple[str, ...] = ()
+    command_origins: Mapping[str, int] = field(default_factory=dict)
 
     @property
     def last_step(self) -> int:
@@ -186,6 +193,8 @@ class StepTable:
         self.duplicates = 0
         self.conflicts: set[int] = set()
         self.off_grid = 0
+        self.malformed = 0
+        self.first_malformed = ''
 
     def add(self, stamp_ns: int, value: tuple) -> None:
         k = step_index(stamp_ns, self.control_hz)
@@ -201,12 +210,19 @@ class StepTable:
 
 
 def convert_messages(table: StepTable, messages: list, convert) -> None:
-    """Add every message of a topic to its table, converted; a malformed one is refused."""
+    """
+    Add every message of a topic to its table, converted; a malformed one is counted, skipped.
+
+    A malformed command is one robot_sim refused (it never reached the arm), published by
+    someone else: it must not make the run unanalysable (issue 25, item 5c).
+    """
     for t_bag, msg in messages:
         try:
             entries = convert(msg)
         except MessageError as error:
-            raise BagRecordError(f'{table.topic} at bag time {t_bag} ns: {error}') from None
+            table.malformed += 1
+            table.first_malformed = table.first_malformed or f'at bag time {t_bag} ns: {error}'
+            continue
         for stamp, value in entries:
             table.add(stamp, value)
 
@@ -268,18 +284,12 @@ def last_diagnostics(messages: list) -> dict[str, dict[str, Any]]:
     return statuses
 
 
-def _saturated_steps(diagnostics: Mapping[str, Mapping[str, Any]]) -> Optional[int]:
+def _saturated_steps(sim: Mapping[str, str]) -> Optional[int]:
     """Return robot_sim's count of torque-saturated steps if its diagnostics report one."""
-    for name, status in diagnostics.items():
-        if 'robot_sim' not in name:
-            continue
-        for key, value in status['values'].items():
-            if key in ('saturated_steps', 'saturated'):
-                try:
-                    return int(value)
-                except ValueError:
-                    return None
-    return None
+    try:
+        return int(sim.get('saturated_steps', sim.get('saturated')))
+    except (TypeError, ValueError):
+        return None
 
 
 def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecord, BagRun]:
@@ -298,6 +308,9 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
              (EXPERIMENT_CONFIG, PATH_DEFINITION, DIAGNOSTICS, *STEP_TOPICS)}
     data = read_bag(bag, names.values())
     config = parse_experiment_config(latched_text(data, names[EXPERIMENT_CONFIG], bag))
+    diagnostics = last_diagnostics(data.get(names[DIAGNOSTICS], []))
+    sim = robot_sim_values(diagnostics)
+    origins, commander = keep_commander(data, names[JOINT_EFFORT_COMMAND], sim)
     definition_text = latched_text(data, names[PATH_DEFINITION], bag)
     try:
         definition = conversions.parse_path_definition(definition_text)
@@ -344,7 +357,12 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
         if steps:
             notes.append(f'{topic} has differing repeated messages for steps '
                          f'{_format_steps(steps)} (the first was used)')
+    notes += command_notes(origins, commander)
     for topic in STEP_TOPICS:
+        if tables[topic].malformed:
+            notes.append(f'{tables[topic].malformed} malformed {names[topic]} messages skipped '
+                         '(robot_sim refuses such commands), the first '
+                         + tables[topic].first_malformed)
         if tables[topic].off_grid:
             notes.append(f'{tables[topic].off_grid} {names[topic]} messages are stamped off '
                          f'the control grid (k / {control_hz} Hz) and were ignored')
@@ -367,21 +385,24 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     commands = tables[JOINT_EFFORT_COMMAND].values
     eps = np.array([contour[k][0] for k in complete])
     errors = np.array([errors_by_step[k] for k in complete])
-    diagnostics = last_diagnostics(data.get(names[DIAGNOSTICS], []))
+    reasons = verdict(steps=len(complete), n_steps=setup.n_steps, sim=sim, origins=origins,
+                      commander=commander, config_values=config.values,
+                      config_texts=[str(m.data) for _, m in data[names[EXPERIMENT_CONFIG]]])
     run = BagRun(
         bag_dir=bag, config=config, setup=setup, n_steps_expected=setup.n_steps,
         steps=tuple(complete), missing_steps=missing,
         duplicate_messages={names[t]: tables[t].duplicates for t in STEP_TOPICS},
         conflicting_steps=conflicts,
         off_grid_messages={names[t]: tables[t].off_grid for t in STEP_TOPICS},
-        truncated=truncated, diagnostics=diagnostics, notes=tuple(notes))
+        truncated=truncated, diagnostics=diagnostics, notes=tuple(notes),
+        not_a_result=reasons, command_origins=dict(origins))
     metadata = {
-        'config': config.nested(), 'saturated_steps': _saturated_steps(diagnostics),
+        'config': config.nested(), 'saturated_steps': _saturated_steps(sim),
         'max_condition_number': setup.feasibility.max_condition_number,
         'source': {'bag': str(bag), 'steps_expected': setup.n_steps,
                    'steps_complete': len(complete), 'truncated': truncated,
                    'missing_steps': {t: len(s) for t, s in missing.items()},
-                   'notes': list(notes)}}
+                   'notes': list(notes), 'not_a_result': list(reasons)}}
     record = RunRecord(
         label=config.name, path_name=config['path.type'],
         controller_name=config['controller.type'], plant_name=config['plant.preset'],

@@ -18,8 +18,11 @@ MCAP file without footer), as the ``reindex`` command does
 ``--animate`` writes ``OUT/animation_RUN.gif`` and one frame of it as
 ``OUT/animation_RUN.png`` (:mod:`sr4c_contour.analysis.animate`).
 
-Exit codes: 0 on success, 2 for bad input (a missing or unfinished bag, a bag without
-``experiment_config`` or ``path_definition``, two bags of the same run).
+Exit codes: 0 on success, 2 for bad input (a missing, unfinished or damaged bag, a bag without
+``experiment_config`` or ``path_definition``, two bags of the same run), 3 when a bag was
+analysed but is not a result (:mod:`sr4c_contour.analysis.bag_verdict`: steps missing, the
+safe state, a second commander, nodes of several runs): the tables are written, and a line per
+reason says why.
 """
 
 import argparse
@@ -38,6 +41,7 @@ from sr4c_contour.core.experiment.run_record import RunRecord
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+EXIT_NOT_A_RESULT = 3
 DEFAULT_OUT = 'results/analysis'
 
 
@@ -103,6 +107,7 @@ def format_bag_summary(record: RunRecord, info: BagRun) -> str:
     lines = [f'{record.label}: {info.bag_dir} -- {len(info.steps)} of {info.n_steps_expected} '
              f'steps ({state}), t = {record.t_s[0]:.6g}..{record.t_s[-1]:.6g} s']
     lines += [f'  note: {note}' for note in info.notes]
+    lines += [f'  NOT a result: {reason}' for reason in info.not_a_result]
     diagnostics = info.graph_diagnostics
     if not diagnostics:
         lines.append('  robot_sim diagnostics: none in the bag')
@@ -118,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     Analyse bags of node-graph runs.
 
     :param argv: command-line arguments without the program name.
-    :return: process exit code (2 for bad input).
+    :return: process exit code (2 for bad input, 3 when a bag is not a result).
     """
     parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n\n')[0])
     parser.add_argument('bags', nargs='+', metavar='BAG_DIR',
@@ -150,6 +155,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             'source': 'bags', 'bags': {r.label: str(i.bag_dir) for r, i in runs},
             'runs': {r.label: i.config.nested() for r, i in runs},
             'bag_notes': {r.label: list(i.notes) for r, i in runs},
+            'not_a_result': {r.label: list(i.not_a_result) for r, i in runs},
             'graph_diagnostics': diagnostics}
         text, files = write_results(records, args.out, commanded, exact, metadata)
         extra = _write_views(bags, [r.label for r in records], args)
@@ -167,7 +173,11 @@ def main(argv: Sequence[str] | None = None) -> int:
           f'{len(files.records)} records and {len(files.figures)} figures to {out}')
     for line in extra:
         print(line)
-    return EXIT_OK
+    failed = [(r.label, i) for r, i in runs if i.not_a_result]
+    for label, info in failed:
+        print(f'analyze: run {label!r} ({info.bag_dir}) is NOT a result: '
+              + '; '.join(info.not_a_result), file=sys.stderr)
+    return EXIT_NOT_A_RESULT if failed else EXIT_OK
 
 
 def _write_views(bags: Sequence[pathlib.Path], labels: Sequence[str],

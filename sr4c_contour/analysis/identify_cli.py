@@ -33,7 +33,8 @@ def main(argv: 'list[str] | None' = None) -> int:
     Identify the friction of a run's plant and write the model file.
 
     :param argv: command-line arguments without the program name.
-    :return: process exit code (2 for invalid input or a joint that cannot be identified).
+    :return: process exit code (2 for invalid input or a joint that cannot be identified, 3
+        for a recorded lap that is not a result: a second commander, nodes of several runs).
     """
     parser = argparse.ArgumentParser(prog='identify_friction',
                                      description=__doc__.split('\n\n')[0])
@@ -79,6 +80,10 @@ def main(argv: 'list[str] | None' = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     write_friction_model(out, result.model())
     print(f'wrote {out}')
+    if args.bag and lap.not_a_result:
+        print(f'identify_friction: the lap in {args.bag} is NOT a result: '
+              + '; '.join(lap.not_a_result), file=sys.stderr)
+        return 3
     return 0
 
 

@@ -38,7 +38,7 @@ RUN = {'path': {'type': 'nurbs', 'a_mm': 50.0},
        'controller': {'observer': {'bandwidth_hz': 50.0}}}
 
 
-def joint_state(stamp_ns: int, field: str, values) -> bytes:
+def joint_state(stamp_ns: int, field: str, values, frame_id: str = '') -> bytes:
     """Return a CDR JointState with one field filled (the others empty)."""
     types = TYPESTORE.types
     arrays = {name: np.array(values if name == field else [], dtype=np.float64)
@@ -46,13 +46,19 @@ def joint_state(stamp_ns: int, field: str, values) -> bytes:
     header = types['std_msgs/msg/Header'](
         stamp=types['builtin_interfaces/msg/Time'](sec=stamp_ns // NS_PER_S,
                                                    nanosec=stamp_ns % NS_PER_S),
-        frame_id='')
+        frame_id=frame_id)
     msg = types['sensor_msgs/msg/JointState'](header=header, name=list(JOINT_NAMES), **arrays)
     return bytes(TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
 
 
-def write_lap_bag(bag: pathlib.Path, lap, skip_state_step=None, with_config=True) -> None:
-    """Write experiment_config, joint_states and joint_effort_command of a lap into a bag."""
+def write_lap_bag(bag: pathlib.Path, lap, skip_state_step=None, with_config=True,
+                  extra_commands=()) -> None:
+    """
+    Write experiment_config, joint_states and joint_effort_command of a lap into a bag.
+
+    ``extra_commands``: (step, efforts, frame_id) written after that step's command (another
+    publisher's).
+    """
     period_ns = NS_PER_S // lap.config['rates.control_hz']
     writer = McapBagWriter(bag)
     writer.open()
@@ -74,6 +80,9 @@ def write_lap_bag(bag: pathlib.Path, lap, skip_state_step=None, with_config=True
         if k != skip_state_step:
             writer.write(states, stamp, joint_state(stamp, 'position', q))
         writer.write(commands, stamp, joint_state(stamp, 'effort', tau))
+        for step, effort, frame_id in extra_commands:
+            if step == k:
+                writer.write(commands, stamp, joint_state(stamp, 'effort', effort, frame_id))
     writer.close()
 
 
@@ -118,3 +127,34 @@ def test_a_bag_without_the_run_configuration_is_refused(lap, tmp_path, capsys):
     assert main(['--bag', str(bag), '--out', str(tmp_path / 'f.yaml')]) == 2
     assert 'experiment_config' in capsys.readouterr().err
     assert not (tmp_path / 'f.yaml').exists()
+
+
+def test_a_malformed_or_foreign_command_does_not_change_the_lap(lap, tmp_path, capsys):
+    """
+    Issue 25, items 5c and 2: a NaN command and a second controller's commands in the bag.
+
+    Before, the NaN refused the whole bag ('effort is not finite') and a second controller's
+    commands were fitted with the first's. Now the NaN is skipped and counted, the second
+    commander's commands are left out, and the lap is no result when there was one (exit 3).
+    """
+    nan = np.array(lap.command_nm[20], dtype=float)
+    nan[2] = np.nan
+    bag = tmp_path / 'nan'
+    write_lap_bag(bag, lap, extra_commands=[(20, nan, '')])
+    recorded = recorded_lap(bag)
+    np.testing.assert_array_equal(recorded.command_nm, lap.command_nm)
+    assert recorded.not_a_result == () and any(
+        '1 malformed /joint_effort_command messages skipped' in n for n in recorded.notes)
+    assert main(['--bag', str(bag), '--out', str(tmp_path / 'f.yaml')]) == 0
+
+    second = 'sender=/controller2 run=0123456789ab'
+    bag = tmp_path / 'two'
+    write_lap_bag(bag, lap, extra_commands=[(k, lap.command_nm[k] + 0.5, second)
+                                            for k in range(100, 600)])
+    recorded = recorded_lap(bag)
+    np.testing.assert_array_equal(recorded.command_nm, lap.command_nm)  # the commander's
+    assert any(f"500 commands of '{second}' left out" in n for n in recorded.notes)
+    assert any('a second commander' in r for r in recorded.not_a_result)
+    capsys.readouterr()
+    assert main(['--bag', str(bag), '--out', str(tmp_path / 'g.yaml')]) == 3
+    assert 'is NOT a result: a second commander' in capsys.readouterr().err

@@ -9,12 +9,18 @@ line that names the problem and, where one exists, the way out.
 
 import struct
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.analysis import cli, identify_cli
 from sr4c_contour.analysis.bag_records import record_from_bag
 from sr4c_contour.analysis.reindex import reindex
+from sr4c_contour.core.experiment.run_digest import run_digest
+from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import diagnostics_msg, joint_state_msg, origin_text
+from sr4c_contour.ros.topics import JOINT_NAMES
 
 # the probe graph of test_analyze (same directory): the contract topics into a real recorder
 from test_analyze import Graph, publish_run
@@ -153,3 +159,112 @@ def test_eight_changed_bytes_of_a_joint_position_fail_the_chunk_crc(offline, gra
     _, info = record_from_bag(bag)
     assert not info.complete and k not in info.steps, info.notes
     assert info.steps == tuple(range(len(info.steps)))  # the first chunk's steps, intact
+
+
+def test_a_malformed_command_of_someone_else_is_skipped_not_a_refusal(
+        offline, graph, ros_context, tmp_path, capsys):
+    """
+    Issue 25, item 5c: a NaN command that robot_sim refused, recorded beside the real ones.
+
+    Before, analyze and identify_friction refused the whole (complete) bag ('effort is not
+    finite at joint_3: nan'). Now the message is skipped and counted; the record is the run's.
+    """
+    _, record, setup, _ = offline
+    g = graph()
+    publish_run(g, offline, [], latched=True)
+    g.start_logger(ros_context)
+    publish_run(g, offline, range(setup.n_steps), latched=False)
+    bad = joint_state_msg(JOINT_NAMES, effort=record.tau_nm[10], stamp=10 * 1_000_000)
+    bad.effort[2] = float('nan')  # after the checks: what a foreign publisher could send
+    g.publish(g.command, bad)
+    g.close()
+    rebuilt, info = record_from_bag(g.bag)
+    assert info.complete and info.not_a_result == (), info.not_a_result
+    assert any('1 malformed /joint_effort_command messages skipped' in n for n in info.notes)
+    np.testing.assert_array_equal(rebuilt.tau_nm, record.tau_nm)
+    capsys.readouterr()
+    assert cli.main([str(g.bag), '--out', str(tmp_path / 'out')]) == 0
+    assert 'malformed /joint_effort_command messages skipped' in capsys.readouterr().out
+    # identify_friction --bag: test/analysis/test_identify_bag.py (it needs joint_states)
+
+
+def publish_commands(g, record, steps, origin: str, offset_nm: float = 0.0) -> None:
+    """Publish the run's commands (plus an offset) stamped t_k, stating an origin."""
+    for k in steps:
+        g.publish(g.command, joint_state_msg(JOINT_NAMES, effort=record.tau_nm[k] + offset_nm,
+                                             stamp=k * 1_000_000, frame_id=origin))
+
+
+def publish_sim_status(g, ros_context, values) -> None:
+    """Publish robot_sim's last diagnostics (as robot_sim does) on the recorded topic."""
+    publisher = g.probe.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                         qos.DIAGNOSTICS_QOS)
+    assert g.spin_until(g.executor, lambda: publisher.get_subscription_count() >= 1, 10.0)
+    g.publish(publisher, diagnostics_msg('/robot_sim: simulation', DiagnosticStatus.WARN,
+                                         'done', values, stamp=0))
+
+
+def test_a_run_with_a_second_commander_is_not_a_result(offline, graph, ros_context, tmp_path,
+                                                       capsys):
+    """
+    Issue 25, item 2: the commands of two controllers in one bag (robot_sim obeyed one).
+
+    Before, analyze used both without a note. Now the record keeps the commander's commands,
+    and analyze exits 3 naming the second commander (identify_friction --bag:
+    test/analysis/test_identify_bag.py).
+    """
+    config, record, setup, _ = offline
+    digest = run_digest(config.values)
+    first, second = origin_text('/controller', digest), origin_text('/controller2', digest)
+    g = graph()
+    publish_run(g, offline, [], latched=True)
+    g.start_logger(ros_context)
+    steps = range(setup.n_steps)
+    publish_run(g, offline, steps, latched=False,
+                skip={(topics.JOINT_EFFORT_COMMAND, k) for k in steps})
+    publish_commands(g, record, steps, first)
+    publish_commands(g, record, steps[50:], second, offset_nm=0.5)
+    publish_sim_status(g, ros_context, {'commander': first, 'contested': True,
+                                        'run_digest': digest, 'outcome': 'complete'})
+    g.close()
+    rebuilt, info = record_from_bag(g.bag)
+    np.testing.assert_array_equal(rebuilt.tau_nm, record.tau_nm)  # the commander's alone
+    assert info.command_origins == {first: setup.n_steps, second: setup.n_steps - 50}
+    assert any(f"a second commander: {setup.n_steps - 50} from 'sender=/controller2" in r
+               for r in info.not_a_result), info.not_a_result
+    capsys.readouterr()
+    assert cli.main([str(g.bag), '--out', str(tmp_path / 'out')]) == 3
+    err = capsys.readouterr().err
+    assert 'is NOT a result: a second commander' in err, err
+
+
+@pytest.mark.parametrize('case', ['other digest', 'safe state', 'incomplete'])
+def test_a_run_of_mixed_configurations_or_not_complete_is_not_a_result(
+        case, offline, graph, ros_context, tmp_path, capsys):
+    """
+    Issues 25 2b and 6: robot_sim ran another configuration, braked, or the bag is partial.
+
+    Before, analyze exited 0 on a bag holding 13 % of its steps (a full disk) and on a bag
+    whose robot_sim ran another run than its experiment_config. Now exit 3 with the reason.
+    """
+    config, record, setup, _ = offline
+    g = graph()
+    publish_run(g, offline, [], latched=True)
+    g.start_logger(ros_context)
+    n = setup.n_steps * 13 // 100 if case == 'incomplete' else setup.n_steps
+    publish_run(g, offline, range(n), latched=False)
+    values = {'run_digest': run_digest(config.values), 'outcome': 'complete'}
+    if case == 'other digest':
+        values['run_digest'] = run_digest(config.with_values(plant__preset='realistic').values)
+    if case == 'safe state':
+        values['outcome'] = 'safe_state'
+    publish_sim_status(g, ros_context, values)
+    g.close()
+    capsys.readouterr()
+    assert cli.main([str(g.bag), '--out', str(tmp_path / 'out')]) == 3
+    err = capsys.readouterr().err
+    expected = {'other digest': 'robot_sim ran another configuration',
+                'safe state': 'robot_sim ended it in the SAFE STATE',
+                'incomplete': f'the bag holds {n} of {setup.n_steps} steps (13 %)'}[case]
+    assert 'is NOT a result: ' in err and expected in err, err
+    assert (tmp_path / 'out' / 'tables.txt').is_file()  # analysed all the same
