@@ -207,33 +207,44 @@ def reindex(bag_dir: 'str | pathlib.Path', *, force: bool = False) -> ReindexRes
 
     work = bag_dir / '.reindex'
     shutil.rmtree(work, ignore_errors=True)  # left by an interrupted reindex
-    work.mkdir()
     try:
-        target = work / bag_dir.name  # rosbags names the file <directory name>.mcap
-        writer = McapBagWriter(target)
-        writer.open()
-        rebuild = _Rebuild(writer)
-        try:
-            truncated = tuple(p.name for p in sources if not rebuild.copy(p))
-        except BaseException:
-            writer.abort()
-            raise
-        if not rebuild.counts:
-            writer.abort()
-            raise ReindexError(
-                f'bag {str(bag_dir)!r}: {", ".join(names)} hold no complete chunk (the '
-                'recorder stopped before its first flush): nothing to recover')
-        writer.close()
-        new_file = target / f'{bag_dir.name}.mcap'
-        with open(new_file, 'rb') as stream:
-            os.fsync(stream.fileno())
-        os.replace(new_file, bag_dir / new_file.name)
-        for source in sources:
-            if source.name != new_file.name:
-                source.unlink()
-        os.replace(target / 'metadata.yaml', bag_dir / 'metadata.yaml')
+        return _rebuild(bag_dir, work, sources, names)
+    except OSError as error:  # a full disk: the bag the recorder could not finish is there
+        raise ReindexError(
+            f'bag {str(bag_dir)!r}: cannot write the rebuilt bag ({error.strerror or error}); '
+            'reindex writes a new MCAP file beside the old one: free some space, or copy the '
+            'bag to a disk with room and reindex the copy') from None
     finally:
         shutil.rmtree(work, ignore_errors=True)
+
+
+def _rebuild(bag_dir: pathlib.Path, work: pathlib.Path, sources: list[pathlib.Path],
+             names: tuple[str, ...]) -> ReindexResult:
+    """Write the rebuilt bag in work, then put it in place of the bag's files."""
+    work.mkdir()
+    target = work / bag_dir.name  # rosbags names the file <directory name>.mcap
+    writer = McapBagWriter(target)
+    writer.open()
+    rebuild = _Rebuild(writer)
+    try:
+        truncated = tuple(p.name for p in sources if not rebuild.copy(p))
+    except BaseException:
+        writer.abort()
+        raise
+    if not rebuild.counts:
+        writer.abort()
+        raise ReindexError(
+            f'bag {str(bag_dir)!r}: {", ".join(names)} hold no complete chunk (the '
+            'recorder stopped before its first flush): nothing to recover')
+    writer.close()
+    new_file = target / f'{bag_dir.name}.mcap'
+    with open(new_file, 'rb') as stream:
+        os.fsync(stream.fileno())
+    os.replace(new_file, bag_dir / new_file.name)
+    for source in sources:
+        if source.name != new_file.name:
+            source.unlink()
+    os.replace(target / 'metadata.yaml', bag_dir / 'metadata.yaml')
     return ReindexResult(bag_dir, True, names, dict(rebuild.counts), truncated,
                          len(rebuild.damaged))
 

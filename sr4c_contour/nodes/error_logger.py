@@ -33,9 +33,15 @@ logger closes the pending chunk, flushes it and fsyncs the file, so a crash lose
 messages of that last period; ``reindex`` (:mod:`sr4c_contour.analysis.reindex`) then rebuilds
 the summary and ``metadata.yaml`` from the flushed chunks. The count of flushed messages is in
 the diagnostics (``messages_flushed``).
+
+A write that fails (a full disk, ENOSPC; a file size limit; an I/O error) stops the recording
+at once: one error line with the reason, the file closed as it is (its complete chunks stay
+for ``reindex``), diagnostics ERROR, and the process exits 3, never 0: the bag is not a
+complete recording.
 """
 
 from datetime import datetime, timezone
+import errno
 from functools import partial
 from pathlib import Path
 import shutil
@@ -53,7 +59,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.typesys import get_typestore, Stores
 from sr4c_contour.ros import qos
 from sr4c_contour.ros.bag_writer import McapBagWriter
-from sr4c_contour.ros.node_main import run_node
+from sr4c_contour.ros.node_main import EXIT_OK, run_node
 from sr4c_contour.ros.node_support import declare_parameters, DiagnosticsTimer, Status
 from sr4c_contour.ros.parameters import ParameterError
 from sr4c_contour.ros.topics import message_class, topic_spec, TopicSpec
@@ -61,6 +67,8 @@ from sr4c_contour.ros.transport import transport_note, use_udp_only
 
 NODE_NAME = 'error_logger'
 DEFAULT_BAG_PREFIX = 'sr4c_bag_'
+EXIT_RECORDING_FAILED = 3
+"""Exit code when the bag could not be written to the end (not a complete recording)."""
 DRAIN_TIMEOUT_S = 2.0
 """How long, after SIGINT/SIGTERM, the logger keeps taking samples DDS already delivered (s)."""
 TAKE_BATCH_MAX = 500
@@ -192,6 +200,7 @@ class ErrorLogger(Node):
         self._counts: list[int] = []
         self._lost = 0
         self._after_close = 0
+        self.recording_error: Optional[str] = None
         self._flushed = 0
         self._last_ns = -1
         for index, spec in enumerate(specs):
@@ -283,7 +292,11 @@ class ErrorLogger(Node):
         now_ns = self._now().nanoseconds
         stamp_ns = now_ns if now_ns > self._last_ns else self._last_ns + 1
         self._last_ns = stamp_ns
-        self._writer.write(self._connections[index], stamp_ns, data)
+        try:
+            self._writer.write(self._connections[index], stamp_ns, data)
+        except OSError as error:  # a full disk (ENOSPC), a file size limit, an I/O error
+            self._stop_recording(error)
+            return
         self._counts[index] += 1
 
     @property
@@ -295,8 +308,29 @@ class ErrorLogger(Node):
         """Close the pending chunk, flush and fsync the file (the flush timer calls this)."""
         if self._writer is None:
             return
-        self._writer.flush()
+        try:
+            self._writer.flush()
+        except OSError as error:
+            self._stop_recording(error)
+            return
         self._flushed = sum(self._counts)
+
+    def _stop_recording(self, error: OSError) -> None:
+        """Stop at a write that failed: say so, keep what is on disk, end the process (exit 3)."""
+        writer, self._writer = self._writer, None
+        reason = errno.errorcode.get(error.errno, str(error.errno)) if error.errno else ''
+        self.recording_error = (
+            f'cannot write the bag {str(self._bag_path)!r}: {error.strerror or error}'
+            + (f' ({reason})' if reason else '') + f'; recording stopped after '
+            f'{sum(self._counts)} messages, {self._flushed} of them flushed: the bag is '
+            'incomplete, `reindex BAG_DIR` rebuilds it from its complete chunks')
+        self.get_logger().error(self.recording_error)
+        if writer is not None:
+            try:
+                writer.abort()  # close the file; its complete chunks stay for reindex
+            except OSError:
+                pass
+        self.context.try_shutdown()
 
     def _on_message_lost(self, info) -> None:
         self._lost += info.total_count_change
@@ -306,6 +340,8 @@ class ErrorLogger(Node):
     def _status(self) -> Status:
         level = DiagnosticStatus.OK if self._lost == 0 else DiagnosticStatus.WARN
         state = 'recording' if self._writer is not None else 'closed'
+        if self.recording_error is not None:
+            level, state = DiagnosticStatus.ERROR, 'FAILED (write error)'
         values = {**dict(zip(self._topics, self._counts)), 'messages_lost': self._lost,
                   'messages_after_close': self._after_close, 'messages_flushed': self._flushed,
                   'bag_path': str(self._bag_path)}
@@ -315,8 +351,13 @@ class ErrorLogger(Node):
         """Close the bag (writes metadata.yaml); later messages are counted, not written."""
         if self._writer is None:
             return
-        writer, self._writer = self._writer, None
-        writer.close()
+        writer = self._writer
+        try:
+            writer.close()
+        except OSError as error:  # the summary did not fit on the disk either
+            self._stop_recording(error)
+            return
+        self._writer = None
         self._flushed = sum(self._counts)
         self.get_logger().info(
             f'closed bag {str(self._bag_path)!r}: {sum(self._counts)} messages, '
@@ -340,10 +381,20 @@ def main(args=None) -> int:
     Run the error_logger until SIGINT or SIGTERM; the bag is complete when it returns.
 
     :param args: command line arguments; None for sys.argv.
-    :return: exit code (0, or 2 for a refused configuration such as an existing bag_path).
+    :return: exit code (0; 2 for a refused configuration such as an existing bag_path; 3 when
+        the bag could not be written to the end: a full disk, an I/O error).
     """
     use_udp_only()  # a killed recorder must not block the loop: sr4c_contour.ros.transport
-    return run_node(ErrorLogger, args, drain_timeout_s=DRAIN_TIMEOUT_S)
+    created: list[ErrorLogger] = []
+
+    def error_logger() -> ErrorLogger:
+        created.append(ErrorLogger())
+        return created[0]
+
+    code = run_node(error_logger, args, drain_timeout_s=DRAIN_TIMEOUT_S)
+    if code == EXIT_OK and created and created[0].recording_error is not None:
+        return EXIT_RECORDING_FAILED
+    return code
 
 
 if __name__ == '__main__':
