@@ -21,6 +21,23 @@ unmodelled inertia), so the textbook standard errors ``sqrt(diag(s^2 (A^T A)^-1)
 small. They are inflated by ``sqrt((1 + rho) / (1 - rho))``, rho the lag-one autocorrelation of
 the residuals: the variance of a mean of an AR(1) process, i.e. an effective sample count
 ``n (1 - rho) / (1 + rho)``. This is a first-order correction, stated as such in the report.
+
+What a lap cannot determine (issue 25, item 7c). The standard errors assume an exact velocity.
+The observer's velocity and disturbance estimates are driven by the same quantised, noisy
+measurements, so their errors are correlated; with a fast observer pole that noise is large
+(the 200 Hz default: 0.21 N m of residual on joint 2 of the paper's lap, against 0.009 N m at
+50 Hz) and it biases the fit, most where the two columns are nearly collinear (a joint that
+slides only within a narrow band of speeds, like joint 2: correlation 0.95 between
+``tanh(v / v_s)`` and ``v``): viscous -5.8 N m s/rad and Coulomb 0.526 +- 0.008 N m for a
+plant with 0.04 and 0.40, from a baseline lap and from an identification lap alike. So:
+
+- a parameter that comes out negative is set to 0 and the other is fitted again alone (the
+  pair was inconsistent otherwise: 0.526 with the viscous term it came from dropped, against
+  0.401 refitted), and the fit says the bound was hit;
+- :attr:`JointFrictionFit.notes` says what the lap does not determine: viscous friction at its
+  bound or less than :data:`SIGNIFICANCE` standard errors from 0, the two columns collinear above
+  :data:`COLLINEAR_LIMIT`, residuals above :data:`NOISE_LIMIT` of the Coulomb torque (noise
+  dominated: lower the observer pole).
 """
 
 import dataclasses
@@ -35,6 +52,12 @@ from sr4c_contour.core.robot.tables import JOINT_NAMES
 
 #: Fewest sliding samples a joint needs for its two parameters to be estimated.
 MIN_SAMPLES = 50
+#: Correlation of the two columns above which Coulomb and viscous friction are not told apart.
+COLLINEAR_LIMIT = 0.95
+#: Residual RMS, relative to the Coulomb torque, above which the fit is noise-dominated.
+NOISE_LIMIT = 0.1
+#: A parameter less than this many standard errors from zero is undetermined by the lap.
+SIGNIFICANCE = 3.0
 
 
 class IdentificationError(ControlError):
@@ -54,8 +77,12 @@ class JointFrictionFit:
     :param samples: sliding samples used.
     :param residual_rms_nm: RMS of the residuals, N m.
     :param residual_autocorrelation: lag-one autocorrelation rho of the residuals.
-    :param clipped: True when a parameter came out negative and was set to 0.
+    :param clipped: True when a parameter came out negative and was set to 0 (the other one
+        then fitted alone).
     :param lag_s: lag of the torque behind the velocity the samples were paired with, s.
+    :param collinearity: correlation of the columns ``tanh(v / v_s)`` and ``v`` on the samples.
+    :param speed_band_rad_s: (10th, 90th) percentile of |v| on the samples, rad/s.
+    :param notes: what this lap does not determine for the joint (empty: both parameters).
     """
 
     joint: str
@@ -68,6 +95,14 @@ class JointFrictionFit:
     residual_autocorrelation: float
     clipped: bool
     lag_s: float = 0.0
+    collinearity: float = 0.0
+    speed_band_rad_s: tuple[float, float] = (0.0, 0.0)
+    notes: tuple[str, ...] = ()
+
+    @property
+    def determined(self) -> bool:
+        """Tell whether the lap determines both parameters of this joint (no note)."""
+        return not self.notes
 
 
 def _columns(v: np.ndarray, smoothing_velocity_rad_s: float) -> np.ndarray:
@@ -131,8 +166,15 @@ def fit_joint_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float
                                   'Coulomb and viscous friction cannot be told apart')
     a = _columns(v[mask], smoothing_velocity_rad_s)
     solution, *_ = np.linalg.lstsq(a, y[mask], rcond=None)
+    clipped = bool(np.any(solution < 0.0))
+    keep = solution >= 0.0 if clipped else np.ones(2, dtype=bool)
+    if clipped and keep.any():  # refit the other parameter alone, with this one at its bound
+        solution = np.zeros(2)
+        solution[keep] = np.linalg.lstsq(a[:, keep], y[mask], rcond=None)[0]
+    elif clipped:
+        solution = np.zeros(2)
     residual = y[mask] - a @ solution
-    variance = float(residual @ residual) / max(n - 2, 1)
+    variance = float(residual @ residual) / max(n - int(keep.sum()), 1)
     rho = 0.0
     if n > 2 and float(residual @ residual) > 0.0:
         centred = residual - residual.mean()
@@ -141,10 +183,38 @@ def fit_joint_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float
     covariance = variance * np.linalg.inv(a.T @ a) * (1.0 + rho) / (1.0 - rho)
     std = np.sqrt(np.diag(covariance))
     coulomb, viscous = (float(x) for x in solution)
-    clipped = coulomb < 0.0 or viscous < 0.0
-    return JointFrictionFit(joint, max(coulomb, 0.0), float(std[0]), max(viscous, 0.0),
-                            float(std[1]), n, math.sqrt(float(residual @ residual) / n), rho,
-                            clipped)
+    residual_rms = math.sqrt(float(residual @ residual) / n)
+    collinearity = float(np.corrcoef(a.T)[0, 1]) if np.all(a.std(axis=0) > 0) else 1.0
+    band = tuple(float(x) for x in np.percentile(np.abs(v[mask]), (10.0, 90.0)))
+    notes = _undetermined(coulomb, float(std[0]), viscous, float(std[1]), residual_rms,
+                          collinearity, band, clipped and not keep[1])
+    return JointFrictionFit(joint, coulomb, float(std[0]), viscous, float(std[1]), n,
+                            residual_rms, rho, clipped, collinearity=collinearity,
+                            speed_band_rad_s=band, notes=notes)
+
+
+def _undetermined(coulomb: float, coulomb_std: float, viscous: float, viscous_std: float,
+                  residual_rms: float, collinearity: float, band: tuple[float, float],
+                  viscous_at_bound: bool) -> tuple[str, ...]:
+    """Say what a joint's fit does not determine (see the module docstring)."""
+    notes = []
+    if residual_rms > NOISE_LIMIT * max(coulomb, 1e-12):
+        notes.append(f'noise-dominated: residual {residual_rms:.3g} N m is '
+                     f'{100.0 * residual_rms / max(coulomb, 1e-12):.0f} % of the Coulomb '
+                     "torque; the observer's velocity and disturbance errors are correlated "
+                     'and bias both parameters: replay with a lower observer pole '
+                     '(--observer-hz)')
+    if viscous_at_bound or viscous < SIGNIFICANCE * viscous_std:
+        why = ('at its bound 0' if viscous_at_bound else
+               f'{viscous:.3g} +- {viscous_std:.3g}, within {SIGNIFICANCE:g} standard errors of 0')
+        notes.append(f'viscous friction undetermined ({why})'
+                     + (f': the joint slides only between {band[0]:.3g} and {band[1]:.3g} '
+                        f'rad/s, so Coulomb and viscous friction are nearly collinear '
+                        f'(correlation {collinearity:.2f})' if collinearity > COLLINEAR_LIMIT
+                        else ''))
+    if coulomb < SIGNIFICANCE * coulomb_std:
+        notes.append(f'Coulomb friction undetermined ({coulomb:.3g} +- {coulomb_std:.3g})')
+    return tuple(notes)
 
 
 def fit_friction(v_rad_s: np.ndarray, friction_nm: np.ndarray, dt_s: float,
@@ -198,9 +268,10 @@ def format_fits(fits: Sequence[JointFrictionFit]) -> str:
     lines = [f'{"joint":<8} {"coulomb N m":>22} {"viscous N m s/rad":>24} {"samples":>8} '
              f'{"resid N m":>10} {"rho":>6}   (torque {lag_ms:.0f} ms behind velocity)']
     for fit in fits:
-        flag = ' (clipped at 0)' if fit.clipped else ''
+        flag = ' (bound 0 hit, the other refitted)' if fit.clipped else ''
         lines.append(f'{fit.joint:<8} {fit.coulomb_nm:>11.5f} +- {fit.coulomb_std_nm:<8.5f}'
                      f' {fit.viscous_nm_s_per_rad:>11.5f} +- {fit.viscous_std_nm_s_per_rad:<9.5f}'
                      f' {fit.samples:>8d} {fit.residual_rms_nm:>10.2e} '
                      f'{fit.residual_autocorrelation:>6.3f}{flag}')
+    lines += [f'note: {fit.joint}: {note}' for fit in fits for note in fit.notes]
     return '\n'.join(lines)

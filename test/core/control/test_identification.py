@@ -116,3 +116,46 @@ def test_a_lagging_torque_is_paired_with_the_velocity_it_lags():
     # Unaligned, the viscous part is off by B a 7 ms (the guard keeps the Coulomb steps out).
     assert unaligned[0].lag_s == 0.0 and unaligned[0].residual_rms_nm > 1e-5
     assert 'torque 7 ms behind velocity' in format_fits(fits)
+
+
+def _narrow_band_velocity(t: np.ndarray) -> np.ndarray:
+    """Return a velocity that reverses but slides only between about 0.012 and 0.03 rad/s."""
+    phase = np.sin(2 * math.pi * 0.2 * t)
+    return np.sign(phase) * (0.021 + 0.009 * np.sin(2 * math.pi * 1.3 * t))
+
+
+def test_a_negative_parameter_is_set_to_its_bound_and_the_other_refitted():
+    """
+    Issue 25, item 7c: errors in the velocity, correlated with the torque's, drive B negative.
+
+    The observer's velocity and disturbance share their noise. Here the velocity carries
+    e_v and the torque -60 e_v (a correlation as strong as a 200 Hz replay's on joint 2), on a
+    joint sliding within a narrow band. The joint least-squares solution has B < 0; before,
+    B was set to 0 and F_c kept from that solution (0.526 for 0.40 in the issue). Oracle with
+    B at 0: F_c alone, the mean of y tanh(v/v_s) over the mean of tanh^2 on the samples.
+    """
+    rng = np.random.default_rng(4)
+    v_true = _narrow_band_velocity(T)
+    e_v = rng.normal(0.0, 1.3e-3, T.size)
+    v = v_true + e_v
+    y = 0.4 * np.sign(v_true) + 0.04 * v_true - 60.0 * e_v
+    a, *_ = np.linalg.lstsq(np.column_stack([np.tanh(v / 1e-4), v]), y, rcond=None)
+    assert a[1] < 0.0  # the case: the unconstrained viscous term is negative
+    fit = fit_joint_friction(v, y, DT, joint='joint_2', smoothing_velocity_rad_s=1e-4)
+    mask = sliding_mask(v, DT, 5e-3, 0.1)
+    column = np.tanh(v[mask] / 1e-4)
+    assert fit.clipped and fit.viscous_nm_s_per_rad == 0.0
+    assert fit.coulomb_nm == pytest.approx(float(column @ y[mask] / (column @ column)),
+                                           rel=1e-12)
+    assert fit.collinearity > 0.95 and not fit.determined
+    assert any('viscous friction undetermined (at its bound 0): the joint slides only between'
+               in note for note in fit.notes), fit.notes
+    assert any(note.startswith('noise-dominated') for note in fit.notes), fit.notes
+    assert 'note: joint_2: viscous friction undetermined' in format_fits([fit])
+
+
+def test_a_well_excited_joint_without_noise_is_determined():
+    """The reversing velocity of the other tests: both parameters, no note."""
+    v = _velocity(T)
+    fit = fit_joint_friction(v, 0.4 * np.tanh(v / 1e-3) + 0.04 * v, DT)
+    assert fit.determined and fit.notes == () and fit.collinearity < 0.95

@@ -4,6 +4,8 @@ identify_friction on a plant with known friction: the command recovers it, write
 And the observer replay it fits on is the controller's own observer, bit for bit.
 """
 
+import pathlib
+
 import numpy as np
 import pytest
 from sr4c_contour.analysis.identify_cli import main
@@ -11,12 +13,13 @@ from sr4c_contour.core.control.friction import load_friction_model
 from sr4c_contour.core.control.identification import IdentificationError
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.identification_run import (
-    identification_config, replay_observer)
+    identification_config, identify_from_measurements, replay_observer)
 from sr4c_contour.core.experiment.plant_setup import make_plant
 from sr4c_contour.core.experiment.run_setup import build_setup
 from sr4c_contour.core.experiment.scenario import load_scenario, make_run_config
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 
+SCENARIO_FILE = pathlib.Path(__file__).resolve().parents[3] / 'config' / 'paper_experiment.yaml'
 # The second friction set of the issue (Coulomb x1.3, viscous x0.7 the realistic preset's) and
 # another noise seed, on a lemniscate of half the size (5.3 s a lap) to keep the test short.
 COULOMB = np.array([0.52, 0.52, 0.312, 0.104, 0.104, 0.052])
@@ -126,3 +129,45 @@ def test_a_malformed_recorded_lap_is_refused(q, tau, match):
     config = make_run_config('bad', {})
     with pytest.raises(IdentificationError, match=match):
         replay_observer(config, q, tau)
+
+
+def _baseline_lap(config):
+    """Run a lap with the run's own controller; return (measured q, commands) per step."""
+    setup = build_setup(config)
+    generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+    plant = make_plant(config, setup.q0)
+    q_measured = plant.measure()
+    stack = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
+                            setup.plane_normal, q_measured)
+    positions, commands = np.empty((setup.n_steps, 6)), np.empty((setup.n_steps, 6))
+    for k in range(setup.n_steps):
+        if k:
+            q_measured = plant.measure()
+        output = stack.step(q_measured, generator.sample(k * config.control_period_s))
+        positions[k], commands[k] = q_measured, output.tau_nm
+        plant.step(output.tau_nm, config.control_period_s)
+    return positions, commands
+
+
+def test_a_baseline_lap_says_what_it_does_not_determine():
+    """
+    Issue 25, item 7c: the default (uncompensated) lap of nurbs_realistic, as from a bag.
+
+    Replayed at the run's own 200 Hz pole (what --bag used without --observer-hz) joints 1-3
+    are noise-dominated; before, joint 2 read 0.526 +- 0.008 N m (the plant's 0.40) and
+    viscous 0 on joints 1-3 with no note. Replayed at 50 Hz the same lap gives every Coulomb
+    friction within 2e-3 N m of the plant (a tolerance 5x the worst standard error seen at
+    50 Hz on this lap, 0.0004) and leaves joint 2's viscous friction undetermined (it slides
+    only between about 0.01 and 0.03 rad/s).
+    """
+    run = load_scenario(SCENARIO_FILE).run('nurbs_realistic')
+    positions, commands = _baseline_lap(run)
+    fast = identify_from_measurements(run, positions, commands)
+    noisy = {f.joint for f in fast.fits if any(n.startswith('noise-dominated') for n in f.notes)}
+    assert {'joint_1', 'joint_2', 'joint_3'} <= noisy, [f.notes for f in fast.fits]
+    slow = identify_from_measurements(run, positions, commands, observer_bandwidth_hz=50.0)
+    plant = np.array(run['plant.coulomb_friction_nm'])
+    np.testing.assert_allclose([f.coulomb_nm for f in slow.fits], plant, atol=2e-3)
+    undetermined = {f.joint: f.notes for f in slow.fits if f.notes}
+    assert list(undetermined) == ['joint_2'], undetermined
+    assert 'viscous friction undetermined' in undetermined['joint_2'][0]
