@@ -38,7 +38,9 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from sr4c_contour.analysis.bag_reader import BagPath, read_bag
+from sr4c_contour.analysis.bag_reader import bag_topics, BagPath, read_bag
+from sr4c_contour.analysis.bag_verdict import (command_notes, keep_commander, robot_sim_values,
+                                               verdict)
 from sr4c_contour.analysis.errors import BagRecordError
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
@@ -84,6 +86,9 @@ class BagRun:
     :param diagnostics: last status of every diagnostics source in the bag, by status name:
         ``{'level': int, 'message': str, 'values': {key: value}}``.
     :param notes: human-readable remarks (truncation, missing steps, conflicts).
+    :param not_a_result: why the run is not a result (:mod:`sr4c_contour.analysis.bag_verdict`);
+        empty for a result.
+    :param command_origins: the commands' origins (frame_id -> count).
     """
 
     bag_dir: Path
@@ -98,6 +103,8 @@ class BagRun:
     truncated: bool
     diagnostics: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    not_a_result: tuple[str, ...] = ()
+    command_origins: Mapping[str, int] = field(default_factory=dict)
 
     @property
     def last_step(self) -> int:
@@ -141,11 +148,31 @@ def _format_steps(steps: Sequence[int]) -> str:
     return shown + (f', ... ({len(steps)} in all)' if len(steps) > MAX_LISTED_STEPS else '')
 
 
+def namespaces_of(bag: Path, name: str) -> list[str]:
+    """
+    Return the namespaces under which a bag holds a contract topic.
+
+    :param bag: the bag directory.
+    :param name: the topic's contract (unresolved) name, e.g. 'experiment_config'.
+    :return: e.g. ['/arm1'] for a bag with /arm1/experiment_config; '/' for the root.
+    """
+    suffix = '/' + name
+    return sorted(topic[:-len(suffix)] or '/' for topic in bag_topics(bag)
+                  if topic.endswith(suffix))
+
+
 def latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
     """Return the last message of a latched String topic, or refuse naming the topic."""
     messages = data.get(topic)
     if not messages:
         state = 'is not in the bag' if messages is None else 'has no message'
+        found = namespaces_of(bag, topic.rsplit('/', 1)[-1]) if messages is None else []
+        if found:
+            raise BagRecordError(
+                f'bag {str(bag)!r}: topic {topic} {state}, but '
+                + ', '.join(f'{ns.rstrip("/")}/{topic.rsplit("/", 1)[-1]}' for ns in found)
+                + f' is: the graph ran under namespace {", ".join(found)}; give --namespace '
+                f'{found[0]}')
         raise BagRecordError(
             f'bag {str(bag)!r}: topic {topic} {state}; a run record needs experiment_config '
             'and path_definition (latched, published by the trajectory node or the launcher '
@@ -163,6 +190,8 @@ class StepTable:
         self.duplicates = 0
         self.conflicts: set[int] = set()
         self.off_grid = 0
+        self.malformed = 0
+        self.first_malformed = ''
 
     def add(self, stamp_ns: int, value: tuple) -> None:
         k = step_index(stamp_ns, self.control_hz)
@@ -178,12 +207,19 @@ class StepTable:
 
 
 def convert_messages(table: StepTable, messages: list, convert) -> None:
-    """Add every message of a topic to its table, converted; a malformed one is refused."""
+    """
+    Add every message of a topic to its table, converted; a malformed one is counted, skipped.
+
+    A malformed command is one robot_sim refused (it never reached the arm), published by
+    someone else: it must not make the run unanalysable (issue 25, item 5c).
+    """
     for t_bag, msg in messages:
         try:
             entries = convert(msg)
         except MessageError as error:
-            raise BagRecordError(f'{table.topic} at bag time {t_bag} ns: {error}') from None
+            table.malformed += 1
+            table.first_malformed = table.first_malformed or f'at bag time {t_bag} ns: {error}'
+            continue
         for stamp, value in entries:
             table.add(stamp, value)
 
@@ -245,18 +281,12 @@ def last_diagnostics(messages: list) -> dict[str, dict[str, Any]]:
     return statuses
 
 
-def _saturated_steps(diagnostics: Mapping[str, Mapping[str, Any]]) -> Optional[int]:
+def _saturated_steps(sim: Mapping[str, str]) -> Optional[int]:
     """Return robot_sim's count of torque-saturated steps if its diagnostics report one."""
-    for name, status in diagnostics.items():
-        if 'robot_sim' not in name:
-            continue
-        for key, value in status['values'].items():
-            if key in ('saturated_steps', 'saturated'):
-                try:
-                    return int(value)
-                except ValueError:
-                    return None
-    return None
+    try:
+        return int(sim.get('saturated_steps', sim.get('saturated')))
+    except (TypeError, ValueError):
+        return None
 
 
 def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecord, BagRun]:
@@ -275,6 +305,9 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
              (EXPERIMENT_CONFIG, PATH_DEFINITION, DIAGNOSTICS, *STEP_TOPICS)}
     data = read_bag(bag, names.values())
     config = parse_experiment_config(latched_text(data, names[EXPERIMENT_CONFIG], bag))
+    diagnostics = last_diagnostics(data.get(names[DIAGNOSTICS], []))
+    sim = robot_sim_values(diagnostics)
+    origins, commander = keep_commander(data, names[JOINT_EFFORT_COMMAND], sim)
     definition_text = latched_text(data, names[PATH_DEFINITION], bag)
     try:
         definition = conversions.parse_path_definition(definition_text)
@@ -321,7 +354,12 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
         if steps:
             notes.append(f'{topic} has differing repeated messages for steps '
                          f'{_format_steps(steps)} (the first was used)')
+    notes += command_notes(origins, commander)
     for topic in STEP_TOPICS:
+        if tables[topic].malformed:
+            notes.append(f'{tables[topic].malformed} malformed {names[topic]} messages skipped '
+                         '(robot_sim refuses such commands), the first '
+                         + tables[topic].first_malformed)
         if tables[topic].off_grid:
             notes.append(f'{tables[topic].off_grid} {names[topic]} messages are stamped off '
                          f'the control grid (k / {control_hz} Hz) and were ignored')
@@ -344,21 +382,24 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     commands = tables[JOINT_EFFORT_COMMAND].values
     eps = np.array([contour[k][0] for k in complete])
     errors = np.array([errors_by_step[k] for k in complete])
-    diagnostics = last_diagnostics(data.get(names[DIAGNOSTICS], []))
+    reasons = verdict(steps=len(complete), n_steps=setup.n_steps, sim=sim, origins=origins,
+                      commander=commander, config_values=config.values,
+                      config_texts=[str(m.data) for _, m in data[names[EXPERIMENT_CONFIG]]])
     run = BagRun(
         bag_dir=bag, config=config, setup=setup, n_steps_expected=setup.n_steps,
         steps=tuple(complete), missing_steps=missing,
         duplicate_messages={names[t]: tables[t].duplicates for t in STEP_TOPICS},
         conflicting_steps=conflicts,
         off_grid_messages={names[t]: tables[t].off_grid for t in STEP_TOPICS},
-        truncated=truncated, diagnostics=diagnostics, notes=tuple(notes))
+        truncated=truncated, diagnostics=diagnostics, notes=tuple(notes),
+        not_a_result=reasons, command_origins=dict(origins))
     metadata = {
-        'config': config.nested(), 'saturated_steps': _saturated_steps(diagnostics),
+        'config': config.nested(), 'saturated_steps': _saturated_steps(sim),
         'max_condition_number': setup.feasibility.max_condition_number,
         'source': {'bag': str(bag), 'steps_expected': setup.n_steps,
                    'steps_complete': len(complete), 'truncated': truncated,
                    'missing_steps': {t: len(s) for t, s in missing.items()},
-                   'notes': list(notes)}}
+                   'notes': list(notes), 'not_a_result': list(reasons)}}
     record = RunRecord(
         label=config.name, path_name=str(config.path.type),
         controller_name=config.controller.type, plant_name=str(config.plant.preset),

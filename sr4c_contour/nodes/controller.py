@@ -58,6 +58,10 @@ refused change returns the reason and the old value stays. The effect is visible
 command on. Counters (:mod:`sr4c_contour.ros.controller_status`) go out on ``diagnostics``
 about once a second (wall time).
 
+Run. The command's ``header.frame_id`` states its origin, ``sender=<this node> run=<digest of
+the start-up configuration>`` (robot_sim obeys one commander, of its own run); an
+``experiment_config`` of another run than this node's makes it refuse to command and exit 2.
+
 Messages. Every message is parsed and built by :mod:`sr4c_contour.ros.conversions` (validating
 both ways); the three outgoing messages are refilled in place each step (publishing serialises
 at once, so reusing the objects is safe). Nothing is logged per step.
@@ -76,18 +80,21 @@ from sr4c_contour.core.experiment.controller_pairing import (
     Answer, ControllerPairing, Kind, Level)
 from sr4c_contour.core.experiment.controller_stack import ControllerStack, load_compiled_code
 from sr4c_contour.core.experiment.run_config import keys_of, RunConfig
+from sr4c_contour.core.experiment.run_digest import run_digest
 from sr4c_contour.core.experiment.run_setup import reference_geometry
 from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.controller_status import controller_status, state_text
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, joint_state_msg, MessageError, parse_path_definition,
+    arrays_from_joint_state, joint_state_msg, MessageError, origin_text, parse_path_definition,
     vector3_stamped, window_from_msg)
-from sr4c_contour.ros.node_main import run_node
+from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status)
 from sr4c_contour.ros.parameters import gain_update_callback
+from sr4c_contour.ros.reader_watch import ReaderWatch
+from sr4c_contour.ros.run_check import config_mismatch
 from sr4c_contour.ros.sim_clock import GuardedSimClock
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -119,7 +126,7 @@ class ControllerNode(Node):
 
     def _setup(self) -> None:
         parameters = declare_parameters(self, NODE_NAME, CONTROLLER_KEYS)
-        config = parameters.run
+        config = self._config_at_start = parameters.run
         stale_s = parameters['stale_state_s']
         self._min_error_subscribers = parameters['min_error_subscribers']
         self._tracking_every = parameters['tracking_error_every_steps']
@@ -127,6 +134,9 @@ class ControllerNode(Node):
         gate = self._subscribers_ready if self._min_error_subscribers else None
         self._pairing = ControllerPairing(config, stale_s, self._tracking_every, gate)
         self._logged: dict[str, float] = {}  # when each kind of notice was last logged (wall)
+        self.run_digest = run_digest(config.values)  # of the start-up configuration
+        self._origin = origin_text(self.get_fully_qualified_name(), self.run_digest)
+        self.refusal: Optional[str] = None
 
         # refilled by the builders every step (publishing serialises at once)
         self._command = JointState()
@@ -140,11 +150,15 @@ class ControllerNode(Node):
         self._contour_pub = self.create_publisher(Vector3Stamped, topics.CONTOUR_ERROR_LOCAL,
                                                   qos.STATE_QOS)
 
+        self._readers = ReaderWatch((self._command_pub, self._tracking_pub, self._contour_pub),
+                                    self.get_logger())
         self.add_on_set_parameters_callback(
             gain_update_callback(self, lambda: self._pairing.config, self._pairing.apply_config))
 
         self._definition_sub = self.create_subscription(
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
+        self._config_sub = self.create_subscription(
+            String, topics.EXPERIMENT_CONFIG, self._on_experiment_config, qos.LATCHED_QOS)
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
         self._state_sub = self.create_subscription(
@@ -161,7 +175,8 @@ class ControllerNode(Node):
             f'stale_state_s={stale_s} (sim time), use_sim_time='
             f'{self.get_parameter("use_sim_time").value}; settings: {settings}; waiting for '
             f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
-            f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name}')
+            f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name} as '
+            f'{self._origin!r}')
 
     # ------------------------------------------------------------------------- inspection
 
@@ -231,6 +246,19 @@ class ControllerNode(Node):
         self.get_logger().info(f'compiled code of the control step loaded in {loaded_s:.3f} s '
                                '(before the first joint state, not at it)')
 
+    def _on_experiment_config(self, msg: String) -> None:
+        reason = config_mismatch(msg.data, self._config_at_start, self.run_digest,
+                                 'this controller')
+        if reason is None:
+            self.get_logger().info(f'experiment_config is this run (digest {self.run_digest})')
+            return
+        # not the run of the path and setpoints it would follow: never command it
+        self.refusal = f'mixed configuration: {reason}'
+        self._pairing.refuse(self.refusal)
+        self._log_notices()
+        self.get_logger().fatal(f'refusing to command: {reason}')
+        self.context.try_shutdown()
+
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         try:
             window = window_from_msg(msg)
@@ -252,8 +280,8 @@ class ControllerNode(Node):
                                                self._sim_clock.time_ns))
 
     def _on_clock(self, ns: int, tick: Tick) -> None:
+        self._pairing.clock_tick(followed=tick not in REFUSED)
         if tick in REFUSED:
-            self._pairing.clock_jump()
             now = self._sim_clock.time_ns
             self.get_logger().warning(
                 f'/clock tick at {ns * 1e-9:.6f} s not followed ({tick}; the sim clock is at '
@@ -277,7 +305,8 @@ class ControllerNode(Node):
         elif answer.kind is Kind.COMMAND:
             output, stamp = answer.output, answer.stamp
             self._command_pub.publish(joint_state_msg(
-                topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp, msg=self._command))
+                topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp, frame_id=self._origin,
+                msg=self._command))
             if answer.errors:
                 if answer.tracking:
                     self._tracking_pub.publish(vector3_stamped(
@@ -311,9 +340,12 @@ class ControllerNode(Node):
         pairing = self._pairing
         text = state_text(pairing.fault, pairing.geometry is not None,
                           pairing.stack is not None, pairing.answered_ns)
-        return controller_status(pairing.counts, text, pairing.fault, pairing.buffer,
-                                 pairing.answered_ns, self._sim_clock.time_ns,
-                                 self._sim_clock.publishers_max, pairing.config.controller.type)
+        self._readers.check()
+        level, message, values = controller_status(
+            pairing.counts, text, pairing.fault, pairing.buffer, pairing.answered_ns,
+            self._sim_clock.time_ns, self._sim_clock.publishers_max,
+            pairing.config.controller.type, self.run_digest)
+        return level, message, {**values, **self._readers.values()}
 
 
 def main(args=None) -> int:
@@ -321,9 +353,19 @@ def main(args=None) -> int:
     Run the controller node until SIGINT or SIGTERM.
 
     :param args: command line arguments; None for sys.argv.
-    :return: exit code (0, or 2 for a refused configuration).
+    :return: exit code (0, or 2 for a refused configuration, also one found running: the
+        trajectory node's experiment_config describes another run).
     """
-    return run_node(ControllerNode, args)
+    created: list[ControllerNode] = []
+
+    def controller() -> ControllerNode:
+        created.append(ControllerNode())
+        return created[0]
+
+    code = run_node(controller, args)
+    if code == EXIT_OK and created and created[0].refusal is not None:
+        return EXIT_BAD_CONFIGURATION
+    return code
 
 
 if __name__ == '__main__':

@@ -54,6 +54,14 @@ CASES = [
      ["'use_sim_time' to 'abc' of type 'STRING', expecting type 'BOOL'"]),
     ('trace_markers', ['-p', 'trace_period_s:=0'],
      ["'trace_period_s' = 0.0 in s is out of range [0.001, 10.0]"]),
+    # issue 25, item 5: refusals that were tracebacks (exit 1)
+    ('error_logger', ['-p', 'bag_path:=/proc/sr4c_bag'],
+     ["bag_path '/proc/sr4c_bag' cannot be created: No such file or directory"]),
+    ('controller', ['--params-file', '/nonexistent/params.yaml'],
+     ["Couldn't parse params file: '--params-file /nonexistent/params.yaml'",
+      'Error opening YAML file']),
+    ('controller', ['-p', 'controller.type:=joint_pd', '-p', 'controller.learning.gain:=0.5'],
+     ["'controller.learning.gain' = 0.5 needs controller.type local_frame_ccc or cartesian_ct"]),
 ]
 
 
@@ -113,3 +121,31 @@ def test_integer_for_float_starts_and_stops_cleanly(start_node, tmp_path):
     text = process.output()
     assert 'controller.local_frame_ccc.contour_bandwidth_hz=25.0' in text, text
     assert 'FATAL' not in text and 'Traceback' not in text, text
+
+
+def test_a_path_that_does_not_move_the_tool_is_refused_by_the_trajectory_node(start_node,
+                                                                              tmp_path):
+    """Issue 25, item 7: five equal control points; before, 'path checked' and a hung graph."""
+    path = tmp_path / 'degenerate.yaml'
+    path.write_text(yaml.safe_dump({'type': 'nurbs', 'units': 'mm', 'degree': 3,
+                                    'knots': 'clamped_uniform',
+                                    'control_points': [[420.0, 0.0, 715.0]] * 5}))
+    code, output = run_to_exit('trajectory', ['-p', 'path.type:=file', '-p',
+                                              f'path.file:={path}', '-p', 'time_law.type:=linear',
+                                              '-p', 'time_law.duration_s:=0.5'],
+                               start_node, tmp_path)
+    assert code == 2, output
+    fatal = [line for line in output.splitlines() if '[FATAL]' in line]
+    assert len(fatal) == 1 and 'the path does not move the tool' in fatal[0], output
+    assert 'Traceback' not in output and 'path checked' not in output, output
+
+
+def test_a_params_file_that_is_not_a_parameter_file_exits_2(start_node, tmp_path):
+    """Issue 25, item 5: YAML rcl cannot read as parameters, one FATAL line (was exit 1)."""
+    path = tmp_path / 'params.yaml'
+    path.write_text('::: [\n')
+    code, output = run_to_exit('robot_sim', ['--params-file', str(path)], start_node, tmp_path)
+    assert code == 2, output
+    fatal = [line for line in output.splitlines() if '[FATAL]' in line]
+    assert len(fatal) == 1 and "Couldn't parse params file" in fatal[0], output
+    assert 'Traceback' not in output and ', at /' not in fatal[0], output

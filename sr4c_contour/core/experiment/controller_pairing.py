@@ -62,6 +62,7 @@ COUNTERS = (
     'controller_errors',        # the stack raised, or returned a non-finite torque
     'waiting_for_subscribers',  # first command held back until a recorder has matched
     'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
+    'clock_ticks',              # /clock ticks taken, of every kind
 )
 """What the pairing counts, in the order of the diagnostics."""
 
@@ -279,9 +280,25 @@ class ControllerPairing:
         self.held = HeldState(stamp_ns, q, stamp)
         return self._step()
 
-    def clock_jump(self) -> None:
-        """Count a /clock tick that was not followed."""
-        self.counts['clock_jumps'] += 1
+    def clock_tick(self, followed: bool) -> None:
+        """
+        Count a /clock tick, and a tick that was not followed.
+
+        :param followed: whether the clock guard followed it.
+        """
+        self.counts['clock_ticks'] += 1
+        if not followed:
+            self.counts['clock_jumps'] += 1
+
+    def refuse(self, reason: str) -> None:
+        """
+        Stop commanding for good: the run is not the one this controller was configured for.
+
+        :param reason: why (the fault the diagnostics report).
+        """
+        self.held = None
+        self.fault = reason
+        self._notice(Level.ERROR, f'refusing to command: {reason}')
 
     # ------------------------------------------------------------------------- the step
 

@@ -181,11 +181,23 @@ def test_refusals_of_the_message_layer_are_counted(run):
     """What the node's conversions refuse, the pairing counts, with every counter known."""
     pairing = _pairing(run)
     pairing.reject('rejected_joint_states', 'joint_states rejected: nan')
-    pairing.clock_jump()
+    pairing.clock_tick(followed=False)
+    pairing.clock_tick(followed=True)
     assert pairing.setpoint_window([0, 0], [[0.0] * 12] * 2, None).kind is Kind.NOTHING
     assert set(pairing.counts) == set(COUNTERS)
     assert (pairing.counts['rejected_joint_states'], pairing.counts['clock_jumps'],
-            pairing.counts['rejected_setpoints']) == (1, 1, 1)
+            pairing.counts['clock_ticks'], pairing.counts['rejected_setpoints']) == (1, 1, 2, 1)
+
+
+def test_a_refused_run_is_never_commanded(run):
+    """refuse: no command from then on, whatever arrives, and the fault says why."""
+    _, setup, _, _ = run
+    pairing = _pairing(run)
+    _windows(pairing, run)
+    pairing.refuse('mixed configuration: another run')
+    assert pairing.joint_state(0, setup.q0, 0, None).kind is Kind.NOTHING
+    assert pairing.fault == 'mixed configuration: another run'
+    assert pairing.counts['commands_sent'] == 0
 
 
 def test_new_gains_reach_the_stack(run):

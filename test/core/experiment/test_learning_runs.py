@@ -40,7 +40,9 @@ def test_laps_on_an_open_path_and_learning_on_other_laws_are_refused():
     with pytest.raises(ScenarioError, match='time_law.laps'):
         make_run_config('bad', {'time_law': {'laps': 0}})
     # refused when the run is made (the law's gains say whether it can learn), not at run time
-    with pytest.raises(ScenarioError, match="'controller.learning.gain' = 0.5 needs"):
+    with pytest.raises(ScenarioError, match="'controller.learning.gain' = 0.5 needs "
+                                            'controller.type local_frame_ccc or cartesian_ct'
+                                            ".*got 'joint_pd'"):
         make_run_config('pd', {**SMALL, 'controller': {'type': 'joint_pd',
                                                        'learning': {'gain': 0.5}}})
 
