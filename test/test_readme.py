@@ -170,9 +170,13 @@ def test_readme_commands_from_a_fresh_clone(fresh_copy, ros_subprocess_env, tmp_
                           r'1\.2 s \(\d+ %\), real-time factor [0-9.]+, about [0-9.]+ (?:s|min) '
                           r'left in this run', graph_output)
     assert progress, graph_output
-    assert re.search(r'\[run_graph\] 1 run\(s\): 1\.2 s of sim time in [0-9.]+ s of wall time '
-                     r'\(real-time factor [0-9.]+ overall\): lockstep [0-9.]+ s',
-                     graph_output), graph_output
+    # the closing line counts the sim time of every attempt (a repeated run steps again)
+    attempts = 1 + graph_output.count('the recorder missed steps; running it again')
+    stepped = re.search(r'\[run_graph\] 1 run\(s\): ([0-9.]+) s of sim time in [0-9.]+ s of wall '
+                        r'time \(real-time factor [0-9.]+ overall\): lockstep [0-9.]+ s',
+                        graph_output)
+    assert stepped, graph_output
+    assert float(stepped.group(1)) == pytest.approx(round(attempts * 1.249, 1)), graph_output
 
     offline_rows, graph_rows = table_rows(offline / 'results.json'), \
         table_rows(graph / 'results.json')

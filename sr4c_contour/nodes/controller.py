@@ -91,7 +91,7 @@ from sr4c_contour.ros.conversions import (
     vector3_stamped, window_from_msg)
 from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
-                                           Status)
+                                           Status, wait_for_acknowledgements)
 from sr4c_contour.ros.parameters import gain_update_callback
 from sr4c_contour.ros.reader_watch import ReaderWatch
 from sr4c_contour.ros.run_check import config_mismatch
@@ -104,6 +104,9 @@ CONTROLLER_GROUPS = ('controller', 'robot', 'rates', 'tool')
 """Run-setting groups the controller declares (ControllerStack and reference_geometry)."""
 CONTROLLER_KEYS = keys_of(*CONTROLLER_GROUPS)
 WARN_THROTTLE_S = 1.0
+ACK_TIMEOUT_S = 1.0
+"""At shutdown, how long the last commands and errors may take to be acknowledged by their
+readers (the recorder is reached over UDP, whose repairs need the writer alive); best effort."""
 
 
 class ControllerNode(Node):
@@ -345,7 +348,15 @@ class ControllerNode(Node):
             pairing.counts, text, pairing.fault, pairing.buffer, pairing.answered_ns,
             self._sim_clock.time_ns, self._sim_clock.publishers_max,
             pairing.config.controller.type, self.run_digest)
-        return level, message, {**values, **self._readers.values()}
+        # path_ready: the path and the compiled code of its step are in (the supervisor's gate)
+        return level, message, {**values, **self._readers.values(),
+                                'path_ready': pairing.geometry is not None}
+
+    def on_shutdown(self) -> None:
+        """Give the readers of the last commands and errors a bounded time to have them."""
+        if self._pairing.answered_ns >= 0 and self.context.ok():
+            wait_for_acknowledgements(
+                (self._command_pub, self._tracking_pub, self._contour_pub), ACK_TIMEOUT_S)
 
 
 def main(args=None) -> int:

@@ -48,12 +48,9 @@ as a refused configuration. Every stream publisher's lost readers are counted
 (:mod:`sr4c_contour.ros.reader_watch`).
 
 Exit: after the last step the node logs a summary and, with ``exit_when_done``, shuts its
-context down (:func:`sr4c_contour.ros.node_main.run_node` then cleans up). :func:`main` returns
-0 for a completed run, 3 for a run that reached its end in the safe state (not a result), 4 for
-a run that had a second commander (not a result), 1 for a plant error or a start-up timeout,
-2 for a refused configuration (also one found running: another run's commander or
-experiment_config), and 128 + the signal number (130 for SIGINT, 143 for SIGTERM) for a run
-interrupted before its end (not a result).
+context down; the exit codes (0 complete; 3 safe state, 4 a second commander, 130/143
+interrupted: not a result; 1 plant error or start-up timeout; 2 refused configuration) are
+:mod:`sr4c_contour.ros.sim_exit`'s.
 """
 
 import time
@@ -77,15 +74,16 @@ from sr4c_contour.core.sim.protocol_settings import Mode
 from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcome, SimState
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.commander import Commanders, EXIT_CONTESTED
+from sr4c_contour.ros.commander import Commanders
 from sr4c_contour.ros.conversions import (
     command_rejection, effort_from_command, MessageError, ns_from_time, robot_description_msg,
     time_from_ns)
-from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
+from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer,
                                            wait_for_acknowledgements)
 from sr4c_contour.ros.reader_watch import ReaderWatch
 from sr4c_contour.ros.run_check import config_mismatch
+from sr4c_contour.ros.sim_exit import EXIT_SAFE_STATE, process_exit_code, run_exit_code
 from sr4c_contour.ros.sim_streams import SimStreams, without_event_handlers
 from sr4c_contour.ros.sim_support import (
     check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
@@ -107,14 +105,7 @@ ACK_TIMEOUT_S = 1.0
 publishers together (:func:`~sr4c_contour.ros.node_support.wait_for_acknowledgements`); best
 effort: readers acknowledge at the writer's next heartbeat, which may come later."""
 
-EXIT_RUN_FAILED = 1
-EXIT_SIGNAL_BASE = 128
-"""An interrupted run exits with this + the signal number (the shell's convention)."""
 HOLD_PARAMETER = 'hold_first_step'
-EXIT_SAFE_STATE = 3
-"""Exit code of a run that reached its last step in the safe state (not a controlled run)."""
-EXIT_CODES = {RunOutcome.COMPLETE: EXIT_OK, RunOutcome.SAFE_STATE: EXIT_SAFE_STATE,
-              RunOutcome.FAILED: EXIT_RUN_FAILED}
 
 
 class RobotSim(Node):
@@ -236,15 +227,9 @@ class RobotSim(Node):
 
     @property
     def exit_code(self) -> int:
-        """Return the exit code of the run so far: 0 until it ends (see main)."""
-        outcome = self._protocol.outcome
-        if outcome is None:
-            return EXIT_OK
-        if self._refused is not None:
-            return EXIT_BAD_CONFIGURATION
-        if outcome is not RunOutcome.FAILED and self._commanders.contested:
-            return EXIT_CONTESTED
-        return EXIT_CODES[outcome]
+        """Return the exit code of the run so far: 0 until it ends (ros/sim_exit.py)."""
+        return run_exit_code(self._protocol.outcome, self._refused is not None,
+                             self._commanders.contested)
 
     def counters(self) -> dict[str, float]:
         """
@@ -471,9 +456,7 @@ def exit_code(node: RobotSim, signum: Optional[int]) -> int:
     :return: 128 + signum for a run stopped by a signal before its end (interrupted: not a
         result), else the code of how the run ended (:attr:`RobotSim.exit_code`).
     """
-    if signum is not None and not node.done:
-        return EXIT_SIGNAL_BASE + signum
-    return node.exit_code
+    return process_exit_code(node.done, node.exit_code, signum)
 
 
 def main(args=None) -> int:

@@ -27,7 +27,9 @@ from sr4c_contour.supervisor.graph_nodes import (
     BAG_PATH, CONTROLLER, GRAPH_NODES, LOGGER, node_arguments, ROBOT_SIM, TRAJECTORY)
 from sr4c_contour.supervisor.plan import GraphRun
 from sr4c_contour.supervisor.processes import describe_status, Launcher, NodeProcess
-from sr4c_contour.supervisor.watch import (DomainWatch, missing_startup_topics, RECORDER,
+from sr4c_contour.supervisor.watch import (controller_ready, CONTROLLER_STATUS,
+                                           CONTROLLER_WAIT, DomainWatch,
+                                           missing_startup_topics, RECORDER,
                                            release_failure, SIMULATION)
 
 SUMMARY = re.compile(r'run (complete|NOT complete|FAILED)|interrupted:')
@@ -167,9 +169,12 @@ class Attempt:
         """
         Return what the release still waits for (empty: release now).
 
-        :return: the start-up topics the recorder lacks, or robot_sim's parameter service.
+        :return: the start-up topics the recorder lacks, the controller's readiness (its path
+            and compiled step), or robot_sim's parameter service.
         """
         missing = missing_startup_topics(self.watch.values(RECORDER))
+        if not missing and not controller_ready(self.watch.values(CONTROLLER_STATUS)):
+            missing = [CONTROLLER_WAIT]
         if not missing and not self.watch.release_ready:
             missing = [f'/{ROBOT_SIM}/set_parameters']
         return missing
@@ -261,13 +266,16 @@ class Attempt:
         if exited:
             self.stop()
         elif self._sim_up is not None and self.promoted is not None and \
-                now - max(self._sim_up, self.promoted) > self.limits.gate_timeout_s:
+                now - max(self._sim_up, self.promoted) > self.limits.gate_timeout_s and \
+                missing_startup_topics(self.watch.values(RECORDER)):  # the controller: bound
             recorder = self.watch.values(RECORDER)
             self.stop(f'{self.limits.gate_timeout_s:g} s passed before error_logger had '
                       f'recorded {", ".join(self.gate())} (its counts: '
                       f'{recorder or "not reported"})')
         elif self.promoted is not None and now - self.promoted > self.limits.startup_bound_s:
-            self.stop(f'robot_sim of run {self.run.name} did not report within '
+            who = 'robot_sim' if self._sim_up is None else 'the release (' + ', '.join(
+                self.gate()) + ')'
+            self.stop(f'{who} of run {self.run.name} was not ready within '
                       f'{self.limits.startup_bound_s:g} s of its start')
 
     def _poll_stepping(self, now: float, exited: list[str]) -> None:

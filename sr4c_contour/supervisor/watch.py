@@ -21,11 +21,15 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import diagnostics_values
-from sr4c_contour.supervisor.graph_nodes import LOGGER, ROBOT_SIM
+from sr4c_contour.supervisor.graph_nodes import CONTROLLER, LOGGER, ROBOT_SIM
 
 HOLD_PARAMETER = 'hold_first_step'
 SIMULATION = f'/{ROBOT_SIM}: simulation'
 RECORDER = f'/{LOGGER}: recorder'
+CONTROLLER_STATUS = f'/{CONTROLLER}: controller'
+CONTROLLER_WAIT = f'/{CONTROLLER}: path_ready'
+"""What the release waits for once the recorder is ready: the controller took the path and
+loaded the compiled code of its step (which may take a minute when the kernel cache is cold)."""
 STARTUP_TOPICS = ('/clock', '/' + topics.TRUE_JOINT_STATES, '/' + topics.SETPOINT,
                   '/' + topics.PATH_DEFINITION, '/' + topics.EXPERIMENT_CONFIG)
 """What the recorder must have recorded before robot_sim is released."""
@@ -46,6 +50,16 @@ def missing_startup_topics(recorder: Optional[dict[str, str]]) -> list[str]:
         except ValueError:
             return 0
     return [topic for topic in STARTUP_TOPICS if count(topic) < 1]
+
+
+def controller_ready(controller: Optional[dict[str, str]]) -> bool:
+    """
+    Tell whether the controller reported its path (and so its compiled step) ready.
+
+    :param controller: the values of the controller's last status, None if none arrived.
+    :return: True when its ``path_ready`` value is true.
+    """
+    return controller is not None and controller.get('path_ready') == 'True'
 
 
 class DomainWatch:

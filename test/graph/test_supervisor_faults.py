@@ -167,7 +167,8 @@ def test_a_recorder_that_cannot_write_its_bag_is_a_lost_recorder(command):
     Issue 25, 6 (the supervisor's side): the recorder's writes fail as on a full disk.
 
     The file size limit is set on the running recorder just above its bag's size; its next
-    chunk fails (EFBIG, as ENOSPC would) and it dies: exit 1, the partial bag said to be so.
+    chunk fails (EFBIG, as ENOSPC would) and it dies: exit 3 (the recorder's "recording failed"),
+    the command exits 1, the partial bag said to be so.
     """
     def fill_disk(logs: pathlib.Path) -> None:
         pid = pid_of(logs, 'error_logger')
@@ -179,7 +180,7 @@ def test_a_recorder_that_cannot_write_its_bag_is_a_lost_recorder(command):
     logger_log = (out / 'logs' / RUN / 'error_logger.log').read_text()
     assert code == 1, output + node_logs(out, RUN)
     assert 'File too large' in logger_log, logger_log
-    assert f'the recorder (error_logger) of run {RUN} exited with status 1 during the run' in \
+    assert f'the recorder (error_logger) of run {RUN} exited with status 3 during the run' in \
         output, output
     assert 'lost recorder' in output and 'complete (' in output and 'it ends early' in output
 

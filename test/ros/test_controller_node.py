@@ -254,7 +254,7 @@ def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     # The trajectory node publishes its first windows before the controller exists: they
     # reach it because the windows are latched (WINDOW_QOS).
     make_node(TrajectoryNode, **SHORT_RUN, setpoint_horizon_steps=50, setpoint_refill_steps=10)
-    controller = make_node(ControllerNode)
+    controller = make_node(ControllerNode, **SHORT_RUN)  # one run: the trajectory node's
     probe.wait_matched(setpoint_publisher=False)
     probe.spin(lambda: controller.has_path, 'no path definition from the trajectory node')
     probe.spin(lambda: controller.counters['setpoint_windows'] == 5, 'start-up windows missing')
@@ -312,6 +312,7 @@ def test_stale_joint_state_is_not_answered(make_node, probe, offline):
     probe.wait_matched()
     probe.give_path(controller, path_definition(config))
     now = 1_000_000_000
+    probe.clock(now - PERIOD_NS)  # the clock is followed from its second consecutive tick
     probe.clock(now)
     probe.spin(lambda: controller.sim_time_ns == now, 'clock not followed')
     old = now - 51 * PERIOD_NS  # 51 ms behind > 50 ms
