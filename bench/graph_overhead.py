@@ -23,8 +23,8 @@ Every variant runs the same installed executables (``.colcon/install`` of this c
 it first, e.g. ``scripts/bootstrap.sh``), with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the
 domains ``--domain-id`` and the next one.
 
-    .venv/bin/python bench/graph_overhead.py --runs nurbs_realistic,nurbs_ideal,\\
-        quintic_spline_realistic,nurbs_realistic_ff --rounds 2 --json /tmp/overhead.json
+    RUNS=nurbs_realistic,nurbs_ideal,quintic_spline_realistic,nurbs_realistic_ff
+    .venv/bin/python bench/graph_overhead.py --runs $RUNS --rounds 2 --json /tmp/overhead.json
     .venv/bin/python bench/graph_overhead.py --variants lockstep   # the 26 runs, once
 """
 

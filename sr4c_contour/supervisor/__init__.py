@@ -10,6 +10,6 @@ node processes, :mod:`~sr4c_contour.supervisor.watch` follows their diagnostics 
 :mod:`~sr4c_contour.supervisor.timing` does the progress and time arithmetic,
 :mod:`~sr4c_contour.supervisor.attempt` follows one attempt of a run from its start to its
 verdict, :mod:`~sr4c_contour.supervisor.runner` schedules the attempts,
-:mod:`~sr4c_contour.supervisor.cli` is the command line. Not part of ``core``: it starts processes and uses rclpy; the decisions are plain
-functions tested without either.
+:mod:`~sr4c_contour.supervisor.cli` is the command line. Not part of ``core``: it starts
+processes and uses rclpy; the decisions are plain functions tested without either.
 """
