@@ -355,6 +355,7 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     metadata = {
         'config': config.nested(), 'saturated_steps': _saturated_steps(diagnostics),
         'max_condition_number': setup.feasibility.max_condition_number,
+        'path_fit': setup.path_fit,
         'source': {'bag': str(bag), 'steps_expected': setup.n_steps,
                    'steps_complete': len(complete), 'truncated': truncated,
                    'missing_steps': {t: len(s) for t, s in missing.items()},

@@ -140,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     stream = sys.stderr
     if not args.quiet:
         print(f'scenario {scenario.name} ({scenario_path}): {len(runs)} run(s)', file=stream)
+        for run, setup in zip(runs, setups):
+            for note in setup.notes:  # what a G-code or points path became, where it was placed
+                print(f'{run.name}: {note}', file=stream)
     records, commanded = [], {}
     for run, setup in zip(runs, setups):
         progress = None if args.quiet else _progress_printer(run.name, stream)

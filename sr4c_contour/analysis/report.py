@@ -14,7 +14,7 @@ from typing import Any, Mapping, Optional, Union
 from sr4c_contour.analysis.errors import ReportError
 from sr4c_contour.core.experiment.error_table import (
     ErrorRow, ErrorTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE, ROW_CONTOUR_EXACT,
-    ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z)
+    ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_PATH_FIT, ROW_TRACKING_Y, ROW_TRACKING_Z)
 from sr4c_contour.core.experiment.paper_tables import (
     PAPER_NOTE, PAPER_ROW_CONTOUR, paper_table_for, PAPER_TABLES, PaperTable)
 from sr4c_contour.core.experiment.run_record import json_default
@@ -198,7 +198,8 @@ def format_comparison(tables: Mapping[str, ErrorTable], paper: bool = True,
 
 _SHORT_ROW_NAMES = {ROW_TRACKING_Y: 'track Y', ROW_TRACKING_Z: 'track Z',
                     ROW_CONTOUR_COMMANDED: 'contour cmd', ROW_CONTOUR_EXACT: 'contour exact',
-                    ROW_CONTOUR_ESTIMATE: 'Eq.7 est', ROW_ESTIMATE_ERROR: 'est error'}
+                    ROW_CONTOUR_ESTIMATE: 'Eq.7 est', ROW_ESTIMATE_ERROR: 'est error',
+                    ROW_PATH_FIT: 'path fit'}
 
 
 def _side_by_side(tables: Mapping[str, ErrorTable]) -> str:

@@ -93,8 +93,9 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 NODE_NAME = 'controller'
-CONTROLLER_GROUPS = ('controller', 'robot', 'rates', 'tool')
-"""Run-setting groups the controller declares (ControllerStack and reference_geometry)."""
+CONTROLLER_GROUPS = ('path', 'controller', 'robot', 'rates', 'tool')
+"""Run-setting groups the controller declares (ControllerStack and reference_geometry: the
+tool orientation is fixed relative to the path's plane, path.normal and path.x_axis)."""
 CONTROLLER_KEYS = keys_of(*CONTROLLER_GROUPS)
 WARN_THROTTLE_S = 1.0
 

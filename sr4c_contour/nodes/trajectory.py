@@ -176,6 +176,8 @@ class TrajectoryNode(Node):
             f'path checked: max cond(J) {setup.feasibility.max_condition_number:.3g}; '
             f'setpoint windows of {refill} steps on {self._setpoint_pub.topic_name}, {horizon} '
             f'steps ahead of {self._sim_clock.subscription.topic_name}')
+        for note in setup.notes:  # what a G-code or points path became, where it was placed
+            self.get_logger().info(note)
 
     @property
     def config(self) -> RunConfig:

@@ -167,4 +167,5 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
         contour_error_exact_m=None if setup.exact_path is None else exact,
         contour_estimate_m=estimate, eps_local_m=eps, tau_nm=tau,
         metadata={'config': config.nested(), 'saturated_steps': plant.saturated_steps,
-                  'max_condition_number': setup.feasibility.max_condition_number})
+                  'max_condition_number': setup.feasibility.max_condition_number,
+                  'path_fit': setup.path_fit})

@@ -1,4 +1,11 @@
-"""Our counterpart of the paper's Tables 3/4 for one run: max |e| and |e|_rms (Eq. 37) in um."""
+"""
+Our counterpart of the paper's Tables 3/4 for one run: max |e| and |e|_rms (Eq. 37) in um.
+
+A run along a path fitted through points has one more row, the fit error (the distance of the
+points to the fitted path, max and RMS over the points, from the record's ``path_fit``): the
+contour error is to the commanded (fitted) path, the fit error says how far that is from the
+points it was made of.
+"""
 
 from dataclasses import dataclass
 import math
@@ -17,8 +24,10 @@ ROW_CONTOUR_COMMANDED = 'Contour error (commanded path)'
 ROW_CONTOUR_EXACT = 'Contour error (exact lemniscate)'
 ROW_CONTOUR_ESTIMATE = 'Contour estimate Eq. 7'
 ROW_ESTIMATE_ERROR = 'Estimate error (Eq. 7 - true)'
+ROW_PATH_FIT = 'Path fit error (points to path)'
 ROW_NAMES: tuple[str, ...] = (ROW_TRACKING_Y, ROW_TRACKING_Z, ROW_CONTOUR_COMMANDED,
-                              ROW_CONTOUR_EXACT, ROW_CONTOUR_ESTIMATE, ROW_ESTIMATE_ERROR)
+                              ROW_CONTOUR_EXACT, ROW_CONTOUR_ESTIMATE, ROW_ESTIMATE_ERROR,
+                              ROW_PATH_FIT)
 
 
 @dataclass(frozen=True)
@@ -62,7 +71,7 @@ class ErrorTable:
     :param controller_name: controller of the run.
     :param plant_name: plant of the run.
     :param rows: the rows, in :data:`ROW_NAMES` order; the exact-lemniscate row is absent when
-        the record has no exact contour error.
+        the record has no exact contour error, the fit row unless the path was fitted.
     :param t_from_s: requested start of the evaluation window (settling time skipped).
     :param t_start_s: first time stamp used.
     :param t_end_s: last time stamp used.
@@ -170,6 +179,11 @@ def compute_error_table(record: RunRecord, t_from_s: float = 0.0) -> ErrorTable:
     rows = tuple(ErrorRow(name, max_abs(values) * UM_PER_M,
                           rms_time_integral(t, values) * UM_PER_M)
                  for name, values in series)
+    fit = record.metadata.get('path_fit')
+    if fit:
+        # over the points, not over time: the fit does not change while the run goes
+        rows += (ErrorRow(ROW_PATH_FIT, float(fit['max_distance_m']) * UM_PER_M,
+                          float(fit['rms_distance_m']) * UM_PER_M),)
     return ErrorTable(
         label=record.label, path_name=record.path_name,
         controller_name=record.controller_name, plant_name=record.plant_name, rows=rows,

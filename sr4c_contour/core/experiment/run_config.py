@@ -19,7 +19,9 @@ nothing else in the package reads a key by its string. The rules that span secti
 checked here, once: every per-joint key has one entry per joint of the arm
 (:attr:`~sr4c_contour.core.experiment.run_sections.RobotSection.joint_count`), and a friction
 (the plant's, the controller's nominal model, also from its file) is plausible for the arm
-(:func:`check_friction`).
+(:func:`check_friction`); a G-code path's feeds are its F words, so its time law is the
+constant feed (per block). ``path.center_m: auto`` in a file or mapping is read as
+``path.placement: auto`` (a ROS parameter holds one type: the centre is a list of numbers).
 """
 
 from dataclasses import dataclass, field, fields, replace
@@ -32,9 +34,10 @@ from sr4c_contour.core.control.registry import registry_version
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.config_section import Section
 from sr4c_contour.core.experiment.controller_section import ControllerSection
+from sr4c_contour.core.experiment.placed_path import read_path_source
 from sr4c_contour.core.experiment.run_sections import (
-    MetricsSection, PathSection, PlantSection, RatesSection, RobotSection, TimeLawSection,
-    ToolSection)
+    MetricsSection, PathSection, PathType, PlacementMode, PlantSection, PLACED_PATH_TYPES,
+    RatesSection, RobotSection, TimeLawSection, TimeLawType, ToolSection)
 from sr4c_contour.core.experiment.settings import check_joint_count, ScenarioError, Setting
 
 
@@ -77,6 +80,11 @@ class RunConfig:
         if not self.controller.friction_model.file:
             check_friction(self, self.controller.friction_model.coulomb_nm,
                            "'controller.friction_model.coulomb_nm'")
+        if self.path.type is PathType.GCODE and self.time_law.type is not (
+                TimeLawType.CONSTANT_FEED):
+            raise ScenarioError(
+                f"'time_law.type' = '{self.time_law.type}': path.type 'gcode' needs "
+                "'constant_feed' (the program's F words set the feed of each block)")
 
     def sections(self) -> tuple[Section, ...]:
         """
@@ -268,7 +276,7 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '', *,
         not divide, gains that break their law's rules, or a bad friction-model file.
     """
     where = where or f'run {name!r}'
-    flat = flatten(values)
+    flat = _auto_centre(flatten(values), where)
     unknown = [key for key in flat if key not in RUN_SCHEMA]
     if unknown:
         raise ScenarioError(_unknown_key_message(unknown[0], where))
@@ -289,9 +297,26 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '', *,
                 for item in fields(base)[1:]})
         if load_files and config.controller.friction_model.file:
             _check_friction_file(config)
+        if load_files and config.path.type in PLACED_PATH_TYPES:
+            read_path_source(config.path)
     except ScenarioError as error:
         raise ScenarioError(f'{where}: {error}') from None
     return config
+
+
+AUTO = PlacementMode.AUTO.value
+"""The word ``path.center_m`` may hold in a file: the centre is searched."""
+
+
+def _auto_centre(flat: dict[str, Any], where: str) -> dict[str, Any]:
+    if flat.get('path.center_m') != AUTO:
+        return flat
+    if flat.get('path.placement', AUTO) != AUTO:
+        raise ScenarioError(f"{where}: 'path.center_m' is 'auto' but 'path.placement' is "
+                            f"{flat['path.placement']!r}")
+    out = {key: value for key, value in flat.items() if key != 'path.center_m'}
+    out['path.placement'] = AUTO
+    return out
 
 
 def _check_friction_file(config: RunConfig) -> None:

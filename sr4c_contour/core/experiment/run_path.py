@@ -3,21 +3,27 @@ The path and the time law of a run, from its configuration or its path definitio
 
 The commanded path is always rebuilt from its *path definition* (the mapping the trajectory
 node publishes and the logger stores), so a bag alone defines the path and the offline run uses
-bit-for-bit the same curve as the nodes.
+bit-for-bit the same curve as the nodes. A G-code path's definition holds its feed blocks, from
+which its time law is built (:func:`build_time_law`); a fitted point list's holds its fit
+error (:func:`definition_fit`). G-code and point lists are read and placed by
+:mod:`~sr4c_contour.core.experiment.placed_path`.
 """
 
 from typing import Any, Mapping
 
 import numpy as np
 from sr4c_contour.core.errors import ExperimentError
+from sr4c_contour.core.experiment.placed_path import placed_definition
 from sr4c_contour.core.experiment.run_config import RunConfig
-from sr4c_contour.core.experiment.run_sections import PathType, TimeLawType
+from sr4c_contour.core.experiment.run_sections import PathType, PLACED_PATH_TYPES, TimeLawType
 from sr4c_contour.core.experiment.settings import ScenarioError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.block_feed_law import BlockFeedTimeLaw, FeedBlock
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
 from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs, LemniscateSpec
-from sr4c_contour.core.geometry.path_file import load_nurbs_path, nurbs_to_mapping, PathFileError
+from sr4c_contour.core.geometry.path_file import (
+    load_feed_blocks, load_fit, load_nurbs_path, nurbs_to_mapping, PathFileError)
 from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRestQuinticPath
 from sr4c_contour.core.geometry.time_law import (
     ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
@@ -50,20 +56,57 @@ def path_definition(config: RunConfig) -> dict[str, Any]:
         ``{'type': 'quintic_rest_to_rest' | 'quintic_spline', 'units': 'm', 'via_points': ...}``.
     :raises PathDefinitionError: when the path file of ``path.type: file`` cannot be read or
         is invalid (the message names ``path.file``).
+    :raises ScenarioError: when a G-code or points file is refused.
+    """
+    return planned_definition(config)[0]
+
+
+def planned_definition(config: RunConfig) -> 'tuple[dict[str, Any], tuple[str, ...]]':
+    """
+    Return the path definition of a run and the notes on how it was made.
+
+    :param config: the run.
+    :return: (the definition, see :func:`path_definition`; one line each on what was read,
+        fitted and chosen, for a G-code or points path, else none).
+    :raises PathDefinitionError: as :func:`path_definition`.
+    :raises ScenarioError: when a G-code or points file is refused.
+    :raises NoFeasiblePlacementError: when an automatic placement finds no feasible centre.
     """
     path = config.path
+    if path.type in PLACED_PATH_TYPES:
+        return placed_definition(config)
     if path.type is PathType.FILE:
         try:
             curve = load_nurbs_path(path.file)
         except PathFileError as error:
             raise PathDefinitionError(f"'path.file' = {path.file!r} (path.type is "
                                       f"'file'): {error}") from error
-        return nurbs_to_mapping(curve, units='m')
+        return nurbs_to_mapping(curve, units='m'), ()
     spec = lemniscate_spec(config)
     if path.type is PathType.NURBS:
-        return nurbs_to_mapping(lemniscate_nurbs(spec), units='m')
+        return nurbs_to_mapping(lemniscate_nurbs(spec), units='m'), ()
     points = via_points(path.via_points, spec)
-    return {'type': path.type.value, 'units': 'm', 'via_points': points.tolist()}
+    return {'type': path.type.value, 'units': 'm', 'via_points': points.tolist()}, ()
+
+
+def definition_feed_blocks(definition: Mapping[str, Any]) -> 'tuple[FeedBlock, ...] | None':
+    """
+    Return the feed blocks of a path definition (a G-code path's F words), or None.
+
+    :param definition: a path definition.
+    :return: the blocks, or None for a path of one feed.
+    """
+    return load_feed_blocks(definition) if definition['type'] == 'nurbs' else None
+
+
+def definition_fit(definition: Mapping[str, Any]) -> 'dict[str, Any] | None':
+    """
+    Return how a path fitted through points meets them (its ``fit``), or None.
+
+    :param definition: a path definition.
+    :return: the fit (path_file.FIT_KEYS: points, max_distance_m, rms_distance_m, ...).
+    """
+    return load_fit(definition) if definition['type'] == 'nurbs' else None
 
 
 def path_from_definition(definition: Mapping[str, Any]) -> ParametricCurve:
@@ -109,16 +152,22 @@ def definition_points(definition: Mapping[str, Any]) -> np.ndarray:
     return np.asarray(definition['via_points'], dtype=float)
 
 
-def build_time_law(config: RunConfig, curve: ParametricCurve) -> TimeLaw:
+def build_time_law(config: RunConfig, curve: ParametricCurve,
+                   blocks: 'tuple[FeedBlock, ...] | None' = None) -> TimeLaw:
     """
     Return the time law of a run on its commanded path.
 
     :param config: the run.
     :param curve: the commanded path.
+    :param blocks: the path's feed blocks (a G-code path): the constant feed per block, within
+        the time law's acceleration and jerk bounds, instead of ``time_law.feed_mm_s``.
     :return: the time law.
     """
     settings = config.time_law
-    if settings.type is TimeLawType.LINEAR:
+    if blocks is not None:
+        law = BlockFeedTimeLaw(ArcLengthMap(curve), blocks, settings.accel_mm_s2 * 1e-3,
+                               settings.jerk_mm_s3 * 1e-3)
+    elif settings.type is TimeLawType.LINEAR:
         law = LinearTimeLaw(settings.duration_s, curve.u_start, curve.u_end)
     else:
         law = ConstantFeedTimeLaw(ArcLengthMap(curve), settings.feed_mm_s * 1e-3,

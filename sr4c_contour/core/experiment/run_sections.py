@@ -14,9 +14,11 @@ import enum
 from typing import ClassVar
 
 from sr4c_contour.core.experiment.config_section import Section
-from sr4c_contour.core.experiment.settings import ScenarioError, setting
+from sr4c_contour.core.experiment.settings import flat_value, ScenarioError, setting
 from sr4c_contour.core.geometry.laps import MAX_LAPS
 from sr4c_contour.core.geometry.lemniscate import Parametrisation
+from sr4c_contour.core.geometry.placement import (
+    Placement, PlacementError, SR4C_CENTER_M, SR4C_NORMAL, SR4C_X_AXIS)
 from sr4c_contour.core.geometry.via_points import ViaPointSource
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM, JOINT_NAMES
 from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
@@ -34,6 +36,35 @@ class PathType(enum.StrEnum):
     QUINTIC_REST_TO_REST = 'quintic_rest_to_rest'
     QUINTIC_SPLINE = 'quintic_spline'
     FILE = 'file'
+    GCODE = 'gcode'
+    POINTS = 'points'
+
+
+#: The path types read from a file in their own frame and placed in the base frame
+#: (``path.center_m``, ``path.normal``, ``path.x_axis``, ``path.placement``, ``path.anchor``).
+PLACED_PATH_TYPES = frozenset({PathType.GCODE, PathType.POINTS})
+
+
+class PlacementMode(enum.StrEnum):
+    """Where a placed path lands (``path.placement``)."""
+
+    FIXED = 'fixed'
+    AUTO = 'auto'
+
+
+class PathAnchor(enum.StrEnum):
+    """The point of a placed path's own frame that lands on ``path.center_m``."""
+
+    CENTER = 'center'
+    ORIGIN = 'origin'
+
+
+class ClosedPath(enum.StrEnum):
+    """Whether a point list is fitted as a closed curve (``path.closed``)."""
+
+    AUTO = 'auto'
+    CLOSED = 'closed'
+    OPEN = 'open'
 
 
 class TimeLawType(enum.StrEnum):
@@ -60,14 +91,24 @@ class PlantSwitch(enum.StrEnum):
 
 @dataclass(frozen=True)
 class PathSection(Section):
-    """The commanded path (``path.*``)."""
+    """
+    The commanded path (``path.*``).
+
+    The lemniscate and the quintics lie in the SR4C's plane x = ``path.x_mm``; a G-code
+    program or a point list (:data:`PLACED_PATH_TYPES`) is read in its own frame and placed by
+    ``path.center_m``, ``path.normal`` and ``path.x_axis``
+    (:class:`~sr4c_contour.core.geometry.placement.Placement`), whose defaults are the SR4C's
+    plane of the lemniscate.
+    """
 
     prefix: ClassVar[str] = 'path'
     type: PathType = setting(
         PathType.NURBS, 'Commanded path: the NURBS lemniscate, a five-order polynomial '
-        'comparison path through via points, or a NURBS from a YAML file')
-    file: str = setting('', 'NURBS path file (see README, "Path files"), for path.type = file',
-                        names_file=True)
+        'comparison path through via points, a NURBS from a YAML file, a G-code program or a '
+        'list of points (CSV or YAML) fitted by a NURBS')
+    file: str = setting('', 'The path file: a NURBS path file (path.type file, see README, '
+                        '"Path files"), a G-code program (gcode) or a point list (points); '
+                        'relative to the scenario file', names_file=True)
     parametrisation: Parametrisation = setting(
         Parametrisation.RATIONAL, 'Reading of Eq. 36: the rational parametrisation of '
         "Bernoulli's lemniscate (default, PAPER-NOTES.md), the literal Eq. 36 (undefined where "
@@ -83,16 +124,70 @@ class PathSection(Section):
     via_points: ViaPointSource = setting(
         ViaPointSource.CONTROL_POINTS, 'Via points of the quintic paths: the lemniscate '
         'control points (on the exact lemniscate) or points sampled on the NURBS')
+    center_m: tuple[float, ...] = setting(
+        SR4C_CENTER_M, 'Where the anchor of a G-code or points path lands, in the base frame '
+        "(with path.placement auto: the centre the search starts from; 'path.center_m: auto' "
+        'in a scenario file is path.placement auto)', 'm', minimum=-10.0, maximum=10.0)
+    placement: PlacementMode = setting(
+        PlacementMode.FIXED, 'Placement of a G-code or points path: at path.center_m, or the '
+        'feasible centre of a grid about it (5 cm steps, +-10 cm in the plane, +-5 cm along '
+        'the normal) furthest from a singularity')
+    anchor: PathAnchor = setting(
+        PathAnchor.CENTER, 'The point of a G-code or points path placed on path.center_m: the '
+        "centre of the path's bounding box, or the origin of its own frame (program zero)")
+    normal: tuple[float, ...] = setting(
+        SR4C_NORMAL, "Normal of the path plane in the base frame: the path frame's z axis "
+        '(program +Z, out of the workpiece, towards the tool); the tool axis is -normal '
+        'tilted by tool.pitch_deg', minimum=-1e3, maximum=1e3)
+    x_axis: tuple[float, ...] = setting(
+        SR4C_X_AXIS, "The path frame's x axis (program +X) in the base frame, orthogonal to "
+        'path.normal', minimum=-1e3, maximum=1e3)
+    corner_tolerance_um: float = setting(
+        20.0, 'G-code: how far a rounded corner may pass from the programmed corner; 0 keeps '
+        'every corner (the motion stops there)', 'um', minimum=0.0, maximum=10000.0)
+    normal_accel_mm_s2: float = setting(
+        100.0, 'G-code: bound of the centripetal acceleration v^2 kappa that caps the feed on '
+        'arcs and rounded corners', 'mm/s^2', minimum=1.0, maximum=1e5)
+    fit_tolerance_um: float = setting(
+        5.0, 'Points: largest distance a point may keep from the fitted curve (the smoothest '
+        'spline within it); 0 interpolates', 'um', minimum=0.0, maximum=10000.0)
+    closed: ClosedPath = setting(
+        ClosedPath.AUTO, "Points: fit a closed curve, an open one, or as the file's 'closed' "
+        'says (auto: closed when the end gap is at most two median spacings)')
 
     def __post_init__(self) -> None:
         """
-        Validate the fields; a path file must be named for ``path.type: file``.
+        Validate the fields; a file for the types that read one, a placement that is one.
 
         :raises ScenarioError: naming the key.
         """
         super().__post_init__()
-        if self.type is PathType.FILE and not self.file:
-            raise ScenarioError("'path.file' must name a file when path.type is 'file'")
+        if self.type in (PathType.FILE, *PLACED_PATH_TYPES) and not self.file:
+            raise ScenarioError(f"'path.file' must name a file when path.type is "
+                                f"'{self.type}'")
+        for name in ('center_m', 'normal', 'x_axis'):
+            if len(getattr(self, name)) != 3:
+                raise ScenarioError(f"'path.{name}' must have 3 entries (x, y, z), got "
+                                    f'{list(getattr(self, name))}')
+        try:
+            Placement(self.center_m, self.normal, self.x_axis)
+        except PlacementError as error:
+            raise ScenarioError(f"'path.normal' = {list(self.normal)}, 'path.x_axis' = "
+                                f'{list(self.x_axis)}: {error}') from None
+        if self.type not in PLACED_PATH_TYPES:
+            moved = [f'path.{item.name}' for item in self.declared()
+                     if item.name in ('center_m', 'placement', 'anchor', 'normal', 'x_axis')
+                     and flat_value(getattr(self, item.name)) != item.setting.default]
+            if moved:
+                raise ScenarioError(
+                    f"{', '.join(repr(key) for key in moved)}: place a G-code or points path "
+                    f"(path.type gcode or points), not path.type '{self.type}', which lies in "
+                    "the SR4C's plane x = path.x_mm (path.center_z_mm)")
+
+    @property
+    def placement_frame(self) -> Placement:
+        """Return the placement of a G-code or points path (its centre and plane)."""
+        return Placement(self.center_m, self.normal, self.x_axis)
 
 
 @dataclass(frozen=True)
@@ -124,9 +219,15 @@ class ToolSection(Section):
 
     prefix: ClassVar[str] = 'tool'
     pitch_deg: float = setting(
-        45.0, 'Tool pitch about world y (0 = tool axis along +x, normal to the path plane, '
-        'singular at the crossing; 45 keeps cond(J) small)', 'deg', minimum=-90.0,
+        45.0, 'Tool pitch: the tilt of the tool axis from -path.normal towards the path '
+        "frame's +y (on the SR4C's plane: about world y; 0 = tool axis along +x, singular at "
+        "the lemniscate's crossing; 45 keeps cond(J) small)", 'deg', minimum=-90.0,
         maximum=90.0)
+    yaw_deg: float = setting(
+        0.0, 'Direction of the tool tilt, turned about path.normal from the path frame\'s +y',
+        'deg', minimum=-180.0, maximum=180.0)
+    spin_deg: float = setting(0.0, 'Rotation of the tool about its own axis', 'deg',
+                              minimum=-180.0, maximum=180.0)
     ik_seed_rad: tuple[float, ...] = setting(
         (0.0, 0.0, 0.0, 0.0, 0.6, 0.0), 'Seed of the inverse kinematics of the path start '
         '(q = 0 is singular)', 'rad', minimum=-7.0, maximum=7.0, per_joint=True)

@@ -7,24 +7,25 @@ of the Jacobian, joint limits), as the trajectory node does before it publishes 
 setup's).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from typing import Any, Mapping
 
 import numpy as np
 from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_path import (
-    build_time_law, definition_points, lemniscate_spec, path_definition, path_from_definition)
-from sr4c_contour.core.experiment.run_sections import PathType
+    build_time_law, definition_feed_blocks, definition_fit, definition_points, lemniscate_spec,
+    path_from_definition, planned_definition)
+from sr4c_contour.core.experiment.run_sections import PathType, PLACED_PATH_TYPES
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.lemniscate import exact_lemniscate
+from sr4c_contour.core.geometry.placement import tool_rotation
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of
 from sr4c_contour.core.geometry.time_law import TimeLaw
 from sr4c_contour.core.robot.inverse_kinematics import InverseKinematicsError, solve_ik
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.path_feasibility import (
     check_path_feasibility, FeasibilityReport, PathInfeasibleError)
-from sr4c_contour.core.robot.tool_orientation import tool_orientation
 
 
 FEASIBILITY_SAMPLES = 1000
@@ -32,7 +33,13 @@ FEASIBILITY_SAMPLES = 1000
 
 @dataclass(frozen=True)
 class RunPlan:
-    """Everything a run needs that does not change while it runs, before the path check."""
+    """
+    Everything a run needs that does not change while it runs, before the path check.
+
+    ``path_fit`` is the fit error of a path fitted through points (the ``fit`` of its path
+    definition: points, max_distance_m, rms_distance_m ...), ``notes`` one line each on how a
+    G-code or points path was read, fitted and placed (printed by the run, logged by the node).
+    """
 
     config: RunConfig
     definition: Mapping[str, Any]
@@ -43,6 +50,8 @@ class RunPlan:
     plane_normal: np.ndarray | None
     q0: np.ndarray
     n_steps: int
+    path_fit: 'Mapping[str, Any] | None' = field(default=None, kw_only=True)
+    notes: 'tuple[str, ...]' = field(default=(), kw_only=True)
 
     @property
     def end_time_s(self) -> float:
@@ -62,12 +71,19 @@ def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
     """
     Return what the controller needs of the path: the curve, tool orientation, plane normal.
 
-    :param config: the run (tool.pitch_deg).
+    The tool orientation is fixed relative to the path's plane (``path.normal``,
+    ``path.x_axis``; tool.pitch_deg, yaw_deg, spin_deg:
+    :func:`~sr4c_contour.core.geometry.placement.tool_rotation`); on the SR4C's plane and with
+    no yaw and spin it is the paper's orientation bit for bit.
+
+    :param config: the run (the path plane, the tool angles).
     :param definition: the path definition.
     :return: (commanded path, desired tool rotation, unit plane normal or None if not planar).
     """
     curve = path_from_definition(definition)
-    rotation = tool_orientation(math.radians(config.tool.pitch_deg))
+    tool = config.tool
+    rotation = tool_rotation(config.path.placement_frame, math.radians(tool.pitch_deg),
+                             math.radians(tool.yaw_deg), math.radians(tool.spin_deg))
     # plane_normal_of fixes the sign (largest component positive), so every path of a
     # scenario gets the same binormal.
     normal = plane_normal_of(definition_points(definition))
@@ -76,11 +92,14 @@ def reference_geometry(config: RunConfig, definition: Mapping[str, Any]
 
 def _plan(config: RunConfig, definition: Mapping[str, Any] | None,
           check: bool) -> RunPlan | RunSetup:
-    definition = path_definition(config) if definition is None else definition
+    notes: tuple[str, ...] = ()
+    if definition is None:
+        definition, notes = planned_definition(config)
     curve, rotation, normal = reference_geometry(config, definition)
-    exact = (None if config.path.type is PathType.FILE
+    exact = (None if config.path.type in (PathType.FILE, *PLACED_PATH_TYPES)
              else exact_lemniscate(lemniscate_spec(config)))
-    law = build_time_law(config, curve)
+    law = build_time_law(config, curve, definition_feed_blocks(definition))
+    extra = {'path_fit': definition_fit(definition), 'notes': notes}
     model = RobotModel()
     times = np.linspace(0.0, law.duration_s, FEASIBILITY_SAMPLES)
     u = law.evaluate(times).u
@@ -105,8 +124,8 @@ def _plan(config: RunConfig, definition: Mapping[str, Any] | None,
             point_m=positions[0], reason=error.reason, offending_indices=[0]) from error
     if check:
         return RunSetup(config, definition, curve, exact, law, rotation, normal, q0, n_steps,
-                        report)
-    return RunPlan(config, definition, curve, exact, law, rotation, normal, q0, n_steps)
+                        report, **extra)
+    return RunPlan(config, definition, curve, exact, law, rotation, normal, q0, n_steps, **extra)
 
 
 def plan_run(config: RunConfig, definition: Mapping[str, Any] | None = None) -> RunPlan:

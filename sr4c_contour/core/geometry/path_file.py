@@ -12,11 +12,14 @@ Format (keys are exactly these; ``weights`` is optional, the others are required
     feed_blocks:                              # optional: a feed per block (a G-code path)
       - {u_end: 0.25, feed_m_s: 0.05, stop: true}   # stop: at rest at u_end (default false)
       - {u_end: 1.0, feed_m_s: 0.025}               # the last block ends at the curve's end
+    fit: {points: 360, closed: true, ...}     # optional: how a fitted point list is met
 
 ``units`` is required on purpose: a control point of 420 means 0.42 m or 420 m, and a silent
 default would turn one into the other. ``feed_blocks`` (feeds always in m/s, whatever
 ``units``) make the file a complete G-code path, so that a run's path definition alone rebuilds
-its time law (:class:`~sr4c_contour.core.geometry.block_feed_law.BlockFeedTimeLaw`).
+its time law (:class:`~sr4c_contour.core.geometry.block_feed_law.BlockFeedTimeLaw`); ``fit``
+(the fields of :class:`~sr4c_contour.core.geometry.point_fit.FitReport`, lengths in m) keeps
+the fit error of a path fitted through points with it, for the run's table.
 Note that YAML 1.1 (PyYAML) reads ``1e-3`` as a string; write ``1.0e-3``.
 """
 
@@ -35,8 +38,11 @@ PATH_TYPES = ('nurbs',)
 # 420 * 1e-3 is not always.
 UNITS_PER_M = {'m': 1, 'mm': 1000}
 REQUIRED_KEYS = ('type', 'units', 'degree', 'knots', 'control_points')
-OPTIONAL_KEYS = ('weights', 'feed_blocks')
+OPTIONAL_KEYS = ('weights', 'feed_blocks', 'fit')
 FEED_BLOCK_KEYS = ('u_end', 'feed_m_s', 'stop')
+#: The keys of ``fit`` (the fields of point_fit.FitReport) and their types.
+FIT_KEYS = {'points': int, 'closed': bool, 'tolerance_m': float, 'smoothing': float,
+            'control_points': int, 'max_distance_m': float, 'rms_distance_m': float}
 CLAMPED_UNIFORM = 'clamped_uniform'
 
 
@@ -206,7 +212,53 @@ def load_nurbs_path(path_or_mapping) -> NurbsCurve:
     except NurbsDefinitionError as exc:
         raise PathFileError(f'{source}: invalid NURBS: {exc}') from exc
     _feed_blocks(source, data, curve)
+    _fit(source, data)
     return curve
+
+
+def _fit(source: str, data: Mapping) -> 'dict | None':
+    """
+    Check and return the ``fit`` of a path mapping.
+
+    :param source: file name or '<mapping>', for messages.
+    :param data: the mapping.
+    :return: the fit (every key of :data:`FIT_KEYS`, typed), or None without the key.
+    :raises PathFileError: for another set of keys or a value of another type.
+    """
+    fit = data.get('fit')
+    if fit is None:
+        return None
+    if not isinstance(fit, Mapping) or set(fit) != set(FIT_KEYS):
+        raise PathFileError(f'{source}: fit must be a mapping of {", ".join(FIT_KEYS)}, got '
+                            f'{_describe(fit)}')
+    out = {}
+    for key, kind in FIT_KEYS.items():
+        value = fit[key]
+        if kind is bool:
+            good = isinstance(value, bool)
+        elif kind is int:
+            good = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+        else:
+            good = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value >= 0.0)
+        if not good:
+            raise PathFileError(f'{source}: fit.{key} must be a {kind.__name__} >= 0, got '
+                                f'{_describe(value)}')
+        out[key] = kind(value)
+    return out
+
+
+def load_fit(path_or_mapping) -> 'dict | None':
+    """
+    Return the fit report of a path file or mapping (a path fitted through points).
+
+    :param path_or_mapping: file path or mapping, as :func:`load_nurbs_path` takes it.
+    :return: the :data:`FIT_KEYS` and their values, or None when the path was not fitted.
+    :raises PathFileError: as :func:`load_nurbs_path`.
+    """
+    source, data = _read(path_or_mapping)
+    load_nurbs_path(data)
+    return _fit(source, data)
 
 
 def _feed_blocks(source: str, data: Mapping, curve: NurbsCurve) -> 'tuple[FeedBlock, ...] | None':
@@ -265,15 +317,18 @@ def load_feed_blocks(path_or_mapping) -> 'tuple[FeedBlock, ...] | None':
 
 
 def nurbs_to_mapping(curve: NurbsCurve, units: str = 'mm',
-                     feed_blocks: 'tuple[FeedBlock, ...] | None' = None) -> dict:
+                     feed_blocks: 'tuple[FeedBlock, ...] | None' = None,
+                     fit: 'Mapping | None' = None) -> dict:
     """
     Write a curve as a path-file mapping (``yaml.safe_dump`` it to get a file).
 
     :param curve: the curve.
     :param units: unit of the written control points, 'm' or 'mm'.
     :param feed_blocks: the path's feed blocks (a G-code path), written as ``feed_blocks``.
+    :param fit: the fit report of a path fitted through points (the :data:`FIT_KEYS`),
+        written as ``fit``.
     :return: mapping with the keys type, units, degree, knots, weights, control_points (and
-        feed_blocks), plain Python numbers only.
+        feed_blocks, fit), plain Python numbers only.
     :raises PathFileError: on an unknown unit.
     """
     if units not in UNITS_PER_M:
@@ -291,4 +346,6 @@ def nurbs_to_mapping(curve: NurbsCurve, units: str = 'mm',
         mapping['feed_blocks'] = [{'u_end': float(block.u_end),
                                    'feed_m_s': float(block.feed_m_s), 'stop': bool(block.stop)}
                                   for block in feed_blocks]
+    if fit is not None:
+        mapping['fit'] = {key: kind(fit[key]) for key, kind in FIT_KEYS.items()}
     return mapping
