@@ -14,7 +14,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.urdf') + glob('config/*.yaml')),
-        ('share/' + PACKAGE + '/config', glob('config/*.rviz')),
+        ('share/' + PACKAGE + '/config', glob('config/*.rviz') + glob('config/*.nc')
+         + glob('config/*.csv')),
         ('share/' + PACKAGE + '/config/sweeps', glob('config/sweeps/*.yaml')),
         ('share/' + PACKAGE + '/scripts', glob('scripts/*.sh')),
     ],
