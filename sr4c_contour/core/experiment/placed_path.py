@@ -59,8 +59,8 @@ def gcode_options(path: PathSection) -> GcodeOptions:
     :param path: the run's path section.
     :return: the options.
     """
-    return GcodeOptions(corner_tolerance_m=path.corner_tolerance_um * 1e-6,
-                        normal_accel_m_s2=path.normal_accel_mm_s2 * 1e-3)
+    return GcodeOptions(corner_tolerance_m=path.corner_tolerance_um / 1e6,
+                        normal_accel_m_s2=path.normal_accel_mm_s2 / 1e3)
 
 
 def read_path_source(path: PathSection) -> 'GcodePath | tuple[np.ndarray, bool | None]':
@@ -120,7 +120,7 @@ def local_path(path: PathSection) -> LocalPath:
     points, file_closed = source
     closed = {ClosedPath.CLOSED: True, ClosedPath.OPEN: False}.get(path.closed, file_closed)
     try:
-        curve, fit = fit_points(points, path.fit_tolerance_um * 1e-6, closed)
+        curve, fit = fit_points(points, path.fit_tolerance_um / 1e6, closed)
     except Sr4cError as error:
         raise ScenarioError(f"'path.file' (path.type 'points'): {path.file}: {error}") from None
     note = (f'{path.file}: {fit.points} points fitted {"closed" if fit.closed else "open"} '
