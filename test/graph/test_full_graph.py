@@ -40,7 +40,7 @@ from sr4c_contour.ros.topics import JOINT_NAMES
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SCRIPT = REPO / 'scripts' / 'run_graph.sh'
 BUILD_TIMEOUT_S = 120.0
-GRAPH_TIMEOUT_S = 360.0   # three runs: start-up of four interpreters each, on a loaded machine
+GRAPH_TIMEOUT_S = 480.0   # four runs: start-up of four interpreters each, on a loaded machine
 KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
 MIN_RECORDED_STEPS = 50   # ... once the bag has this many of its steps
 KILL_DOMAIN_OFFSET = 100  # the concurrent safe-state run: domain 105..195 (sessions: 5..95)
@@ -49,7 +49,7 @@ FORGET_TIMEOUT_S = 60.0   # a killed participant leaves the graph when its lease
 # the 8 bytes unchanged, stamps map to the same t_k), so the series agree bit for bit; 1 pm
 # only allows for a library that sums in another order. It is not to be loosened.
 TOLERANCE_M = 1e-12
-RUNS = ('graph_ideal', 'graph_realistic', 'graph_learning')
+RUNS = ('graph_ideal', 'graph_realistic', 'graph_learning', 'graph_gcode')
 #: rates.clock_period_steps of the runs of SCENARIO (1 where it does not say)
 CLOCK_PERIODS = {'graph_realistic': 7}
 SERIES = ('x_desired_m', 'x_actual_m', 'u_desired', 'contour_error_commanded_m',
@@ -77,7 +77,17 @@ runs:
     time_law: {type: constant_feed, laps: 2, settle_s: 0.0}
     controller: {velocity_source: observer, disturbance_compensation: true,
                  friction_feedforward: true, learning: {gain: 0.5, cutoff_hz: 40.0}}
+  # a G-code program beside the scenario file (a line at F 1200, an arc at F 600), which
+  # every node reads from the same typed configuration: 0.56 s + settle
+  - name: graph_gcode
+    plant: {preset: realistic}
+    path: {type: gcode, file: short.nc}
+    time_law: {type: constant_feed, settle_s: 0.05}
+    controller: {velocity_source: observer, disturbance_compensation: true,
+                 friction_feedforward: true}
 """
+#: the program of graph_gcode, written beside the scenario file
+SHORT_GCODE = 'G21 G17 G90\nG0 X0 Y0\nG1 X3 F1200\nG3 X5 Y2 I0 J2 F600\nM30\n'
 # long enough that the controller dies mid-run (sim time does not advance during robot_sim's
 # 1 s wall command timeout) and the arm has a second of sim time to come to rest
 KILL_SCENARIO = 'name: graph_kill' + COMMON % {'duration': 0.8, 'settle': 0.8} + """
@@ -148,15 +158,16 @@ def node_logs(out: pathlib.Path, run: str) -> str:
 def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
                                                  ros_subprocess_env):
     """
-    Three runs through the graph: exit 0, valid bags, the offline numbers.
+    Four runs through the graph: exit 0, valid bags, the offline numbers.
 
-    The runs: ideal plant, realistic plant (with /clock every 7th step only), and two laps
-    with learning on the realistic plant.
+    The runs: ideal plant, realistic plant (with /clock every 7th step only), two laps
+    with learning on the realistic plant, and a G-code path on the realistic plant.
 
     ``kill_run`` is only asked for so that the safe-state run goes on meanwhile.
     """
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text(SCENARIO)
+    (tmp_path / 'short.nc').write_text(SHORT_GCODE)
     env = graph_env(ros_subprocess_env)
     out, offline = tmp_path / 'graph', tmp_path / 'offline'
     started = time.monotonic()
@@ -196,6 +207,9 @@ def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
 
         np.testing.assert_array_equal(graph.t_s, reference_record.t_s)
         for name in SERIES:
+            if getattr(reference_record, name) is None:  # no exact curve of a G-code path
+                assert getattr(graph, name) is None, f'{run}: {name}'
+                continue
             diff = np.max(np.abs(getattr(graph, name) - getattr(reference_record, name)))
             assert diff <= TOLERANCE_M, f'{run}: {name} differs by {diff}'
         tracking = np.max(np.abs(graph.tracking_error_m - reference_record.tracking_error_m))

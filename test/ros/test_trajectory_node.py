@@ -338,3 +338,58 @@ def test_run_settings_cannot_change_at_run_time(make_trajectory):
     assert not result.successful
     assert key in result.reason
     assert node.get_parameter(key).value == before
+
+
+# --------------------------------------------------------------------------- G-code paths
+
+#: A line at F 1200 (20 mm/s) and an R2 quarter arc at F 600 (10 mm/s): 6.1 mm, 0.5 s.
+SHORT_GCODE = 'G21 G17 G90\nG0 X0 Y0\nG1 X3 F1200\nG3 X5 Y2 I0 J2 F600\nM30\n'
+
+
+def gcode_settings(tmp_path) -> dict:
+    """Write the short program; return the settings of a run along it."""
+    program = tmp_path / 'short.nc'
+    program.write_text(SHORT_GCODE)
+    return {'path.type': 'gcode', 'path.file': str(program), 'time_law.type': 'constant_feed',
+            'time_law.settle_s': 0.0}
+
+
+def test_a_gcode_path_is_published_as_offline(make_trajectory, probe, executor, spin_until,
+                                              tmp_path):
+    """
+    The node reads the program from the typed config and publishes the offline definition.
+
+    The definition carries the feed blocks (a bag alone rebuilds the time law); the windows
+    published at start-up are the offline generator's setpoints, bit for bit.
+    """
+    settings = gcode_settings(tmp_path)
+    node = make_trajectory(**settings)
+    definition = Recorder(probe, String, topics.PATH_DEFINITION, qos.LATCHED_QOS)
+    driver = ClockDriver(probe, executor, spin_until)
+    wait_publishers(spin_until, executor, [definition])
+    driver.wait_matched()
+    assert spin_until(executor, lambda: definition.messages, DELIVERY_TIMEOUT_S)
+    offline = build_setup(offline_config(**settings))
+    published = parse_path_definition(definition.messages[0].data)
+    assert published == offline.definition
+    assert [b['feed_m_s'] for b in published['feed_blocks']] == [0.02, 0.01]
+    assert node.setup.n_steps == offline.n_steps
+    assert node.setup.time_law.duration_s == offline.time_law.duration_s
+    driver.wait_windows(1)
+    generator = SetpointGenerator(offline.commanded_path, offline.time_law)
+    points = driver.points()
+    assert len(points) >= 10
+    t = np.arange(offline.n_steps) * offline.config.control_period_s
+    for k, (stamp, row) in enumerate(points):
+        assert stamp == k * (NS_PER_S // 1000)
+        assert row.tobytes() == expected_row(generator.sample(t[k])).tobytes(), k
+
+
+def test_main_exits_2_for_a_refused_gcode_line(tmp_path, capfd):
+    """A program with an unsupported word: exit 2, the reason with file:line:column."""
+    program = tmp_path / 'bad.nc'
+    program.write_text('G21 G17 G90\nG0 X0 Y0\nG1 X3 F1200 G43\n')
+    code = main(['trajectory', '--ros-args', '-p', 'path.type:=gcode', '-p',
+                 f'path.file:={program}', '-p', 'time_law.type:=constant_feed'])
+    assert code == 2
+    assert f'{program}:3:13:' in capfd.readouterr().err

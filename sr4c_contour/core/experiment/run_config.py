@@ -36,7 +36,7 @@ from sr4c_contour.core.experiment.config_section import Section
 from sr4c_contour.core.experiment.controller_section import ControllerSection
 from sr4c_contour.core.experiment.placed_path import read_path_source
 from sr4c_contour.core.experiment.run_sections import (
-    MetricsSection, PathSection, PathType, PlacementMode, PlantSection, PLACED_PATH_TYPES,
+    MetricsSection, PathSection, PathType, PLACED_PATH_TYPES, PlacementMode, PlantSection,
     RatesSection, RobotSection, TimeLawSection, TimeLawType, ToolSection)
 from sr4c_contour.core.experiment.settings import check_joint_count, ScenarioError, Setting
 

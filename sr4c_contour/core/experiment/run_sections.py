@@ -224,7 +224,7 @@ class ToolSection(Section):
         "the lemniscate's crossing; 45 keeps cond(J) small)", 'deg', minimum=-90.0,
         maximum=90.0)
     yaw_deg: float = setting(
-        0.0, 'Direction of the tool tilt, turned about path.normal from the path frame\'s +y',
+        0.0, "Direction of the tool tilt, turned about path.normal from the path frame's +y",
         'deg', minimum=-180.0, maximum=180.0)
     spin_deg: float = setting(0.0, 'Rotation of the tool about its own axis', 'deg',
                               minimum=-180.0, maximum=180.0)

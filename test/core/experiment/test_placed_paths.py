@@ -19,6 +19,7 @@ from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs
 from sr4c_contour.core.geometry.point_fit import fit_points
 from sr4c_contour.core.geometry.point_list import load_points
 from sr4c_contour.core.robot.tool_orientation import tool_orientation
+import yaml
 
 CONFIG = pathlib.Path(__file__).resolve().parents[3] / 'config'
 GCODE_RUN = {'path.type': 'gcode', 'time_law.type': 'constant_feed'}
@@ -41,6 +42,18 @@ def test_the_new_keys_are_declared_with_their_types(capsys):
     assert experiment_cli.main(['--list-keys']) == 0
     listed = capsys.readouterr().out
     assert 'path.center_m' in listed and 'path.fit_tolerance_um' in listed
+
+
+def test_the_ros_parameters_of_a_gcode_run_name_its_file(tmp_path):
+    """--emit-ros-params: the new keys, the program's path absolute (the nodes read it)."""
+    out = tmp_path / 'pocket.yaml'
+    assert experiment_cli.main([str(CONFIG / 'gcode_experiment.yaml'), '--emit-ros-params',
+                                'pocket_realistic_compensated', str(out)]) == 0
+    parameters = yaml.safe_load(out.read_text())['/**']['ros__parameters']
+    assert parameters['path.file'] == str(CONFIG / 'pocket_outline.nc')
+    assert parameters['path.type'] == 'gcode' and parameters['path.center_m'] == [0.42, 0.0,
+                                                                                  0.715]
+    assert parameters['path.normal'] == [-1.0, 0.0, 0.0] and parameters['tool.yaw_deg'] == 0.0
     assert set(RUN_SCHEMA['path.type'].choices) >= {'gcode', 'points'}
     assert RUN_SCHEMA['path.placement'].choices == ('fixed', 'auto')
     assert RUN_SCHEMA['path.anchor'].choices == ('center', 'origin')
@@ -65,7 +78,8 @@ def test_the_defaults_are_the_papers_lemniscate_and_tool():
 
 def test_placement_keys_are_for_gcode_and_points_paths():
     """The lemniscate lies in the SR4C's plane: moving it by path.center_m is refused."""
-    with pytest.raises(ScenarioError, match=r"'path.center_m', 'path.normal', 'path.x_axis': place a G-code"):
+    with pytest.raises(ScenarioError, match=r"'path.center_m', 'path.normal', 'path.x_axis': "
+                       'place a G-code'):
         make_run_config('r', {'path.center_m': [0.4, 0.0, 0.7],
                               'path.normal': [0.0, 0.0, 1.0], 'path.x_axis': [1.0, 0.0, 0.0]})
     with pytest.raises(ScenarioError, match=r"'path.normal'.*orthogonal"):
@@ -114,7 +128,7 @@ def test_gcode_needs_the_constant_feed_law(tmp_path):
 
 
 def test_the_command_line_refuses_with_exit_2_and_one_line(tmp_path, capsys):
-    """experiment on a scenario with a bad program: exit 2, one line on stderr."""
+    """The experiment command on a bad program: exit 2, one line on stderr."""
     (tmp_path / 'bad.nc').write_text('G21 G17 G90\nG0 X10 Y0\nG1 X0 Y0 A5 F600\n')
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text('runs:\n  - name: r\n    path: {type: gcode, file: bad.nc}\n'
