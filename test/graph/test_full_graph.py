@@ -78,10 +78,14 @@ runs:
     controller: {velocity_source: observer, disturbance_compensation: true,
                  friction_feedforward: true, learning: {gain: 0.5, cutoff_hz: 40.0}}
   # a G-code program beside the scenario file (a line at F 1200, an arc at F 600), which
-  # every node reads from the same typed configuration: 0.56 s + settle
+  # every node reads from the same typed configuration, placed in a tilted plane with the
+  # tool turned about its normal (the controller's orientation comes from these keys too):
+  # 0.56 s + settle
   - name: graph_gcode
     plant: {preset: realistic}
-    path: {type: gcode, file: short.nc}
+    path: {type: gcode, file: short.nc, center_m: [0.45, 0.02, 0.7], normal: [-2.0, 0.0, 1.0],
+           x_axis: [0.0, -1.0, 0.0]}
+    tool: {yaw_deg: 15.0}
     time_law: {type: constant_feed, settle_s: 0.05}
     controller: {velocity_source: observer, disturbance_compensation: true,
                  friction_feedforward: true}

@@ -18,6 +18,8 @@ from sr4c_contour.core.geometry.block_feed_law import BlockFeedTimeLaw
 from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs
 from sr4c_contour.core.geometry.point_fit import fit_points
 from sr4c_contour.core.geometry.point_list import load_points
+from sr4c_contour.core.robot.path_feasibility import PathInfeasibleError
+from sr4c_contour.core.robot.placement_search import NoFeasiblePlacementError
 from sr4c_contour.core.robot.tool_orientation import tool_orientation
 import yaml
 
@@ -237,6 +239,16 @@ def test_automatic_placement_chooses_a_feasible_centre_of_its_grid(tmp_path):
     # sampled along the time law, not u: compare the search's own measure loosely
     assert chosen.feasibility.min_singular_value >= 0.9 * nominal.feasibility.min_singular_value
     assert plan_run(config).q0.tobytes() == chosen.q0.tobytes()  # robot_sim's start, the same
+
+
+def test_an_infeasible_placement_is_refused_before_anything_moves(tmp_path):
+    """Out of reach: the feasibility check names the point; no centre of the grid: refused."""
+    far = {'path.center_m': [1.5, 0.0, 0.715]}
+    with pytest.raises(PathInfeasibleError, match=r'path infeasible at index 0 .*point '
+                       r'\[1500.0, -10.0, 715.0\] mm: unreachable'):
+        build_setup(gcode_run(tmp_path, **far))
+    with pytest.raises(NoFeasiblePlacementError, match='none of 75 candidate placements'):
+        build_setup(gcode_run(tmp_path, **far, **{'path.placement': 'auto'}))
 
 
 # ------------------------------------------------------------------------------ the targets
