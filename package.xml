@@ -28,6 +28,8 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <!-- URDFs of real arms for robot.urdf_file (ros-jazzy-example-robot-data) -->
+  <exec_depend>example-robot-data</exec_depend>
   <!-- dask and distributed (experiment sweep) have no rosdep key: requirements-ros.txt -->
 
   <test_depend>ament_flake8</test_depend>

@@ -27,6 +27,8 @@
     - 0.0
     - 0.6
     - 0.0
+    robot.urdf_file: ''
+    robot.tcp_frame: ''
     robot.armature_kg_m2:
     - 0.01
     - 0.01

@@ -55,7 +55,7 @@ class ContourEvaluator:
 
         :param setup: the run.
         """
-        self.model = RobotModel()
+        self.model = RobotModel.from_description(setup.config.robot.description)
         start = setup.commanded_path.derivatives(setup.commanded_path.u_start, 0)[0]
         self.commanded = FootPointTracker(setup.commanded_path, setup.commanded_path.u_start)
         self.exact = None

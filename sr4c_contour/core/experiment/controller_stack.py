@@ -33,8 +33,7 @@ def controller_model(config: RunConfig) -> RobotModel:
     :param config: the run (``controller.model_mass_scale``, ``robot.armature_kg_m2``).
     :return: the model the law, the observer and the feed-forward use.
     """
-    return RobotModel(mass_scale=config.controller.model_mass_scale,
-                      armature_kg_m2=config.robot.armature_kg_m2)
+    return config.robot.model(mass_scale=config.controller.model_mass_scale)
 
 
 def controller_friction_model(config: RunConfig) -> JointFriction:

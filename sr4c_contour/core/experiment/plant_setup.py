@@ -13,7 +13,6 @@ import numpy as np
 from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_sections import PlantPreset, PlantSwitch
 from sr4c_contour.core.robot.joint_friction import JointFriction
-from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim.plant import SimulatedPlant
 from sr4c_contour.core.sim.plant_config import PlantConfig
 from sr4c_contour.core.sim.plant_presets import ideal_plant_config, realistic_plant_config
@@ -33,6 +32,9 @@ def plant_config(config: RunConfig) -> PlantConfig:
     """
     Return the plant preset of a run with its switches (plant.friction, ...) applied.
 
+    The preset's torque limits, when on, are the arm's effort limits (the SR4C's
+    ``EFFORT_LIMIT_NM``, a URDF arm's ``<limit effort>``); its friction the run's keys.
+
     :param config: the run.
     :return: the plant configuration.
     """
@@ -48,6 +50,8 @@ def plant_config(config: RunConfig) -> PlantConfig:
             source = realistic if switch is PlantSwitch.ON else ideal
             changes.update({name: getattr(source, name) for name in fields})
     plant = dataclasses.replace(preset, **changes)
+    if plant.torque_limits_nm is not None:
+        plant = dataclasses.replace(plant, torque_limits_nm=config.robot.effort_limits_nm)
     if plant.friction is None:
         return plant
     friction = JointFriction(coulomb_nm=settings.coulomb_friction_nm,
@@ -64,8 +68,7 @@ def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:
     :param q0: initial joint positions.
     :return: the plant.
     """
-    model = RobotModel(armature_kg_m2=config.robot.armature_kg_m2)
-    return SimulatedPlant(model, plant_config(config), q0)
+    return SimulatedPlant(config.robot.model(), plant_config(config), q0)
 
 
 def load_plant_code(config: RunConfig, q0: np.ndarray) -> float:
@@ -81,5 +84,5 @@ def load_plant_code(config: RunConfig, q0: np.ndarray) -> float:
     :return: wall time taken, s.
     """
     start = time.perf_counter()
-    make_plant(config, q0).step(np.zeros(6), config.control_period_s)
+    make_plant(config, q0).step(np.zeros(config.robot.joint_count), config.control_period_s)
     return time.perf_counter() - start

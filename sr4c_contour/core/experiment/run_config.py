@@ -252,7 +252,11 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '', *,
     Validate a flat or nested mapping of run settings; missing keys take their defaults.
 
     Every key given is checked in schema order first (so the first bad key is the one named),
-    then the sections are built and the rules between keys checked. With ``load_files`` the
+    then the sections are built and the rules between keys checked. A URDF arm
+    (``robot.urdf_file``) gives the per-joint keys whose defaults follow the arm and that are
+    not given their values for that arm (:meth:`RobotSection.arm_defaults
+    <sr4c_contour.core.experiment.run_sections.RobotSection.arm_defaults>`: armature, plant
+    friction), so a run records the numbers it uses. With ``load_files`` the
     controller's friction-model file, when one is named, is read and checked now (a missing,
     malformed or implausible file is refused here, not when the controller starts).
 
@@ -275,6 +279,10 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '', *,
     robot = base.robot if base is not None else RobotSection()
     try:
         robot = robot.replaced(flat)
+        if _arm_changed(robot, base):
+            for key, value in robot.arm_defaults().items():
+                flat.setdefault(key, list(value))
+            robot = robot.replaced(flat)
     except ScenarioError as error:
         raise ScenarioError(f'{where}: {error}') from None
     joints = robot.joint_count
@@ -292,6 +300,14 @@ def make_run_config(name: str, values: Mapping[str, Any], where: str = '', *,
     except ScenarioError as error:
         raise ScenarioError(f'{where}: {error}') from None
     return config
+
+
+def _arm_changed(robot: RobotSection, base: Optional[RunConfig]) -> bool:
+    """Tell whether the per-joint defaults that follow the arm apply (a URDF arm, new here)."""
+    if not robot.urdf_file:
+        return False
+    return base is None or (robot.urdf_file, robot.tcp_frame) != (base.robot.urdf_file,
+                                                                   base.robot.tcp_frame)
 
 
 def _check_friction_file(config: RunConfig) -> None:

@@ -13,18 +13,24 @@ from dataclasses import dataclass
 import enum
 from typing import ClassVar
 
+from sr4c_contour.core.errors import RobotError
 from sr4c_contour.core.experiment.config_section import Section
 from sr4c_contour.core.experiment.settings import ScenarioError, setting
 from sr4c_contour.core.geometry.laps import MAX_LAPS
 from sr4c_contour.core.geometry.lemniscate import Parametrisation
 from sr4c_contour.core.geometry.via_points import ViaPointSource
-from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM, JOINT_NAMES
-from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
+from sr4c_contour.core.robot.description import load_description, RobotDescription
+from sr4c_contour.core.robot.model import RobotModel
+from sr4c_contour.core.sim.plant_presets import (
+    REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD, urdf_joint_friction)
 
 # Not in the paper: 50:1 drives with small servo motors (rotor inertia 1e-6..4e-6 kg m^2, times
 # 50^2). Without it the wrist links (~1e-4 kg m^2) have almost no inertia, and friction plus a
 # one-step actuator delay make the realistic loop unstable (a joint_4 blow-up was observed).
 DRIVE_ARMATURE_KG_M2 = (0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025)
+
+#: The joint count of a run's arm (the task-space laws' kernels are written for six joints).
+RUN_JOINTS = 6
 
 
 class PathType(enum.StrEnum):
@@ -138,19 +144,81 @@ class RobotSection(Section):
     The arm (``robot.*``), known to plant and controller alike.
 
     It says how many joints the arm has (:attr:`joint_count`): every per-joint key of the run
-    must have that many entries (checked once, by the run configuration).
+    must have that many entries (checked once, by the run configuration). The arm is the SR4C
+    generated from the paper (``robot.urdf_file`` empty) or the chain of a URDF from its root
+    to ``robot.tcp_frame`` (:func:`~sr4c_contour.core.robot.description.load_description`).
     """
 
     prefix: ClassVar[str] = 'robot'
+    urdf_file: str = setting(
+        '', 'URDF of the arm (empty: the SR4C generated from the paper\'s tables); a file, or '
+        'example-robot-data:<path> under that package\'s robots directory, e.g. '
+        'example-robot-data:ur_description/urdf/ur5_robot.urdf. Its per-joint defaults '
+        '(armature, plant friction) follow the arm: README, "Your arm"', names_file=True)
+    tcp_frame: str = setting(
+        '', 'Tool frame of the arm: a link of the URDF, required with robot.urdf_file (empty: '
+        'tcp, the SR4C\'s); the joints are the movable joints of the chain from the root to it')
     armature_kg_m2: tuple[float, ...] = setting(
         DRIVE_ARMATURE_KG_M2, 'Reflected rotor inertia of each drive on the joint side (gear '
         "ratio^2 x rotor inertia); not in Table 2 (zeros give the paper's bare links), known "
-        'to plant and controller alike', 'kg m^2', minimum=0.0, maximum=10.0, per_joint=True)
+        'to plant and controller alike; default for a URDF arm: zeros (a URDF has none)',
+        'kg m^2', minimum=0.0, maximum=10.0, per_joint=True)
+
+    def __post_init__(self) -> None:
+        """
+        Validate the fields; the arm must load and have six joints.
+
+        :raises ScenarioError: naming the key and the reason.
+        """
+        super().__post_init__()
+        try:
+            arm = self.description
+        except RobotError as error:
+            raise ScenarioError(f"'robot.urdf_file' = {self.urdf_file!r}, 'robot.tcp_frame' = "
+                                f'{self.tcp_frame!r}: {error}') from None
+        if arm.joint_count != RUN_JOINTS:
+            raise ScenarioError(
+                f"'robot.urdf_file' = {self.urdf_file!r}: the chain to {arm.tcp_frame!r} has "
+                f'{arm.joint_count} movable joints; runs take {RUN_JOINTS} today (a redundant '
+                'arm needs a null-space posture task, not implemented)')
+
+    @property
+    def description(self) -> RobotDescription:
+        """Return the arm: its URDF, tool frame, joints and limits (cached per file)."""
+        return load_description(self.urdf_file, self.tcp_frame)
+
+    def model(self, mass_scale: float = 1.0) -> RobotModel:
+        """
+        Build a new Pinocchio model of the arm with its drives' armature.
+
+        :param mass_scale: factor on every link mass and inertia (a controller's model error).
+        :return: the model (its own data).
+        """
+        return RobotModel.from_description(self.description, mass_scale=mass_scale,
+                                           armature_kg_m2=self.armature_kg_m2)
+
+    def arm_defaults(self) -> dict[str, tuple[float, ...]]:
+        """
+        Return the per-joint keys whose defaults follow the arm, with this arm's values.
+
+        Empty for the SR4C (its defaults are the declared ones). For a URDF arm: no armature
+        (zeros) and the plant friction of :func:`~sr4c_contour.core.sim.plant_presets.
+        urdf_joint_friction` (the URDF's ``<dynamics>`` where given, else the documented rule).
+
+        :return: dotted key -> value.
+        """
+        arm = self.description
+        if arm.sr4c:
+            return {}
+        friction = urdf_joint_friction(arm)
+        return {'robot.armature_kg_m2': (0.0,) * arm.joint_count,
+                'plant.coulomb_friction_nm': friction.coulomb_nm,
+                'plant.viscous_friction_nm_s_per_rad': friction.viscous_nm_s_per_rad}
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        """Return the names of the arm's joints (the SR4C's six)."""
-        return JOINT_NAMES
+        """Return the names of the arm's joints (the URDF's, in chain order)."""
+        return self.description.joint_names
 
     @property
     def joint_count(self) -> int:
@@ -160,7 +228,7 @@ class RobotSection(Section):
     @property
     def effort_limits_nm(self) -> tuple[float, ...]:
         """Return the rated torque of each joint, N m (the bound of a plausible friction)."""
-        return EFFORT_LIMIT_NM
+        return self.description.effort_limits_nm
 
 
 @dataclass(frozen=True)

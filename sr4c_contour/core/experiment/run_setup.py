@@ -81,7 +81,7 @@ def _plan(config: RunConfig, definition: Mapping[str, Any] | None,
     exact = (None if config.path.type is PathType.FILE
              else exact_lemniscate(lemniscate_spec(config)))
     law = build_time_law(config, curve)
-    model = RobotModel()
+    model = RobotModel.from_description(config.robot.description)
     times = np.linspace(0.0, law.duration_s, FEASIBILITY_SAMPLES)
     u = law.evaluate(times).u
     positions = curve.derivatives(u, 0)[0]

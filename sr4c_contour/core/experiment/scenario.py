@@ -17,6 +17,7 @@ from typing import Any, Mapping, Optional
 from sr4c_contour.core.experiment.run_config import (  # noqa: F401 (the adapter, re-exported)
     flatten, keys_of, make_run_config, RUN_SCHEMA, RunConfig)
 from sr4c_contour.core.experiment.settings import ScenarioError, Setting  # noqa: F401
+from sr4c_contour.core.robot.description import EXAMPLE_ROBOT_DATA
 import yaml
 
 RUN_OVERRIDES = 'overrides'
@@ -62,7 +63,8 @@ def _resolve_files(values: dict[str, Any], base_dir: Optional[pathlib.Path]) -> 
         return
     for key in file_keys():
         value = values.get(key)
-        if isinstance(value, str) and value and not pathlib.Path(value).is_absolute():
+        if (isinstance(value, str) and value and not pathlib.Path(value).is_absolute()
+                and not value.startswith(EXAMPLE_ROBOT_DATA)):
             values[key] = str(base_dir / value)
 
 

@@ -1,5 +1,8 @@
 """
-Pinocchio model of the SR4C arm: kinematics and dynamics quantities at the tool centre point.
+Pinocchio model of a serial arm: kinematics and dynamics quantities at the tool centre point.
+
+The arm is the SR4C generated from the paper's tables, or any URDF arm's chain from its root
+to a named tool frame (:mod:`~sr4c_contour.core.robot.description`, ``load_description``).
 
 One :class:`RobotModel` owns a ``pin.Model`` and one ``pin.Data``; each user (controller,
 plant, IK) builds its own, so a controller can hold a model that differs from the plant's
@@ -11,11 +14,13 @@ the TCP, not the spatial one.
 
 from dataclasses import dataclass
 import pathlib
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from sr4c_contour.core.errors import RobotError
+from sr4c_contour.core.robot.description import chain_model, RobotDescription
 from sr4c_contour.core.robot.tables import joint_limits, JOINT_NAMES
 from sr4c_contour.core.robot.urdf import generate_urdf, TCP_FRAME, URDF_PATH
 
@@ -46,13 +51,19 @@ class DynamicsTerms:
 
 
 class RobotModel:
-    """The SR4C arm as a Pinocchio model with a ``tcp`` frame."""
+    """A serial arm (the SR4C by default) as a Pinocchio model with a tool frame."""
 
     def __init__(self, urdf_xml: str | None = None, *, mass_scale: float = 1.0,
                  inertia_scale: float | None = None,
-                 armature_kg_m2: 'np.ndarray | None' = None) -> None:
+                 armature_kg_m2: 'np.ndarray | None' = None,
+                 tcp_frame: str | None = None) -> None:
         """
         Build the model from URDF text (default: generated from the paper's tables).
+
+        Without ``tcp_frame`` the URDF must be the SR4C's (six joints named as Table 1's, a
+        ``tcp`` frame; limits from Table 1). With it, any serial arm: the chain from the root
+        to that frame (:func:`~sr4c_contour.core.robot.description.chain_model`), its limits
+        from the URDF.
 
         :param urdf_xml: URDF document; ``None`` uses :func:`generate_urdf`.
         :param mass_scale: factor on every link mass (model error seen by a controller).
@@ -60,21 +71,22 @@ class RobotModel:
         :param armature_kg_m2: reflected rotor inertia of each drive on the joint side
             (gear ratio squared times rotor inertia), added to the diagonal of M by Pinocchio's
             CRBA, ABA and RNEA alike; default zeros (the paper's Table 2 has no drives).
+        :param tcp_frame: the tool frame of a URDF arm (None: the SR4C's ``tcp``).
         :raises RobotModelError: when the URDF does not describe a 6-joint arm with a tcp frame,
             a scale is not positive or an armature is negative.
+        :raises RobotDescriptionError: when a URDF arm's chain is refused (the reason named).
         """
         inertia_scale = mass_scale if inertia_scale is None else inertia_scale
         for name, value in (('mass_scale', mass_scale), ('inertia_scale', inertia_scale)):
             if not np.isfinite(value) or value <= 0.0:
                 raise RobotModelError(f'{name} must be a positive finite number, got {value!r}')
-        try:
-            self.model = pin.buildModelFromXML(generate_urdf() if urdf_xml is None else urdf_xml)
-        except (RuntimeError, ValueError) as error:
-            raise RobotModelError(f'cannot parse the URDF: {error}') from error
-        if self.model.nq != 6 or self.model.nv != 6:
-            raise RobotModelError(f'expected a 6-joint arm, the URDF has nq={self.model.nq}')
-        if not self.model.existFrame(TCP_FRAME):
-            raise RobotModelError(f'the URDF has no frame named {TCP_FRAME!r}')
+        self.urdf_xml = urdf_xml
+        self.tcp_frame = tcp_frame
+        if tcp_frame is None:
+            self.model = self._sr4c_model(urdf_xml)
+        else:
+            self.model = chain_model(urdf_xml or generate_urdf(), tcp_frame)
+        self.nv = int(self.model.nv)
         self.mass_scale = float(mass_scale)
         self.inertia_scale = float(inertia_scale)
         if mass_scale != 1.0 or inertia_scale != 1.0:
@@ -82,21 +94,54 @@ class RobotModel:
                 inertia = self.model.inertias[index]
                 self.model.inertias[index] = pin.Inertia(
                     inertia.mass * mass_scale, inertia.lever, inertia.inertia * inertia_scale)
-        armature = np.zeros(6) if armature_kg_m2 is None else np.asarray(armature_kg_m2, float)
-        if armature.shape != (6,) or not np.all(np.isfinite(armature)) or np.any(armature < 0):
+        armature = (np.zeros(self.nv) if armature_kg_m2 is None
+                    else np.asarray(armature_kg_m2, float))
+        if (armature.shape != (self.nv,) or not np.all(np.isfinite(armature))
+                or np.any(armature < 0)):
             raise RobotModelError(
-                f'armature_kg_m2 must be 6 finite values >= 0, got {np.asarray(armature_kg_m2)}')
+                f'armature_kg_m2 must be {self.nv} finite values >= 0, got '
+                f'{np.asarray(armature_kg_m2)}')
         self.model.armature = armature.copy()
         self.armature_kg_m2 = armature.copy()
         self.model.gravity.linear = np.array([0.0, 0.0, -9.81])
         self.data = self.model.createData()
-        self.tcp_frame_id = self.model.getFrameId(TCP_FRAME)
+        self.tcp_frame_id = self.model.getFrameId(TCP_FRAME if tcp_frame is None else tcp_frame)
         self.joint_names = tuple(self.model.names[1:])
-        if self.joint_names != JOINT_NAMES:
-            raise RobotModelError(f'joint names {self.joint_names} differ from {JOINT_NAMES}')
-        self.lower_limits_rad, self.upper_limits_rad = joint_limits()
+        if tcp_frame is None:
+            if self.joint_names != JOINT_NAMES:
+                raise RobotModelError(
+                    f'joint names {self.joint_names} differ from {JOINT_NAMES}')
+            self.lower_limits_rad, self.upper_limits_rad = joint_limits()
+        else:
+            self.lower_limits_rad = np.array(self.model.lowerPositionLimit)
+            self.upper_limits_rad = np.array(self.model.upperPositionLimit)
         self.effort_limits_nm = np.array(self.model.effortLimit)
         self.velocity_limits_rad_s = np.array(self.model.velocityLimit)
+
+    @staticmethod
+    def _sr4c_model(urdf_xml: str | None) -> 'pin.Model':
+        try:
+            model = pin.buildModelFromXML(generate_urdf() if urdf_xml is None else urdf_xml)
+        except (RuntimeError, ValueError) as error:
+            raise RobotModelError(f'cannot parse the URDF: {error}') from error
+        if model.nq != 6 or model.nv != 6:
+            raise RobotModelError(f'expected a 6-joint arm, the URDF has nq={model.nq}')
+        if not model.existFrame(TCP_FRAME):
+            raise RobotModelError(f'the URDF has no frame named {TCP_FRAME!r}')
+        return model
+
+    @classmethod
+    def from_description(cls, description: RobotDescription, **options: Any) -> 'RobotModel':
+        """
+        Build the model of a run's arm (from :func:`load_description`).
+
+        :param description: the arm; the SR4C's gives exactly ``RobotModel(**options)``.
+        :param options: ``mass_scale``, ``inertia_scale``, ``armature_kg_m2``.
+        :return: the model.
+        """
+        if description.sr4c:
+            return cls(**options)
+        return cls(description.urdf_xml, tcp_frame=description.tcp_frame, **options)
 
     @classmethod
     def from_urdf_file(cls, path: 'str | pathlib.Path' = URDF_PATH, **scales: float
@@ -121,12 +166,12 @@ class RobotModel:
         :param inertia_scale: factor on rotational inertias (default: mass_scale).
         :return: a new model with its own data.
         """
-        return RobotModel(mass_scale=mass_scale, inertia_scale=inertia_scale,
-                          armature_kg_m2=self.armature_kg_m2)
+        return RobotModel(self.urdf_xml, mass_scale=mass_scale, inertia_scale=inertia_scale,
+                          armature_kg_m2=self.armature_kg_m2, tcp_frame=self.tcp_frame)
 
     def check_configuration(self, q: np.ndarray, name: str = 'q') -> np.ndarray:
         """
-        Validate a joint vector: six finite values.
+        Validate a joint vector: one finite value per joint.
 
         :param q: joint vector.
         :param name: name used in the error message.
@@ -134,8 +179,8 @@ class RobotModel:
         :raises RobotModelError: on a wrong shape or a non-finite entry.
         """
         array = np.asarray(q, dtype=float)
-        if array.shape != (6,):
-            raise RobotModelError(f'{name} must have shape (6,), got {array.shape}')
+        if array.shape != (self.nv,):
+            raise RobotModelError(f'{name} must have shape ({self.nv},), got {array.shape}')
         if not np.all(np.isfinite(array)):
             raise RobotModelError(f'{name} has non-finite entries: {array.tolist()}')
         return array
@@ -183,7 +228,7 @@ class RobotModel:
         :return: the TCP state.
         """
         model, data, frame = self.model, self.data, self.tcp_frame_id
-        pin.forwardKinematics(model, data, q, v, np.zeros(6))
+        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
         pin.updateFramePlacement(model, data, frame)
         jacobian = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
         # computeFrameJacobian re-runs forwardKinematics(q) and leaves velocities intact.

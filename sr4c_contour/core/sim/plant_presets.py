@@ -1,5 +1,6 @@
 """The two plant presets: ideal (no non-idealities) and realistic (a small harmonic-drive arm)."""
 
+from sr4c_contour.core.robot.description import RobotDescription
 from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM
 from sr4c_contour.core.sim.plant_config import EncoderConfig, PlantConfig, Vector6
@@ -64,3 +65,30 @@ def realistic_plant_config(rate_hz: float, seed: int = 0) -> PlantConfig:
         actuator_delay_steps=1,
         torque_limits_nm=tuple(EFFORT_LIMIT_NM),
     )
+
+
+#: The viscous friction of a URDF arm's joint without ``<dynamics damping>``, per N m of its
+#: effort limit: 0.002 s/rad (the SR4C preset's first joints: 0.04 N m s/rad at 20 N m).
+URDF_VISCOUS_PER_EFFORT_S_RAD = 0.002
+
+
+def urdf_joint_friction(arm: RobotDescription) -> JointFriction:
+    """
+    Return the realistic plant friction of a URDF arm: its ``<dynamics>``, else the rule.
+
+    Per joint, the Coulomb friction is the URDF's ``friction`` where it is positive, else
+    :data:`REALISTIC_COULOMB_FRACTION` (2 %) of the joint's effort limit, as the SR4C preset;
+    the viscous friction is the URDF's ``damping`` where positive, else
+    :data:`URDF_VISCOUS_PER_EFFORT_S_RAD` times the effort limit. Exact stick-slip, as the
+    realistic preset. (example-robot-data's UR arms give ``friction="0" damping="0"``: the rule
+    applies; a UR5 gets 3.0 N m and 0.3 N m s/rad on its 150 N m joints.)
+
+    :param arm: the arm.
+    :return: the friction.
+    """
+    coulomb = tuple(given if given > 0.0 else REALISTIC_COULOMB_FRACTION * limit
+                    for given, limit in zip(arm.coulomb_nm, arm.effort_limits_nm))
+    viscous = tuple(given if given > 0.0 else URDF_VISCOUS_PER_EFFORT_S_RAD * limit
+                    for given, limit in zip(arm.viscous_nm_s_per_rad, arm.effort_limits_nm))
+    return JointFriction(coulomb_nm=coulomb, viscous_nm_s_per_rad=viscous,
+                         smoothing_velocity_rad_s=0.0)
