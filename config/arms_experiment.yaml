@@ -59,3 +59,22 @@ runs:
       friction_model:
         coulomb_nm: [2.4, 2.4, 2.4, 0.448, 0.448, 0.448]
         viscous_nm_s_per_rad: [0.24, 0.24, 0.24, 0.0448, 0.0448, 0.0448]
+  # For comparison: the paper's controller (no compensation) on the same realistic plant, and
+  # on the ideal plant.
+  - name: ur5_realistic
+    robot: &ur5
+      urdf_file: example-robot-data:ur_description/urdf/ur5_robot.urdf
+      tcp_frame: tool0
+    path: &ur5_path {x_mm: 400.0, center_z_mm: 400.0}
+    tool: &ur5_tool
+      pitch_deg: 45.0
+      ik_seed_rad: [0.0, -1.0, 1.5, -0.5, 1.57, 0.0]
+    controller: {friction_feedforward: false, velocity_source: filter,
+                 disturbance_compensation: false}
+  - name: ur5_ideal
+    robot: *ur5
+    path: *ur5_path
+    tool: *ur5_tool
+    plant: {preset: ideal}
+    controller: {friction_feedforward: false, velocity_source: filter,
+                 disturbance_compensation: false}

@@ -243,7 +243,7 @@ class ControllerNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
-            arrays = arrays_from_joint_state(msg, topics.JOINT_NAMES)
+            arrays = arrays_from_joint_state(msg, self._pairing.config.robot.joint_names)
         except MessageError as error:
             self._pairing.reject('rejected_joint_states', f'joint_states rejected: {error}')
             self._log_notices()
@@ -277,7 +277,8 @@ class ControllerNode(Node):
         elif answer.kind is Kind.COMMAND:
             output, stamp = answer.output, answer.stamp
             self._command_pub.publish(joint_state_msg(
-                topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp, msg=self._command))
+                self._pairing.config.robot.joint_names, effort=output.tau_nm, stamp=stamp,
+                msg=self._command))
             if answer.errors:
                 if answer.tracking:
                     self._tracking_pub.publish(vector3_stamped(

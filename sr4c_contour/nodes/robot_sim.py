@@ -52,8 +52,6 @@ from sensor_msgs.msg import JointState
 from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
 from sr4c_contour.core.experiment.run_config import keys_of
 from sr4c_contour.core.experiment.run_setup import plan_run
-from sr4c_contour.core.robot.model import RobotModel
-from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.core.sim.protocol import StepProtocol
 from sr4c_contour.core.sim.protocol_settings import Mode
@@ -126,21 +124,22 @@ class RobotSim(Node):
 
         self.plant = make_plant(self.config, self.setup.q0)
         loaded_s = load_plant_code(self.config, self.setup.q0)  # not at the first command
-        self._brake_model = RobotModel(armature_kg_m2=self.config.robot.armature_kg_m2)
+        self._brake_model = self.config.robot.model()
         self._brake_damping: Optional[np.ndarray] = None
         self._dt_s = self.config.control_period_s
         self.n_steps = self.setup.n_steps
         self._realtime = self.parameters.mode == Mode.REALTIME
 
-        self._names = topics.JOINT_NAMES
+        self._names = self.config.robot.joint_names
         self._rejection_logged = False
         # One message object per stream, refilled every step; the measured state first.
-        self._streams = SimStreams(self, self.config.rates.clock_period_steps)
-        # The URDF the plant's model is built from (config/sr4c.urdf is the same text), latched
-        # for RViz, Foxglove and robot_state_publisher users.
+        self._streams = SimStreams(self, self.config.rates.clock_period_steps, self._names)
+        # The URDF the plant's model is built from (the SR4C's: config/sr4c.urdf is the same
+        # text; else robot.urdf_file's), latched for RViz, Foxglove and robot_state_publisher.
         self._description_pub = self.create_publisher(String, topics.ROBOT_DESCRIPTION,
                                                       qos.LATCHED_QOS)
-        self._description_pub.publish(robot_description_msg(generate_urdf()))
+        self._description_pub.publish(
+            robot_description_msg(self.config.robot.description.urdf_xml))
         self._command_sub = self.create_subscription(
             JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)

@@ -39,11 +39,13 @@ class SimStreams:
 
     :param node: the robot_sim node.
     :param clock_period_steps: ``/clock`` goes out at the steps k with k % N == 0.
+    :param joint_names: the arm's joints, in the order of the state vectors.
     """
 
-    def __init__(self, node: Node, clock_period_steps: int) -> None:
+    def __init__(self, node: Node, clock_period_steps: int,
+                 joint_names: tuple[str, ...] = topics.JOINT_NAMES) -> None:
         """Create the three publishers (without event handlers) and their messages."""
-        self._names = topics.JOINT_NAMES
+        self._names = tuple(joint_names)
         self._clock_period_steps = clock_period_steps
         self._clock_due = True
         self._clock_msg = Clock()

@@ -43,7 +43,6 @@ from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
-from sr4c_contour.core.robot.tables import JOINT_NAMES
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_index
 
 COUNTERS = (
@@ -339,8 +338,9 @@ class ControllerPairing:
         except Sr4cError as error:
             return self._fail(held.ns, f'the controller raised: {error}')
         if not all_finite(output.tau_nm):
+            names = self.config.robot.joint_names
             return self._fail(held.ns, 'non-finite torque: effort is not finite at '
-                              f'{labelled_non_finite(output.tau_nm, JOINT_NAMES)}')
+                              f'{labelled_non_finite(output.tau_nm, names)}')
         self.answered_ns = held.ns
         self.held = None
         self.counts['commands_sent'] += 1

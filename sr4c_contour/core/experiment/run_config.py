@@ -306,8 +306,8 @@ def _arm_changed(robot: RobotSection, base: Optional[RunConfig]) -> bool:
     """Tell whether the per-joint defaults that follow the arm apply (a URDF arm, new here)."""
     if not robot.urdf_file:
         return False
-    return base is None or (robot.urdf_file, robot.tcp_frame) != (base.robot.urdf_file,
-                                                                   base.robot.tcp_frame)
+    arm = (robot.urdf_file, robot.tcp_frame)
+    return base is None or arm != (base.robot.urdf_file, base.robot.tcp_frame)
 
 
 def _check_friction_file(config: RunConfig) -> None:

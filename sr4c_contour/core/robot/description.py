@@ -244,9 +244,9 @@ def sr4c_description() -> RobotDescription:
 
 
 @functools.lru_cache(maxsize=16)
-def _cached(path: str, modified_ns: int, tcp_frame: str) -> RobotDescription:
+def _cached(path: str, modified_ns: int, tcp_frame: str, source: str) -> RobotDescription:
     del modified_ns  # part of the cache key only: an edited file is read again
-    return description_from_urdf(pathlib.Path(path).read_text(), tcp_frame, path)
+    return description_from_urdf(pathlib.Path(path).read_text(), tcp_frame, source)
 
 
 def load_description(urdf_file: str, tcp_frame: str) -> RobotDescription:
@@ -267,4 +267,4 @@ def load_description(urdf_file: str, tcp_frame: str) -> RobotDescription:
     if not tcp_frame:
         raise RobotDescriptionError(f'a tool frame must be named for the URDF {urdf_file!r}')
     path = urdf_path(urdf_file)
-    return _cached(str(path.resolve()), path.stat().st_mtime_ns, tcp_frame)
+    return _cached(str(path.resolve()), path.stat().st_mtime_ns, tcp_frame, urdf_file)

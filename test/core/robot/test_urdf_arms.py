@@ -3,7 +3,7 @@ Arms from their URDF (core/robot/description.py), against independent oracles.
 
 Oracle of the kinematics: Universal Robots' published standard DH parameters of the UR5
 (d1 = 89.159, a2 = -425, a3 = -392.25, d4 = 109.15, d5 = 94.65, d6 = 82.3 mm; alpha = 90, 0,
-0, 90, -90, 0 deg), chained here with a plain numpy DH transform written in this file, against
+0, 90, -90, 0 deg), chained with a plain numpy DH transform (test/core/conftest.py), against
 Pinocchio's model of example-robot-data's ``ur5_robot.urdf`` (a xacro output with its own
 numbers and rotations). The URDF's root ``base_link`` is the DH base turned by pi about z (its
 fixed joint to the link ``base``), and ``tool0`` is the DH frame 6.
@@ -24,24 +24,8 @@ from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM, joint_limits, JOINT_
 
 UR5 = 'example-robot-data:ur_description/urdf/ur5_robot.urdf'
 PANDA = 'example-robot-data:panda_description/urdf/panda.urdf'
-UR5_DH = (  # (a, alpha, d) of Universal Robots' UR5 DH table, m and rad
-    (0.0, math.pi / 2, 0.089159), (-0.425, 0.0, 0.0), (-0.39225, 0.0, 0.0),
-    (0.0, math.pi / 2, 0.10915), (0.0, -math.pi / 2, 0.09465), (0.0, 0.0, 0.0823))
 UR5_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
               'wrist_2_joint', 'wrist_3_joint')
-
-
-def _dh(a: float, alpha: float, d: float, theta: float) -> np.ndarray:
-    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
-                     [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
-
-
-def _ur5_dh_tool0(q: np.ndarray) -> np.ndarray:
-    transform = np.diag([-1.0, -1.0, 1.0, 1.0])  # base_link -> base: Rz(pi)
-    for (a, alpha, d), theta in zip(UR5_DH, q):
-        transform = transform @ _dh(a, alpha, d, theta)
-    return transform
 
 
 @pytest.fixture(scope='module')
@@ -50,11 +34,11 @@ def ur5() -> RobotModel:
     return RobotModel.from_description(load_description(UR5, 'tool0'))
 
 
-def test_ur5_forward_kinematics_matches_the_published_dh_chain(ur5):
+def test_ur5_forward_kinematics_matches_the_published_dh_chain(ur5, ur5_dh_tool0):
     rng = np.random.default_rng(21)
     for q in rng.uniform(-math.pi, math.pi, size=(50, 6)):
         position, rotation = ur5.tcp_pose(q)
-        oracle = _ur5_dh_tool0(q)
+        oracle = ur5_dh_tool0(q)
         # the URDF writes pi/2 with 12 digits (1.57079632679, 5e-12 rad off) and lengths with
         # the DH table's own digits: differences of ~1e-11 m; 1e-9 m / 1e-9 leaves room for
         # rounding but not for any wrong offset (the smallest is 5.5 mm)
