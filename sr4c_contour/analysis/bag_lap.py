@@ -11,6 +11,7 @@ observer over (a gap would break the observer's one-step prediction).
 """
 
 from dataclasses import dataclass
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,8 @@ def recorded_lap(bag_dir: BagPath, *, namespace: str = '/') -> RecordedLap:
     for topic, convert in ((JOINT_STATES, position_entries),
                            (JOINT_EFFORT_COMMAND, effort_entries)):
         tables[topic] = StepTable(names[topic], config.rates.control_hz)
-        convert_messages(tables[topic], data.get(names[topic], []), convert)
+        convert_messages(tables[topic], data.get(names[topic], []),
+                         functools.partial(convert, names=config.robot.joint_names))
     both = sorted(set(tables[JOINT_STATES].values) & set(tables[JOINT_EFFORT_COMMAND].values))
     if not both:
         counts = ', '.join(f'{names[t]}: {len(tables[t].values)}' for t in LAP_TOPICS)

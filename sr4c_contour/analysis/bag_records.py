@@ -32,6 +32,7 @@ so in :attr:`BagRun.notes`.
 """
 
 from dataclasses import dataclass, field
+import functools
 import math
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
@@ -188,9 +189,9 @@ def convert_messages(table: StepTable, messages: list, convert) -> None:
             table.add(stamp, value)
 
 
-def position_entries(msg) -> list[tuple[int, tuple]]:
-    """Return [(stamp, (q,))] of a JointState that must carry positions."""
-    arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('position',))
+def position_entries(msg, names: tuple[str, ...] = JOINT_NAMES) -> list[tuple[int, tuple]]:
+    """Return [(stamp, (q,))] of a JointState that must carry positions (of these joints)."""
+    arrays = arrays_from_joint_state(msg, names, require=('position',))
     return [(arrays.stamp_ns, (arrays.q,))]
 
 
@@ -205,9 +206,9 @@ def _contour(msg) -> list[tuple[int, tuple]]:
     return [(stamp, (eps,))]
 
 
-def effort_entries(msg) -> list[tuple[int, tuple]]:
-    """Return [(stamp, (effort,))] of a JointState that must carry efforts."""
-    arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('effort',))
+def effort_entries(msg, names: tuple[str, ...] = JOINT_NAMES) -> list[tuple[int, tuple]]:
+    """Return [(stamp, (effort,))] of a JointState that must carry efforts (of these joints)."""
+    arrays = arrays_from_joint_state(msg, names, require=('effort',))
     return [(arrays.stamp_ns, (arrays.effort,))]
 
 
@@ -288,7 +289,10 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     tables = {}
     for topic in STEP_TOPICS:
         table = StepTable(names[topic], control_hz)
-        convert_messages(table, data.get(names[topic], []), _CONVERTERS[topic])
+        convert = _CONVERTERS[topic]
+        if convert in (position_entries, effort_entries):  # the run's arm's joints
+            convert = functools.partial(convert, names=config.robot.joint_names)
+        convert_messages(table, data.get(names[topic], []), convert)
         tables[topic] = table
 
     seen = set().union(*(t.values for t in tables.values()))

@@ -46,7 +46,6 @@ from sr4c_contour.analysis.errors import ViewError
 from sr4c_contour.analysis.results import sample_curve
 from sr4c_contour.analysis.rosbags_msgs import serialize as serialize_message, TYPESTORE
 from sr4c_contour.core.experiment.closed_loop import ContourEvaluator
-from sr4c_contour.core.robot.urdf import generate_urdf
 from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros.conversions import arrays_from_joint_state, MessageError, time_from_ns
 from sr4c_contour.ros.conversions import nice_full_scale, path_marker_array, trace_marker_array
@@ -109,14 +108,15 @@ def view_path(bag_dir: BagPath) -> Path:
     return bag.parent / (bag.name + VIEW_SUFFIX)
 
 
-def truth_steps(messages: list, control_hz: int, topic: str
-                ) -> dict[int, tuple[int, np.ndarray]]:
+def truth_steps(messages: list, control_hz: int, topic: str,
+                names: tuple[str, ...] = JOINT_NAMES) -> dict[int, tuple[int, np.ndarray]]:
     """
     Return the recorded true joint positions by control step (repeated stamps counted once).
 
     :param messages: [(t_ns, JointState), ...] of sim/true_joint_states.
     :param control_hz: control rate (stamps are k / control_hz).
     :param topic: topic name for messages.
+    :param names: the arm's joints (default: the SR4C's).
     :return: step index -> (header stamp in ns, q (6,)), ascending by step; the first message
         of a repeated stamp is kept (robot_sim repeats step 0 identically while it waits).
     :raises ViewError: for a malformed message or a stamp off the control grid.
@@ -124,7 +124,7 @@ def truth_steps(messages: list, control_hz: int, topic: str
     steps: dict[int, tuple[int, np.ndarray]] = {}
     for t_bag, msg in messages:
         try:
-            arrays = arrays_from_joint_state(msg, JOINT_NAMES, require=('position',))
+            arrays = arrays_from_joint_state(msg, names, require=('position',))
         except MessageError as error:
             raise ViewError(f'{topic} at bag time {t_bag} ns: {error}') from None
         k = step_index(arrays.stamp_ns, control_hz)
@@ -223,7 +223,8 @@ def write_view(bag_dir: BagPath, out_dir: Optional[BagPath] = None, *, namespace
         if errors['exact'] is not None:
             bag.add(CONTOUR_ERROR_EXACT_UM, 'std_msgs/msg/Float64')
         t0 = next(iter(steps.values()))[0]
-        bag.write(ROBOT_DESCRIPTION, t0, serialize_message(String(data=generate_urdf())))
+        bag.write(ROBOT_DESCRIPTION, t0, serialize_message(String(
+            data=info.config.robot.description.urdf_xml)))
         bag.write(TF_STATIC, t0, _tf_message(list(frames.static), t0))
         exact = None if info.setup.exact_path is None else sample_curve(info.setup.exact_path)
         bag.write(PATH_MARKERS, t0, serialize_message(path_marker_array(
@@ -292,10 +293,10 @@ def read_run_kinematics(bag_dir: BagPath, *, namespace: str = '/') -> RunKinemat
         namespace.rstrip('/') + '/' + TRUE_JOINT_STATES
     control_hz = info.config.rates.control_hz
     steps = truth_steps(read_bag(bag_dir, [truth_topic]).get(truth_topic, []), control_hz,
-                        truth_topic)
+                        truth_topic, info.config.robot.joint_names)
     if not steps:
         raise ViewError(f'bag {str(bag_dir)!r} has no {truth_topic} message')
-    frames = ArmFrames()
+    frames = ArmFrames(info.config.robot.model())
     errors = _errors(info, frames, steps)
     t_s = np.array([stamp for stamp, _ in steps.values()], dtype=np.int64) / 1e9
     return RunKinematics(info, frames, steps, t_s, errors['tcp'], errors['foot'],
