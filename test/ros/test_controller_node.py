@@ -654,3 +654,28 @@ def test_a_stray_clock_tick_does_not_make_the_states_stale(make_node, probe, off
     probe.spin(lambda: any(kv.key == 'clock_publishers_max' and int(kv.value) >= 2
                            for m in probe.diagnostics for s in m.status for kv in s.values),
                'the second /clock publisher was not reported')
+
+
+def test_a_urdf_arm_takes_and_answers_with_its_own_joint_names(make_node, probe):
+    """robot.urdf_file: states with the SR4C's names are refused; the UR5's are answered."""
+    arm = {'robot.urdf_file': 'example-robot-data:ur_description/urdf/ur5_robot.urdf',
+           'robot.tcp_frame': 'tool0', 'path.x_mm': 400.0, 'path.center_z_mm': 400.0,
+           'tool.ik_seed_rad': [0.0, -1.0, 1.5, -0.5, 1.57, 0.0]}
+    config = make_run_config('ur5', {**SHORT_RUN, **arm})
+    setup = build_setup(config)
+    sample = SetpointGenerator(setup.commanded_path, setup.time_law).sample(0.0)
+    names = config.robot.joint_names
+    assert names[0] == 'shoulder_pan_joint'
+    controller = make_node(ControllerNode, **arm)
+    probe.wait_matched()
+    probe.give_path(controller, path_definition(config))
+    probe.state_pub.publish(bad_state(0, names=JOINT_NAMES, q=setup.q0.tolist()))
+    probe.spin(lambda: controller.counters['rejected_joint_states'] == 1,
+               "the SR4C's joint names were not refused")
+    probe.clock(0)
+    probe.setpoint(0, sample)
+    probe.state_pub.publish(joint_state_msg(names, q=setup.q0, stamp=0))
+    msg = probe.command(0)
+    assert list(msg.name) == list(names)
+    assert list(msg.effort) == offline_stack(config, setup, setup.q0).step(
+        setup.q0, sample).tau_nm.tolist()

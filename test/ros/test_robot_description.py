@@ -24,7 +24,8 @@ TIMEOUT_S = 10.0
 def urdf_movable_joints(text: str) -> list[str]:
     """Return the names of the non-fixed joints of a URDF, in document order."""
     root = ElementTree.fromstring(text)
-    return [j.get('name') for j in root.iter('joint') if j.get('type') != 'fixed']
+    # the robot's own <joint> elements, not those named inside <transmission> elements
+    return [j.get('name') for j in root.findall('joint') if j.get('type') != 'fixed']
 
 
 def short_run() -> list[Parameter]:
@@ -61,6 +62,38 @@ def test_robot_description_is_the_urdf_file_and_joint_names_match(
             for msg in received:
                 assert list(msg.name) == joints, name
                 assert len(msg.position) == len(joints), name
+    finally:
+        executor.remove_node(probe)
+        probe.destroy_node()
+        executor.remove_node(sim)
+        sim.destroy_node()
+
+
+def test_a_urdf_arm_is_latched_and_named_as_its_file(ros_context, executor, spin_until):
+    """robot.urdf_file: the latched text is that file's, JointState names its chain's joints."""
+    from sr4c_contour.core.robot.description import urdf_path
+    arm = 'example-robot-data:ur_description/urdf/ur5_robot.urdf'
+    overrides = short_run() + [
+        Parameter('robot.urdf_file', value=arm), Parameter('robot.tcp_frame', value='tool0'),
+        Parameter('path.x_mm', value=400.0), Parameter('path.center_z_mm', value=400.0),
+        Parameter('tool.ik_seed_rad', value=[0.0, -1.0, 1.5, -0.5, 1.57, 0.0])]
+    sim = RobotSim(context=ros_context, parameter_overrides=overrides)
+    executor.add_node(sim)
+    probe = rclpy.create_node('description_probe', context=ros_context)
+    executor.add_node(probe)
+    try:
+        descriptions: list[String] = []
+        states: list[JointState] = []
+        probe.create_subscription(String, topics.ROBOT_DESCRIPTION, descriptions.append,
+                                  qos.LATCHED_QOS)
+        probe.create_subscription(JointState, topics.JOINT_STATES, states.append,
+                                  qos.RECORD_QOS)
+        assert spin_until(executor, lambda: descriptions and states, TIMEOUT_S)
+        text = urdf_path(arm).read_text()
+        assert descriptions[0].data == text
+        # ur5_robot.urdf's movable joints are exactly the chain base_link -> tool0
+        assert list(states[0].name) == urdf_movable_joints(text)
+        assert states[0].name[0] == 'shoulder_pan_joint' and len(states[0].position) == 6
     finally:
         executor.remove_node(probe)
         probe.destroy_node()
