@@ -11,6 +11,7 @@ holds them all is :class:`~sr4c_contour.core.experiment.run_config.RunConfig`.
 
 from dataclasses import dataclass
 import enum
+import functools
 from typing import ClassVar
 
 from sr4c_contour.core.errors import RobotError
@@ -182,9 +183,9 @@ class RobotSection(Section):
                 f'{arm.joint_count} movable joints; runs take {RUN_JOINTS} today (a redundant '
                 'arm needs a null-space posture task, not implemented)')
 
-    @property
+    @functools.cached_property
     def description(self) -> RobotDescription:
-        """Return the arm: its URDF, tool frame, joints and limits (cached per file)."""
+        """Return the arm: its URDF, tool frame, joints and limits (read once per section)."""
         return load_description(self.urdf_file, self.tcp_frame)
 
     def model(self, mass_scale: float = 1.0) -> RobotModel:

@@ -72,6 +72,7 @@ class RobotDescription:
         return len(self.joint_names)
 
 
+@functools.lru_cache(maxsize=1)
 def example_robot_data_directory() -> pathlib.Path:
     """
     Return the ``robots`` directory of the installed ``example-robot-data`` package.
