@@ -275,7 +275,7 @@ class ControllerNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
-            arrays = arrays_from_joint_state(msg, topics.JOINT_NAMES)
+            arrays = arrays_from_joint_state(msg, self._pairing.config.robot.joint_names)
         except MessageError as error:
             self._pairing.reject('rejected_joint_states', f'joint_states rejected: {error}')
             self._log_notices()
@@ -309,7 +309,8 @@ class ControllerNode(Node):
         elif answer.kind is Kind.COMMAND:
             output, stamp = answer.output, answer.stamp
             self._command_pub.publish(joint_state_msg(
-                topics.JOINT_NAMES, effort=output.tau_nm, stamp=stamp, frame_id=self._origin,
+                self._pairing.config.robot.joint_names, effort=output.tau_nm, stamp=stamp,
+                frame_id=self._origin,
                 msg=self._command))
             if answer.errors:
                 if answer.tracking:

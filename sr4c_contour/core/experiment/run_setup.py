@@ -103,7 +103,7 @@ def _plan(config: RunConfig, definition: Mapping[str, Any] | None,
              else exact_lemniscate(lemniscate_spec(config)))
     law = build_time_law(config, curve, definition_feed_blocks(definition))
     extra = {'path_fit': definition_fit(definition), 'notes': notes}
-    model = RobotModel()
+    model = RobotModel.from_description(config.robot.description)
     times = np.linspace(0.0, law.duration_s, FEASIBILITY_SAMPLES)
     u = law.evaluate(times).u
     positions = curve.derivatives(u, 0)[0]
