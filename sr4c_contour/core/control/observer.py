@@ -86,10 +86,14 @@ class JointObserver:
     """
     Per-joint observer of position, velocity and disturbance (see the module docstring).
 
+    The joint count is the model's (``nv``). Its correction gain is placed here (all three
+    poles at one bandwidth); :class:`~sr4c_contour.core.control.kalman.KalmanObserver` is the
+    same observer with the gains a Kalman filter weighs against the noise, one per joint.
+
     :param model: the controller's own robot model.
     :param dt_s: control period, s.
     :param bandwidth_hz: all three poles at ``-2 pi f`` (discrete ``exp(-2 pi f dt)``).
-    :param q0: first measured position (6,), rad; the arm is taken at rest.
+    :param q0: first measured position (one per joint), rad; the arm is taken at rest.
     :raises ObserverError: on a bad period or bandwidth.
     """
 
@@ -100,62 +104,80 @@ class JointObserver:
                 and bandwidth_hz > 0.0):
             raise ObserverError(f'bandwidth_hz must be > 0, got {bandwidth_hz!r}')
         pole = math.exp(-2.0 * math.pi * bandwidth_hz * dt_s)
-        self.gain = observer_gain(dt_s, (pole, pole, pole))
+        self.bandwidth_hz = float(bandwidth_hz)
+        self._start(model, dt_s, observer_gain(dt_s, (pole, pole, pole)), q0)
+
+    def _start(self, model: RobotModel, dt_s: float, gain: np.ndarray,
+               q0: np.ndarray) -> None:
+        """
+        Take the correction gain, (3,) for every joint or (joints, 3) one row per joint.
+
+        :param model: the controller's own robot model.
+        :param dt_s: control period, s.
+        :param gain: L = (l_q, l_v, l_w), dimensionless, 1/s, 1/s^2.
+        :param q0: first measured position, rad.
+        """
         self.model = model
         self.dt_s = float(dt_s)
-        self.bandwidth_hz = float(bandwidth_hz)
+        self.joints = int(model.model.nv)
+        self.gain = np.array(gain, dtype=float)
+        # Per-joint gains as columns (each an array over the joints), a shared one as floats:
+        # the same products either way.
+        self._gain_columns = (tuple(self.gain.tolist()) if self.gain.ndim == 1
+                              else tuple(np.ascontiguousarray(self.gain.T)))
         self.reset(q0)
 
     def reset(self, q0: np.ndarray, v0: Optional[np.ndarray] = None) -> None:
         """
         Restart at (q0, v0) with no disturbance.
 
-        :param q0: position (6,), rad.
-        :param v0: velocity (6,), rad/s (default zero).
+        :param q0: position (one per joint), rad.
+        :param v0: velocity, rad/s (default zero).
         """
-        self._q = as_array(q0, (6,), 'q0').copy()
-        self._v = np.zeros(6) if v0 is None else as_array(v0, (6,), 'v0').copy()
-        self._w = np.zeros(6)
-        self._d = np.zeros(6)
+        n = self.joints
+        self._q = as_array(q0, (n,), 'q0').copy()
+        self._v = np.zeros(n) if v0 is None else as_array(v0, (n,), 'v0').copy()
+        self._w = np.zeros(n)
+        self._d = np.zeros(n)
 
     @property
     def position_rad(self) -> np.ndarray:
-        """Return the position estimate (6,), rad."""
+        """Return the position estimate, rad."""
         return self._q.copy()
 
     @property
     def velocity_rad_s(self) -> np.ndarray:
-        """Return the velocity estimate (6,), rad/s."""
+        """Return the velocity estimate, rad/s."""
         return self._v.copy()
 
     @property
     def disturbance_acceleration_rad_s2(self) -> np.ndarray:
-        """Return w, the disturbance as a joint acceleration (6,), rad/s^2."""
+        """Return w, the disturbance as a joint acceleration, rad/s^2."""
         return self._w.copy()
 
     @property
     def disturbance_nm(self) -> np.ndarray:
-        """Return d = M(q) w, the disturbance torque estimate (6,), N m."""
+        """Return d = M(q) w, the disturbance torque estimate, N m."""
         return self._d.copy()
 
     def update(self, q_measured: np.ndarray, tau_input_nm: np.ndarray) -> np.ndarray:
         """
         Predict over the last period under ``tau_input_nm`` and correct with the measurement.
 
-        :param q_measured: the new measured position (6,), rad.
+        :param q_measured: the new measured position (one per joint), rad.
         :param tau_input_nm: the torque applied over the period that just ended, minus any
-            friction feed-forward in it (6,), N m.
-        :return: the velocity estimate (6,), rad/s (a copy).
+            friction feed-forward in it, N m.
+        :return: the velocity estimate, rad/s (a copy).
         :raises ControllerInputError: on a malformed input.
         """
-        y = as_array(q_measured, (6,), 'q_measured')
-        u = as_array(tau_input_nm, (6,), 'tau_input_nm')
+        y = as_array(q_measured, (self.joints,), 'q_measured')
+        u = as_array(tau_input_nm, (self.joints,), 'tau_input_nm')
         dt = self.dt_s
         a = self.model.forward_dynamics(self._q, self._v, u) + self._w
         q_predicted = self._q + dt * self._v + (0.5 * dt * dt) * a
         v_predicted = self._v + dt * a
         innovation = y - q_predicted
-        l_q, l_v, l_w = self.gain.tolist()
+        l_q, l_v, l_w = self._gain_columns
         self._q = q_predicted + l_q * innovation
         self._v = v_predicted + l_v * innovation
         self._w = self._w + l_w * innovation

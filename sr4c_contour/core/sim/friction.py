@@ -4,13 +4,20 @@ The implicit friction step of the plant and the substep around it, compiled (num
 One substep of the realistic plant solves ``A v = b - p`` with ``A = M + dt B``,
 ``b = M v + dt (tau - h)`` and the Coulomb impulse ``p_i = P_i sat(v_i / v_s)`` taken at the new
 velocity (see :func:`sr4c_contour.core.sim.friction_step.solve_friction_step` for the
-reasoning). The active-set method, its coordinate-descent fallback, the 6x6 Cholesky solves and
+reasoning). With a Stribeck term the sliding impulse is ``sign(v_i) (P_i + E_i g(v_i))``,
+``g(v) = exp(-(v / v_St)^2)``, ``E_i = dt (F_s - F_c)``: static friction above Coulomb that
+decays with the speed; the same active sets, with Newton's method on the sliding joints
+(:mod:`sr4c_contour.core.sim.stribeck`, whose substep is built from the same pieces).
+
+The active-set method, its coordinate-descent fallback, the Cholesky solves and
 the semi-implicit Euler update are one compiled implementation each, used by every caller; only the
 Pinocchio calls (CRBA, non-linear effects, ABA) stay outside.
 
 Status codes returned by the kernels: :data:`CONVERGED` (active sets converged),
 :data:`FALLBACK` (the coordinate-descent fallback gave the step), :data:`NOT_SPD` (a step matrix
-was not positive definite: nothing usable was computed).
+was not positive definite: nothing usable was computed), :data:`NOT_UNIQUE` (the Stribeck
+friction falls faster with the speed than the step's inertia rises: the step has no unique
+solution, nothing usable was computed).
 """
 
 import math
@@ -22,6 +29,7 @@ from sr4c_contour.core.jit import kernel
 CONVERGED = 0
 FALLBACK = 1
 NOT_SPD = 2
+NOT_UNIQUE = 3
 
 # Relative slack of the complementarity tests (an impulse beyond its limit, a velocity short of
 # the ramp): rounding of the solves must not move a joint between regions back and forth.
@@ -235,30 +243,21 @@ def friction_solve(system, rhs, limit, smoothing, regions, max_iterations):
 
 
 # Rows of the constants array of the substep kernels.
-VISCOUS_DT, COULOMB_IMPULSE, LOWER, UPPER, SPEED = range(5)
+VISCOUS_DT, COULOMB_IMPULSE, LOWER, UPPER, SPEED, STRIBECK_IMPULSE, STRIBECK_VELOCITY = range(7)
 
 
 @kernel
-def friction_substep(mass, bias, tau, state, out, constants, regions, dt, smoothing,
-                     max_iterations):
+def step_system(mass, bias, tau, state, constants, dt):
     """
-    One implicit substep with viscous and Coulomb friction, then the position update.
-
-    ``A = sym(M) + diag(dt B)``, ``b = sym(M) v + dt (tau - h)``, :func:`friction_solve` (a
-    plain Cholesky solve without Coulomb friction), then ``q + dt v_next`` (:func:`advance`).
-    Results go into ``out`` and ``regions``: a kernel that returns new arrays allocates them.
+    Return the step's ``A = sym(M) + diag(dt B)`` and ``b = sym(M) v + dt (tau - h)``.
 
     :param mass: M (n, n) from CRBA (upper triangle filled, symmetrised here).
     :param bias: h (n,), the non-linear effects.
     :param tau: applied torques (n,).
     :param state: (2, n) positions and velocities before the substep.
-    :param out: (2, n) written: positions and velocities after it.
-    :param constants: (5, n) rows dt B, dt F_c, lowest and highest positions, largest |v|.
-    :param regions: (n,) int friction regions, warm start, updated in place.
+    :param constants: (7, n) as for :func:`friction_substep`.
     :param dt: substep, s.
-    :param smoothing: v_s.
-    :param max_iterations: active-set iterations before the fallback.
-    :return: (status, whether every position and speed is inside its bound; NaN is not).
+    :return: (A, b).
     """
     n = bias.shape[0]
     system = np.empty((n, n))
@@ -271,6 +270,35 @@ def friction_substep(mass, bias, tau, state, out, constants, regions, dt, smooth
             value += m * state[1, k]
         system[i, i] += constants[VISCOUS_DT, i]
         rhs[i] = value + dt * (tau[i] - bias[i])
+    return system, rhs
+
+
+@kernel
+def friction_substep(mass, bias, tau, state, out, constants, regions, dt, smoothing,
+                     max_iterations):
+    """
+    One implicit substep with viscous and Coulomb friction, then the position update.
+
+    ``A = sym(M) + diag(dt B)``, ``b = sym(M) v + dt (tau - h)`` (:func:`step_system`),
+    :func:`friction_solve` (a plain Cholesky solve without Coulomb friction), then
+    ``q + dt v_next`` (:func:`advance`). Results go into ``out`` and ``regions``: a kernel that
+    returns new arrays allocates them.
+
+    :param mass: M (n, n) from CRBA (upper triangle filled, symmetrised here).
+    :param bias: h (n,), the non-linear effects.
+    :param tau: applied torques (n,).
+    :param state: (2, n) positions and velocities before the substep.
+    :param out: (2, n) written: positions and velocities after it.
+    :param constants: (7, n) rows dt B, dt F_c, lowest and highest positions, largest |v|,
+        dt S and v_St of a Stribeck term (:mod:`~sr4c_contour.core.sim.stribeck`; not read
+        here).
+    :param regions: (n,) int friction regions, warm start, updated in place.
+    :param dt: substep, s.
+    :param smoothing: v_s.
+    :param max_iterations: active-set iterations before the fallback.
+    :return: (status, whether every position and speed is inside its bound; NaN is not).
+    """
+    system, rhs = step_system(mass, bias, tau, state, constants, dt)
     v_next, new_regions, status = friction_solve(system, rhs, constants[COULOMB_IMPULSE],
                                                  smoothing, regions, max_iterations)
     regions[:] = new_regions
@@ -286,7 +314,7 @@ def ideal_substep(accel, state, out, constants, dt):
     :param accel: accelerations from ABA (n,).
     :param state: (2, n) positions and velocities before the substep.
     :param out: (2, n) written: positions and velocities after it.
-    :param constants: (5, n) as for :func:`friction_substep`.
+    :param constants: (7, n) as for :func:`friction_substep`.
     :param dt: substep, s.
     :return: whether every position and speed is inside its bound (NaN is not).
     """
@@ -302,7 +330,7 @@ def advance(state, out, constants, dt):
 
     :param state: (2, n) positions and velocities before the substep.
     :param out: (2, n) with the new velocities in row 1; row 0 written: q + dt v_next.
-    :param constants: (5, n) as for :func:`friction_substep`.
+    :param constants: (7, n) as for :func:`friction_substep`.
     :param dt: substep, s.
     :return: whether every position and speed is inside its bound (NaN is not).
     """

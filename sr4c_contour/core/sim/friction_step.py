@@ -8,12 +8,16 @@ One implicit friction step of the plant, as a function (the plant calls the comp
 import numpy as np
 from sr4c_contour.core.sim import friction as kernels
 from sr4c_contour.core.sim.plant import FRICTION_ITERATIONS, PlantError
+from sr4c_contour.core.sim.stribeck import stribeck_solve
 
 
 def solve_friction_step(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.ndarray,
                         smoothing_velocity_rad_s: float = 0.0,
                         regions: np.ndarray | None = None,
-                        max_iterations: int = FRICTION_ITERATIONS
+                        max_iterations: int = FRICTION_ITERATIONS,
+                        stribeck_impulse: np.ndarray | None = None,
+                        stribeck_velocity_rad_s: np.ndarray | None = None,
+                        start: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray, bool]:
     """
     Solve one implicit step with Coulomb friction: ``A v = b - p``, ``p_i = P_i sat(v_i/v_s)``.
@@ -37,16 +41,32 @@ def solve_friction_step(system: np.ndarray, rhs: np.ndarray, impulse_limit: np.n
     :param smoothing_velocity_rad_s: ``v_s`` >= 0.
     :param regions: warm start (n,) of -1/0/+1, or ``None`` (all stuck).
     :param max_iterations: active-set iterations before the fallback.
+    :param stribeck_impulse: ``E = dt S`` (n,) >= 0 of a Stribeck term
+        (:mod:`~sr4c_contour.core.sim.stribeck`), or ``None`` for none.
+    :param stribeck_velocity_rad_s: ``v_St`` (n,), > 0 where E > 0.
+    :param start: the velocity before the step, Newton's first point with a Stribeck term
+        (default zero).
     :return: (velocity, regions, converged by active sets without fallback).
-    :raises PlantError: when a step matrix is not positive definite.
+    :raises PlantError: when a step matrix is not positive definite, or the Stribeck term
+        leaves the step without a unique solution.
     """
     system = np.ascontiguousarray(system, dtype=float)
     rhs = np.ascontiguousarray(rhs, dtype=float)
     limit = np.ascontiguousarray(impulse_limit, dtype=float)
-    start = (np.zeros(rhs.size, dtype=np.int64) if regions is None
-             else np.ascontiguousarray(regions, dtype=np.int64))
-    v, new_regions, status = kernels.friction_solve(
-        system, rhs, limit, float(smoothing_velocity_rad_s), start, int(max_iterations))
+    warm = (np.zeros(rhs.size, dtype=np.int64) if regions is None
+            else np.ascontiguousarray(regions, dtype=np.int64))
+    if stribeck_impulse is None or not np.any(np.asarray(stribeck_impulse) > 0.0):
+        v, new_regions, status = kernels.friction_solve(
+            system, rhs, limit, float(smoothing_velocity_rad_s), warm, int(max_iterations))
+    else:
+        v, new_regions, status = stribeck_solve(
+            system, rhs, limit, np.ascontiguousarray(stribeck_impulse, dtype=float),
+            np.ascontiguousarray(stribeck_velocity_rad_s, dtype=float),
+            float(smoothing_velocity_rad_s), warm, int(max_iterations),
+            np.zeros(rhs.size) if start is None else np.ascontiguousarray(start, dtype=float))
     if status == kernels.NOT_SPD:
         raise PlantError('the step matrix is not positive definite')
+    if status == kernels.NOT_UNIQUE:
+        raise PlantError('the Stribeck friction falls faster with speed than the step matrix '
+                         'allows: the step has no unique solution')
     return v, new_regions, status == kernels.CONVERGED

@@ -4,7 +4,9 @@ Simulated SR4C plant: forward dynamics with switchable non-idealities.
 The plant integrates ``M(q) v-dot + h(q, v) = tau - f(v)`` at ``PlantConfig.rate_hz`` with the
 torque command of one control step held over its substeps. Non-idealities, each switchable:
 
-- joint friction ``f = B v + F_c sat(v / v_s)`` (viscous plus Coulomb), integrated implicitly;
+- joint friction ``f = B v + F_c sat(v / v_s)`` (viscous plus Coulomb), integrated implicitly,
+  optionally with a Stribeck term (static friction above Coulomb near rest,
+  :mod:`~sr4c_contour.core.sim.stribeck`);
 - encoder quantisation and Gaussian measurement noise (seeded, deterministic);
 - an actuator delay of whole control steps (a FIFO of commands);
 - torque saturation.
@@ -37,6 +39,7 @@ from sr4c_contour.core.jit import kernel
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.sim import friction as kernels
 from sr4c_contour.core.sim.plant_config import PlantConfig
+from sr4c_contour.core.sim.stribeck import stribeck_substep
 
 #: Active-set iterations of one friction step before the coordinate-descent fallback.
 FRICTION_ITERATIONS = 20
@@ -171,8 +174,15 @@ class SimulatedPlant:
                                  else np.array(friction.coulomb_nm) * self._dt)
         self._smoothing = 0.0 if friction is None else friction.smoothing_velocity_rad_s
         self._regions = np.zeros(6, dtype=np.int64)
-        self._constants = np.array((self._viscous_dt, self._coulomb_impulse, self._hard_lower,
-                                    self._hard_upper, self._max_speed))
+        # A Stribeck term (static friction S above Coulomb, decaying over v_St) when the
+        # friction has one; its substep is stribeck.stribeck_substep, else friction_substep.
+        stribeck = None if friction is None else getattr(friction, 'stribeck_nm', None)
+        self._stribeck = stribeck is not None and any(x > 0.0 for x in stribeck)
+        self._constants = np.array((
+            self._viscous_dt, self._coulomb_impulse, self._hard_lower, self._hard_upper,
+            self._max_speed,
+            np.array(stribeck) * self._dt if self._stribeck else np.zeros(6),
+            np.array(friction.stribeck_velocity_rad_s) if self._stribeck else np.zeros(6)))
         self._limits = (None if config.torque_limits_nm is None
                         else np.array(config.torque_limits_nm))
         self._step = 0.0 if config.encoder is None else config.encoder.joint_step_rad
@@ -288,7 +298,8 @@ class SimulatedPlant:
         constants, regions, smoothing = self._constants, self._regions, self._smoothing
         friction = self._has_friction
         crba, nle, aba = pin.crba, pin.nonLinearEffects, pin.aba
-        friction_substep, ideal_substep = kernels.friction_substep, kernels.ideal_substep
+        friction_substep = (stribeck_substep if self._stribeck else kernels.friction_substep)
+        ideal_substep = kernels.ideal_substep
         # The substeps alternate between the two buffers: (state, out, q, v) of each parity,
         # the row views taken once per control step.
         first, second = self._state, self._next
@@ -305,6 +316,12 @@ class SimulatedPlant:
                         if status == kernels.NOT_SPD:
                             raise PlantError('the step matrix is not positive definite at '
                                              f't = {self.t:.6f} s')
+                        if status == kernels.NOT_UNIQUE:
+                            raise PlantError(
+                                f'the Stribeck friction falls faster with speed than the '
+                                f'inertia of a substep allows at t = {self.t:.6f} s (the '
+                                'implicit step has no unique solution): raise the plant rate '
+                                'or the Stribeck velocity')
                         self.friction_fallbacks += status == kernels.FALLBACK
                 else:
                     inside = ideal_substep(aba(model, data, q, v, tau), state, out, constants,
