@@ -50,9 +50,13 @@ def plant_config(config: RunConfig) -> PlantConfig:
     plant = dataclasses.replace(preset, **changes)
     if plant.friction is None:
         return plant
+    stribeck = any(s > 0.0 for s in settings.stribeck_nm)
     friction = JointFriction(coulomb_nm=settings.coulomb_friction_nm,
                              viscous_nm_s_per_rad=settings.viscous_friction_nm_s_per_rad,
-                             smoothing_velocity_rad_s=plant.friction.smoothing_velocity_rad_s)
+                             smoothing_velocity_rad_s=plant.friction.smoothing_velocity_rad_s,
+                             stribeck_nm=settings.stribeck_nm if stribeck else None,
+                             stribeck_velocity_rad_s=(settings.stribeck_velocity_rad_s
+                                                      if stribeck else None))
     return dataclasses.replace(plant, friction=friction)
 
 

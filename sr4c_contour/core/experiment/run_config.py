@@ -74,6 +74,14 @@ class RunConfig:
                 if setting.per_joint:
                     check_joint_count(repr(setting.key), value, joints)
         check_friction(self, self.plant.coulomb_friction_nm, "'plant.coulomb_friction_nm'")
+        static = [c + s for c, s in zip(self.plant.coulomb_friction_nm, self.plant.stribeck_nm)]
+        check_friction(self, static,
+                       "'plant.coulomb_friction_nm' + 'plant.stribeck_nm' (static friction)")
+        for name, excess, speed in zip(self.robot.joint_names, self.plant.stribeck_nm,
+                                       self.plant.stribeck_velocity_rad_s):
+            if excess > 0.0 and speed <= 0.0:
+                raise ScenarioError(f"'plant.stribeck_velocity_rad_s' of {name} must be > 0 "
+                                    f"where 'plant.stribeck_nm' is, got {speed!r}")
         if not self.controller.friction_model.file:
             check_friction(self, self.controller.friction_model.coulomb_nm,
                            "'controller.friction_model.coulomb_nm'")

@@ -224,6 +224,16 @@ class PlantSection(Section):
     viscous_friction_nm_s_per_rad: tuple[float, ...] = setting(
         REALISTIC_VISCOUS_NM_S_RAD, 'Viscous friction of each joint of the simulated plant, '
         'when its friction is on', 'N m s/rad', minimum=0.0, maximum=100.0, per_joint=True)
+    stribeck_nm: tuple[float, ...] = setting(
+        (0.0,) * len(JOINT_NAMES), 'Stribeck friction of each joint of the simulated plant, '
+        'when its friction is on: the static friction above Coulomb, which decays as '
+        'exp(-(v / v_St)^2) (0: none; the controller models know nothing of it)', 'N m',
+        minimum=0.0, maximum=100.0, per_joint=True)
+    stribeck_velocity_rad_s: tuple[float, ...] = setting(
+        (0.01,) * len(JOINT_NAMES), 'Stribeck velocity v_St of each joint of the simulated '
+        'plant (read where plant.stribeck_nm > 0; a smaller one makes the friction fall faster '
+        'than the implicit step allows, which the plant refuses; > 0 where the Stribeck '
+        'friction is)', 'rad/s', minimum=0.0, maximum=10.0, per_joint=True)
     seed: int = setting(1, 'Seed of the measurement noise', minimum=0, maximum=2**31 - 1)
 
     #: The switches of the plant, by field name (the PlantConfig fields each one sets are in

@@ -12,10 +12,13 @@ differ only in how they take the sign, which ``smoothing_velocity_rad_s`` (v_s) 
 - the controller feeds forward :meth:`JointFriction.torque`, the smooth ``tanh(v / v_s)``
   (its desired velocity passes through zero at every reversal, where a hard sign would step).
 
-A Stribeck term (a static friction above F_c that decays with a Stribeck velocity) would be two
-more optional per-joint fields of this type, None meaning no such term; the plant's step and
-:meth:`~JointFriction.torque` would read them, nothing else changes. Identified values carry
-their standard errors (``*_std``), which the friction-model file keeps.
+A Stribeck term is two optional per-joint fields, None meaning no such term: ``stribeck_nm``
+S (the static friction above F_c, so that a stuck joint holds up to F_c + S) and
+``stribeck_velocity_rad_s`` v_St, over which it decays: sliding friction
+``(F_c + S exp(-(v / v_St)^2)) s(v) + B v``. The plant's implicit step integrates it
+(:mod:`sr4c_contour.core.sim.stribeck`); the controller's models have none (scenario keys
+``plant.stribeck_nm``, ``plant.stribeck_velocity_rad_s``). Identified values carry their
+standard errors (``*_std``), which the friction-model file keeps.
 """
 
 from dataclasses import dataclass, field
@@ -50,7 +53,11 @@ class JointFriction:
         (only the plant's implicit step takes it), the default is the controller's.
     :param coulomb_std_nm: standard errors of F_c when identified, else None.
     :param viscous_std_nm_s_per_rad: standard errors of B when identified, else None.
-    :raises JointFrictionError: on a wrong length, a negative or non-finite value.
+    :param stribeck_nm: S per joint, N m, >= 0, or None for no Stribeck term.
+    :param stribeck_velocity_rad_s: v_St per joint, rad/s, > 0 where S > 0 (else not read);
+        given exactly when S is.
+    :raises JointFrictionError: on a wrong length, a negative or non-finite value, a Stribeck
+        term with only one of its two fields.
     """
 
     coulomb_nm: Sequence[float]
@@ -58,6 +65,8 @@ class JointFriction:
     smoothing_velocity_rad_s: float = DEFAULT_SMOOTHING_VELOCITY_RAD_S
     coulomb_std_nm: Optional[Sequence[float]] = None
     viscous_std_nm_s_per_rad: Optional[Sequence[float]] = None
+    stribeck_nm: Optional[Sequence[float]] = None
+    stribeck_velocity_rad_s: Optional[Sequence[float]] = None
     _arrays: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -71,6 +80,18 @@ class JointFriction:
         for name in ('coulomb_std_nm', 'viscous_std_nm_s_per_rad'):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, vector(getattr(self, name), name, error, joints))
+        if (self.stribeck_nm is None) != (self.stribeck_velocity_rad_s is None):
+            raise error('stribeck_nm and stribeck_velocity_rad_s come together: give both or '
+                        f'neither, got {self.stribeck_nm!r} and {self.stribeck_velocity_rad_s!r}')
+        if self.stribeck_nm is not None:
+            object.__setattr__(self, 'stribeck_nm', vector(
+                self.stribeck_nm, 'stribeck_nm', error, joints))
+            object.__setattr__(self, 'stribeck_velocity_rad_s', vector(
+                self.stribeck_velocity_rad_s, 'stribeck_velocity_rad_s', error, joints))
+            for joint, (s, v) in enumerate(zip(self.stribeck_nm, self.stribeck_velocity_rad_s)):
+                if s > 0.0 and v <= 0.0:
+                    raise error(f'stribeck_velocity_rad_s of joint {joint + 1} must be > 0 where '
+                                f'its stribeck_nm is (> 0), got {v!r}')
         v_s = self.smoothing_velocity_rad_s
         if isinstance(v_s, bool) or not isinstance(v_s, (int, float)) or not (
                 math.isfinite(v_s) and 0.0 <= v_s <= MAX_SMOOTHING_VELOCITY_RAD_S):
@@ -79,6 +100,11 @@ class JointFriction:
         object.__setattr__(self, 'smoothing_velocity_rad_s', float(v_s))
         object.__setattr__(self, '_arrays', (np.array(self.coulomb_nm),
                                              np.array(self.viscous_nm_s_per_rad)))
+
+    @property
+    def has_stribeck(self) -> bool:
+        """Return whether any joint has a Stribeck term (S > 0)."""
+        return self.stribeck_nm is not None and any(s > 0.0 for s in self.stribeck_nm)
 
     @property
     def joint_count(self) -> int:
@@ -91,9 +117,13 @@ class JointFriction:
 
         :param v_rad_s: joint velocities, rad/s (one per joint).
         :return: ``F_c tanh(v / v_s) + B v``, N m (opposes motion as a friction force does
-            when subtracted; add it to a command to compensate); with v_s = 0 the sign of v.
+            when subtracted; add it to a command to compensate); with v_s = 0 the sign of v;
+            with a Stribeck term F_c becomes ``F_c + S exp(-(v / v_St)^2)``.
         """
         coulomb, viscous = self._arrays
+        if self.has_stribeck:
+            ratio = np.asarray(v_rad_s) / np.array(self.stribeck_velocity_rad_s)
+            coulomb = coulomb + np.array(self.stribeck_nm) * np.exp(-ratio * ratio)
         if self.smoothing_velocity_rad_s == 0.0:
             return coulomb * np.sign(v_rad_s) + viscous * v_rad_s
         return coulomb * np.tanh(v_rad_s / self.smoothing_velocity_rad_s) + viscous * v_rad_s

@@ -176,12 +176,11 @@ class SimulatedPlant:
         self._regions = np.zeros(6, dtype=np.int64)
         # A Stribeck term (static friction S above Coulomb, decaying over v_St) when the
         # friction has one; its substep is stribeck.stribeck_substep, else friction_substep.
-        stribeck = None if friction is None else getattr(friction, 'stribeck_nm', None)
-        self._stribeck = stribeck is not None and any(x > 0.0 for x in stribeck)
+        self._stribeck = friction is not None and friction.has_stribeck
         self._constants = np.array((
             self._viscous_dt, self._coulomb_impulse, self._hard_lower, self._hard_upper,
             self._max_speed,
-            np.array(stribeck) * self._dt if self._stribeck else np.zeros(6),
+            np.array(friction.stribeck_nm) * self._dt if self._stribeck else np.zeros(6),
             np.array(friction.stribeck_velocity_rad_s) if self._stribeck else np.zeros(6)))
         self._limits = (None if config.torque_limits_nm is None
                         else np.array(config.torque_limits_nm))

@@ -21,7 +21,9 @@ the curve: ``A - diag(dt S_i sqrt(2/e) / v_St,i)`` positive definite (:func:`uni
 Where it is not, the backward-Euler step has several solutions and the plant refuses to go on
 (:data:`~sr4c_contour.core.sim.friction.NOT_UNIQUE`): raise the plant rate or the Stribeck
 velocity. The realistic arm with its drives' armature (>= 2.5e-3 kg m^2 per joint) at 5 kHz
-takes, e.g., ``S = F_c`` and ``v_St = 1e-3 rad/s`` with a margin of 3 on the wrist.
+takes, e.g., ``S = F_c`` and ``v_St = 0.01 rad/s`` with a margin of about 3.7 on the wrist
+(``2e-4 s * 0.04 N m * sqrt(2/e) / 0.01 rad/s = 6.9e-4`` against 2.55e-3 kg m^2); with
+``v_St = 1e-3 rad/s`` it would not.
 
 Region solve: the sliding joints' impulses are nonlinear in v, so each set of regions is
 solved by Newton's method (its Jacobian ``A + diag(p')`` is positive definite by the condition

@@ -116,6 +116,7 @@ def test_the_per_joint_keys_are_the_vectors_of_the_arm():
     """Every per-joint key has one entry per joint of the arm's tables."""
     assert set(PER_JOINT) == {'tool.ik_seed_rad', 'robot.armature_kg_m2',
                               'plant.coulomb_friction_nm', 'plant.viscous_friction_nm_s_per_rad',
+                              'plant.stribeck_nm', 'plant.stribeck_velocity_rad_s',
                               'controller.friction_model.coulomb_nm',
                               'controller.friction_model.viscous_nm_s_per_rad'}
     config = RunConfig('defaults')
