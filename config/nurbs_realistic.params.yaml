@@ -42,9 +42,19 @@
     controller.velocity_source: filter
     controller.velocity_filter_hz: 200.0
     controller.observer.bandwidth_hz: 200.0
+    controller.kalman.noise_std_rad: 1.0e-06
+    controller.kalman.encoder_step_rad: 9.587379924285258e-07
+    controller.kalman.disturbance_noise_nm: 0.01
     controller.disturbance_compensation: false
     controller.friction_feedforward: false
     controller.actuator_delay_steps: 1
+    controller.friction_adaptation: false
+    controller.adaptation.memory_s: 2.0
+    controller.adaptation.prior_std_fraction: 0.5
+    controller.adaptation.sample_noise_nm: 0.01
+    controller.adaptation.min_speed_rad_s: 0.01
+    controller.adaptation.reversal_guard_s: 0.1
+    controller.adaptation.max_factor: 3.0
     controller.friction_model.coulomb_nm:
     - 0.4
     - 0.4
@@ -102,6 +112,20 @@
     - 0.04
     - 0.04
     - 0.03
+    - 0.01
+    - 0.01
+    - 0.01
+    plant.stribeck_nm:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    plant.stribeck_velocity_rad_s:
+    - 0.01
+    - 0.01
+    - 0.01
     - 0.01
     - 0.01
     - 0.01

@@ -14,7 +14,12 @@ own model (rigid body, nominal friction, assumed drive delay). Per step k:
    the feed-forward left (no double compensation).
 3. Friction feed-forward: the nominal model at the desired joint velocity, extrapolated (to
    second order) to the middle of the period in which this command acts, ``(delay + 1/2) dt``
-   ahead.
+   ahead. With online adaptation
+   (:class:`~sr4c_contour.core.control.friction_adaptation.FrictionAdaptation`) the model is
+   its current estimate, which takes at step 2 the sample ``ff - d`` (the feed-forward in the
+   command applied over the last period minus the observer's disturbance torque: the friction
+   the joint took) at the observer's velocity; the DOB keeps estimating what the adapted
+   feed-forward leaves.
 4. Disturbance compensation: minus the observer's disturbance torque (DOB).
 5. The law's torque with both added before the torque limits (so anti-windup sees the whole
    command); its output carries every term.
@@ -26,6 +31,7 @@ from typing import Any, Optional
 import numpy as np
 
 from sr4c_contour.core.control.estimation import VelocityEstimator
+from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.references import (
     Compensation, Controller, ControlOutput, TaskReference, ZERO6)
@@ -82,6 +88,9 @@ class ControlPipeline:
     :param friction_model: the nominal friction model for the feed-forward, or None (off).
     :param disturbance_compensation: feed the observer's disturbance estimate back.
     :param delay_steps: drive delay the controller assumes, control steps, >= 0.
+    :param adaptation: the online estimate of the friction model, started at
+        ``friction_model``, or None (the nominal model throughout); needs the observer and
+        the friction model.
     :raises PipelineError: when a switch needs a part that is missing.
     """
 
@@ -89,7 +98,8 @@ class ControlPipeline:
                  estimator: Optional[VelocityEstimator] = None,
                  observer: Optional[JointObserver] = None, observer_velocity: bool = False,
                  friction_model: Optional[JointFriction] = None,
-                 disturbance_compensation: bool = False, delay_steps: int = 0) -> None:
+                 disturbance_compensation: bool = False, delay_steps: int = 0,
+                 adaptation: Optional[FrictionAdaptation] = None) -> None:
         """Check the combination and start at rest at q0."""
         if (observer_velocity or disturbance_compensation) and observer is None:
             raise PipelineError('observer velocity and disturbance compensation need an '
@@ -97,6 +107,8 @@ class ControlPipeline:
         if not observer_velocity and estimator is None:
             raise PipelineError('without the observer as velocity source an estimator is '
                                 'needed')
+        if adaptation is not None and (observer is None or friction_model is None):
+            raise PipelineError('friction adaptation needs an observer and a friction model')
         if isinstance(delay_steps, bool) or not isinstance(delay_steps, int) or delay_steps < 0:
             raise PipelineError(f'delay_steps must be an integer >= 0, got {delay_steps!r}')
         self.law = law
@@ -106,6 +118,7 @@ class ControlPipeline:
         self.observer = observer
         self.observer_velocity = bool(observer_velocity)
         self.friction_model = friction_model
+        self.adaptation = adaptation
         self.disturbance_compensation = bool(disturbance_compensation)
         self.delay_steps = delay_steps
         self.lead_s = (delay_steps + 0.5) * self.dt_s
@@ -132,6 +145,9 @@ class ControlPipeline:
             else:
                 applied, feedforward = self._applied
                 self.observer.update(q_measured, applied - feedforward)
+                if self.adaptation is not None:
+                    self.adaptation.update(self.observer.velocity_rad_s,
+                                           feedforward - self.observer.disturbance_nm)
         if self.observer_velocity:
             return self.observer.velocity_rad_s
         return self.estimator.update(q_measured)
@@ -176,7 +192,8 @@ class ControlPipeline:
         feedforward = ZERO6
         if self.compensating:
             if self.friction_model is not None:
-                feedforward = self.friction_model.torque(
+                model = self.friction_model if self.adaptation is None else self.adaptation
+                feedforward = model.torque(
                     self.desired_joint_velocity(q_measured, reference, self.lead_s))
             disturbance = (-self.observer.disturbance_nm if self.disturbance_compensation
                            else ZERO6)

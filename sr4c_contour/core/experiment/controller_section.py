@@ -4,10 +4,12 @@ The controller's section of a run (``controller.*``): the stack's settings and t
 Two kinds of keys:
 
 - keys of the controller stack, the same for every law: ``controller.type``, the model error,
-  the velocity source (filter or observer, :class:`ObserverSection`), the nominal friction
-  model (:class:`FrictionModelSection`), the compensation switches (friction feed-forward,
-  disturbance compensation), the drive delay the controller assumes, the learning over laps
-  (:class:`LearningSection`). These are structural (read-only while running).
+  the velocity source (filter, observer :class:`ObserverSection`, or its Kalman form
+  :class:`KalmanSection`), the nominal friction model (:class:`FrictionModelSection`), the
+  compensation switches (friction feed-forward, its online adaptation
+  :class:`AdaptationSection`, disturbance compensation), the drive delay the controller
+  assumes, the learning over laps (:class:`LearningSection`). These are structural (read-only
+  while running).
 - the gains of each registered law, ``controller.<law>.<field>``, generated from the fields of
   its :class:`~sr4c_contour.core.control.gains.Gains` dataclass (default, unit, range,
   description: declared once, there); live gains may change while running. The section keeps
@@ -19,10 +21,12 @@ The controller's friction model is its own: nothing here reads the plant's frict
 
 from dataclasses import dataclass, field, replace
 import enum
+import math
 from types import MappingProxyType
 from typing import Any, ClassVar, Mapping
 
 from sr4c_contour.core.control.friction import load_friction_model
+from sr4c_contour.core.control.friction_adaptation import AdaptationSettings
 from sr4c_contour.core.control.gains import Gains
 from sr4c_contour.core.control.learning import (
     CUTOFF_RANGE_HZ, FILTER_ORDER_RANGE, LEARNING_GAIN_RANGE, LearningGains)
@@ -31,7 +35,13 @@ from sr4c_contour.core.errors import ControlError
 from sr4c_contour.core.experiment.config_section import Section
 from sr4c_contour.core.experiment.settings import ScenarioError, Setting, setting
 from sr4c_contour.core.robot.joint_friction import DEFAULT_SMOOTHING_VELOCITY_RAD_S, JointFriction
-from sr4c_contour.core.sim.plant_presets import REALISTIC_COULOMB_NM, REALISTIC_VISCOUS_NM_S_RAD
+from sr4c_contour.core.sim.plant_presets import (
+    REALISTIC_COULOMB_NM, REALISTIC_ENCODER_COUNTS, REALISTIC_GEAR_RATIO,
+    REALISTIC_VISCOUS_NM_S_RAD)
+
+# The encoder step the controller is told by default: the realistic arm's (17-bit on the motor,
+# 50:1 drive), a datasheet value a real controller knows; never read from the plant.
+_ENCODER_STEP_RAD = 2.0 * math.pi / (REALISTIC_ENCODER_COUNTS * REALISTIC_GEAR_RATIO)
 
 
 class VelocitySource(enum.StrEnum):
@@ -39,6 +49,12 @@ class VelocitySource(enum.StrEnum):
 
     FILTER = 'filter'
     OBSERVER = 'observer'
+    KALMAN = 'kalman'
+
+    @property
+    def model_based(self) -> bool:
+        """Return True when a model-based observer, placed or Kalman, gives the velocity."""
+        return self is not VelocitySource.FILTER
 
 
 @dataclass(frozen=True)
@@ -49,6 +65,61 @@ class ObserverSection(Section):
     bandwidth_hz: float = setting(
         200.0, 'Pole of the per-joint observer (position, velocity, disturbance torque): all '
         'three poles at -2 pi f', 'Hz', minimum=1.0, maximum=2000.0)
+
+
+@dataclass(frozen=True)
+class KalmanSection(Section):
+    """The observer's gains from a steady-state Kalman filter (``controller.kalman.*``)."""
+
+    prefix: ClassVar[str] = 'controller.kalman'
+    noise_std_rad: float = setting(
+        1.0e-6, 'Encoder noise the Kalman observer is told (standard deviation on the joint '
+        'angle, before the count)', 'rad', minimum=0.0, maximum=0.1)
+    encoder_step_rad: float = setting(
+        _ENCODER_STEP_RAD, 'One encoder count on the joint angle, as the Kalman observer is '
+        'told (its quantisation is taken as uniform noise of variance step^2 / 12)', 'rad',
+        minimum=0.0, maximum=0.1)
+    disturbance_noise_nm: float = setting(
+        0.01, "Process noise of the Kalman observer: the disturbance torque's random walk per "
+        'square root of a second (larger: a faster disturbance estimate that passes more '
+        'encoder noise)', 'N m/sqrt(s)', minimum=1e-9, maximum=1e4)
+
+
+@dataclass(frozen=True)
+class AdaptationSection(Section):
+    """Online adaptation of the friction feed-forward (``controller.adaptation.*``)."""
+
+    prefix: ClassVar[str] = 'controller.adaptation'
+    memory_s: float = setting(
+        2.0, 'Memory T of the recursive least squares (forgetting exp(-dt / T) per sample)',
+        's', minimum=1e-3, maximum=1e6)
+    prior_std_fraction: float = setting(
+        0.5, "Standard deviation of the nominal model (the estimate's prior) relative to its "
+        'values', minimum=1e-6, maximum=100.0)
+    sample_noise_nm: float = setting(
+        0.01, "Noise of one friction sample (the feed-forward minus the DOB's estimate)", 'N m',
+        minimum=1e-9, maximum=100.0)
+    min_speed_rad_s: float = setting(
+        0.01, 'A joint slower than this is not taken as sliding: no sample, estimate frozen',
+        'rad/s', minimum=1e-9, maximum=100.0)
+    reversal_guard_s: float = setting(
+        0.1, 'How long a joint must have slid before its samples count (away from reversals '
+        'and stops)', 's', minimum=0.0, maximum=100.0)
+    max_factor: float = setting(
+        3.0, 'The estimate is bounded to [0, max_factor x the nominal model]', minimum=1.0,
+        maximum=100.0)
+
+    def estimator_settings(self) -> AdaptationSettings:
+        """
+        Return the estimator's settings.
+
+        :return: the settings of :class:`~sr4c_contour.core.control.friction_adaptation.
+            FrictionAdaptation`.
+        """
+        return AdaptationSettings(
+            memory_s=self.memory_s, prior_std_fraction=self.prior_std_fraction,
+            sample_noise_nm=self.sample_noise_nm, min_speed_rad_s=self.min_speed_rad_s,
+            reversal_guard_s=self.reversal_guard_s, max_factor=self.max_factor)
 
 
 @dataclass(frozen=True)
@@ -156,11 +227,14 @@ class ControllerSection(Section):
         minimum=0.1, maximum=10.0)
     velocity_source: VelocitySource = setting(
         VelocitySource.FILTER, 'Joint velocity fed to the law: backward difference and '
-        'first-order filter of the measured positions, or the model-based observer')
+        'first-order filter of the measured positions, the model-based observer (poles '
+        'placed at controller.observer.bandwidth_hz), or the same observer with steady-state '
+        'Kalman gains (controller.kalman.*)')
     velocity_filter_hz: float = setting(
         200.0, 'Cut-off of the filtered velocity estimate from measured positions', 'Hz',
         minimum=1.0, maximum=10000.0)
     observer: ObserverSection = field(default_factory=ObserverSection)
+    kalman: KalmanSection = field(default_factory=KalmanSection)
     disturbance_compensation: bool = setting(
         False, "Feed the observer's disturbance torque estimate back (disturbance observer, "
         'DOB); runs the observer')
@@ -170,6 +244,12 @@ class ControllerSection(Section):
     actuator_delay_steps: int = setting(
         1, 'Delay of the drives the controller assumes, in control steps (its commands reach '
         'the joints this many steps later)', 'steps', minimum=0, maximum=100)
+    friction_adaptation: bool = setting(
+        False, "Estimate the feed-forward's Coulomb and viscous friction per joint during the "
+        "run (recursive least squares on the DOB's disturbance estimate against the velocity, "
+        'controller.adaptation.*), starting from the nominal model; needs '
+        'controller.friction_feedforward; runs the observer')
+    adaptation: AdaptationSection = field(default_factory=AdaptationSection)
     friction_model: FrictionModelSection = field(default_factory=FrictionModelSection)
     learning: LearningSection = field(default_factory=LearningSection)
     law_values: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, repr=False)
@@ -208,6 +288,9 @@ class ControllerSection(Section):
         except ControlError as error:
             raise ScenarioError(f'controller.{self.type}: {error}') from error
         object.__setattr__(self, 'gains', gains)
+        if self.friction_adaptation and not self.friction_feedforward:
+            raise ScenarioError("'controller.friction_adaptation' adapts the friction "
+                                "feed-forward: it needs 'controller.friction_feedforward' true")
         if self.learning.on and gains.learning_loop() is None:
             able = [name for name in names
                     if controller_class(name).gains_type().learning_loop() is not None]

@@ -2,7 +2,7 @@
 The controller of a run built from its configuration: what the ``controller`` node wraps.
 
 :class:`ControllerStack` holds the law (from the registry), the velocity source, the friction
-feed-forward and the disturbance observer in a
+feed-forward (adapted online or not) and the disturbance observer in a
 :class:`~sr4c_contour.core.control.pipeline.ControlPipeline`, and the learning feed-forward
 over laps; measured q + setpoint -> torques. It is given the controller's own models only,
 never the plant's.
@@ -12,6 +12,8 @@ import time
 
 import numpy as np
 from sr4c_contour.core.control.estimation import VelocityEstimator
+from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
+from sr4c_contour.core.control.kalman import KalmanObserver
 from sr4c_contour.core.control.lap_feedforward import LapFeedforward
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.pipeline import ControlPipeline
@@ -46,6 +48,27 @@ def controller_friction_model(config: RunConfig) -> JointFriction:
     :raises FrictionModelError: when the file cannot be read or is invalid.
     """
     return config.controller.friction_model.model()
+
+
+def make_observer(config: RunConfig, model: RobotModel, q0: np.ndarray) -> JointObserver:
+    """
+    Return the run's joint observer: poles placed, or gains of a steady-state Kalman filter.
+
+    :param config: the run (``controller.velocity_source``, ``controller.observer.*``,
+        ``controller.kalman.*``).
+    :param model: the controller's own robot model.
+    :param q0: the first measured position, rad.
+    :return: a :class:`~sr4c_contour.core.control.observer.JointObserver` (the Kalman one is
+        its subclass).
+    """
+    settings = config.controller
+    period = config.control_period_s
+    if settings.velocity_source is VelocitySource.KALMAN:
+        kalman = settings.kalman
+        return KalmanObserver(model, period, q0, noise_std_rad=kalman.noise_std_rad,
+                              encoder_step_rad=kalman.encoder_step_rad,
+                              disturbance_noise_nm=kalman.disturbance_noise_nm)
+    return JointObserver(model, period, settings.observer.bandwidth_hz, q0)
 
 
 def lap_feedforward(config: RunConfig, curve: ParametricCurve,
@@ -102,15 +125,19 @@ class ControllerStack:
         self.estimator = VelocityEstimator(period, settings.velocity_filter_hz, q0=self.q0)
         self.controller = controller_class(settings.type)(self.model, settings.gains)
         self.controller.reset(self.q0, 0.0)
-        use_observer = settings.velocity_source is VelocitySource.OBSERVER
+        use_observer = settings.velocity_source.model_based
         compensate = settings.disturbance_compensation
-        observer = (JointObserver(self.model, period, settings.observer.bandwidth_hz, self.q0)
-                    if use_observer or compensate else None)
         friction = controller_friction_model(config) if settings.friction_feedforward else None
+        adaptation = (FrictionAdaptation(friction, period,
+                                         settings.adaptation.estimator_settings())
+                      if settings.friction_adaptation else None)
+        observer = (make_observer(config, self.model, self.q0)
+                    if use_observer or compensate or adaptation is not None else None)
         self.pipeline = ControlPipeline(
             self.controller, self.model, period, self.q0, estimator=self.estimator,
             observer=observer, observer_velocity=use_observer, friction_model=friction,
-            disturbance_compensation=compensate, delay_steps=settings.actuator_delay_steps)
+            disturbance_compensation=compensate, delay_steps=settings.actuator_delay_steps,
+            adaptation=adaptation)
         self.learning = lap_feedforward(config, curve, plane_normal)
 
     def update_gains(self, config: RunConfig) -> None:

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from sr4c_contour.core.control.friction import FrictionModel
 from sr4c_contour.core.control.friction_adaptation import (
     AdaptationError, AdaptationSettings, FrictionAdaptation)
+from sr4c_contour.core.robot.joint_friction import JointFriction
 
 DT_S = 1e-3
-PRIOR = FrictionModel((0.32, 0.32, 0.192, 0.064, 0.064, 0.032),
+PRIOR = JointFriction((0.32, 0.32, 0.192, 0.064, 0.064, 0.032),
                       (0.032, 0.032, 0.024, 0.008, 0.008, 0.008))
 TRUE_COULOMB = np.array([0.40, 0.40, 0.24, 0.08, 0.08, 0.04])
 TRUE_VISCOUS = np.array([0.040, 0.040, 0.030, 0.010, 0.010, 0.010])
@@ -35,7 +35,7 @@ def _friction(v: np.ndarray) -> np.ndarray:
 def _batch_oracle(v: np.ndarray, y: np.ndarray, joint: int, settings: AdaptationSettings
                   ) -> np.ndarray:
     """
-    The minimiser of the module docstring's objective by numpy's least squares, rows stacked.
+    Return the minimiser of the module's objective by numpy's least squares, rows stacked.
 
     Rows ``sqrt(lam^(k-i)) phi_i / sigma`` against ``sqrt(lam^(k-i)) y_i / sigma`` and the
     prior's two rows ``sqrt(R_0) e_j`` against ``sqrt(R_0) theta_0,j``: an independent way
@@ -106,6 +106,8 @@ def test_noise_free_error_falls_as_the_theory_says():
 
 def test_estimate_covariance_over_noise_draws_matches_the_theory():
     """
+    Over noise draws the estimate's covariance is the theory's.
+
     With noise of standard deviation s on the samples, the estimate's covariance over 300
     draws is ``R_k^-1 (sum lam^(2(k-i)) phi phi^T s^2 / sigma^4) R_k^-1``.
 
@@ -156,6 +158,8 @@ def test_a_joint_that_barely_moves_keeps_its_prior():
 
 def test_samples_near_a_reversal_are_not_taken():
     """
+    Samples near a reversal (or a stop) are not taken.
+
     A sample counts only after ``reversal_guard_s`` of sliding: per sliding stretch, its
     length minus the guard's steps (a sine of 1 Hz over 2 s: four stretches, from the start and
     from each of three passes through zero).
@@ -182,6 +186,8 @@ def test_samples_near_a_reversal_are_not_taken():
 
 def test_an_unexcited_direction_stays_at_the_prior():
     """
+    A direction the data do not excite keeps the prior.
+
     At one constant speed the data fix only ``F_c + B v``; along the other direction the
     estimate is the prior's (the minimiser with R_0, by the batch oracle), not a burst.
     """

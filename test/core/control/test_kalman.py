@@ -59,7 +59,7 @@ def _riccati_by_iteration(density: float, variance: float) -> np.ndarray:
 @pytest.mark.parametrize('density', [1e-2, 1.0, 1e3])
 def test_gain_is_the_fixed_point_of_the_kalman_recursion(density):
     """
-    scipy's DARE solution equals the limit of the time-varying filter's covariance recursion.
+    The DARE solution of scipy equals the limit of the time-varying filter's covariance recursion.
 
     The recursion is a different algorithm (a fixed-point iteration of predict and correct,
     the filter as it runs from a vague start) from scipy's (an ordered Schur decomposition of
@@ -96,6 +96,8 @@ def _lyapunov(transition: np.ndarray, noise: np.ndarray, scale: np.ndarray) -> n
 
 def test_kalman_gain_minimises_the_error_covariance():
     """
+    No other stable gain has a steady error covariance of smaller trace.
+
     The steady error covariance of any other stable gain has a larger trace, and P+ is the
     covariance of the Kalman gain's own error recursion.
 
