@@ -187,3 +187,31 @@ runs:
   - name: cylinder_realistic_compensated
     path: {type: file, file: lemniscate_cylinder.yaml}
     controller: *compensated
+  # Online friction adaptation (issue 22): the compensated controller, model 20 % low, whose
+  # feed-forward's Coulomb and viscous values are estimated during the run (recursive least
+  # squares on the DOB's estimate, controller.adaptation.*); two laps, the second adapted.
+  - name: nurbs_realistic_adaptive
+    path: {type: nurbs}
+    time_law: {laps: 2}
+    controller:
+      <<: *compensated
+      friction_adaptation: true
+  # The identified model with the observer's gains from a steady-state Kalman filter
+  # (controller.kalman.*: the encoder's noise and step, the disturbance's random walk).
+  - name: nurbs_realistic_kalman
+    path: {type: nurbs}
+    controller:
+      <<: *compensated
+      friction_model: {file: identified_friction.yaml}
+      velocity_source: kalman
+  # Adaptation on a plant with Stribeck friction (static friction 1.5 x Coulomb, decaying
+  # over 0.01 rad/s), which none of the controller's models has.
+  - name: nurbs_stribeck_adaptive
+    path: {type: nurbs}
+    time_law: {laps: 2}
+    plant:
+      stribeck_nm: [0.2, 0.2, 0.12, 0.04, 0.04, 0.02]
+      stribeck_velocity_rad_s: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
+    controller:
+      <<: *compensated
+      friction_adaptation: true
