@@ -55,6 +55,7 @@
     controller.adaptation.min_speed_rad_s: 0.01
     controller.adaptation.reversal_guard_s: 0.1
     controller.adaptation.max_factor: 3.0
+    controller.adaptation.settled_observer_hz: 0.0
     controller.friction_model.coulomb_nm:
     - 0.4
     - 0.4

@@ -127,6 +127,19 @@ class JointObserver:
                               else tuple(np.ascontiguousarray(self.gain.T)))
         self.reset(q0)
 
+    def set_joint_gain(self, joint: int, gain: np.ndarray) -> None:
+        """
+        Give one joint another correction gain; its estimates go on from where they are.
+
+        :param joint: index of the joint.
+        :param gain: L (3,) of that joint (e.g. :func:`observer_gain` of slower poles).
+        """
+        gains = (np.tile(self.gain, (self.joints, 1)) if self.gain.ndim == 1
+                 else self.gain.copy())
+        gains[joint] = np.asarray(gain, dtype=float)
+        self.gain = gains
+        self._gain_columns = tuple(np.ascontiguousarray(gains.T))
+
     def reset(self, q0: np.ndarray, v0: Optional[np.ndarray] = None) -> None:
         """
         Restart at (q0, v0) with no disturbance.

@@ -19,7 +19,10 @@ own model (rigid body, nominal friction, assumed drive delay). Per step k:
    its current estimate, which takes at step 2 the sample ``ff - d`` (the feed-forward in the
    command applied over the last period minus the observer's disturbance torque: the friction
    the joint took) at the observer's velocity; the DOB keeps estimating what the adapted
-   feed-forward leaves.
+   feed-forward leaves. Optionally (``settled_gain``) a joint whose estimate has taken
+   ``settle_samples`` informative samples gets the observer gain of slower poles: once the
+   feed-forward is right the DOB has little left to follow and a slower one feeds back less
+   measurement noise (the identified run's 50 Hz against the compensated run's 200 Hz).
 4. Disturbance compensation: minus the observer's disturbance torque (DOB).
 5. The law's torque with both added before the torque limits (so anti-windup sees the whole
    command); its output carries every term.
@@ -91,6 +94,10 @@ class ControlPipeline:
     :param adaptation: the online estimate of the friction model, started at
         ``friction_model``, or None (the nominal model throughout); needs the observer and
         the friction model.
+    :param settled_gain: observer gain L (3,) for a joint whose adaptation has settled, or
+        None (the observer keeps its gain).
+    :param settle_samples: informative samples after which a joint's adaptation counts as
+        settled.
     :raises PipelineError: when a switch needs a part that is missing.
     """
 
@@ -99,7 +106,8 @@ class ControlPipeline:
                  observer: Optional[JointObserver] = None, observer_velocity: bool = False,
                  friction_model: Optional[JointFriction] = None,
                  disturbance_compensation: bool = False, delay_steps: int = 0,
-                 adaptation: Optional[FrictionAdaptation] = None) -> None:
+                 adaptation: Optional[FrictionAdaptation] = None,
+                 settled_gain: Optional[np.ndarray] = None, settle_samples: int = 0) -> None:
         """Check the combination and start at rest at q0."""
         if (observer_velocity or disturbance_compensation) and observer is None:
             raise PipelineError('observer velocity and disturbance compensation need an '
@@ -119,6 +127,9 @@ class ControlPipeline:
         self.observer_velocity = bool(observer_velocity)
         self.friction_model = friction_model
         self.adaptation = adaptation
+        self.settled_gain = None if settled_gain is None else np.array(settled_gain, float)
+        self.settle_samples = int(settle_samples)
+        self.settled = np.zeros(0 if observer is None else observer.joints, dtype=bool)
         self.disturbance_compensation = bool(disturbance_compensation)
         self.delay_steps = delay_steps
         self.lead_s = (delay_steps + 0.5) * self.dt_s
@@ -148,9 +159,18 @@ class ControlPipeline:
                 if self.adaptation is not None:
                     self.adaptation.update(self.observer.velocity_rad_s,
                                            feedforward - self.observer.disturbance_nm)
+                    if self.settled_gain is not None:
+                        self._settle()
         if self.observer_velocity:
             return self.observer.velocity_rad_s
         return self.estimator.update(q_measured)
+
+    def _settle(self) -> None:
+        """Give the joints whose adaptation has just settled the settled observer gain."""
+        now = (self.adaptation.samples >= self.settle_samples) & ~self.settled
+        for joint in np.flatnonzero(now):
+            self.observer.set_joint_gain(int(joint), self.settled_gain)
+        self.settled |= now
 
     def desired_joint_velocity(self, q: np.ndarray, reference: TaskReference,
                                lead_s: float) -> np.ndarray:

@@ -108,6 +108,11 @@ class AdaptationSection(Section):
     max_factor: float = setting(
         3.0, 'The estimate is bounded to [0, max_factor x the nominal model]', minimum=1.0,
         maximum=100.0)
+    settled_observer_hz: float = setting(
+        0.0, "Observer poles of a joint once its estimate has taken memory_s worth of "
+        'informative samples (0: keep controller.observer.bandwidth_hz); a slower DOB feeds '
+        'back less measurement noise once the feed-forward is right; placed observer only',
+        'Hz', minimum=0.0, maximum=2000.0)
 
     def estimator_settings(self) -> AdaptationSettings:
         """
@@ -291,6 +296,11 @@ class ControllerSection(Section):
         if self.friction_adaptation and not self.friction_feedforward:
             raise ScenarioError("'controller.friction_adaptation' adapts the friction "
                                 "feed-forward: it needs 'controller.friction_feedforward' true")
+        if (self.adaptation.settled_observer_hz > 0.0
+                and self.velocity_source is VelocitySource.KALMAN):
+            raise ScenarioError("'controller.adaptation.settled_observer_hz' places the "
+                                "observer's poles: it needs controller.velocity_source "
+                                f'observer, got {self.velocity_source.value!r}')
         if self.learning.on and gains.learning_loop() is None:
             able = [name for name in names
                     if controller_class(name).gains_type().learning_loop() is not None]

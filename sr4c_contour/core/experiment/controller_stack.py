@@ -8,6 +8,7 @@ over laps; measured q + setpoint -> torques. It is given the controller's own mo
 never the plant's.
 """
 
+import math
 import time
 
 import numpy as np
@@ -15,7 +16,7 @@ from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
 from sr4c_contour.core.control.kalman import KalmanObserver
 from sr4c_contour.core.control.lap_feedforward import LapFeedforward
-from sr4c_contour.core.control.observer import JointObserver
+from sr4c_contour.core.control.observer import JointObserver, observer_gain
 from sr4c_contour.core.control.pipeline import ControlPipeline
 from sr4c_contour.core.control.references import ControlOutput, TaskReference
 from sr4c_contour.core.control.registry import controller_class
@@ -133,11 +134,17 @@ class ControllerStack:
                       if settings.friction_adaptation else None)
         observer = (make_observer(config, self.model, self.q0)
                     if use_observer or compensate or adaptation is not None else None)
+        settled = settings.adaptation.settled_observer_hz
+        settled_gain = None
+        if adaptation is not None and settled > 0.0:
+            pole = math.exp(-2.0 * math.pi * settled * period)
+            settled_gain = observer_gain(period, (pole, pole, pole))
         self.pipeline = ControlPipeline(
             self.controller, self.model, period, self.q0, estimator=self.estimator,
             observer=observer, observer_velocity=use_observer, friction_model=friction,
             disturbance_compensation=compensate, delay_steps=settings.actuator_delay_steps,
-            adaptation=adaptation)
+            adaptation=adaptation, settled_gain=settled_gain,
+            settle_samples=math.ceil(settings.adaptation.memory_s / period - 1e-9))
         self.learning = lap_feedforward(config, curve, plane_normal)
 
     def update_gains(self, config: RunConfig) -> None:

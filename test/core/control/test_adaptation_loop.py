@@ -7,6 +7,7 @@ import pytest
 
 from sr4c_contour.core.control.kalman import (
     KalmanObserver, measurement_variance, steady_state_kalman)
+from sr4c_contour.core.control.observer import observer_gain
 from sr4c_contour.core.control.task_space import mass_matrix
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
 from sr4c_contour.core.experiment.plant_setup import make_plant
@@ -114,3 +115,46 @@ def test_the_kalman_source_is_the_filter_of_its_keys():
     slowest = [np.min(d.poles_hz(config.control_period_s)) for d in observer.designs]
     assert slowest[0] < slowest[5]
     assert math.isfinite(slowest[0])
+
+
+def test_a_settled_joint_gets_the_slower_observer():
+    """
+    With settled_observer_hz, each joint's observer gain changes once, at its settling step.
+
+    Memory 0.5 s: a joint counts as settled at its 500th informative sample. Step by step, the
+    joints whose sample count has reached 500 have exactly the gain of three poles at
+    ``exp(-2 pi 50 Hz dt)`` (Ackermann's formula, :func:`observer_gain`), the others the
+    200 Hz gain they started with; and one observer step of a joint is the predict-correct
+    formula with its own row of gains (computed here from the model's forward dynamics).
+    """
+    config = make_run_config('settled', {
+        **ADAPTIVE, 'plant.noise': 'off', 'plant.quantisation': 'off',
+        'controller.adaptation.memory_s': 0.5,
+        'controller.adaptation.settled_observer_hz': 50.0})
+    stack, setup = _stack(config)
+    plant = make_plant(config, setup.q0)
+    generator = SetpointGenerator(setup.commanded_path, setup.time_law)
+    pipeline, dt = stack.pipeline, config.control_period_s
+    fast = observer_gain(dt, (math.exp(-2 * math.pi * 200.0 * dt),) * 3)
+    slow = observer_gain(dt, (math.exp(-2 * math.pi * 50.0 * dt),) * 3)
+    settled_at = np.full(6, -1)
+    for k in range(1500):
+        output = stack.step(plant.measure(), generator.sample(k * dt))
+        plant.step(output.tau_nm, dt)
+        reached = pipeline.adaptation.samples >= 500
+        settled_at[(settled_at < 0) & reached] = k
+        gains = np.atleast_2d(pipeline.observer.gain)
+        expected = np.where(reached[:, None], slow, fast)
+        np.testing.assert_array_equal(np.broadcast_to(gains, (6, 3)), expected)
+    assert np.all(settled_at > 0)
+    # one more observer step by hand, with the per-joint rows
+    observer = pipeline.observer
+    q, v = observer.position_rad, observer.velocity_rad_s
+    w = observer.disturbance_acceleration_rad_s2
+    u, y = np.full(6, 0.1), q + 1e-6
+    a = stack.model.forward_dynamics(q, v, u) + w
+    innovation = y - (q + dt * v + 0.5 * dt * dt * a)
+    observer.update(y, u)
+    np.testing.assert_allclose(observer.velocity_rad_s,
+                               v + dt * a + observer.gain[:, 1] * innovation,
+                               rtol=1e-14, atol=1e-15)
