@@ -109,7 +109,7 @@ class AdaptationSection(Section):
         3.0, 'The estimate is bounded to [0, max_factor x the nominal model]', minimum=1.0,
         maximum=100.0)
     settled_observer_hz: float = setting(
-        0.0, "Observer poles of a joint once its estimate has taken memory_s worth of "
+        0.0, 'Observer poles of a joint once its estimate has taken memory_s worth of '
         'informative samples (0: keep controller.observer.bandwidth_hz); a slower DOB feeds '
         'back less measurement noise once the feed-forward is right; placed observer only',
         'Hz', minimum=0.0, maximum=2000.0)
