@@ -190,12 +190,16 @@ runs:
   # Online friction adaptation (issue 22): the compensated controller, model 20 % low, whose
   # feed-forward's Coulomb and viscous values are estimated during the run (recursive least
   # squares on the DOB's estimate, controller.adaptation.*); two laps, the second adapted.
+  # A joint's DOB goes from 200 to 100 Hz once its estimate has settled (2 s of informative
+  # samples): the adapted feed-forward leaves it little to follow, and a slower DOB feeds back
+  # less encoder noise (bench/RESULTS.md, 2026-12-24, the friction grid with and without).
   - name: nurbs_realistic_adaptive
     path: {type: nurbs}
     time_law: {laps: 2}
-    controller:
+    controller: &adaptive
       <<: *compensated
       friction_adaptation: true
+      adaptation: {settled_observer_hz: 100.0}
   # The identified model with the observer's gains from a steady-state Kalman filter
   # (controller.kalman.*: the encoder's noise and step, the disturbance's random walk).
   - name: nurbs_realistic_kalman
@@ -212,6 +216,4 @@ runs:
     plant:
       stribeck_nm: [0.2, 0.2, 0.12, 0.04, 0.04, 0.02]
       stribeck_velocity_rad_s: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
-    controller:
-      <<: *compensated
-      friction_adaptation: true
+    controller: *adaptive
