@@ -14,7 +14,15 @@ own model (rigid body, nominal friction, assumed drive delay). Per step k:
    the feed-forward left (no double compensation).
 3. Friction feed-forward: the nominal model at the desired joint velocity, extrapolated (to
    second order) to the middle of the period in which this command acts, ``(delay + 1/2) dt``
-   ahead.
+   ahead. With online adaptation
+   (:class:`~sr4c_contour.core.control.friction_adaptation.FrictionAdaptation`) the model is
+   its current estimate, which takes at step 2 the sample ``ff - d`` (the feed-forward in the
+   command applied over the last period minus the observer's disturbance torque: the friction
+   the joint took) at the observer's velocity; the DOB keeps estimating what the adapted
+   feed-forward leaves. Optionally (``settled_gain``) a joint whose estimate has taken
+   ``settle_samples`` informative samples gets the observer gain of slower poles: once the
+   feed-forward is right the DOB has little left to follow and a slower one feeds back less
+   measurement noise (the identified run's 50 Hz against the compensated run's 200 Hz).
 4. Disturbance compensation: minus the observer's disturbance torque (DOB).
 5. The law's torque with both added before the torque limits (so anti-windup sees the whole
    command); its output carries every term.
@@ -26,6 +34,7 @@ from typing import Any, Optional
 import numpy as np
 
 from sr4c_contour.core.control.estimation import VelocityEstimator
+from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.references import (
     Compensation, Controller, ControlOutput, TaskReference, ZERO6)
@@ -82,6 +91,13 @@ class ControlPipeline:
     :param friction_model: the nominal friction model for the feed-forward, or None (off).
     :param disturbance_compensation: feed the observer's disturbance estimate back.
     :param delay_steps: drive delay the controller assumes, control steps, >= 0.
+    :param adaptation: the online estimate of the friction model, started at
+        ``friction_model``, or None (the nominal model throughout); needs the observer and
+        the friction model.
+    :param settled_gain: observer gain L (3,) for a joint whose adaptation has settled, or
+        None (the observer keeps its gain).
+    :param settle_samples: informative samples after which a joint's adaptation counts as
+        settled.
     :raises PipelineError: when a switch needs a part that is missing.
     """
 
@@ -89,7 +105,9 @@ class ControlPipeline:
                  estimator: Optional[VelocityEstimator] = None,
                  observer: Optional[JointObserver] = None, observer_velocity: bool = False,
                  friction_model: Optional[JointFriction] = None,
-                 disturbance_compensation: bool = False, delay_steps: int = 0) -> None:
+                 disturbance_compensation: bool = False, delay_steps: int = 0,
+                 adaptation: Optional[FrictionAdaptation] = None,
+                 settled_gain: Optional[np.ndarray] = None, settle_samples: int = 0) -> None:
         """Check the combination and start at rest at q0."""
         if (observer_velocity or disturbance_compensation) and observer is None:
             raise PipelineError('observer velocity and disturbance compensation need an '
@@ -97,6 +115,8 @@ class ControlPipeline:
         if not observer_velocity and estimator is None:
             raise PipelineError('without the observer as velocity source an estimator is '
                                 'needed')
+        if adaptation is not None and (observer is None or friction_model is None):
+            raise PipelineError('friction adaptation needs an observer and a friction model')
         if isinstance(delay_steps, bool) or not isinstance(delay_steps, int) or delay_steps < 0:
             raise PipelineError(f'delay_steps must be an integer >= 0, got {delay_steps!r}')
         self.law = law
@@ -106,6 +126,10 @@ class ControlPipeline:
         self.observer = observer
         self.observer_velocity = bool(observer_velocity)
         self.friction_model = friction_model
+        self.adaptation = adaptation
+        self.settled_gain = None if settled_gain is None else np.array(settled_gain, float)
+        self.settle_samples = int(settle_samples)
+        self.settled = np.zeros(0 if observer is None else observer.joints, dtype=bool)
         self.disturbance_compensation = bool(disturbance_compensation)
         self.delay_steps = delay_steps
         self.lead_s = (delay_steps + 0.5) * self.dt_s
@@ -132,9 +156,21 @@ class ControlPipeline:
             else:
                 applied, feedforward = self._applied
                 self.observer.update(q_measured, applied - feedforward)
+                if self.adaptation is not None:
+                    self.adaptation.update(self.observer.velocity_rad_s,
+                                           feedforward - self.observer.disturbance_nm)
+                    if self.settled_gain is not None:
+                        self._settle()
         if self.observer_velocity:
             return self.observer.velocity_rad_s
         return self.estimator.update(q_measured)
+
+    def _settle(self) -> None:
+        """Give the joints whose adaptation has just settled the settled observer gain."""
+        now = (self.adaptation.samples >= self.settle_samples) & ~self.settled
+        for joint in np.flatnonzero(now):
+            self.observer.set_joint_gain(int(joint), self.settled_gain)
+        self.settled |= now
 
     def desired_joint_velocity(self, q: np.ndarray, reference: TaskReference,
                                lead_s: float) -> np.ndarray:
@@ -176,7 +212,8 @@ class ControlPipeline:
         feedforward = ZERO6
         if self.compensating:
             if self.friction_model is not None:
-                feedforward = self.friction_model.torque(
+                model = self.friction_model if self.adaptation is None else self.adaptation
+                feedforward = model.torque(
                     self.desired_joint_velocity(q_measured, reference, self.lead_s))
             disturbance = (-self.observer.disturbance_nm if self.disturbance_compensation
                            else ZERO6)
