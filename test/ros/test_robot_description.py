@@ -94,6 +94,9 @@ def test_a_urdf_arm_is_latched_and_named_as_its_file(ros_context, executor, spin
         # ur5_robot.urdf's movable joints are exactly the chain base_link -> tool0
         assert list(states[0].name) == urdf_movable_joints(text)
         assert states[0].name[0] == 'shoulder_pan_joint' and len(states[0].position) == 6
+        # given only the arm, the node's plant takes the arm's friction rule (2 % of the
+        # URDF's effort="150.0" on joint 1), not the SR4C's 0.4 N m
+        assert sim.config.plant.coulomb_friction_nm[0] == 0.02 * 150.0
     finally:
         executor.remove_node(probe)
         probe.destroy_node()
