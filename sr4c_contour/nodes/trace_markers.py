@@ -61,7 +61,8 @@ class TraceMarkers(Node):
         """
         super().__init__(NODE_NAME, **kwargs)
         try:
-            values = declare_parameters(self, NODE_NAME).node
+            parameters = declare_parameters(self, NODE_NAME)
+            values = parameters.node
         except Exception:
             self.destroy_node()
             raise
@@ -71,7 +72,11 @@ class TraceMarkers(Node):
                       ('color_full_scale_um', 'deviation_magnification', 'line_width_m')}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._model = RobotModel()
+        # the arm of the run settings given to the node (robot.urdf_file, robot.tcp_frame),
+        # the SR4C by default
+        arm = parameters.run.robot
+        self._model = RobotModel.from_description(arm.description)
+        self._joint_names = arm.joint_names
         self._tracker = None
         self._path_text = None
         self.points_m: list = []
@@ -139,7 +144,7 @@ class TraceMarkers(Node):
             self.counters['samples_before_path'] += 1
             return
         try:
-            arrays = arrays_from_joint_state(msg, topics.JOINT_NAMES, require=('position',))
+            arrays = arrays_from_joint_state(msg, self._joint_names, require=('position',))
         except MessageError as error:
             self.counters['rejected_samples'] += 1
             self.get_logger().warning(f'joint state ignored: {error}',
