@@ -43,9 +43,12 @@ def test_a_second_controller_started_with_the_first_is_refused(start_node, graph
                                'controller': GATED, 'controller2': GATED})
     nodes = start_graph(start_node, params, ('controller', 'controller2'))
     sim = nodes['robot_sim']
+    # both controllers have their path and its compiled step (under load one may take a
+    # minute), so both answer from the first state on
     assert spin_until(executor, lambda: not sim.alive() or (
         watch.value('/robot_sim', 'state') == 'startup'
-        and {'/controller', '/controller2'} <= set(watch.status)), GRAPH_START_TIMEOUT_S), \
+        and all(watch.value(name, 'path_ready') == 'True'
+                for name in ('/controller', '/controller2'))), GRAPH_RUN_TIMEOUT_S), \
         logs(nodes)
     watch.open_gate()
     assert spin_until(executor, lambda: not sim.alive(), GRAPH_RUN_TIMEOUT_S), logs(nodes)

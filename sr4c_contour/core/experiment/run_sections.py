@@ -304,7 +304,7 @@ class RobotSection(Section):
         Return the per-joint keys whose defaults follow the arm, with this arm's values.
 
         Empty for the SR4C (its defaults are the declared ones). For a URDF arm: no armature
-        (zeros) and the plant friction of :func:`~sr4c_contour.core.sim.plant_presets.
+        (zeros), no Stribeck friction, and the plant friction of :func:`~sr4c_contour.core.sim.plant_presets.
         urdf_joint_friction` (the URDF's ``<dynamics>`` where given, else the documented rule).
 
         :return: dotted key -> value.
@@ -315,7 +315,9 @@ class RobotSection(Section):
         friction = urdf_joint_friction(arm)
         return {'robot.armature_kg_m2': (0.0,) * arm.joint_count,
                 'plant.coulomb_friction_nm': friction.coulomb_nm,
-                'plant.viscous_friction_nm_s_per_rad': friction.viscous_nm_s_per_rad}
+                'plant.viscous_friction_nm_s_per_rad': friction.viscous_nm_s_per_rad,
+                'plant.stribeck_nm': (0.0,) * arm.joint_count,
+                'plant.stribeck_velocity_rad_s': (0.01,) * arm.joint_count}
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -395,12 +397,12 @@ class PlantSection(Section):
         REALISTIC_VISCOUS_NM_S_RAD, 'Viscous friction of each joint of the simulated plant, '
         'when its friction is on', 'N m s/rad', minimum=0.0, maximum=100.0, per_joint=True)
     stribeck_nm: tuple[float, ...] = setting(
-        (0.0,) * len(JOINT_NAMES), 'Stribeck friction of each joint of the simulated plant, '
+        (0.0,) * len(REALISTIC_COULOMB_NM), 'Stribeck friction of each joint of the simulated plant, '
         'when its friction is on: the static friction above Coulomb, which decays as '
         'exp(-(v / v_St)^2) (0: none; the controller models know nothing of it)', 'N m',
         minimum=0.0, maximum=100.0, per_joint=True)
     stribeck_velocity_rad_s: tuple[float, ...] = setting(
-        (0.01,) * len(JOINT_NAMES), 'Stribeck velocity v_St of each joint of the simulated '
+        (0.01,) * len(REALISTIC_COULOMB_NM), 'Stribeck velocity v_St of each joint of the simulated '
         'plant (read where plant.stribeck_nm > 0; a smaller one makes the friction fall faster '
         'than the implicit step allows, which the plant refuses; > 0 where the Stribeck '
         'friction is)', 'rad/s', minimum=0.0, maximum=10.0, per_joint=True)
