@@ -12,6 +12,24 @@
     path.center_z_mm: 715.0
     path.a_mm: 100.0
     path.via_points: control_points
+    path.center_m:
+    - 0.42
+    - 0.0
+    - 0.715
+    path.placement: fixed
+    path.anchor: center
+    path.normal:
+    - -1.0
+    - 0.0
+    - 0.0
+    path.x_axis:
+    - 0.0
+    - -1.0
+    - 0.0
+    path.corner_tolerance_um: 20.0
+    path.normal_accel_mm_s2: 100.0
+    path.fit_tolerance_um: 5.0
+    path.closed: auto
     time_law.type: constant_feed
     time_law.duration_s: 10.5
     time_law.feed_mm_s: 50.0
@@ -20,6 +38,8 @@
     time_law.settle_s: 0.1
     time_law.laps: 1
     tool.pitch_deg: 45.0
+    tool.yaw_deg: 0.0
+    tool.spin_deg: 0.0
     tool.ik_seed_rad:
     - 0.0
     - 0.0

@@ -8,7 +8,8 @@ import pytest
 
 from sr4c_contour.core.experiment.error_table import (
     compute_error_table, ErrorTable, ROW_CONTOUR_COMMANDED, ROW_CONTOUR_ESTIMATE,
-    ROW_CONTOUR_EXACT, ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_TRACKING_Y, ROW_TRACKING_Z)
+    ROW_CONTOUR_EXACT, ROW_ESTIMATE_ERROR, ROW_NAMES, ROW_PATH_FIT, ROW_TRACKING_Y,
+    ROW_TRACKING_Z)
 from sr4c_contour.core.experiment.metrics import max_abs, MetricsError, rms_time_integral
 from sr4c_contour.core.experiment.paper_tables import (
     PAPER_ROW_CONTOUR, PAPER_TABLE_3_NURBS, PAPER_TABLE_4_QUINTIC, paper_table_for)
@@ -167,7 +168,8 @@ def _make_record(**overrides) -> RunRecord:
 def test_error_table_matches_analytic_values():
     """Max and RMS of sines, a constant and a ramp, in um, with trapezoidal bounds."""
     table = compute_error_table(_make_record())
-    assert table.row_names == ROW_NAMES
+    # every row but the fit error, which only a path fitted through points has
+    assert table.row_names == tuple(name for name in ROW_NAMES if name != ROW_PATH_FIT)
     h = T_S[1] - T_S[0]
     duration = T_S[-1] - T_S[0]
 
@@ -235,7 +237,7 @@ def test_error_table_without_exact_lemniscate_omits_the_row():
     """contour_error_exact_m = None drops that row; asking for it raises KeyError."""
     table = compute_error_table(_make_record(contour_error_exact_m=None))
     assert ROW_CONTOUR_EXACT not in table.row_names
-    assert len(table.rows) == len(ROW_NAMES) - 1
+    assert len(table.rows) == len(ROW_NAMES) - 2  # neither the exact row nor the fit row
     with pytest.raises(KeyError, match='exact lemniscate'):
         table.row(ROW_CONTOUR_EXACT)
 
