@@ -209,11 +209,15 @@ runs:
       friction_model: {file: identified_friction.yaml}
       velocity_source: kalman
   # Adaptation on a plant with Stribeck friction (static friction 1.5 x Coulomb, decaying
-  # over 0.01 rad/s), which none of the controller's models has.
+  # over 0.01 rad/s), which none of the controller's models has. The DOB stays at 200 Hz:
+  # slowed once the estimate settles (as in nurbs_realistic_adaptive) it cannot follow the
+  # breakaways the model lacks (23.9 / 3.21 um against 14.3 / 1.97, bench/RESULTS.md).
   - name: nurbs_stribeck_adaptive
     path: {type: nurbs}
     time_law: {laps: 2}
     plant:
       stribeck_nm: [0.2, 0.2, 0.12, 0.04, 0.04, 0.02]
       stribeck_velocity_rad_s: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]
-    controller: *adaptive
+    controller:
+      <<: *compensated
+      friction_adaptation: true
