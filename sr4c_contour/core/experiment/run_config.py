@@ -333,6 +333,8 @@ def _auto_centre(flat: dict[str, Any], where: str) -> dict[str, Any]:
     out = {key: value for key, value in flat.items() if key != 'path.center_m'}
     out['path.placement'] = AUTO
     return out
+
+
 def _arm_changed(robot: RobotSection, base: Optional[RunConfig]) -> bool:
     """Tell whether the per-joint defaults that follow the arm apply (a URDF arm, new here)."""
     if not robot.urdf_file:
