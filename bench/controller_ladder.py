@@ -34,6 +34,8 @@ LADDER = (
     ('nurbs_realistic_ff_observer', '+ model-based observer as velocity source'),
     ('nurbs_realistic_compensated', '+ disturbance observer (DOB)'),
     ('nurbs_realistic_identified', 'identified friction model, 50 Hz DOB'),
+    ('nurbs_realistic_adaptive', 'friction adaptation online (two laps), model 20 % low'),
+    ('nurbs_realistic_kalman', 'identified model, Kalman observer'),
 )
 
 
