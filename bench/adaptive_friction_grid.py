@@ -12,8 +12,9 @@ It prints, per point, the contour error to the commanded path (max / RMS, um) ov
 run and over the second lap, and the largest of each over the grid.
 
 Usage: ``bench/adaptive_friction_grid.py [--factors 0.5 1.0 1.5] [--laps 2]
-[--set KEY=YAML ...]`` (``--set`` changes a key of the adaptive run, e.g.
-``controller.adaptation.settled_observer_hz=50``).
+[--set KEY=JSON ...] [--figure doc/figures/friction_adaptation_map.png]`` (``--set``
+changes a key of the adaptive run, e.g. ``controller.adaptation.settled_observer_hz=50``;
+``--figure`` draws the whole run's contour RMS over the grid, compensated beside adaptive).
 """
 
 import argparse
@@ -59,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--laps', type=int, default=2)
     parser.add_argument('--set', action='append', default=[], metavar='KEY=JSON',
                         help='a key of the adaptive run and its value (JSON)')
+    parser.add_argument('--figure', help='write the robustness map (PNG) here')
     args = parser.parse_args(argv)
     changes = {key: json.loads(value) for key, value in
                (item.split('=', 1) for item in args.set)}
@@ -69,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     worst = {'compensated': [0.0, 0.0], 'adaptive': [0.0, 0.0], 'last lap': [0.0, 0.0]}
     start = time.perf_counter()
     seed = 100
+    maps = {'compensated': {}, 'adaptive': {}}
     for coulomb in args.factors:
         for viscous in args.factors:
             seed += 1
@@ -80,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
             fixed = _errors(run_closed_loop(point.with_values(
                 {'controller.friction_adaptation': False})))
             adapted = _errors(run_closed_loop(point.with_values(adaptive_changes)))
+            maps['compensated'][coulomb, viscous] = fixed[1]
+            maps['adaptive'][coulomb, viscous] = adapted[1]
             for key, values in (('compensated', fixed[:2]), ('adaptive', adapted[:2]),
                                 ('last lap', adapted[2:])):
                 worst[key] = [max(a, b) for a, b in zip(worst[key], values)]
@@ -91,7 +96,35 @@ def main(argv: list[str] | None = None) -> int:
           + ' |')
     print(f'{len(args.factors) ** 2} points in {time.perf_counter() - start:.0f} s',
           file=sys.stderr)
+    if args.figure:
+        _draw(maps, args.factors, pathlib.Path(args.figure))
     return 0
+
+
+def _draw(maps: dict, factors: list[float], out: pathlib.Path) -> None:
+    """Draw the contour RMS of each controller over the grid, one shared colour scale."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    import numpy as np
+    figure = Figure(figsize=(10.0, 4.2))
+    FigureCanvasAgg(figure)
+    top = max(max(m.values()) for m in maps.values())
+    for index, (name, values) in enumerate(maps.items()):
+        axes = figure.add_subplot(1, 2, index + 1)
+        grid = np.array([[values[c, v] for c in factors] for v in factors])
+        image = axes.imshow(grid, origin='lower', cmap='viridis', vmin=0.0, vmax=top)
+        for i, v in enumerate(factors):
+            for j, c in enumerate(factors):
+                axes.text(j, i, f'{grid[i, j]:.2f}', ha='center', va='center', color='w')
+        axes.set_xticks(range(len(factors)), [f'{c:g}' for c in factors])
+        axes.set_yticks(range(len(factors)), [f'{v:g}' for v in factors])
+        axes.set_xlabel('plant Coulomb friction / preset')
+        axes.set_ylabel('plant viscous friction / preset')
+        axes.set_title(f'{name}: contour RMS / um (target 1.5)', fontsize='medium')
+    figure.colorbar(image, ax=figure.axes, shrink=0.8)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, format='png', dpi=110)
+    print(f'figure: {out}', file=sys.stderr)
 
 
 if __name__ == '__main__':
