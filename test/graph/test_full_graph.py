@@ -388,6 +388,7 @@ def test_bad_arguments_exit_2_before_any_node_starts(install, tmp_path, ros_subp
     """Unknown runs, options and files are refused with exit code 2 and the reason."""
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text(SCENARIO)
+    (tmp_path / 'short.nc').write_text(SHORT_GCODE)  # the G-code run's program
     first = [] if args[0].endswith('.yaml') else [str(scenario)]
     done = subprocess.run(sourced(install, str(SCRIPT), *first, *args, '--out',
                                   str(tmp_path / 'out')),
