@@ -66,11 +66,13 @@ def test_a_second_controller_started_with_the_first_is_refused(start_node, graph
 
 def test_a_second_controller_started_mid_run_is_refused(start_node, graph_watch, spin_until,
                                                         run_params):
-    """controller2 joins at step 100 of 2101: robot_sim sees it, keeps its commander, exits 4."""
+    """controller2 joins at step 100 of 10101: robot_sim sees it, keeps its commander, exits 4."""
     watch, executor = graph_watch
-    params = run_params(duration_s=2.0, nodes={'robot_sim': DIAGNOSTICS,
-                                               'trajectory': DIAGNOSTICS, 'controller': GATED,
-                                               'controller2': DIAGNOSTICS})
+    # 10 s of sim time (a 30 mm lemniscate): controller2's interpreter took 3.7 s to start on a
+    # quiet machine, where a 2 s run had ended before robot_sim could see it
+    params = run_params(duration_s=10.0, path__a_mm=30.0,
+                        nodes={'robot_sim': DIAGNOSTICS, 'trajectory': DIAGNOSTICS,
+                               'controller': GATED, 'controller2': DIAGNOSTICS})
     nodes = start_graph(start_node, params)
     sim = nodes['robot_sim']
     assert spin_until(executor, lambda: not sim.alive() or (
