@@ -228,11 +228,11 @@ def test_every_name_in_the_readme_exists():
 
 def test_the_output_the_readme_shows_is_what_graph_prints():
     """The README's progress and closing lines are the supervisor's formatters' own output."""
-    # run 1 of 26 (10.736 s) at 4.1 s and RTF 0.81; 374.3 s in all, 0.03 s per run outside
-    progress = progress_line('nurbs_realistic (1 of 26)', 4.1, 10.736, 0.81, 374.3 - 10.736,
-                             25, 0.03)
-    # the measured run of 2026-12-24: wall, lockstep and analyze time
-    closing = closing_line(26, 374.3, 2225.8, 1924.1, 252.8)
+    # run 1 of 29 (10.736 s) at 4.1 s and RTF 0.81; 427.8 s in all, 0.02 s per run outside
+    progress = progress_line('nurbs_realistic (1 of 29)', 4.1, 10.736, 0.81, 427.8 - 10.736,
+                             28, 0.02)
+    # the measured run of 2026-12-24 on a quiet machine: wall, lockstep and analyze time
+    closing = closing_line(29, 427.8, 1095.7, 937.4, 134.4)
     _, lines = spans_and_lines(README)
     assert progress in lines
     assert closing in lines
