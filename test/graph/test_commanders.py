@@ -39,8 +39,10 @@ def test_a_second_controller_started_with_the_first_is_refused(start_node, graph
                                                                spin_until, run_params):
     """Both answer every state: robot_sim obeys one, refuses the other, exits 4."""
     watch, executor = graph_watch
-    params = run_params(nodes={'robot_sim': DIAGNOSTICS, 'trajectory': DIAGNOSTICS,
-                               'controller': GATED, 'controller2': GATED})
+    # 2 s of sim time, so that the other controller's commands reach robot_sim while it steps
+    params = run_params(duration_s=2.0, nodes={'robot_sim': DIAGNOSTICS,
+                                               'trajectory': DIAGNOSTICS, 'controller': GATED,
+                                               'controller2': GATED})
     nodes = start_graph(start_node, params, ('controller', 'controller2'))
     sim = nodes['robot_sim']
     # both controllers have their path and its compiled step (under load one may take a
@@ -48,7 +50,9 @@ def test_a_second_controller_started_with_the_first_is_refused(start_node, graph
     assert spin_until(executor, lambda: not sim.alive() or (
         watch.value('/robot_sim', 'state') == 'startup'
         and all(watch.value(name, 'path_ready') == 'True'
-                for name in ('/controller', '/controller2'))), GRAPH_RUN_TIMEOUT_S), \
+                for name in ('/controller', '/controller2'))
+        and int(watch.value('/robot_sim', 'command_publishers_max', '0')) >= 2),
+        GRAPH_RUN_TIMEOUT_S), \
         logs(nodes)
     watch.open_gate()
     assert spin_until(executor, lambda: not sim.alive(), GRAPH_RUN_TIMEOUT_S), logs(nodes)
