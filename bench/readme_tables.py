@@ -382,7 +382,7 @@ def caption(name: str, current: Campaign, before: Optional[Campaign]) -> str:
             f'{len(current.kinds["lockstep"])} invocations')
     where = f'at {_commit(current, kinds[0])}, {current.meta.get("date", "?")}'
     if before is not None:
-        where += f', alternating with {_commit(before, kinds[0])}'
+        where += ', alternating with the tree before it (in parentheses)'
     load = f', load {min(loads):.1f}-{max(loads):.1f}' if loads else ''
     return f'{what} {where}{load}'
 
@@ -402,9 +402,7 @@ def render(name: str, current: Campaign, before: Optional[Campaign]) -> str:
     :return: the table, one line per row, with a trailing newline.
     """
     rows = (offline_table if name == 'offline' else graph_table)(current, before)
-    first = 'offline' if name == 'offline' else 'lockstep'
-    measured = 'measured' if before is None else f'measured ({_commit(before, first)})'
-    lines = [f'| {caption(name, current, before)} | {measured} | target |', '|---|---:|---:|']
+    lines = [f'| {caption(name, current, before)} | measured | target |', '|---|---:|---:|']
     return '\n'.join(lines + rows) + '\n'
 
 
