@@ -76,11 +76,19 @@ class Probe:
             if status.name.endswith(': recorder'):
                 self.recorded = {kv.key: kv.value for kv in status.values}
 
-    def wait_mid_run(self, process, timeout_s: float) -> bool:
-        """Spin until the recorder has MID_RUN_STEPS contour errors (or the command ended)."""
+    def wait_mid_run(self, process, timeout_s: float, flushed: bool) -> bool:
+        """
+        Spin until the recorder has MID_RUN_STEPS contour errors (or the command ended).
+
+        With ``flushed``, also until it has flushed a chunk holding messages (its diagnostics'
+        ``messages_flushed``): a recorder killed before its first flush leaves nothing to
+        recover, which is another fault than the one a test of a lost recorder is about.
+        """
         deadline = time.monotonic() + timeout_s
         while process.poll() is None and time.monotonic() < deadline:
-            if int(self.recorded.get('/contour_error_local', '0')) >= MID_RUN_STEPS:
+            recorded = int(self.recorded.get('/contour_error_local', '0'))
+            has_chunk = int(self.recorded.get('messages_flushed', '0')) > 0
+            if recorded >= MID_RUN_STEPS and (has_chunk or not flushed):
                 return True
             self.executor.spin_once(timeout_sec=0.02)
         return False
@@ -94,12 +102,12 @@ class Probe:
 
 @pytest.fixture
 def command(install, tmp_path, ros_subprocess_env, ros_domain_id):
-    """Provide ``run(act, env_prefix=None, extra=()) -> (code, output, out)``."""
+    """Provide ``run(act, prefix=None, extra=(), flushed=False) -> (code, output, out)``."""
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text(SCENARIO)
     out = tmp_path / 'graph'
 
-    def run(act, prefix: pathlib.Path = None, extra=()):
+    def run(act, prefix: pathlib.Path = None, extra=(), flushed: bool = False):
         env = graph_env(ros_subprocess_env)
         args = sourced(install, str(SCRIPT), str(scenario), '--out', str(out), *extra)
         if prefix is not None:  # in front of what sourcing the install space sets
@@ -111,7 +119,7 @@ def command(install, tmp_path, ros_subprocess_env, ros_domain_id):
         probe = Probe(ros_domain_id)
         try:
             if act is not None:
-                assert probe.wait_mid_run(process, COMMAND_TIMEOUT_S), \
+                assert probe.wait_mid_run(process, COMMAND_TIMEOUT_S, flushed), \
                     log.read_text(errors='replace') + node_logs(out, RUN)
                 act(out / 'logs' / RUN)
         finally:
@@ -153,7 +161,7 @@ def test_a_killed_recorder_is_reported_as_a_lost_recorder(command):
     lockstep does meanwhile; the bag is rebuilt from the flushed chunks and said to be partial.
     """
     code, output, out = command(lambda logs: os.killpg(pid_of(logs, 'error_logger'),
-                                                       signal.SIGKILL))
+                                                       signal.SIGKILL), flushed=True)
     assert code == 1, output + node_logs(out, RUN)
     assert (f'the recorder (error_logger) of run {RUN} exited with status 137 (SIGKILL) during '
             'the run') in output, output
