@@ -3,7 +3,7 @@
 The controller ladder: each compensation step on the realistic plant, table and figure.
 
 A script, not a test. It runs the ladder's runs of ``config/paper_experiment.yaml`` offline
-(the same code as the node graph; see README, "Controller ladder"), prints a Markdown table of
+(the same code as the node graph; see README, "Results"), prints a Markdown table of
 the contour error to the commanded path (max, and RMS by Eq. 37) and draws it against time on
 a log scale. Extra rows (``--extra-runs``) come from other runs of the same scenario, e.g.
 the learning run.

@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """
-Write the README's benchmark tables from the JSON files of the benchmark scripts.
+Write the benchmark tables of the README and doc/performance.md from the benchmark JSON files.
 
-The tables in README.md between ``<!-- bench-table:NAME -->`` and ``<!-- /bench-table:NAME -->``
-are generated, never edited by hand: ``bench/readme_tables.py --write`` rewrites them from the
-results kept in ``bench/results/`` and ``--check`` (what ``test/test_readme.py`` runs) fails when
-they differ. A results folder holds what one measurement campaign wrote:
+The tables between ``<!-- bench-table:NAME -->`` and ``<!-- /bench-table:NAME -->`` are
+generated, never edited by hand: the full ``offline`` and ``graph`` tables in
+``doc/performance.md``, and in README.md the ``summary``, a few rows of both (the same cells).
+``bench/readme_tables.py --write`` rewrites them from the results kept in ``bench/results/``
+and ``--check`` (what ``test/test_readme.py`` runs) fails when they differ. A results folder
+holds what one measurement campaign wrote:
 
 - ``meta.json``: ``{"commit": ..., "date": ...}``, written by hand (``"commits": {kind:
   commit}`` where kinds were measured at different commits);
@@ -18,7 +20,7 @@ they differ. A results folder holds what one measurement campaign wrote:
 campaign (alternating invocations), gives the numbers in parentheses. Every number is the median
 over the invocations of its kind (each invocation already reports medians of its repeats).
 
-Usage: ``bench/readme_tables.py [--results DIR] [--before DIR] [--readme FILE]
+Usage: ``bench/readme_tables.py [--results DIR] [--before DIR] [--readme FILE] [--doc FILE]
 (--write | --check | --print)``.
 """
 
@@ -35,6 +37,17 @@ if str(REPO / 'bench') not in sys.path:
     sys.path.insert(0, str(REPO / 'bench'))
 RESULTS = REPO / 'bench' / 'results'
 TABLES = ('offline', 'graph')
+#: The rows of the README's summary: (table, start of the row's label).
+SUMMARY_ROWS = (
+    ('offline', 'real-time factor, `nurbs_realistic` / `nurbs_ideal`'),
+    ('offline', 'wall time per control step / floor, `nurbs_realistic`'),
+    ('offline', 'controller step (`ControllerStack.step`'),
+    ('graph', 'lockstep real-time factor, `nurbs_realistic`'),
+    ('graph', 'lockstep cycle / floor'),
+    ('graph', 'lost messages'),
+    ('graph', 'highest rate meeting the real-time bound'),
+    ('graph', 'real time, 60 s at 1 kHz'),
+)
 NODES = ('controller', 'robot_sim', 'error_logger', 'trajectory')
 #: Where a lockstep file keeps the medians of its runs (kind, then the keys).
 EVENTS = ('lockstep', 'lockstep', 'events', 'median')
@@ -406,6 +419,31 @@ def render(name: str, current: Campaign, before: Optional[Campaign]) -> str:
     return '\n'.join(lines + rows) + '\n'
 
 
+def summary(current: Campaign, before: Optional[Campaign]) -> str:
+    """
+    Render the README's summary: the rows of SUMMARY_ROWS, cell for cell as in the full tables.
+
+    :param current: the campaign measured.
+    :param before: the campaign in parentheses, or None.
+    :return: the table, one line per row, with a trailing newline.
+    :raises TablesError: when a summary row is in neither table.
+    """
+    rows = {'offline': offline_table(current, before), 'graph': graph_table(current, before)}
+    lines = []
+    for table, label in SUMMARY_ROWS:
+        found = [row for row in rows[table] if row.startswith(f'| {label}')]
+        if len(found) != 1:
+            raise TablesError(f'the {table} table has {len(found)} rows starting {label!r}')
+        lines.append(found[0])
+    commits = sorted({_commit(current, 'offline'), _commit(current, 'lockstep')})
+    where = f'at {", ".join(commits)}, {current.meta.get("date", "?")}'
+    if before is not None:
+        where += ', the tree before it in parentheses'
+    head = (f'| medians over the invocations [the best] {where}; all rows: '
+            '`doc/performance.md` | measured | target |')
+    return '\n'.join([head, '|---|---:|---:|'] + lines) + '\n'
+
+
 def _marker(name: str) -> 're.Pattern[str]':
     return re.compile(rf'(<!-- bench-table:{name} -->\n)(.*?)(<!-- /bench-table:{name} -->)',
                       re.DOTALL)
@@ -413,9 +451,9 @@ def _marker(name: str) -> 're.Pattern[str]':
 
 def rewrite(readme: str, tables: dict[str, str]) -> str:
     """
-    Replace the generated blocks of the README.
+    Replace the generated blocks of a Markdown file.
 
-    :param readme: the README's text.
+    :param readme: the file's text.
     :param tables: name -> rendered table.
     :return: the new text.
     :raises TablesError: when a block's markers are missing.
@@ -423,7 +461,7 @@ def rewrite(readme: str, tables: dict[str, str]) -> str:
     for name, table in tables.items():
         pattern = _marker(name)
         if not pattern.search(readme):
-            raise TablesError(f'README has no <!-- bench-table:{name} --> ... '
+            raise TablesError(f'no <!-- bench-table:{name} --> ... '
                               f'<!-- /bench-table:{name} --> block')
         readme = pattern.sub(lambda match: match.group(1) + table + match.group(3), readme)
     return readme
@@ -441,6 +479,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--before', type=pathlib.Path, default=RESULTS / 'before',
                         help='the campaign in parentheses (skipped when the folder is absent)')
     parser.add_argument('--readme', type=pathlib.Path, default=REPO / 'README.md')
+    parser.add_argument('--doc', type=pathlib.Path, default=REPO / 'doc' / 'performance.md',
+                        help='the file of the full tables')
     action = parser.add_mutually_exclusive_group(required=True)
     action.add_argument('--write', action='store_true')
     action.add_argument('--check', action='store_true')
@@ -450,20 +490,29 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         current = Campaign(args.results)
         before = Campaign(args.before) if args.before.is_dir() else None
         tables = {name: render(name, current, before) for name in TABLES}
+        short = {'summary': summary(current, before)}
         if args.print:
-            print('\n'.join(tables.values()))
+            print('\n'.join([*tables.values(), *short.values()]))
             return 0
-        text = args.readme.read_text()
-        new = rewrite(text, tables)
-    except TablesError as error:
+        files = {args.readme: short, args.doc: tables}
+        texts = {path: path.read_text() for path in files}
+        new = {}
+        for path, blocks in files.items():
+            try:
+                new[path] = rewrite(texts[path], blocks)
+            except TablesError as error:
+                raise TablesError(f'{path}: {error}') from error
+    except (TablesError, OSError) as error:
         print(f'readme_tables: {error}', file=sys.stderr)
         return 2
     if args.write:
-        args.readme.write_text(new)
+        for path, text in new.items():
+            path.write_text(text)
         return 0
-    if new != text:
-        print(f'readme_tables: the tables in {args.readme} differ from {args.results}; run '
-              'bench/readme_tables.py --write', file=sys.stderr)
+    differ = [str(path) for path in files if new[path] != texts[path]]
+    if differ:
+        print(f'readme_tables: the tables in {" and ".join(differ)} differ from '
+              f'{args.results}; run bench/readme_tables.py --write', file=sys.stderr)
         return 1
     return 0
 

@@ -185,25 +185,44 @@ def test_readme_commands_from_a_fresh_clone(fresh_copy, ros_subprocess_env, tmp_
         assert graph_rows[name] == pytest.approx((max_um, rms_um), abs=TABLE_TOLERANCE_UM), name
 
 
+def _edit_first_digit(text: str, marker: str, row_start: str) -> str:
+    """Return the text with the first digit of a row's measured cell changed."""
+    start = text.index(marker)
+    row = text.index(row_start, start)
+    cell = text.index(' | ', row + 2) + 3
+    digit = text[cell]
+    assert digit.isdigit()
+    return text[:cell] + str((int(digit) + 1) % 10) + text[cell + 1:]
+
+
 def test_readme_benchmark_tables_are_generated_from_the_kept_results(tmp_path):
     """
-    The README's benchmark tables are what bench/readme_tables.py makes of bench/results.
+    The benchmark tables are what bench/readme_tables.py makes of bench/results.
 
-    The check can fail: a cell edited by hand in a copy of the README is found.
+    The README's summary and doc/performance.md's full tables are both checked, and every row
+    of the summary is a row of the full tables. The check can fail: a cell edited by hand in a
+    copy of either file is found.
     """
     bench = str(ROOT / 'bench')
     sys.path.insert(0, bench)
     try:
         import readme_tables
         assert readme_tables.main(['--check']) == 0
-        text = (ROOT / 'README.md').read_text()
-        start = text.index('<!-- bench-table:offline -->')
-        row = text.index('| wall time per control step / floor', start)
-        cell = text.index(' | ', row + 2) + 3
-        digit = text[cell]
-        assert digit.isdigit()
+        readme = (ROOT / 'README.md').read_text()
+        doc = (ROOT / 'doc' / 'performance.md').read_text()
+        summary = readme[readme.index('<!-- bench-table:summary -->'):
+                         readme.index('<!-- /bench-table:summary -->')]
+        rows = [line for line in summary.splitlines()[3:] if line.startswith('| ')]
+        assert len(rows) == len(readme_tables.SUMMARY_ROWS)
+        full = set(doc.splitlines())
+        for row in rows:
+            assert row in full, row
+        row = '| wall time per control step / floor'
         edited = tmp_path / 'README.md'
-        edited.write_text(text[:cell] + str((int(digit) + 1) % 10) + text[cell + 1:])
+        edited.write_text(_edit_first_digit(readme, '<!-- bench-table:summary -->', row))
         assert readme_tables.main(['--check', '--readme', str(edited)]) == 1
+        edited_doc = tmp_path / 'performance.md'
+        edited_doc.write_text(_edit_first_digit(doc, '<!-- bench-table:graph -->', '| lockstep'))
+        assert readme_tables.main(['--check', '--doc', str(edited_doc)]) == 1
     finally:
         sys.path.remove(bench)

@@ -5,7 +5,7 @@ Each lap is the single-lap law from rest to rest, so the arm passes the start po
 between laps and every lap has the same setpoint, sample for sample, when the lap period is a
 whole number of control periods (:func:`lap_period_for`). That is what learning over laps needs
 (:mod:`sr4c_contour.core.control.learning`), and it keeps the clamped NURBS's small tangent
-kink at its start/end point (README, "How the paper was read") from being driven through at
+kink at its start/end point (doc/paper_reading.md) from being driven through at
 speed. Between the end of one lap's motion and the next lap's start (less than one control
 period) the setpoint holds the start point.
 

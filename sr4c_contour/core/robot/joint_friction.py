@@ -33,7 +33,7 @@ from sr4c_contour.core.errors import RobotError
 # v_s of the controller's smooth sign. A joint that reverses slowly (joint 2 of the lemniscate:
 # ~0.05 rad/s^2) spends 2 v_s / a inside the band, where the feed-forward gives less than the
 # Coulomb step the plant needs: 40 ms at 1e-3 rad/s (a 9 um contour spike at each such
-# reversal), 4 ms at 1e-4 (README, "Friction compensation").
+# reversal), 4 ms at 1e-4 (doc/history.md, "The smooth sign of the Coulomb feed-forward").
 DEFAULT_SMOOTHING_VELOCITY_RAD_S = 1e-4
 MAX_SMOOTHING_VELOCITY_RAD_S = 10.0
 
