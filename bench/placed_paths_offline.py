@@ -41,6 +41,7 @@ from sr4c_contour.core.experiment.run_setup import RunSetup  # noqa: E402
 from sr4c_contour.core.experiment.scenario import load_scenario  # noqa: E402
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap  # noqa: E402
 from sr4c_contour.core.geometry.block_feed_law import BlockFeedTimeLaw  # noqa: E402
+from sr4c_contour.core.geometry.constant_feed_law import ConstantFeedTimeLaw  # noqa: E402
 from sr4c_contour.core.geometry.gcode_path import (gcode_path, GcodeOptions,  # noqa: E402
                                                    load_gcode)
 from sr4c_contour.core.geometry.path_file import (load_feed_blocks,  # noqa: E402
@@ -50,7 +51,6 @@ from sr4c_contour.core.geometry.placement import (bounding_box_center, place_nur
 from sr4c_contour.core.geometry.plane_normal import plane_normal_of  # noqa: E402
 from sr4c_contour.core.geometry.point_fit import fit_points  # noqa: E402
 from sr4c_contour.core.geometry.point_list import load_points  # noqa: E402
-from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw  # noqa: E402
 from sr4c_contour.core.robot.inverse_kinematics import solve_ik  # noqa: E402
 from sr4c_contour.core.robot.model import RobotModel  # noqa: E402
 from sr4c_contour.core.robot.path_feasibility import check_path_feasibility  # noqa: E402

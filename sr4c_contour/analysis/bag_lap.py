@@ -18,8 +18,9 @@ import numpy as np
 
 from sr4c_contour.analysis.bag_reader import BagPath, read_bag
 from sr4c_contour.analysis.bag_records import (
-    BagRecordError, convert_messages, effort_entries, last_diagnostics, latched_text,
-    parse_experiment_config, position_entries, resolve_topic, StepTable)
+    BagRecordError, last_diagnostics, latched_text, parse_experiment_config, resolve_topic)
+from sr4c_contour.analysis.bag_steps import (convert_messages, effort_entries, position_entries,
+                                             StepTable)
 from sr4c_contour.analysis.bag_verdict import (command_notes, keep_commander, robot_sim_values,
                                                verdict)
 from sr4c_contour.core.experiment.run_config import RunConfig

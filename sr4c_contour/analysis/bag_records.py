@@ -40,6 +40,8 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from sr4c_contour.analysis.bag_reader import bag_topics, BagPath, read_bag
+from sr4c_contour.analysis.bag_steps import (convert_messages, effort_entries, position_entries,
+                                             STEP_CONVERTERS, STEP_TOPICS, StepTable)
 from sr4c_contour.analysis.bag_verdict import (command_notes, keep_commander, robot_sim_values,
                                                verdict)
 from sr4c_contour.analysis.errors import BagRecordError
@@ -49,17 +51,13 @@ from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.run_path import path_from_definition
 from sr4c_contour.core.experiment.run_record import RunRecord
 from sr4c_contour.core.experiment.run_setup import build_setup, RunSetup
-from sr4c_contour.core.sim.step_time import NS_PER_S, step_index, step_time_s
+from sr4c_contour.core.sim.step_time import step_time_s
 from sr4c_contour.ros import conversions
-from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, MessageError, vector3_from_msg, window_from_msg)
-from sr4c_contour.ros.topics import (
-    CONTOUR_ERROR_LOCAL, DIAGNOSTICS, EXPERIMENT_CONFIG, JOINT_EFFORT_COMMAND, JOINT_NAMES,
-    LOCAL_TASK_FRAME, PATH_DEFINITION, SETPOINT, TRUE_JOINT_STATES)
+from sr4c_contour.ros.conversions import MessageError
+from sr4c_contour.ros.topics import (CONTOUR_ERROR_LOCAL, DIAGNOSTICS, EXPERIMENT_CONFIG,
+                                     JOINT_EFFORT_COMMAND, PATH_DEFINITION, SETPOINT,
+                                     TRUE_JOINT_STATES)
 
-STEP_TOPICS: tuple[str, ...] = (TRUE_JOINT_STATES, SETPOINT, CONTOUR_ERROR_LOCAL,
-                                JOINT_EFFORT_COMMAND)
-"""The per-step topics a complete step needs, in the contract's (unresolved) names."""
 MAX_LISTED_STEPS = 8
 """How many step indices a note lists before it abbreviates."""
 
@@ -181,94 +179,6 @@ def latched_text(data: Mapping[str, list], topic: str, bag: Path) -> str:
     return str(messages[-1][1].data)
 
 
-class StepTable:
-    """Per-topic messages by step index: first message kept, repeats counted and compared."""
-
-    def __init__(self, topic: str, control_hz: int) -> None:
-        self.topic = topic
-        self.control_hz = control_hz
-        self.values: dict[int, tuple] = {}
-        self.duplicates = 0
-        self.conflicts: set[int] = set()
-        self.off_grid = 0
-        self.malformed = 0
-        self.first_malformed = ''
-
-    def add(self, stamp_ns: int, value: tuple) -> None:
-        k = step_index(stamp_ns, self.control_hz)
-        if k is None:
-            self.off_grid += 1
-            return
-        if k in self.values:
-            self.duplicates += 1
-            if any(not np.array_equal(a, b) for a, b in zip(self.values[k], value)):
-                self.conflicts.add(k)
-            return
-        self.values[k] = value
-
-
-def convert_messages(table: StepTable, messages: list, convert) -> None:
-    """
-    Add every message of a topic to its table, converted; a malformed one is counted, skipped.
-
-    A malformed command is one robot_sim refused (it never reached the arm), published by
-    someone else: it must not make the run unanalysable (issue 25, item 5c).
-    """
-    for t_bag, msg in messages:
-        try:
-            entries = convert(msg)
-        except MessageError as error:
-            table.malformed += 1
-            table.first_malformed = table.first_malformed or f'at bag time {t_bag} ns: {error}'
-            continue
-        for stamp, value in entries:
-            table.add(stamp, value)
-
-
-def position_entries(msg, names: tuple[str, ...] = JOINT_NAMES) -> list[tuple[int, tuple]]:
-    """Return [(stamp, (q,))] of a JointState that must carry positions (of these joints)."""
-    arrays = arrays_from_joint_state(msg, names, require=('position',))
-    return [(arrays.stamp_ns, (arrays.q,))]
-
-
-def _setpoint(msg) -> list[tuple[int, tuple]]:
-    window = window_from_msg(msg)
-    return [(stamp, (row[0:3], np.float64(row[3])))
-            for stamp, row in zip(window.stamps_ns, window.rows)]
-
-
-def _contour(msg) -> list[tuple[int, tuple]]:
-    stamp, eps = vector3_from_msg(msg, expected_frame=LOCAL_TASK_FRAME)
-    return [(stamp, (eps,))]
-
-
-def effort_entries(msg, names: tuple[str, ...] = JOINT_NAMES) -> list[tuple[int, tuple]]:
-    """Return [(stamp, (effort,))] of a JointState that must carry efforts (of these joints)."""
-    arrays = arrays_from_joint_state(msg, names, require=('effort',))
-    return [(arrays.stamp_ns, (arrays.effort,))]
-
-
-_CONVERTERS = {TRUE_JOINT_STATES: position_entries, SETPOINT: _setpoint,
-               CONTOUR_ERROR_LOCAL: _contour, JOINT_EFFORT_COMMAND: effort_entries}
-
-
-def message_stamps_ns(topic: str, msg) -> list[int]:
-    """
-    Return the sim times a per-step message is for (a setpoint window: every point's).
-
-    :param topic: the contract name of the topic (unresolved, e.g. 'setpoint').
-    :param msg: the message, from either bag reader.
-    :return: integer ns stamps.
-    :raises BagRecordError: for a malformed setpoint window.
-    """
-    if topic != SETPOINT:
-        return [int(msg.header.stamp.sec) * NS_PER_S + int(msg.header.stamp.nanosec)]
-    try:
-        return window_from_msg(msg).stamps_ns
-    except MessageError as error:
-        raise BagRecordError(f'{topic}: {error}') from None
-
-
 def last_diagnostics(messages: list) -> dict[str, dict[str, Any]]:
     """
     Return the last status of every diagnostics source.
@@ -322,7 +232,7 @@ def record_from_bag(bag_dir: BagPath, *, namespace: str = '/') -> tuple[RunRecor
     tables = {}
     for topic in STEP_TOPICS:
         table = StepTable(names[topic], control_hz)
-        convert = _CONVERTERS[topic]
+        convert = STEP_CONVERTERS[topic]
         if convert in (position_entries, effort_entries):  # the run's arm's joints
             convert = functools.partial(convert, names=config.robot.joint_names)
         convert_messages(table, data.get(names[topic], []), convert)

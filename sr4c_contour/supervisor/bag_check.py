@@ -2,7 +2,7 @@
 Does a run's bag hold every control step? Checked in the supervisor's process.
 
 A step is complete when every per-step topic (``STEP_TOPICS`` of
-:mod:`sr4c_contour.analysis.bag_records`: the true joint states, the setpoint, the local
+:mod:`sr4c_contour.analysis.bag_steps`: the true joint states, the setpoint, the local
 contour error, the command) has a message for it, as ``analyze`` requires.
 :func:`recorded_steps` reads the stamps straight from the bag's MCAP file with the ``mcap``
 reader: the messages that carry a ``std_msgs/Header`` first
@@ -20,7 +20,7 @@ from typing import Iterable, Mapping, Optional
 
 from mcap.reader import make_reader
 from rosbags.typesys import get_typestore, Stores
-from sr4c_contour.analysis.bag_records import message_stamps_ns, STEP_TOPICS
+from sr4c_contour.analysis.bag_steps import message_stamps_ns, STEP_TOPICS
 from sr4c_contour.core.sim.step_time import step_index
 from sr4c_contour.ros.topics import SETPOINT
 

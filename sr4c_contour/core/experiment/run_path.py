@@ -19,14 +19,14 @@ from sr4c_contour.core.experiment.run_sections import PathType, PLACED_PATH_TYPE
 from sr4c_contour.core.experiment.settings import ScenarioError
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.block_feed_law import BlockFeedTimeLaw, FeedBlock
+from sr4c_contour.core.geometry.constant_feed_law import ConstantFeedTimeLaw
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
 from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs, LemniscateSpec
 from sr4c_contour.core.geometry.path_file import (
     load_feed_blocks, load_fit, load_nurbs_path, nurbs_to_mapping, PathFileError)
 from sr4c_contour.core.geometry.quintic_paths import QuinticSplinePath, RestToRestQuinticPath
-from sr4c_contour.core.geometry.time_law import (
-    ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw, TimeLawError)
+from sr4c_contour.core.geometry.time_law import LinearTimeLaw, TimeLaw, TimeLawError
 from sr4c_contour.core.geometry.via_points import via_points
 
 

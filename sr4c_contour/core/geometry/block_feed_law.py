@@ -19,7 +19,7 @@ So the speed never exceeds the feed of the block it is in, slows down *before* a
 feed and speeds up only inside the faster block; velocity and acceleration are continuous,
 |d2s/dt2| <= A and |d3s/dt3| <= J, and the motion ends at rest. With one block it is the
 constant-feed law's plan. Evaluation is the shared arc-length machinery of
-:class:`~sr4c_contour.core.geometry.time_law.ArcLengthTimeLaw` with the phase table's kernel
+:class:`~sr4c_contour.core.geometry.arc_length_law.ArcLengthTimeLaw` with the phase table's kernel
 (:func:`~sr4c_contour.core.geometry.kernels.block_feed_profile`).
 """
 
@@ -31,9 +31,9 @@ import numpy as np
 
 from sr4c_contour.core.geometry import kernels
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.arc_length_law import ArcLengthTimeLaw, check_regular
 from sr4c_contour.core.geometry.s_curve_plan import ramp_plan, ramp_time
-from sr4c_contour.core.geometry.time_law import (_positive, ArcLengthTimeLaw, check_regular,
-                                                 TimeLawError)
+from sr4c_contour.core.geometry.time_law import _positive, TimeLawError
 
 _BISECTIONS = 80
 

@@ -5,7 +5,7 @@ A change of speed by v from rest (or, shifted, from any speed) with jerk +-J and
 at most A: jerk +J until t1, constant acceleration A' = J t1 until t2, jerk -J until the
 ramp's end. The compiled profiles evaluate it with the kernel ``s_ramp``
 (:mod:`sr4c_contour.core.geometry.kernels`); the constant-feed law
-(:class:`~sr4c_contour.core.geometry.time_law.ConstantFeedTimeLaw`) and the feed per block
+(:class:`~sr4c_contour.core.geometry.constant_feed_law.ConstantFeedTimeLaw`) and the feed per block
 (:class:`~sr4c_contour.core.geometry.block_feed_law.BlockFeedTimeLaw`) plan it here.
 """
 

@@ -26,7 +26,8 @@ from sr4c_contour.core.experiment.run_setup import build_setup, reference_geomet
 from sr4c_contour.core.experiment.scenario import make_run_config
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator, task_reference
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
-from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw, LinearTimeLaw
+from sr4c_contour.core.geometry.constant_feed_law import ConstantFeedTimeLaw
+from sr4c_contour.core.geometry.time_law import LinearTimeLaw
 from sr4c_contour.core.records import frozen_record
 from sr4c_contour.core.robot.model import RobotModel
 

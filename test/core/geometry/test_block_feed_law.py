@@ -6,8 +6,9 @@ import pytest
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
 from sr4c_contour.core.geometry.block_feed_law import (BlockFeedTimeLaw, change_distance_m,
                                                        FeedBlock)
+from sr4c_contour.core.geometry.constant_feed_law import ConstantFeedTimeLaw
 from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs
-from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw, TimeLawError
+from sr4c_contour.core.geometry.time_law import TimeLawError
 
 ACCEL, JERK = 0.5, 10.0  # m/s^2, m/s^3: the paper experiment's bounds
 # Feeds that rise, fall, stop (a kept corner), pass a block too short to reach its feed.

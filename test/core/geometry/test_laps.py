@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.constant_feed_law import ConstantFeedTimeLaw
 from sr4c_contour.core.geometry.laps import lap_period_for, LapTimeLaw
 from sr4c_contour.core.geometry.lemniscate import lemniscate_nurbs, LemniscateSpec
 from sr4c_contour.core.geometry.path_file import load_nurbs_path
-from sr4c_contour.core.geometry.time_law import ConstantFeedTimeLaw, LinearTimeLaw, TimeLawError
+from sr4c_contour.core.geometry.time_law import LinearTimeLaw, TimeLawError
 
 H = 1e-3
 

@@ -8,11 +8,11 @@ import pytest
 
 from sr4c_contour.core.experiment.setpoints import SetpointGenerator
 from sr4c_contour.core.geometry.arc_length import ArcLengthMap
+from sr4c_contour.core.geometry.constant_feed_law import ConstantFeedTimeLaw
 from sr4c_contour.core.geometry.lemniscate import (
     exact_lemniscate, lemniscate_control_points, lemniscate_nurbs)
 from sr4c_contour.core.geometry.quintic_paths import RestToRestQuinticPath
-from sr4c_contour.core.geometry.time_law import (ConstantFeedTimeLaw, LinearTimeLaw, TimeLaw,
-                                                 TimeLawError)
+from sr4c_contour.core.geometry.time_law import LinearTimeLaw, TimeLaw, TimeLawError
 
 FEED, ACCEL, JERK = 0.05, 0.5, 5.0  # m/s, m/s^2, m/s^3: accel reaches its bound (v > A^2/J)
 DT = 1e-4  # s, central differences: truncation dt^2/6 |x'''| ~ 1e-8 relative here
