@@ -280,3 +280,56 @@ def run_params(tmp_path):
     def write(name: str = 'params.yaml', **kwargs) -> pathlib.Path:
         return write_run_params(tmp_path / name, **kwargs)
     return write
+
+
+#: Until the four nodes of a recorded graph are up: interpreter re-exec, imports, path check and
+#: discovery (a hang guard on a loaded machine, not a speed requirement).
+RECORDED_GRAPH_START_TIMEOUT_S = 60.0
+
+
+@dataclass
+class RecordedGraph:
+    """The four nodes of a recorded lockstep run, started: robot_sim waits at step 0."""
+
+    logger: NodeProcess
+    sim: NodeProcess
+    nodes: list[NodeProcess]
+    bag: pathlib.Path
+
+    def logs(self) -> str:
+        """Return the output of every node, for an assertion's message."""
+        return '\n'.join(node.output() for node in self.nodes)
+
+
+@pytest.fixture
+def recorded_graph(start_node, graph_watch, spin_until, run_params, tmp_path):
+    """
+    Provide ``start(duration_s, logger_prefix=()) -> RecordedGraph``: the recorded graph, up.
+
+    error_logger (recording into ``tmp_path / 'bag'``, its command line after
+    ``logger_prefix``), trajectory, controller and robot_sim as processes, every node's
+    diagnostics at 10 Hz, the controller waiting for the :class:`GraphWatch` gate
+    (``min_error_subscribers: 2``); returns once robot_sim waits at its start-up and the
+    recorder reports (or robot_sim exited: the test's next assertions say why). The test opens
+    the gate.
+    """
+    watch, executor = graph_watch
+
+    def start(duration_s: float, logger_prefix: tuple[str, ...] = ()) -> RecordedGraph:
+        diagnostics = {'diagnostics_period_s': 0.1}
+        params = run_params(duration_s=duration_s, nodes={
+            'robot_sim': diagnostics, 'trajectory': diagnostics, 'error_logger': diagnostics,
+            'controller': {**diagnostics, 'min_error_subscribers': 2}})
+        args = ['--ros-args', '--params-file', str(params), '-p', 'use_sim_time:=true']
+        bag = tmp_path / 'bag'
+        logger = start_node('error_logger', [*args, '-p', f'bag_path:={bag}'],
+                            prefix=logger_prefix)
+        nodes = [logger] + [start_node(name, args) for name in ('trajectory', 'controller')]
+        sim = start_node('robot_sim', ['--ros-args', '--params-file', str(params)])
+        graph = RecordedGraph(logger, sim, [*nodes, sim], bag)
+        assert spin_until(executor, lambda: not sim.alive() or (
+            watch.value('/robot_sim', 'state') == 'startup' and '/error_logger' in watch.status),
+            RECORDED_GRAPH_START_TIMEOUT_S), graph.logs()
+        return graph
+
+    return start

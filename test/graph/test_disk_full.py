@@ -11,7 +11,6 @@ and ``analyze --reindex`` rebuilds the bag, writes its tables and exits 3: not a
 
 from sr4c_contour.analysis import cli
 
-GRAPH_START_TIMEOUT_S = 60.0  # interpreter re-exec, imports, path check and discovery
 GRAPH_RUN_TIMEOUT_S = 240.0   # 2101 lockstep steps on a loaded machine
 EXIT_TIMEOUT_S = 15.0
 N_STEPS = 2101
@@ -20,23 +19,11 @@ LIMITED = ('bash', '-c', f'ulimit -f {FILE_LIMIT_KIB} && exec "$0" "$@"')
 
 
 def test_a_recorder_out_of_room_exits_3_and_its_bag_is_no_result(
-        start_node, graph_watch, spin_until, run_params, tmp_path, capsys):
+        recorded_graph, graph_watch, spin_until, tmp_path, capsys):
     """The logger stops at 1 MiB with exit 3; robot_sim completes; analyze --reindex: 3."""
     watch, executor = graph_watch
-    diagnostics = {'diagnostics_period_s': 0.1}
-    params = run_params(duration_s=2.0, nodes={
-        'robot_sim': diagnostics, 'trajectory': diagnostics, 'error_logger': diagnostics,
-        'controller': {**diagnostics, 'min_error_subscribers': 2}})
-    args = ['--ros-args', '--params-file', str(params), '-p', 'use_sim_time:=true']
-    bag = tmp_path / 'bag'
-    logger = start_node('error_logger', [*args, '-p', f'bag_path:={bag}'], prefix=LIMITED)
-    nodes = [logger] + [start_node(name, args) for name in ('trajectory', 'controller')]
-    sim = start_node('robot_sim', ['--ros-args', '--params-file', str(params)])
-    nodes.append(sim)
-    logs = lambda: '\n'.join(n.output() for n in nodes)  # noqa: E731
-    assert spin_until(executor, lambda: not sim.alive() or (
-        watch.value('/robot_sim', 'state') == 'startup' and '/error_logger' in watch.status),
-        GRAPH_START_TIMEOUT_S), logs()
+    graph = recorded_graph(duration_s=2.0, logger_prefix=LIMITED)
+    logger, sim, logs, bag = graph.logger, graph.sim, graph.logs, graph.bag
     watch.open_gate()
     assert logger.wait(GRAPH_RUN_TIMEOUT_S) == 3, logs()
     output = logger.output()

@@ -18,7 +18,6 @@ import signal
 from sr4c_contour.analysis.bag_records import record_from_bag
 from sr4c_contour.analysis.reindex import reindex
 
-GRAPH_START_TIMEOUT_S = 60.0  # interpreter re-exec, imports, path check and discovery
 GRAPH_RUN_TIMEOUT_S = 180.0   # 1101 lockstep steps on a loaded machine
 EXIT_TIMEOUT_S = 15.0
 N_STEPS = 1101  # (1.0 + 0.1) s at 1 kHz, plus step 0
@@ -33,23 +32,11 @@ def shared_memory_listeners(pid: int) -> list[str]:
 
 
 def test_a_recorder_killed_mid_run_leaves_the_run_complete(
-        start_node, graph_watch, spin_until, run_params, tmp_path):
+        recorded_graph, graph_watch, spin_until):
     """No shared-memory port in the recorder; SIGKILL at step 200: exit 0, bag incomplete."""
     watch, executor = graph_watch
-    diagnostics = {'diagnostics_period_s': 0.1}
-    params = run_params(duration_s=1.0, nodes={
-        'robot_sim': diagnostics, 'trajectory': diagnostics, 'error_logger': diagnostics,
-        'controller': {**diagnostics, 'min_error_subscribers': 2}})
-    args = ['--ros-args', '--params-file', str(params), '-p', 'use_sim_time:=true']
-    bag = tmp_path / 'bag'
-    logger = start_node('error_logger', [*args, '-p', f'bag_path:={bag}'])
-    nodes = [logger] + [start_node(name, args) for name in ('trajectory', 'controller')]
-    sim = start_node('robot_sim', ['--ros-args', '--params-file', str(params)])
-    nodes.append(sim)
-    logs = lambda: '\n'.join(n.output() for n in nodes)  # noqa: E731
-    assert spin_until(executor, lambda: not sim.alive() or (
-        watch.value('/robot_sim', 'state') == 'startup' and '/error_logger' in watch.status),
-        GRAPH_START_TIMEOUT_S), logs()
+    graph = recorded_graph(duration_s=1.0)
+    logger, sim, logs, bag = graph.logger, graph.sim, graph.logs, graph.bag
     assert logger.alive() and 'reached by UDP on 127.0.0.1 only' in logger.output(), logs()
     assert shared_memory_listeners(logger.process.pid) == [], logs()
     watch.open_gate()

@@ -2,13 +2,14 @@
 Issue 25: what analysis makes of bags a user should not trust, or cannot read as they are.
 
 The bags are recorded by a real in-process error_logger from the short offline run, published
-by the probe of ``test_analyze`` (its Graph and publish_run), then damaged as a user would find
-them: cut short, recorded under a namespace. Every command refuses them with exit code 2 and one
-line that names the problem and, where one exists, the way out.
+by the probe graph of ``analyze_probe.py`` (its fixtures in ``conftest.py``), then damaged as a
+user would find them: cut short, recorded under a namespace. Every command refuses them with
+exit code 2 and one line that names the problem and, where one exists, the way out.
 """
 
 import struct
 
+from analyze_probe import publish_run
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
@@ -22,16 +23,7 @@ from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.conversions import diagnostics_msg, joint_state_msg, origin_text
 from sr4c_contour.ros.topics import JOINT_NAMES
 
-# the probe graph of test_analyze (same directory): the contract topics into a real recorder
-from test_analyze import Graph, publish_run
-
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-
-
-@pytest.fixture(scope='module')
-def offline(short_offline_run):
-    """Run the short offline experiment once (the session caches it), as test_analyze does."""
-    return short_offline_run('short_ideal')
 
 
 def recorded_bag(graph_factory, offline_run, ros_context, name='bag'):
@@ -48,21 +40,6 @@ def recorded_bag(graph_factory, offline_run, ros_context, name='bag'):
     publish_run(g, offline_run, range(half, setup.n_steps), latched=False)
     g.close()
     return g.bag
-
-
-@pytest.fixture
-def graph(ros_context, executor, spin_until, tmp_path):
-    """Provide ``make(name)`` returning a Graph recording into tmp_path / name."""
-    made = []
-
-    def make(name: str = 'bag') -> Graph:
-        made.append(Graph(ros_context, executor, spin_until, tmp_path / name))
-        return made[-1]
-
-    yield make
-    for g in made:
-        if g.logger is not None and g.logger.is_open:
-            g.logger.destroy_node()
 
 
 def one_line(capsys) -> str:
