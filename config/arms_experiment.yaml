@@ -78,3 +78,20 @@ runs:
     plant: {preset: ideal}
     controller: {friction_feedforward: false, velocity_source: filter,
                  disturbance_compensation: false}
+  # A redundant arm: the Panda (example-robot-data's panda.urdf, 7 joints, tool frame
+  # panda_hand_tcp; its fingers are locked). The seventh degree of freedom is resolved in the
+  # null space of the task (a posture task towards robot.rest_posture_rad, README "Your arm").
+  - name: panda_realistic_compensated
+    robot:
+      urdf_file: example-robot-data:panda_description/urdf/panda.urdf
+      tcp_frame: panda_hand_tcp
+    path: {x_mm: 500.0, center_z_mm: 400.0}
+    tool:
+      pitch_deg: -45.0
+      ik_seed_rad: [-0.13, -0.45, 0.33, -2.64, -0.1, 2.98, 1.1]
+    controller:
+      null_space:
+        rest_posture_rad: [-0.13, -0.45, 0.33, -2.64, -0.1, 2.98, 1.1]
+      friction_model:
+        coulomb_nm: [1.392, 1.392, 1.392, 1.392, 0.192, 0.192, 0.192]
+        viscous_nm_s_per_rad: [0.0024, 0.0024, 0.0024, 0.0024, 0.0024, 0.0024, 0.0024]

@@ -76,6 +76,6 @@ def mass_matrix(model: RobotModel, q: np.ndarray) -> np.ndarray:
     :param q: joint positions (6,), rad.
     :return: (6, 6) mass matrix, kg m^2.
     """
-    mass = np.empty((6, 6))
+    mass = np.empty((model.nv, model.nv))
     symmetric_from_upper(pin.crba(model.model, model.data, q), mass)
     return mass

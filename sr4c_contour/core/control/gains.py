@@ -290,6 +290,6 @@ def joint_pd_gains(model: RobotModel, q: np.ndarray, gains: JointPdGains
     :raises ControllerInputError: for a malformed q.
     """
     q = as_array(q, (6,), 'q')
-    inertia = np.diag(model.dynamics(q, np.zeros(6)).mass_matrix)
+    inertia = np.diag(model.dynamics(q, np.zeros(model.nv)).mass_matrix)
     omega = omega_of(gains.bandwidth_hz)
     return inertia * omega ** 2, 2.0 * gains.damping_ratio * omega * inertia

@@ -33,11 +33,13 @@ from typing import Any, Optional
 
 import numpy as np
 
+from sr4c_contour.core.control.damped_inverse import mass_matrix
 from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
 from sr4c_contour.core.control.observer import JointObserver
 from sr4c_contour.core.control.references import (
     Compensation, Controller, ControlOutput, TaskReference, ZERO6)
+from sr4c_contour.core.control.redundancy import WeightedInverse
 from sr4c_contour.core.control.task_space import DampedInverse
 from sr4c_contour.core.control.validation import ControlError
 from sr4c_contour.core.robot.joint_friction import JointFriction
@@ -134,7 +136,8 @@ class ControlPipeline:
         self.delay_steps = delay_steps
         self.lead_s = (delay_steps + 0.5) * self.dt_s
         q0 = np.asarray(q0, dtype=float)
-        resting = (model.gravity(q0), ZERO6)
+        self._zero = ZERO6 if model.nv == 6 else np.zeros(model.nv)
+        resting = (model.gravity(q0), self._zero)
         self._delay_line = DelayLine(resting, delay_steps)
         self._applied = resting
         self._first = True
@@ -189,7 +192,9 @@ class ControlPipeline:
         twist = np.concatenate([reference.velocity_m_s, reference.angular_velocity_rad_s])
         rate = np.concatenate([reference.acceleration_m_s2,
                                reference.angular_acceleration_rad_s2])
-        inverse = DampedInverse(self.model.tcp_jacobian(q))
+        jacobian = self.model.tcp_jacobian(q)
+        inverse = (DampedInverse(jacobian) if self.model.nv == 6
+                   else WeightedInverse(jacobian, mass_matrix(self.model, q)))
         v_now = inverse.solve(twist)
         if lead_s == 0.0:
             return v_now
@@ -209,14 +214,14 @@ class ControlPipeline:
         v = self._velocity(q_measured)
         self._first = False
         compensation = None
-        feedforward = ZERO6
+        feedforward = self._zero
         if self.compensating:
             if self.friction_model is not None:
                 model = self.friction_model if self.adaptation is None else self.adaptation
                 feedforward = model.torque(
                     self.desired_joint_velocity(q_measured, reference, self.lead_s))
             disturbance = (-self.observer.disturbance_nm if self.disturbance_compensation
-                           else ZERO6)
+                           else self._zero)
             compensation = Compensation(friction_nm=feedforward, disturbance_nm=disturbance)
         if learned_acceleration_m_s2 is None:
             # Laws without learning need not take the keyword.

@@ -32,6 +32,8 @@ from sr4c_contour.core.control.frame_rates import frame_rates_row
 from sr4c_contour.core.control.gains import Gains
 from sr4c_contour.core.control.kernels import (
     limit_into, MAX_DAMPING, SINGULAR_VALUE_THRESHOLD)
+from sr4c_contour.core.control.redundancy import (
+    joint_torques, PostureTask, redundant_terms, task_output)
 from sr4c_contour.core.control.references import (
     Compensation, ControlOutput, TaskReference, ZERO6)
 from sr4c_contour.core.control.task_space_kernels import (
@@ -50,6 +52,8 @@ _LWA = pin.LOCAL_WORLD_ALIGNED
 # Inputs of the step kernels when a law gets no learning or compensation (never written).
 _NO_LEARNING = np.zeros(3)
 _NO_COMPENSATION = np.zeros(6)
+# The torque limits of a redundant arm's task-space step (the joints' are applied after it).
+_NO_LIMITS = np.full(6, np.inf)
 
 
 class ModelBasedController:
@@ -74,6 +78,12 @@ class ModelBasedController:
         self._saturated = False
         self._t0 = 0.0
         self._data_views: Optional[tuple] = None
+        #: The null-space posture task of an arm of more than six joints
+        #: (:mod:`~sr4c_contour.core.control.redundancy`), read at each reset; None: towards
+        #: q0 of the reset, with the default gains.
+        self.posture: Optional[PostureTask] = None
+        self._posture: Optional[PostureTask] = None
+        self._zero_joints = ZERO6 if model.nv == 6 else np.zeros(model.nv)
 
     def __getstate__(self) -> dict:
         """Return the state to copy or pickle, without the views of the model's Data."""
@@ -105,7 +115,9 @@ class ModelBasedController:
         """Derive the cached gain values from the gains dataclass."""
 
     def _reset_common(self, q0: np.ndarray, t0: float) -> np.ndarray:
-        q0 = as_array(q0, (6,), 'q0')
+        q0 = as_array(q0, (self.model.nv,), 'q0')
+        if self.model.nv != 6:
+            self._posture = self.posture or PostureTask(tuple(q0.tolist()))
         self._t0 = as_scalar(t0, 't0')
         self._tracker = None
         self._update_rows = None
@@ -118,8 +130,8 @@ class ModelBasedController:
 
     def _check_inputs(self, q: Any, v: Any, reference: Any, dt_s: Any
                       ) -> tuple[np.ndarray, np.ndarray, float]:
-        q = as_array(q, (6,), 'q')
-        v = as_array(v, (6,), 'v')
+        q = as_array(q, (self.model.nv,), 'q')
+        v = as_array(v, (self.model.nv,), 'v')
         dt_s = as_scalar(dt_s, 'dt_s')
         if not dt_s > 0.0:
             raise ControllerInputError(f'dt_s must be positive, got {dt_s!r}')
@@ -174,7 +186,7 @@ class ModelBasedController:
 
     def _limit(self, tau: np.ndarray) -> tuple[np.ndarray, bool]:
         """Clip to the effort limits; the flag freezes integral action at the next step."""
-        clipped = np.empty(6)
+        clipped = np.empty(self.model.nv)
         saturated = limit_into(tau, self.model.effort_limits_nm, clipped)
         self._saturated = saturated
         return clipped, saturated
@@ -265,13 +277,15 @@ class TaskSpaceController(ModelBasedController):
                                         'learned_acceleration_m_s2'))
             has_learned = True
         if compensation is None:
-            friction, disturbance = ZERO6, ZERO6
-            joint_terms = _NO_COMPENSATION
+            friction = disturbance = self._zero_joints
+            joint_terms = _NO_COMPENSATION if self.model.nv == 6 else np.zeros(self.model.nv)
         else:
             friction, disturbance = compensation.friction_nm, compensation.disturbance_nm
             joint_terms = np.add(friction, disturbance, dtype=float)
         law = LawInputs(compensation=joint_terms, learned=learned, has_learned=has_learned,
                         state=self._state, freeze=self._saturated, dt=dt_s)
+        if self.model.nv != 6:
+            return self._redundant_step(q, v, reference, robot, law, friction, disturbance)
         out = np.empty(OUT_SIZE)
         frame, sweeps, saturated = self._compiled_step(reference, robot, law, out)
         if frame is None:
@@ -281,6 +295,32 @@ class TaskSpaceController(ModelBasedController):
                                        f'{q.tolist()}')
         self._saturated = saturated
         return ControlOutput.from_row(out, frame, saturated, friction, disturbance, has_learned)
+
+    def _redundant_step(self, q: np.ndarray, v: np.ndarray, reference: TaskReference,
+                        robot: RobotState, law: LawInputs, friction: np.ndarray,
+                        disturbance: np.ndarray) -> ControlOutput:
+        """
+        Take the step of an arm of more than six joints (:mod:`..redundancy`).
+
+        The law's compiled step runs in task space (J = I, M = Lambda, h = 0, no limits): its
+        torque row is the task-space force ``Lambda (a_cmd - J-dot v)`` and its terms; J^T
+        maps them to the joints, h, the projected posture torque and the compensation are
+        added, then the effort limits.
+        """
+        mass = np.triu(robot.mass_upper) + np.triu(robot.mass_upper, 1).T
+        jacobian = np.array(robot.jacobian)
+        terms = redundant_terms(jacobian, mass, q, v, self._posture)
+        task = robot._replace(jacobian=np.eye(6), mass_upper=terms.lam, nonlinear=np.zeros(6))
+        task_law = law._replace(compensation=np.zeros(6))
+        out = np.empty(OUT_SIZE)
+        frame, sweeps, _ = self._compiled_step(reference, task, task_law, out, _NO_LIMITS)
+        if frame is None:
+            frame, sweeps, _ = self._step_by_parts(reference, task, task_law, out, _NO_LIMITS)
+        tau_requested, tau_terms = joint_torques(out, jacobian, robot.nonlinear, terms,
+                                                 law.compensation, friction, disturbance,
+                                                 law.has_learned)
+        tau, saturated = self._limit(tau_requested)
+        return task_output(out, frame, tau, tau_requested, saturated, terms.s_min, tau_terms)
 
     def _robot_state(self, q: np.ndarray, v: np.ndarray) -> RobotState:
         """Ask Pinocchio for the TCP kinematics and the dynamics at (q, v), in one pass."""
@@ -302,7 +342,8 @@ class TaskSpaceController(ModelBasedController):
             mass_upper=mass, nonlinear=nonlinear)
 
     def _compiled_step(self, reference: TaskReference, robot: RobotState, law: LawInputs,
-                       out: np.ndarray) -> tuple[Optional[LocalFrame], int, bool]:
+                       out: np.ndarray, limits: Optional[np.ndarray] = None
+                       ) -> tuple[Optional[LocalFrame], int, bool]:
         """
         Run the frame, its rates, the law and the limits in one compiled call, if it can.
 
@@ -319,13 +360,14 @@ class TaskSpaceController(ModelBasedController):
         matrix = np.empty((3, 3))
         status, sweeps, saturated, curvature, source, order = self._task_space_step(
             self._gain_row, reference.packed, *tracker, matrix, np.empty((5, 3)), *robot, *law,
-            self.model.effort_limits_nm, out)
+            self.model.effort_limits_nm if limits is None else limits, out)
         if status != FRAME_OK or source == FRENET_CODE:
             return None, sweeps, saturated
         return self._tracker.accept(matrix, curvature, source, order), sweeps, saturated
 
     def _step_by_parts(self, reference: TaskReference, robot: RobotState, law: LawInputs,
-                       out: np.ndarray) -> tuple[LocalFrame, int, bool]:
+                       out: np.ndarray, limits: Optional[np.ndarray] = None
+                       ) -> tuple[LocalFrame, int, bool]:
         """
         Take the step one piece at a time: the tracker's frame, its rates, the law, the limits.
 
@@ -338,5 +380,6 @@ class TaskSpaceController(ModelBasedController):
         sweeps = self._step_kernel(self._gain_row, reference.packed, frame.matrix,
                                    frame_rates_row(reference, frame), *robot, *law, out)
         saturated = limit_into(out[OUT_TAU_REQUESTED[0]:OUT_TAU_REQUESTED[1]],
-                               self.model.effort_limits_nm, out[OUT_TAU[0]:OUT_TAU[1]])
+                               self.model.effort_limits_nm if limits is None else limits,
+                               out[OUT_TAU[0]:OUT_TAU[1]])
         return frame, sweeps, saturated

@@ -129,9 +129,10 @@ def run_closed_loop(config: RunConfig, progress: Callable[[float], None] | None 
     evaluator = ContourEvaluator(setup)
     n, period = setup.n_steps, config.control_period_s
     t = step_times_s(n, period)
-    x_desired, q_true = np.empty((n, 3)), np.empty((n, 6))
+    joints = stack.model.nv
+    x_desired, q_true = np.empty((n, 3)), np.empty((n, joints))
     u_desired = np.empty(n)
-    estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, 6))
+    estimate, eps, tau = np.empty(n), np.empty((n, 3)), np.empty((n, joints))
     report_every = max(1, n // 50)
     for k in range(n):
         if k % SETPOINT_CHUNK_STEPS == 0:

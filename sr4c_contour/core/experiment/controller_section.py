@@ -30,6 +30,7 @@ from sr4c_contour.core.control.friction_adaptation import AdaptationSettings
 from sr4c_contour.core.control.gains import Gains
 from sr4c_contour.core.control.learning import (
     CUTOFF_RANGE_HZ, FILTER_ORDER_RANGE, LEARNING_GAIN_RANGE, LearningGains)
+from sr4c_contour.core.control.redundancy import PostureTask
 from sr4c_contour.core.control.registry import controller_class, controller_names
 from sr4c_contour.core.errors import ControlError
 from sr4c_contour.core.experiment.config_section import Section
@@ -196,6 +197,36 @@ class LearningSection(Section):
                              filter_order=self.filter_order)
 
 
+@dataclass(frozen=True)
+class NullSpaceSection(Section):
+    """
+    The posture task of an arm of more than six joints (``controller.null_space.*``).
+
+    Unused by a six-joint arm. :mod:`~sr4c_contour.core.control.redundancy` says how the
+    redundancy is resolved (damped posture task, projected into the task's null space).
+    """
+
+    prefix: ClassVar[str] = 'controller.null_space'
+    rest_posture_rad: tuple[float, ...] = setting(
+        (0.0, 0.0, 0.0, 0.0, 0.6, 0.0), 'Rest posture the null-space posture task pulls the '
+        "joints towards (default for a URDF arm: the middle of each joint's range)", 'rad',
+        minimum=-7.0, maximum=7.0, per_joint=True)
+    bandwidth_hz: float = setting(
+        1.0, 'Natural frequency of the posture task (joint stiffness (2 pi f)^2, scaled by M)',
+        'Hz', minimum=0.01, maximum=50.0)
+    damping_ratio: float = setting(
+        1.0, 'Damping ratio of the posture task (joint damping 2 zeta 2 pi f, scaled by M)',
+        minimum=0.05, maximum=10.0)
+
+    def posture(self) -> PostureTask:
+        """
+        Return the posture task these settings give.
+
+        :return: rest posture, bandwidth and damping ratio.
+        """
+        return PostureTask(self.rest_posture_rad, self.bandwidth_hz, self.damping_ratio)
+
+
 def gain_settings(name: str) -> tuple[Setting, ...]:
     """
     Return the settings ``controller.<name>.<field>`` of one registered law's gains.
@@ -257,6 +288,7 @@ class ControllerSection(Section):
     adaptation: AdaptationSection = field(default_factory=AdaptationSection)
     friction_model: FrictionModelSection = field(default_factory=FrictionModelSection)
     learning: LearningSection = field(default_factory=LearningSection)
+    null_space: NullSpaceSection = field(default_factory=NullSpaceSection)
     law_values: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, repr=False)
     gains: Gains = field(init=False, compare=False)
 

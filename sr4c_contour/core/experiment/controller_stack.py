@@ -122,8 +122,11 @@ class ControllerStack:
         self.config = config
         period = config.control_period_s
         settings = config.controller
-        self.estimator = VelocityEstimator(period, settings.velocity_filter_hz, q0=self.q0)
+        self.estimator = VelocityEstimator(period, settings.velocity_filter_hz,
+                                           size=self.model.nv, q0=self.q0)
         self.controller = controller_class(settings.type)(self.model, settings.gains)
+        if self.model.nv != 6 and hasattr(self.controller, 'posture'):
+            self.controller.posture = settings.null_space.posture()
         self.controller.reset(self.q0, 0.0)
         use_observer = settings.velocity_source.model_based
         compensate = settings.disturbance_compensation

@@ -50,18 +50,18 @@ def plant_config(config: RunConfig) -> PlantConfig:
             source = realistic if switch is PlantSwitch.ON else ideal
             changes.update({name: getattr(source, name) for name in fields})
     plant = dataclasses.replace(preset, **changes)
+    arm = {}  # the arm's own torque limits and friction, set at once (its joint count)
     if plant.torque_limits_nm is not None:
-        plant = dataclasses.replace(plant, torque_limits_nm=config.robot.effort_limits_nm)
-    if plant.friction is None:
-        return plant
-    stribeck = any(s > 0.0 for s in settings.stribeck_nm)
-    friction = JointFriction(coulomb_nm=settings.coulomb_friction_nm,
-                             viscous_nm_s_per_rad=settings.viscous_friction_nm_s_per_rad,
-                             smoothing_velocity_rad_s=plant.friction.smoothing_velocity_rad_s,
-                             stribeck_nm=settings.stribeck_nm if stribeck else None,
-                             stribeck_velocity_rad_s=(settings.stribeck_velocity_rad_s
-                                                      if stribeck else None))
-    return dataclasses.replace(plant, friction=friction)
+        arm['torque_limits_nm'] = config.robot.effort_limits_nm
+    if plant.friction is not None:
+        stribeck = any(s > 0.0 for s in settings.stribeck_nm)
+        arm['friction'] = JointFriction(
+            coulomb_nm=settings.coulomb_friction_nm,
+            viscous_nm_s_per_rad=settings.viscous_friction_nm_s_per_rad,
+            smoothing_velocity_rad_s=plant.friction.smoothing_velocity_rad_s,
+            stribeck_nm=settings.stribeck_nm if stribeck else None,
+            stribeck_velocity_rad_s=settings.stribeck_velocity_rad_s if stribeck else None)
+    return dataclasses.replace(plant, **arm) if arm else plant
 
 
 def make_plant(config: RunConfig, q0: np.ndarray) -> SimulatedPlant:

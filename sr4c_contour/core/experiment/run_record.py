@@ -40,7 +40,9 @@ def json_default(value: Any) -> Any:
     raise TypeError(f'{type(value).__name__} is not JSON serialisable: {value!r:.80}')
 
 
-# name -> number of columns (None: 1-D); the optional fields may be None.
+# name -> number of columns (None: 1-D; JOINTS: one per joint of the arm, six or more); the
+# optional fields may be None.
+JOINTS = -1
 _ARRAY_FIELDS: dict[str, Optional[int]] = {
     't_s': None,
     'x_desired_m': 3,
@@ -50,7 +52,7 @@ _ARRAY_FIELDS: dict[str, Optional[int]] = {
     'contour_error_exact_m': None,
     'contour_estimate_m': None,
     'eps_local_m': 3,
-    'tau_nm': 6,
+    'tau_nm': JOINTS,
 }
 _OPTIONAL_FIELDS = frozenset({'contour_error_exact_m', 'eps_local_m', 'tau_nm'})
 _STRING_FIELDS = ('label', 'path_name', 'controller_name', 'plant_name')
@@ -76,7 +78,7 @@ class RunRecord:
     :param contour_error_exact_m: distance to the exact lemniscate, shape (K,), or None.
     :param contour_estimate_m: Eq. 7 tangent estimate of the contour error, shape (K,).
     :param eps_local_m: error in the local frame (b, n, t components), shape (K, 3), or None.
-    :param tau_nm: joint torques in N m, shape (K, 6), or None.
+    :param tau_nm: joint torques in N m, shape (K, joints) (six or more), or None.
     :param metadata: the scenario's parameters; must be JSON-serialisable (numpy scalars and
         arrays are converted; after a file round trip they come back as Python values).
     :raises RecordError: naming the offending field.
@@ -123,6 +125,8 @@ class RunRecord:
                         f'{where}: field {name!r} must have shape (K,) with K >= 2, '
                         f'got {array.shape}')
                 k_samples = array.size
+            if columns == JOINTS:
+                columns = array.shape[1] if array.ndim == 2 and array.shape[1] >= 6 else 6
             expected = (k_samples,) if columns is None else (k_samples, columns)
             if array.shape != expected:
                 raise RecordError(

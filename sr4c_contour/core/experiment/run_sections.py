@@ -32,9 +32,6 @@ from sr4c_contour.core.sim.plant_presets import (
 # one-step actuator delay make the realistic loop unstable (a joint_4 blow-up was observed).
 DRIVE_ARMATURE_KG_M2 = (0.01, 0.01, 0.006, 0.0025, 0.0025, 0.0025)
 
-#: The joint count of a run's arm (the task-space laws' kernels are written for six joints).
-RUN_JOINTS = 6
-
 
 class PathType(enum.StrEnum):
     """The commanded path of a run (``path.type``)."""
@@ -268,7 +265,7 @@ class RobotSection(Section):
 
     def __post_init__(self) -> None:
         """
-        Validate the fields; the arm must load and have six joints.
+        Validate the fields; the arm must load (six joints or more, see load_description).
 
         :raises ScenarioError: naming the key and the reason.
         """
@@ -278,12 +275,6 @@ class RobotSection(Section):
         except RobotError as error:
             raise ScenarioError(f"'robot.urdf_file' = {self.urdf_file!r}, 'robot.tcp_frame' = "
                                 f'{self.tcp_frame!r}: {error}') from None
-        if arm.joint_count != RUN_JOINTS:
-            raise ScenarioError(
-                f"'robot.urdf_file' = {self.urdf_file!r}: the chain to {arm.tcp_frame!r} has "
-                f'{arm.joint_count} movable joints; runs take {RUN_JOINTS} today (a redundant '
-                'arm needs a null-space posture task, not implemented)')
-
     @functools.cached_property
     def description(self) -> RobotDescription:
         """Return the arm: its URDF, tool frame, joints and limits (read once per section)."""
@@ -304,7 +295,9 @@ class RobotSection(Section):
         Return the per-joint keys whose defaults follow the arm, with this arm's values.
 
         Empty for the SR4C (its defaults are the declared ones). For a URDF arm: no armature
-        (zeros), no Stribeck friction, and the plant friction of
+        (zeros), no Stribeck friction, the middle of each joint's range as the rest posture
+        of the null-space task (``controller.null_space.rest_posture_rad``) and the plant
+        friction of
         :func:`~sr4c_contour.core.sim.plant_presets.urdf_joint_friction` (the URDF's
         ``<dynamics>`` where given, else the documented rule).
 
@@ -318,7 +311,9 @@ class RobotSection(Section):
                 'plant.coulomb_friction_nm': friction.coulomb_nm,
                 'plant.viscous_friction_nm_s_per_rad': friction.viscous_nm_s_per_rad,
                 'plant.stribeck_nm': (0.0,) * arm.joint_count,
-                'plant.stribeck_velocity_rad_s': (0.01,) * arm.joint_count}
+                'plant.stribeck_velocity_rad_s': (0.01,) * arm.joint_count,
+                'controller.null_space.rest_posture_rad': tuple(
+                    0.5 * (lo + hi) for lo, hi in zip(arm.lower_limits_rad, arm.upper_limits_rad))}
 
     @property
     def joint_names(self) -> tuple[str, ...]:

@@ -150,7 +150,7 @@ def solve_ik(model: RobotModel, position_m: np.ndarray, rotation: np.ndarray,
     """
     position_m = check_vector(position_m, 3, 'position_m')
     rotation = check_rotation(rotation)
-    q = check_vector(q_seed, 6, 'q_seed').copy()
+    q = check_vector(q_seed, model.nv, 'q_seed').copy()
     if joint_limits not in _LIMIT_MODES:
         raise KinematicsInputError(f'joint_limits must be one of {_LIMIT_MODES}, '
                                    f'got {joint_limits!r}')
@@ -179,7 +179,7 @@ def solve_ik(model: RobotModel, position_m: np.ndarray, rotation: np.ndarray,
         iterations += 1
         jacobian = model.tcp_jacobian(q)
         a_matrix = np.vstack([jacobian[:3], pin.Jlog3(error_rotation) @ jacobian[3:]])
-        step = np.linalg.solve(a_matrix.T @ a_matrix + mu * np.eye(6), a_matrix.T @ error)
+        step = np.linalg.solve(a_matrix.T @ a_matrix + mu * np.eye(model.nv), a_matrix.T @ error)
         candidate = q + step
         if joint_limits == 'clip':
             candidate = np.clip(candidate, lower, upper)

@@ -187,9 +187,9 @@ def check_path_feasibility(model: RobotModel, positions_m: np.ndarray, rotation:
                         ('min_singular_value', min_singular_value)):
         if not (math.isfinite(value) and value >= 0.0):
             raise KinematicsInputError(f'{name} must be finite and >= 0, got {value!r}')
-    q = check_vector(q_seed, 6, 'q_seed')
+    q = check_vector(q_seed, model.nv, 'q_seed')
 
-    q_path = np.empty((count, 6))
+    q_path = np.empty((count, model.nv))
     singular = np.empty((count, 6))
     iterations = np.empty(count, dtype=int)
     position_errors = np.empty(count)

@@ -25,9 +25,9 @@ def safe_torque(model: RobotModel, q: np.ndarray, v: np.ndarray,
     :return: (6,) torques in N m.
     :raises PlantInputError: on a wrong shape, a non-finite value or negative damping.
     """
-    q = state_vector('q', q)
-    v = state_vector('v', v)
-    damping = np.broadcast_to(np.asarray(damping_nm_s_rad, dtype=float), (6,))
+    q = state_vector('q', q, model.nv)
+    v = state_vector('v', v, model.nv)
+    damping = np.broadcast_to(np.asarray(damping_nm_s_rad, dtype=float), (model.nv,))
     if not np.all(np.isfinite(damping)) or np.any(damping < 0.0):
         raise PlantInputError(f'damping must be finite and >= 0, got {damping.tolist()}')
     return model.gravity(q) - damping * v
@@ -48,5 +48,5 @@ def brake_damping(model: RobotModel, q: np.ndarray, time_constant_s: float) -> n
     """
     if not (math.isfinite(time_constant_s) and time_constant_s > 0.0):
         raise PlantInputError(f'time_constant_s must be > 0, got {time_constant_s!r}')
-    return np.diag(model.dynamics(state_vector('q', q), np.zeros(6)).mass_matrix).copy() \
+    return np.diag(model.dynamics(state_vector('q', q, model.nv), np.zeros(model.nv)).mass_matrix).copy() \
         / time_constant_s

@@ -75,13 +75,13 @@ class PlantInputError(PlantError, ValueError):
     """An argument to the plant (torque, duration, state) has the wrong shape or value."""
 
 
-def state_vector(name: str, value: np.ndarray) -> np.ndarray:
+def state_vector(name: str, value: np.ndarray, size: int = 6) -> np.ndarray:
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise PlantInputError(f'{name} must be 6 numbers, got {value!r}') from error
-    if array.shape != (6,):
-        raise PlantInputError(f'{name} must have shape (6,), got {array.shape}')
+        raise PlantInputError(f'{name} must be {size} numbers, got {value!r}') from error
+    if array.shape != (size,):
+        raise PlantInputError(f'{name} must have shape ({size},), got {array.shape}')
     if not finite_vector(array):
         raise PlantInputError(f'{name} has non-finite entries: {array.tolist()}')
     return array
@@ -156,8 +156,16 @@ class SimulatedPlant:
             raise PlantInputError(
                 f'the plant needs a model whose configuration is a vector space (nq == nv), '
                 f'got nq = {model.model.nq}, nv = {model.model.nv}')
-        q0 = state_vector('q0', q0)
-        v0 = np.zeros(6) if v0 is None else state_vector('v0', v0)
+        joints = self._joints = model.nv
+        for what, value in (('friction', config.friction), ('torque_limits_nm',
+                                                            config.torque_limits_nm)):
+            count = (None if value is None else
+                     value.joint_count if what == 'friction' else len(value))
+            if count is not None and count != joints:
+                raise PlantInputError(f'the plant config\'s {what} is for {count} joints, the '
+                                      f'arm has {joints}')
+        q0 = state_vector('q0', q0, joints)
+        v0 = np.zeros(joints) if v0 is None else state_vector('v0', v0, joints)
         if not math.isfinite(t0):
             raise PlantInputError(f't0 must be finite, got {t0!r}')
         self._check_state(q0, v0, float(t0), PlantInputError)
@@ -168,20 +176,20 @@ class SimulatedPlant:
         self._substeps = 0
         friction = config.friction
         self._has_friction = friction is not None
-        self._viscous_dt = (np.zeros(6) if friction is None
+        self._viscous_dt = (np.zeros(joints) if friction is None
                             else np.array(friction.viscous_nm_s_per_rad) * self._dt)
-        self._coulomb_impulse = (np.zeros(6) if friction is None
+        self._coulomb_impulse = (np.zeros(joints) if friction is None
                                  else np.array(friction.coulomb_nm) * self._dt)
         self._smoothing = 0.0 if friction is None else friction.smoothing_velocity_rad_s
-        self._regions = np.zeros(6, dtype=np.int64)
+        self._regions = np.zeros(joints, dtype=np.int64)
         # A Stribeck term (static friction S above Coulomb, decaying over v_St) when the
         # friction has one; its substep is stribeck.stribeck_substep, else friction_substep.
         self._stribeck = friction is not None and friction.has_stribeck
         self._constants = np.array((
             self._viscous_dt, self._coulomb_impulse, self._hard_lower, self._hard_upper,
             self._max_speed,
-            np.array(friction.stribeck_nm) * self._dt if self._stribeck else np.zeros(6),
-            np.array(friction.stribeck_velocity_rad_s) if self._stribeck else np.zeros(6)))
+            np.array(friction.stribeck_nm) * self._dt if self._stribeck else np.zeros(joints),
+            np.array(friction.stribeck_velocity_rad_s) if self._stribeck else np.zeros(joints)))
         self._limits = (None if config.torque_limits_nm is None
                         else np.array(config.torque_limits_nm))
         self._step = 0.0 if config.encoder is None else config.encoder.joint_step_rad
@@ -189,16 +197,16 @@ class SimulatedPlant:
         # The control period of the last step and its substep count (the same every step).
         self._last_duration: tuple[float, int] = (math.nan, 0)
         self._rng = np.random.Generator(np.random.PCG64(config.seed))
-        self._noise = np.empty((0, 6))
+        self._noise = np.empty((0, joints))
         self._noise_row = 0
         initial = (model.gravity(q0) if tau_initial_nm is None
-                   else state_vector('tau_initial_nm', tau_initial_nm))
+                   else state_vector('tau_initial_nm', tau_initial_nm, joints))
         self._delay_line = deque(initial.copy() for _ in range(config.actuator_delay_steps))
         self._applied = initial.copy()
         self._failure: str | None = None
         self.control_steps = 0
         self.saturated_steps = 0
-        self.saturation_counts = np.zeros(6, dtype=int)
+        self.saturation_counts = np.zeros(joints, dtype=int)
         self.friction_fallbacks = 0
 
     @property
@@ -238,11 +246,11 @@ class SimulatedPlant:
         noise = _NO_NOISE
         if self._noise_std > 0.0:
             if self._noise_row == len(self._noise):
-                self._noise = self._rng.normal(0.0, self._noise_std, (NOISE_BLOCK_READINGS, 6))
+                self._noise = self._rng.normal(0.0, self._noise_std, (NOISE_BLOCK_READINGS, self._joints))
                 self._noise_row = 0
             noise = self._noise[self._noise_row]
             self._noise_row += 1
-        reading = np.empty(6)
+        reading = np.empty(self._joints)
         encoder_reading(self._state[0], noise, self._step, reading)
         return reading
 
@@ -274,7 +282,7 @@ class SimulatedPlant:
         """
         if self._failure is not None:
             raise PlantError(f'the plant stopped earlier: {self._failure}')
-        command = state_vector('tau_command_nm', tau_command_nm)
+        command = state_vector('tau_command_nm', tau_command_nm, self._joints)
         last_duration, count = self._last_duration
         if duration_s != last_duration:
             count = self.substeps_for(duration_s)
@@ -283,7 +291,7 @@ class SimulatedPlant:
             self._delay_line.append(command)
             command = self._delay_line.popleft()
         if self._limits is not None:
-            clamped = np.empty(6)
+            clamped = np.empty(self._joints)
             if saturate(command, self._limits, clamped, self.saturation_counts):
                 self.saturated_steps += 1
             command = clamped

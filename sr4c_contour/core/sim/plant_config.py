@@ -14,7 +14,7 @@ from sr4c_contour.core.checks import integer, number, vector
 from sr4c_contour.core.errors import SimError
 from sr4c_contour.core.robot.joint_friction import JointFriction
 
-Vector6 = tuple[float, float, float, float, float, float]
+Vector6 = tuple[float, ...]  # one entry per joint (six for the SR4C)
 
 ENCODER_SIDES = ('motor', 'joint')
 
@@ -101,8 +101,8 @@ class PlantConfig:
         if self.friction is not None and not isinstance(self.friction, JointFriction):
             raise PlantConfigError(f'friction must be a JointFriction or None, '
                                    f'got {self.friction!r}')
-        if self.friction is not None and self.friction.joint_count != 6:
-            raise PlantConfigError(f'friction must be for 6 joints, got '
+        if self.friction is not None and self.friction.joint_count < 6:
+            raise PlantConfigError(f'friction must be for 6 joints or more (the arm\'s), got '
                                    f'{self.friction.joint_count}')
         if self.encoder is not None and not isinstance(self.encoder, EncoderConfig):
             raise PlantConfigError(f'encoder must be an EncoderConfig or None, '
@@ -113,7 +113,12 @@ class PlantConfig:
         integer(self.actuator_delay_steps, 'actuator_delay_steps', error, 0, 1000)
         if self.torque_limits_nm is not None:
             object.__setattr__(self, 'torque_limits_nm', vector(
-                self.torque_limits_nm, 'torque_limits_nm', error, 6, strictly_positive=True))
+                self.torque_limits_nm, 'torque_limits_nm', error,
+                None if self.friction is None else self.friction.joint_count,
+                strictly_positive=True))
+            if len(self.torque_limits_nm) < 6:
+                raise PlantConfigError(f'torque_limits_nm must have 6 entries or more (one per '
+                                       f'joint), got {len(self.torque_limits_nm)}')
         object.__setattr__(self, 'joint_limit_margin_rad', number(
             self.joint_limit_margin_rad, 'joint_limit_margin_rad', error, 0.0, 1.0))
         object.__setattr__(self, 'blowup_speed_factor', number(

@@ -22,6 +22,7 @@ from sr4c_contour.core.sim.plant_presets import (
 ROOT = pathlib.Path(__file__).resolve().parents[3]
 UR5 = 'example-robot-data:ur_description/urdf/ur5_robot.urdf'
 ARM = {'robot.urdf_file': UR5, 'robot.tcp_frame': 'tool0'}
+PANDA = 'example-robot-data:panda_description/urdf/panda.urdf'
 
 
 def _urdf_joints(text: str) -> list[tuple[str, float, float, float]]:
@@ -90,8 +91,10 @@ def test_the_sr4c_keeps_its_declared_defaults():
     ({'robot.urdf_file': UR5, 'robot.tcp_frame': 'flange'}, r"no frame 'flange' for the tool"),
     ({'robot.urdf_file': '/no/such/arm.urdf', 'robot.tcp_frame': 'tool0'},
      r"no URDF file '/no/such/arm.urdf'"),
-    ({'robot.urdf_file': 'example-robot-data:panda_description/urdf/panda.urdf',
-      'robot.tcp_frame': 'panda_hand_tcp'}, r'has 7 movable joints; runs take 6 today'),
+    ({'robot.urdf_file': PANDA, 'robot.tcp_frame': 'panda_hand_tcp'},
+     r"'tool.ik_seed_rad' must have 7 entries, got 6"),
+    ({'robot.urdf_file': PANDA, 'robot.tcp_frame': 'panda_link5'},
+     r"the chain to 'panda_link5' has 5 movable joints"),
     ({**ARM, 'plant.coulomb_friction_nm': [0.0, 0.0, 0.0, 0.0, 0.0, 30.0]},
      r'Coulomb friction 30.0 N m of wrist_3_joint is more than its effort limit 28.0'),
 ])
@@ -113,3 +116,30 @@ def test_the_arms_scenario_starts_where_the_dh_chain_puts_the_path(ur5_dh_tool0)
     assert np.all(setup.q0 >= -2 * np.pi) and np.all(setup.q0 <= 2 * np.pi)
     plant = make_plant(run, setup.q0)
     np.testing.assert_allclose(plant.q, setup.q0, rtol=0.0, atol=0.0)
+
+
+def test_a_redundant_arm_takes_seven_joints_and_rests_mid_range():
+    """The Panda: 7 joints from the URDF; the rest posture defaults to the ranges' middles."""
+    config = make_run_config('panda', {'robot.urdf_file': PANDA,
+                                       'robot.tcp_frame': 'panda_hand_tcp',
+                                       'tool.ik_seed_rad': [0.0] * 7,
+                                       'controller.friction_model.coulomb_nm': [1.0] * 7,
+                                       'controller.friction_model.viscous_nm_s_per_rad':
+                                       [0.0] * 7})
+    joints = _urdf_joints(urdf_path(PANDA).read_text())[:7]  # the fingers are prismatic
+    assert config.robot.joint_names == tuple(name for name, *_ in joints)
+    limits = [(float(j.find('limit').get('lower')), float(j.find('limit').get('upper')))
+              for j in ElementTree.fromstring(urdf_path(PANDA).read_text()).iter('joint')
+              if j.get('type') == 'revolute']
+    assert config.controller.null_space.rest_posture_rad == tuple(
+        0.5 * (lower + upper) for lower, upper in limits)
+
+
+def test_the_arms_scenario_runs_the_panda_from_a_checked_start():
+    run = load_scenario(ROOT / 'config' / 'arms_experiment.yaml').run(
+        'panda_realistic_compensated')
+    setup = build_setup(run)
+    assert setup.q0.shape == (7,)
+    plant = make_plant(run, setup.q0)
+    np.testing.assert_allclose(plant.q, setup.q0, rtol=0.0, atol=0.0)
+    np.testing.assert_array_equal(plant.config.torque_limits_nm, (87.0,) * 4 + (12.0,) * 3)
