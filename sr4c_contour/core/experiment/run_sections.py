@@ -255,8 +255,9 @@ class RobotSection(Section):
         'example-robot-data:ur_description/urdf/ur5_robot.urdf. Its per-joint defaults '
         '(armature, plant friction) follow the arm: README, "Your arm"', names_file=True)
     tcp_frame: str = setting(
-        '', 'Tool frame of the arm: a link of the URDF, required with robot.urdf_file (empty: '
-        "tcp, the SR4C's); the joints are the movable joints of the chain from the root to it")
+        '', "Tool frame of the arm: a link of the URDF (empty: tcp, the SR4C's; for a URDF its "
+        'last link, the tip of the last branch); the joints are the movable joints of the '
+        'chain from the root to it')
     armature_kg_m2: tuple[float, ...] = setting(
         DRIVE_ARMATURE_KG_M2, 'Reflected rotor inertia of each drive on the joint side (gear '
         "ratio^2 x rotor inertia); not in Table 2 (zeros give the paper's bare links), known "

@@ -244,10 +244,31 @@ def sr4c_description() -> RobotDescription:
         sr4c=True)
 
 
+def last_link(urdf_xml: str, source: str = 'the URDF') -> str:
+    """
+    Return the tool frame of a URDF that names none: its last link.
+
+    The last link is the last ``<link>`` frame Pinocchio reads from the URDF, whose tree it
+    walks depth first from the root link: the tip of the last branch (example-robot-data's
+    UR5: ``tool0``, its Panda: ``panda_hand_tcp``). The chain is then the base to that link.
+
+    :param urdf_xml: the URDF document.
+    :param source: what the URDF is, for messages.
+    :return: the link's name.
+    :raises RobotDescriptionError: when the URDF cannot be parsed.
+    """
+    try:
+        full = pin.buildModelFromXML(urdf_xml)
+    except (RuntimeError, ValueError) as error:
+        raise RobotDescriptionError(f'cannot parse {source}: {error}') from error
+    return [frame.name for frame in full.frames if frame.type == pin.FrameType.BODY][-1]
+
+
 @functools.lru_cache(maxsize=16)
 def _cached(path: str, modified_ns: int, tcp_frame: str, source: str) -> RobotDescription:
     del modified_ns  # part of the cache key only: an edited file is read again
-    return description_from_urdf(pathlib.Path(path).read_text(), tcp_frame, source)
+    text = pathlib.Path(path).read_text()
+    return description_from_urdf(text, tcp_frame or last_link(text, source), source)
 
 
 def load_description(urdf_file: str, tcp_frame: str) -> RobotDescription:
@@ -255,8 +276,8 @@ def load_description(urdf_file: str, tcp_frame: str) -> RobotDescription:
     Return the arm a run names: the SR4C for an empty file name, else the URDF's chain.
 
     :param urdf_file: ``robot.urdf_file``: empty, a path or ``example-robot-data:<path>``.
-    :param tcp_frame: ``robot.tcp_frame``: the tool frame (empty: ``tcp``, the SR4C's; a URDF
-        arm needs one named).
+    :param tcp_frame: ``robot.tcp_frame``: the tool frame (empty: ``tcp`` for the SR4C, the
+        last link of a URDF, :func:`last_link`; the description names the frame taken).
     :return: the description (cached per file, its modification time and the frame).
     :raises RobotDescriptionError: naming what fails.
     """
@@ -265,7 +286,5 @@ def load_description(urdf_file: str, tcp_frame: str) -> RobotDescription:
             raise RobotDescriptionError(f'the SR4C has no tool frame {tcp_frame!r}, only '
                                         f'{TCP_FRAME!r}')
         return sr4c_description()
-    if not tcp_frame:
-        raise RobotDescriptionError(f'a tool frame must be named for the URDF {urdf_file!r}')
     path = urdf_path(urdf_file)
     return _cached(str(path.resolve()), path.stat().st_mtime_ns, tcp_frame, urdf_file)

@@ -87,7 +87,6 @@ def test_the_sr4c_keeps_its_declared_defaults():
 
 
 @pytest.mark.parametrize('values, match', [
-    ({'robot.urdf_file': UR5}, r"'robot.tcp_frame' = '': a tool frame must be named"),
     ({'robot.urdf_file': UR5, 'robot.tcp_frame': 'flange'}, r"no frame 'flange' for the tool"),
     ({'robot.urdf_file': '/no/such/arm.urdf', 'robot.tcp_frame': 'tool0'},
      r"no URDF file '/no/such/arm.urdf'"),

@@ -11,6 +11,7 @@ fixed joint to the link ``base``), and ``tool0`` is the DH frame 6.
 
 import math
 import pathlib
+import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -118,8 +119,6 @@ def test_refusals_name_the_reason(edit, frame, match):
 def test_missing_files_and_frames_are_refused(tmp_path: pathlib.Path):
     with pytest.raises(RobotDescriptionError, match=r"no URDF file '.*nowhere.urdf'"):
         load_description(str(tmp_path / 'nowhere.urdf'), 'tool0')
-    with pytest.raises(RobotDescriptionError, match='a tool frame must be named'):
-        load_description(UR5, '')
     with pytest.raises(RobotDescriptionError, match="the SR4C has no tool frame 'tool0'"):
         load_description('', 'tool0')
 
@@ -128,3 +127,24 @@ def test_pinocchio_reads_the_ur5_without_meshes():
     # the chain model is built from the XML alone: the meshes' package:// URIs are not opened
     model = pin.buildModelFromXML(_ur5_text())
     assert model.nq == 6
+
+
+def _leaf_links(text: str) -> set[str]:
+    """Return the links of a URDF that no joint has as its parent (read with ElementTree)."""
+    root = ElementTree.fromstring(text)
+    parents = {joint.find('parent').get('link') for joint in root.findall('joint')}
+    return {link.get('name') for link in root.findall('link')} - parents
+
+
+@pytest.mark.parametrize('name, tip, joints', [(UR5, 'tool0', 6), (PANDA, 'panda_hand_tcp', 7)])
+def test_an_empty_tool_frame_is_the_last_link_of_the_urdf(name, tip, joints):
+    """robot.tcp_frame empty: the tip of the URDF's last branch, the chain from the base."""
+    arm = load_description(name, '')
+    assert arm.tcp_frame == tip
+    assert tip in _leaf_links(urdf_path(name).read_text())
+    assert arm.joint_count == joints
+    named = load_description(name, tip)
+    assert arm.joint_names == named.joint_names
+    q = np.linspace(-0.5, 0.5, joints)
+    np.testing.assert_array_equal(RobotModel.from_description(arm).tcp_pose(q)[0],
+                                  RobotModel.from_description(named).tcp_pose(q)[0])
