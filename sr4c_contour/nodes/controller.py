@@ -2,11 +2,13 @@
 controller: answer each joint state with a torque command, in lockstep with robot_sim.
 
 The node wraps :class:`sr4c_contour.core.experiment.controller_stack.ControllerStack` (velocity
-estimate, local
-frame, control law), the object the offline experiment steps, and feeds it exactly what the
-offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
+estimate, local frame, control law), the object the offline experiment steps, and feeds it
+exactly what the offline loop does: for the same inputs, bit for bit the offline commands.
 
-Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
+Inputs. The controller's model is built from robot_sim's latched ``robot_description`` (as ROS
+controllers take their robot; :func:`~sr4c_contour.core.robot.description.latched_description`
+refuses other joints than the run's, by name); joint states before it are not answered.
+``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
 (:func:`~sr4c_contour.core.experiment.run_setup.reference_geometry`); when it arrives the node
 loads the compiled code of a control step
 (:func:`~sr4c_contour.core.experiment.controller_stack.load_compiled_code`), so that the first
@@ -83,6 +85,7 @@ from sr4c_contour.core.experiment.run_config import keys_of, RunConfig
 from sr4c_contour.core.experiment.run_digest import run_digest
 from sr4c_contour.core.experiment.run_setup import reference_geometry
 from sr4c_contour.core.experiment.setpoint_window import SetpointBuffer
+from sr4c_contour.core.robot.description import latched_description
 from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.controller_status import controller_status, state_text
@@ -105,9 +108,7 @@ CONTROLLER_GROUPS = ('path', 'controller', 'robot', 'rates', 'tool')
 tool orientation is fixed relative to the path's plane, path.normal and path.x_axis)."""
 CONTROLLER_KEYS = keys_of(*CONTROLLER_GROUPS)
 WARN_THROTTLE_S = 1.0
-ACK_TIMEOUT_S = 1.0
-"""At shutdown, how long the last commands and errors may take to be acknowledged by their
-readers (the recorder is reached over UDP, whose repairs need the writer alive); best effort."""
+ACK_TIMEOUT_S = 1.0  # at shutdown, for the last commands' readers to acknowledge (best effort)
 
 
 class ControllerNode(Node):
@@ -159,6 +160,8 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(
             gain_update_callback(self, lambda: self._pairing.config, self._pairing.apply_config))
 
+        self._description_sub = self.create_subscription(
+            String, topics.ROBOT_DESCRIPTION, self._on_robot_description, qos.LATCHED_QOS)
         self._definition_sub = self.create_subscription(
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
         self._config_sub = self.create_subscription(
@@ -273,9 +276,22 @@ class ControllerNode(Node):
         self._answer(self._pairing.setpoint_window(window.stamps_ns, window.rows,
                                                    self._sim_clock.time_ns))
 
+    def _on_robot_description(self, msg: String) -> None:
+        if self._pairing.description is None:  # the first one is taken (latched), for good
+            try:
+                self._pairing.description = latched_description(
+                    msg.data, self._pairing.config.robot.description)
+            except Sr4cError as error:
+                self.refusal = f'robot_description refused: {error}'
+                self._pairing.refuse(self.refusal)
+            self._log_notices()
+
     def _on_joint_state(self, msg: JointState) -> None:
+        if self._pairing.description is None:
+            self._pairing.counts['skipped_no_description'] += 1
+            return
         try:
-            arrays = arrays_from_joint_state(msg, self._pairing.config.robot.joint_names)
+            arrays = arrays_from_joint_state(msg, self._pairing.description.joint_names)
         except MessageError as error:
             self._pairing.reject('rejected_joint_states', f'joint_states rejected: {error}')
             self._log_notices()
@@ -310,8 +326,7 @@ class ControllerNode(Node):
             output, stamp = answer.output, answer.stamp
             self._command_pub.publish(joint_state_msg(
                 self._pairing.config.robot.joint_names, effort=output.tau_nm, stamp=stamp,
-                frame_id=self._origin,
-                msg=self._command))
+                frame_id=self._origin, msg=self._command))
             if answer.errors:
                 if answer.tracking:
                     self._tracking_pub.publish(vector3_stamped(
@@ -350,9 +365,9 @@ class ControllerNode(Node):
             pairing.counts, text, pairing.fault, pairing.buffer, pairing.answered_ns,
             self._sim_clock.time_ns, self._sim_clock.publishers_max,
             pairing.config.controller.type, self.run_digest)
-        # path_ready: the path and the compiled code of its step are in (the supervisor's gate)
-        return level, message, {**values, **self._readers.values(),
-                                'path_ready': pairing.geometry is not None}
+        # path_ready: the robot, the path and its compiled step are in (the supervisor's gate)
+        ready = pairing.geometry is not None and pairing.description is not None
+        return level, message, {**values, **self._readers.values(), 'path_ready': ready}
 
     def on_shutdown(self) -> None:
         """Give the readers of the last commands and errors a bounded time to have them."""

@@ -7,6 +7,7 @@ equal bit for bit, not merely close.
 """
 
 import math
+import re
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -69,6 +70,8 @@ class Probe:
                                                   qos.WINDOW_QOS)
         self.definition_pub = node.create_publisher(String, topics.PATH_DEFINITION,
                                                     qos.LATCHED_QOS)
+        self.robot_pub = node.create_publisher(String, topics.ROBOT_DESCRIPTION,
+                                               qos.LATCHED_QOS)
         self.commands, self.tracking, self.contour, self.diagnostics = [], [], [], []
         self.subs = [
             node.create_subscription(JointState, topics.JOINT_EFFORT_COMMAND,
@@ -82,7 +85,7 @@ class Probe:
 
     def wait_matched(self, setpoint_publisher: bool = True) -> None:
         """Wait until the controller matched every topic (clock: its time source)."""
-        pubs = [self.clock_pub, self.state_pub, self.definition_pub]
+        pubs = [self.clock_pub, self.state_pub, self.definition_pub, self.robot_pub]
         pubs += [self.setpoint_pub] if setpoint_publisher else []
         assert self.spin_until(self.executor, lambda: (
             all(p.get_subscription_count() >= 1 for p in pubs)
@@ -96,6 +99,13 @@ class Probe:
         """Publish a path definition (latched)."""
         self.definition_pub.publish(String(data=path_definition_yaml(definition)))
 
+    def give_robot(self, controller: ControllerNode, text: str | None = None) -> None:
+        """Publish robot_description as robot_sim does (its run's URDF) and wait for it."""
+        self.robot_pub.publish(String(
+            data=controller.config.robot.description.urdf_xml if text is None else text))
+        self.spin(lambda: (controller.pairing.description is not None
+                           or controller.fault is not None), 'robot_description not taken')
+
     def give_path(self, controller: ControllerNode, definition) -> None:
         """
         Publish a path definition and wait until the controller has taken it.
@@ -104,6 +114,8 @@ class Probe:
         path could overtake it (and be skipped, as it must be); robot_sim covers this by
         re-publishing step 0, the probe by waiting.
         """
+        if controller.pairing.description is None:
+            self.give_robot(controller)
         self.send_path(definition)
         self.spin(lambda: controller.has_path, 'path definition not taken')
 
@@ -257,6 +269,7 @@ def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     controller = make_node(ControllerNode, **SHORT_RUN)  # one run: the trajectory node's
     probe.wait_matched(setpoint_publisher=False)
     probe.spin(lambda: controller.has_path, 'no path definition from the trajectory node')
+    probe.give_robot(controller)
     probe.spin(lambda: controller.counters['setpoint_windows'] == 5, 'start-up windows missing')
     plant = make_plant(config, setup.q0)
     for k in range(setup.n_steps):
@@ -282,6 +295,10 @@ def test_no_command_before_path_setpoint_and_state(make_node, probe, offline):
     config, setup, generator = offline
     controller = make_node(ControllerNode)
     probe.wait_matched()
+    probe.state(0, setup.q0)  # before robot_description: not even held
+    probe.spin(lambda: controller.counters['skipped_no_description'] == 1,
+               'state before robot_description')
+    probe.give_robot(controller)
     probe.state(0, setup.q0)
     probe.spin(lambda: controller.counters['skipped_no_path'] == 1, 'state before path')
     assert controller.stack is None
@@ -680,3 +697,26 @@ def test_a_urdf_arm_takes_and_answers_with_its_own_joint_names(make_node, probe)
     assert list(msg.name) == list(names)
     assert list(msg.effort) == offline_stack(config, setup, setup.q0).step(
         setup.q0, sample).tau_nm.tolist()
+
+
+UR5_ARM = {'robot.urdf_file': 'example-robot-data:ur_description/urdf/ur5_robot.urdf',
+           'robot.tcp_frame': 'tool0', 'tool.ik_seed_rad': [0.0, -1.0, 1.5, -0.5, 1.57, 0.0]}
+
+
+@pytest.mark.parametrize('arm, edit, match', [
+    (UR5_ARM, ('name="elbow_joint"', 'name="elbow"'),
+     r"robot_description refused: .* are not the run's .*: missing elbow_joint, not of the "
+     r'run elbow'),
+    ({}, ('<mass value="', '<mass value="1'),
+     "not the URDF generated from the paper's tables"),
+])
+def test_a_robot_description_of_another_arm_is_refused(make_node, probe, arm, edit, match):
+    """The model comes from robot_description: another arm's is refused, never commanded."""
+    controller = make_node(ControllerNode, **arm)
+    probe.wait_matched()
+    text = controller.config.robot.description.urdf_xml
+    assert edit[0] in text, 'the edit must apply'
+    probe.give_robot(controller, text.replace(edit[0], edit[1], 1))
+    assert controller.pairing.description is None
+    assert re.search(match, controller.fault), controller.fault
+    assert controller.refusal == controller.fault

@@ -40,6 +40,7 @@ from sr4c_contour.core.checks import all_finite, labelled_non_finite
 from sr4c_contour.core.control.references import ControlOutput
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
+from sr4c_contour.core.robot.description import RobotDescription
 from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
@@ -62,6 +63,7 @@ COUNTERS = (
     'waiting_for_subscribers',  # first command held back until a recorder has matched
     'clock_jumps',              # /clock ticks not followed (jump forward/back, off the grid)
     'clock_ticks',              # /clock ticks taken, of every kind
+    'skipped_no_description',   # joint state before the robot_description (the node's)
 )
 """What the pairing counts, in the order of the diagnostics."""
 
@@ -159,6 +161,9 @@ class ControllerPairing:
         self.counts = dict.fromkeys(COUNTERS, 0)
         self.geometry: Optional[Geometry] = None
         self.stack: Optional[ControllerStack] = None
+        #: The arm of the controller's model (the node's latched robot_description); None:
+        #: the run's.
+        self.description: Optional[RobotDescription] = None
         self.fault: Optional[str] = None
         self.answered_ns = -1
         self.held: Optional[HeldState] = None
@@ -316,7 +321,8 @@ class ControllerPairing:
 
     def _create_stack(self, q0: np.ndarray, ns: int) -> None:
         curve, rotation, normal = self.geometry
-        self.stack = ControllerStack(self.config, curve, rotation, normal, q0)
+        self.stack = ControllerStack(self.config, curve, rotation, normal, q0,
+                                     self.description)
         self._notice(Level.INFO, f'controller stack created at t = {ns * 1e-9:.6f} s from the '
                      f'first joint state, q0 = {np.round(q0, 6).tolist()} rad')
 

@@ -10,6 +10,7 @@ never the plant's.
 
 import math
 import time
+from typing import Optional
 
 import numpy as np
 from sr4c_contour.core.control.estimation import VelocityEstimator
@@ -25,18 +26,26 @@ from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.setpoints import SetpointSample, task_reference
 from sr4c_contour.core.geometry.curve import ParametricCurve
 from sr4c_contour.core.geometry.local_frame import readonly_vector
+from sr4c_contour.core.robot.description import RobotDescription
 from sr4c_contour.core.robot.joint_friction import JointFriction
 from sr4c_contour.core.robot.model import RobotModel
 
 
-def controller_model(config: RunConfig) -> RobotModel:
+def controller_model(config: RunConfig, description: Optional[RobotDescription] = None
+                     ) -> RobotModel:
     """
     Return the controller's own rigid-body model of a run (never the plant's).
 
     :param config: the run (``controller.model_mass_scale``, ``robot.armature_kg_m2``).
+    :param description: the arm to build it from (the node's: the latched
+        ``robot_description``); None: the run's (``robot.urdf_file``).
     :return: the model the law, the observer and the feed-forward use.
     """
-    return config.robot.model(mass_scale=config.controller.model_mass_scale)
+    if description is None:
+        return config.robot.model(mass_scale=config.controller.model_mass_scale)
+    return RobotModel.from_description(description,
+                                       mass_scale=config.controller.model_mass_scale,
+                                       armature_kg_m2=config.robot.armature_kg_m2)
 
 
 def controller_friction_model(config: RunConfig) -> JointFriction:
@@ -103,7 +112,8 @@ class ControllerStack:
     """
 
     def __init__(self, config: RunConfig, curve: ParametricCurve, rotation: np.ndarray,
-                 plane_normal: np.ndarray | None, q0: np.ndarray) -> None:
+                 plane_normal: np.ndarray | None, q0: np.ndarray,
+                 description: Optional[RobotDescription] = None) -> None:
         """
         Build the controller with its own (possibly wrong) robot and friction model.
 
@@ -112,12 +122,13 @@ class ControllerStack:
         :param rotation: desired tool orientation.
         :param plane_normal: path plane normal, or None.
         :param q0: joint positions at the start (first measurement).
+        :param description: the arm of the controller's model (None: the run's).
         """
         self.curve = curve
         self.rotation = rotation
         # A read-only copy: the checked and the packed references see the same normal.
         self.plane_normal = None if plane_normal is None else readonly_vector(plane_normal)
-        self.model = controller_model(config)
+        self.model = controller_model(config, description)
         self.q0 = np.asarray(q0, dtype=float)
         self.config = config
         period = config.control_period_s

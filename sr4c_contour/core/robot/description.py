@@ -288,3 +288,43 @@ def load_description(urdf_file: str, tcp_frame: str) -> RobotDescription:
         return sr4c_description()
     path = urdf_path(urdf_file)
     return _cached(str(path.resolve()), path.stat().st_mtime_ns, tcp_frame, urdf_file)
+
+
+def latched_description(text: str, run: RobotDescription) -> RobotDescription:
+    """
+    Return the arm a ``robot_description`` message gives, checked against the run's arm.
+
+    The controller node builds its model from the URDF the simulator latches (as ROS
+    controllers take their robot), not from the file it was configured with. The message's
+    chain to the run's tool frame must have the run's joints, by name and in order (the
+    per-joint keys of the run are for those). The SR4C's text must be the generated one: its
+    description keeps Table 1's exact limits.
+
+    :param text: the URDF text of the message.
+    :param run: the run's arm (``RobotSection.description``).
+    :return: the arm of the message.
+    :raises RobotDescriptionError: when the text cannot give the run's arm, naming the joints.
+    """
+    source = 'robot_description'
+    if run.sr4c:
+        if text != run.urdf_xml:
+            arm = description_from_urdf(text, run.tcp_frame, source)
+            if arm.joint_names != run.joint_names:
+                raise RobotDescriptionError(_joints_differ(arm.joint_names, run))
+            raise RobotDescriptionError(
+                f'{source} has the joints of the SR4C but not the URDF generated from the '
+                "paper's tables (the run's arm)")
+        return run
+    arm = description_from_urdf(text, run.tcp_frame, source)
+    if arm.joint_names != run.joint_names:
+        raise RobotDescriptionError(_joints_differ(arm.joint_names, run))
+    return arm
+
+
+def _joints_differ(names: tuple[str, ...], run: RobotDescription) -> str:
+    missing = [name for name in run.joint_names if name not in names]
+    extra = [name for name in names if name not in run.joint_names]
+    detail = (f'missing {", ".join(missing) or "none"}, not of the run '
+              f'{", ".join(extra) or "none"}' if missing or extra else 'in another order')
+    return (f'robot_description: the joints of the chain to {run.tcp_frame!r} '
+            f'({", ".join(names)}) are not the run\'s ({", ".join(run.joint_names)}): {detail}')

@@ -18,8 +18,8 @@ import pinocchio as pin
 import pytest
 
 from sr4c_contour.core.robot.description import (
-    description_from_urdf, example_robot_data_directory, load_description,
-    RobotDescriptionError, sr4c_description, urdf_path)
+    description_from_urdf, example_robot_data_directory, latched_description,
+    load_description, RobotDescriptionError, sr4c_description, urdf_path)
 from sr4c_contour.core.robot.model import RobotModel
 from sr4c_contour.core.robot.tables import EFFORT_LIMIT_NM, joint_limits, JOINT_NAMES
 
@@ -148,3 +148,20 @@ def test_an_empty_tool_frame_is_the_last_link_of_the_urdf(name, tip, joints):
     q = np.linspace(-0.5, 0.5, joints)
     np.testing.assert_array_equal(RobotModel.from_description(arm).tcp_pose(q)[0],
                                   RobotModel.from_description(named).tcp_pose(q)[0])
+
+
+def test_a_latched_description_must_have_the_runs_joints():
+    """robot_description: the run's arm is taken; other joints are refused by name."""
+    run = load_description(UR5, 'tool0')
+    text = urdf_path(UR5).read_text()
+    assert latched_description(text, run).joint_names == run.joint_names
+    renamed = text.replace('name="wrist_2_joint"', 'name="wrist_two"', 1)
+    with pytest.raises(RobotDescriptionError,
+                       match='missing wrist_2_joint, not of the run wrist_two'):
+        latched_description(renamed, run)
+    with pytest.raises(RobotDescriptionError, match="no frame 'tool0'"):
+        latched_description(urdf_path(PANDA).read_text(), run)
+    sr4c = sr4c_description()
+    assert latched_description(sr4c.urdf_xml, sr4c) is sr4c
+    with pytest.raises(RobotDescriptionError, match='not the URDF generated'):
+        latched_description(sr4c.urdf_xml.replace('<mass value="', '<mass value="1', 1), sr4c)
