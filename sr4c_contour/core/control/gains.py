@@ -289,7 +289,7 @@ def joint_pd_gains(model: RobotModel, q: np.ndarray, gains: JointPdGains
     :return: (k_p in N m/rad, k_d in N m s/rad), each (6,).
     :raises ControllerInputError: for a malformed q.
     """
-    q = as_array(q, (6,), 'q')
+    q = as_array(q, (model.nv,), 'q')
     inertia = np.diag(model.dynamics(q, np.zeros(model.nv)).mass_matrix)
     omega = omega_of(gains.bandwidth_hz)
     return inertia * omega ** 2, 2.0 * gains.damping_ratio * omega * inertia

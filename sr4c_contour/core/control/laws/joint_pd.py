@@ -7,7 +7,7 @@ import pinocchio as pin
 
 from sr4c_contour.core.control.gains import joint_pd_gains, JointPdGains
 from sr4c_contour.core.control.references import (
-    Compensation, ControlOutput, TaskReference, TorqueTerms, ZERO6)
+    Compensation, ControlOutput, TaskReference, TorqueTerms)
 from sr4c_contour.core.control.task_space import damped_inverse_solve, ModelBasedController
 from sr4c_contour.core.control.validation import as_array, ControllerInputError
 from sr4c_contour.core.geometry.local_frame_tracker import LocalFrameTracker
@@ -47,8 +47,12 @@ class JointPdGravityController(ModelBasedController):
         """Store the model and gains."""
         super().__init__(model, frame_tracker_factory)
         self._follow_q0 = gain_configuration_rad is None
-        self._gain_q = (np.array(DEFAULT_SEED_Q, dtype=float) if gain_configuration_rad is None
-                        else as_array(gain_configuration_rad, (6,), 'gain_configuration_rad'))
+        # until the first reset: the SR4C's IK seed, another arm's middle of its joint ranges
+        start = (DEFAULT_SEED_Q if model.nv == 6
+                 else 0.5 * (model.lower_limits_rad + model.upper_limits_rad))
+        self._gain_q = (np.array(start, dtype=float) if gain_configuration_rad is None
+                        else as_array(gain_configuration_rad, (model.nv,),
+                                      'gain_configuration_rad'))
         self.gains = JointPdGains() if gains is None else gains
         self._q_seed: Optional[np.ndarray] = None
 
@@ -110,8 +114,11 @@ class JointPdGravityController(ModelBasedController):
                                        f'mapped to joint space: {error}') from error
         self._q_seed = q_d
         jacobian_d = self.model.tcp_jacobian(q_d)
-        v_d, _ = damped_inverse_solve(
-            jacobian_d, np.concatenate([reference.velocity_m_s, reference.angular_velocity_rad_s]))
+        twist_d = np.concatenate([reference.velocity_m_s, reference.angular_velocity_rad_s])
+        if self.model.nv == 6:
+            v_d, _ = damped_inverse_solve(jacobian_d, twist_d)
+        else:  # the least-norm joint velocity, as the IK's least-norm steps move q_d
+            v_d = np.linalg.lstsq(jacobian_d, twist_d, rcond=None)[0]
         state = self.model.tcp_state(q, v)
         gravity = self.model.gravity(q)
         feedback = self._kp * (q_d - q) + self._kd * (v_d - v)
@@ -121,8 +128,9 @@ class JointPdGravityController(ModelBasedController):
         s_min = float(np.linalg.svd(state.jacobian, compute_uv=False)[-1])
         terms = TorqueTerms(
             feedback_nm=feedback, feedforward_nm=gravity,
-            friction_nm=ZERO6 if compensation is None else compensation.friction_nm,
-            disturbance_nm=ZERO6 if compensation is None else compensation.disturbance_nm)
+            friction_nm=self._zero_joints if compensation is None else compensation.friction_nm,
+            disturbance_nm=(self._zero_joints if compensation is None
+                            else compensation.disturbance_nm))
         return ControlOutput(
             tau_nm=tau, tau_requested_nm=tau_requested, saturated=saturated,
             tracking_error_m=e, contour_components_m=frame.matrix @ e, frame=frame,
