@@ -37,9 +37,9 @@ from sr4c_contour.core.control.damped_inverse import mass_matrix
 from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
 from sr4c_contour.core.control.observer import JointObserver
+from sr4c_contour.core.control.redundancy import WeightedInverse
 from sr4c_contour.core.control.references import (
     Compensation, Controller, ControlOutput, TaskReference, ZERO6)
-from sr4c_contour.core.control.redundancy import WeightedInverse
 from sr4c_contour.core.control.task_space import DampedInverse
 from sr4c_contour.core.control.validation import ControlError
 from sr4c_contour.core.robot.joint_friction import JointFriction

@@ -40,10 +40,10 @@ from sr4c_contour.core.checks import all_finite, labelled_non_finite
 from sr4c_contour.core.control.references import ControlOutput
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.controller_stack import ControllerStack
-from sr4c_contour.core.robot.description import RobotDescription
 from sr4c_contour.core.experiment.run_config import RunConfig
 from sr4c_contour.core.experiment.setpoint_window import (
     BeforeWindowError, SetpointBuffer, SetpointWindowError, WindowRanOutError)
+from sr4c_contour.core.robot.description import RobotDescription
 from sr4c_contour.core.sim.step_time import NS_PER_S, step_index
 
 COUNTERS = (

@@ -272,10 +272,11 @@ class RobotSection(Section):
         """
         super().__post_init__()
         try:
-            arm = self.description
+            self.description
         except RobotError as error:
             raise ScenarioError(f"'robot.urdf_file' = {self.urdf_file!r}, 'robot.tcp_frame' = "
                                 f'{self.tcp_frame!r}: {error}') from None
+
     @functools.cached_property
     def description(self) -> RobotDescription:
         """Return the arm: its URDF, tool frame, joints and limits (read once per section)."""

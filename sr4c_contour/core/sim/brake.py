@@ -48,5 +48,5 @@ def brake_damping(model: RobotModel, q: np.ndarray, time_constant_s: float) -> n
     """
     if not (math.isfinite(time_constant_s) and time_constant_s > 0.0):
         raise PlantInputError(f'time_constant_s must be > 0, got {time_constant_s!r}')
-    return np.diag(model.dynamics(state_vector('q', q, model.nv), np.zeros(model.nv)).mass_matrix).copy() \
-        / time_constant_s
+    q = state_vector('q', q, model.nv)
+    return np.diag(model.dynamics(q, np.zeros(model.nv)).mass_matrix).copy() / time_constant_s

@@ -162,7 +162,7 @@ class SimulatedPlant:
             count = (None if value is None else
                      value.joint_count if what == 'friction' else len(value))
             if count is not None and count != joints:
-                raise PlantInputError(f'the plant config\'s {what} is for {count} joints, the '
+                raise PlantInputError(f"the plant config's {what} is for {count} joints, the "
                                       f'arm has {joints}')
         q0 = state_vector('q0', q0, joints)
         v0 = np.zeros(joints) if v0 is None else state_vector('v0', v0, joints)
@@ -246,7 +246,8 @@ class SimulatedPlant:
         noise = _NO_NOISE
         if self._noise_std > 0.0:
             if self._noise_row == len(self._noise):
-                self._noise = self._rng.normal(0.0, self._noise_std, (NOISE_BLOCK_READINGS, self._joints))
+                self._noise = self._rng.normal(0.0, self._noise_std,
+                                               (NOISE_BLOCK_READINGS, self._joints))
                 self._noise_row = 0
             noise = self._noise[self._noise_row]
             self._noise_row += 1

@@ -102,7 +102,7 @@ class PlantConfig:
             raise PlantConfigError(f'friction must be a JointFriction or None, '
                                    f'got {self.friction!r}')
         if self.friction is not None and self.friction.joint_count < 6:
-            raise PlantConfigError(f'friction must be for 6 joints or more (the arm\'s), got '
+            raise PlantConfigError(f"friction must be for 6 joints or more (the arm's), got "
                                    f'{self.friction.joint_count}')
         if self.encoder is not None and not isinstance(self.encoder, EncoderConfig):
             raise PlantConfigError(f'encoder must be an EncoderConfig or None, '

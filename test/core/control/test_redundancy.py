@@ -77,7 +77,7 @@ def test_the_weighted_inverse_is_the_least_kinetic_energy_solution(panda):
 
 def _hold_reference(model: RobotModel, q: np.ndarray, offset_m: np.ndarray = np.zeros(3)
                     ) -> TaskReference:
-    """A setpoint at the TCP pose of q (+ an offset), at rest, on a straight path along y."""
+    """Return a setpoint at the TCP pose of q (+ an offset), at rest, on a path along y."""
     position, rotation = model.tcp_pose(q)
     return TaskReference(
         t_s=0.0, path_u=0.0, position_m=position + offset_m, velocity_m_s=np.zeros(3),
@@ -101,8 +101,9 @@ def test_every_task_law_commands_its_task_acceleration_on_the_panda(panda, name)
             out = controller.compute(q, v, reference, 1e-3)
             assert not out.saturated
             achieved = _task_acceleration(panda, q, v, out.tau_nm)
+            scale = max(1.0, np.abs(out.task_acceleration_cmd).max())
             np.testing.assert_allclose(achieved, out.task_acceleration_cmd, rtol=0.0,
-                                       atol=1e-9 * max(1.0, np.abs(out.task_acceleration_cmd).max()))
+                                       atol=1e-9 * scale)
             np.testing.assert_allclose(out.terms.total(), out.tau_requested_nm, rtol=0.0,
                                        atol=1e-9)
             outputs.append(out)
