@@ -39,7 +39,7 @@ from sr4c_contour.ros.topics import JOINT_NAMES
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 SCRIPT = REPO / 'scripts' / 'run_graph.sh'
-GRAPH_TIMEOUT_S = 480.0   # four runs: start-up of four interpreters each, on a loaded machine
+GRAPH_TIMEOUT_S = 840.0   # seven runs: start-up of four interpreters each, on a loaded machine
 KILL_AT_SIM_S = 0.25      # sim time at which the controller is killed
 MIN_RECORDED_STEPS = 50   # ... once the bag has this many of its steps
 KILL_DOMAIN_OFFSET = 100  # the concurrent safe-state run: domain 105..195 (sessions: 5..95)
@@ -48,7 +48,8 @@ FORGET_TIMEOUT_S = 60.0   # a killed participant leaves the graph when its lease
 # the 8 bytes unchanged, stamps map to the same t_k), so the series agree bit for bit; 1 pm
 # only allows for a library that sums in another order. It is not to be loosened.
 TOLERANCE_M = 1e-12
-RUNS = ('graph_ideal', 'graph_realistic', 'graph_learning', 'graph_gcode')
+RUNS = ('graph_ideal', 'graph_realistic', 'graph_learning', 'graph_gcode', 'graph_adaptive',
+        'graph_kalman', 'graph_stribeck')
 #: rates.clock_period_steps of the runs of SCENARIO (1 where it does not say)
 CLOCK_PERIODS = {'graph_realistic': 7}
 SERIES = ('x_desired_m', 'x_actual_m', 'u_desired', 'contour_error_commanded_m',
@@ -88,6 +89,29 @@ runs:
     time_law: {type: constant_feed, settle_s: 0.05}
     controller: {velocity_source: observer, disturbance_compensation: true,
                  friction_feedforward: true}
+  # the three controllers of issue 22 (nurbs_realistic_adaptive, nurbs_realistic_kalman,
+  # nurbs_stribeck_adaptive), short: adaptation whose estimates settle within the run (the
+  # DOB slowed to 100 Hz mid-run), the Kalman gains with the identified model beside the
+  # scenario, and adaptation on a plant with Stribeck friction; one lap at constant feed
+  # (0.68 s + settle)
+  - name: graph_adaptive
+    time_law: {type: constant_feed, settle_s: 0.05}
+    plant: {preset: realistic}
+    controller: {velocity_source: observer, disturbance_compensation: true,
+                 friction_feedforward: true, friction_adaptation: true,
+                 adaptation: {settled_observer_hz: 100.0, memory_s: 0.05,
+                              reversal_guard_s: 0.02}}
+  - name: graph_kalman
+    time_law: {type: constant_feed, settle_s: 0.05}
+    plant: {preset: realistic}
+    controller: {velocity_source: kalman, disturbance_compensation: true,
+                 friction_feedforward: true, friction_model: {file: identified_friction.yaml}}
+  - name: graph_stribeck
+    time_law: {type: constant_feed, settle_s: 0.05}
+    plant: {preset: realistic, stribeck_nm: [0.2, 0.2, 0.12, 0.04, 0.04, 0.02],
+            stribeck_velocity_rad_s: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]}
+    controller: {velocity_source: observer, disturbance_compensation: true,
+                 friction_feedforward: true, friction_adaptation: true}
 """
 #: the program of graph_gcode, written beside the scenario file
 SHORT_GCODE = 'G21 G17 G90\nG0 X0 Y0\nG1 X3 F1200\nG3 X5 Y2 I0 J2 F600\nM30\n'
@@ -98,6 +122,17 @@ runs:
   - name: graph_kill
     plant: {preset: ideal}
 """
+
+
+def write_scenario(directory: pathlib.Path) -> pathlib.Path:
+    """Write SCENARIO with the files its runs name beside it; return its path."""
+    scenario = directory / 'scenario.yaml'
+    scenario.write_text(SCENARIO)
+    (directory / 'short.nc').write_text(SHORT_GCODE)  # the G-code run's program
+    # graph_kalman's friction model (that of nurbs_realistic_kalman)
+    (directory / 'identified_friction.yaml').write_text(
+        (REPO / 'config' / 'identified_friction.yaml').read_text())
+    return scenario
 
 
 def graph_env(ros_subprocess_env) -> dict:
@@ -145,16 +180,15 @@ def node_logs(out: pathlib.Path, run: str) -> str:
 def test_graph_reproduces_the_offline_experiment(install, kill_run, tmp_path,
                                                  ros_subprocess_env):
     """
-    Four runs through the graph: exit 0, valid bags, the offline numbers.
+    Seven runs through the graph: exit 0, valid bags, the offline numbers.
 
     The runs: ideal plant, realistic plant (with /clock every 7th step only), two laps
-    with learning on the realistic plant, and a G-code path on the realistic plant.
+    with learning on the realistic plant, a G-code path on the realistic plant, friction
+    adaptation, the Kalman observer, and adaptation on a plant with Stribeck friction.
 
     ``kill_run`` is only asked for so that the safe-state run goes on meanwhile.
     """
-    scenario = tmp_path / 'scenario.yaml'
-    scenario.write_text(SCENARIO)
-    (tmp_path / 'short.nc').write_text(SHORT_GCODE)
+    scenario = write_scenario(tmp_path)
     env = graph_env(ros_subprocess_env)
     out, offline = tmp_path / 'graph', tmp_path / 'offline'
     started = time.monotonic()
@@ -386,9 +420,7 @@ def test_killed_controller_brings_the_arm_to_rest_in_the_safe_state(kill_run):
 def test_bad_arguments_exit_2_before_any_node_starts(install, tmp_path, ros_subprocess_env,
                                                      args, message):
     """Unknown runs, options and files are refused with exit code 2 and the reason."""
-    scenario = tmp_path / 'scenario.yaml'
-    scenario.write_text(SCENARIO)
-    (tmp_path / 'short.nc').write_text(SHORT_GCODE)  # the G-code run's program
+    scenario = write_scenario(tmp_path)
     first = [] if args[0].endswith('.yaml') else [str(scenario)]
     done = subprocess.run(sourced(install, str(SCRIPT), *first, *args, '--out',
                                   str(tmp_path / 'out')),
