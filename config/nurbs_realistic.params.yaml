@@ -67,8 +67,6 @@
     controller.kalman.noise_std_rad: 1.0e-06
     controller.kalman.encoder_step_rad: 9.587379924285258e-07
     controller.kalman.disturbance_noise_nm: 0.01
-    controller.kalman.reversal_noise_nm: 0.0
-    controller.kalman.reversal_speed_rad_s: 0.02
     controller.disturbance_compensation: false
     controller.friction_feedforward: false
     controller.actuator_delay_steps: 1

@@ -170,7 +170,6 @@ class KalmanObserver(JointObserver):
         inertia = np.diag(mass_matrix(model, q0))
         self.designs = tuple(steady_state_kalman(dt_s, (sigma_d / m) ** 2, variance)
                              for m in inertia)
-        self.inertia_kg_m2 = inertia
         self.measurement_variance_rad2 = variance
         self.disturbance_noise_nm = sigma_d
         self._start(model, dt_s, np.array([design.gain for design in self.designs]), q0)

@@ -140,16 +140,6 @@ class JointObserver:
         self.gain = gains
         self._gain_columns = tuple(np.ascontiguousarray(gains.T))
 
-    #: whether :meth:`schedule` changes anything (the time-varying Kalman filter's does)
-    scheduled = False
-
-    def schedule(self, desired_velocity_rad_s: np.ndarray) -> None:
-        """
-        Take the desired joint velocity ahead; fixed gains need nothing of it.
-
-        :param desired_velocity_rad_s: (joints,), rad/s.
-        """
-
     def reset(self, q0: np.ndarray, v0: Optional[np.ndarray] = None) -> None:
         """
         Restart at (q0, v0) with no disturbance.

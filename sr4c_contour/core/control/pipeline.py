@@ -210,19 +210,14 @@ class ControlPipeline:
         self._first = False
         compensation = None
         feedforward = ZERO6
-        desired = None
         if self.compensating:
             if self.friction_model is not None:
                 model = self.friction_model if self.adaptation is None else self.adaptation
-                desired = self.desired_joint_velocity(q_measured, reference, self.lead_s)
-                feedforward = model.torque(desired)
+                feedforward = model.torque(
+                    self.desired_joint_velocity(q_measured, reference, self.lead_s))
             disturbance = (-self.observer.disturbance_nm if self.disturbance_compensation
                            else ZERO6)
             compensation = Compensation(friction_nm=feedforward, disturbance_nm=disturbance)
-        if self.observer is not None and self.observer.scheduled:
-            self.observer.schedule(desired if desired is not None else
-                                   self.desired_joint_velocity(q_measured, reference,
-                                                               self.lead_s))
         if learned_acceleration_m_s2 is None:
             # Laws without learning need not take the keyword.
             output = self.law.compute(q_measured, v, reference, self.dt_s,

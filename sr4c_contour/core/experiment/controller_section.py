@@ -83,19 +83,6 @@ class KalmanSection(Section):
         0.01, "Process noise of the Kalman observer: the disturbance torque's random walk per "
         'square root of a second (larger: a faster disturbance estimate that passes more '
         'encoder noise)', 'N m/sqrt(s)', minimum=1e-9, maximum=1e4)
-    reversal_noise_nm: float = setting(
-        0.0, "The disturbance torque's random walk while a joint's desired speed is below "
-        'controller.kalman.reversal_speed_rad_s (its friction steps there); > 0 makes the '
-        'gain time-varying, from the Kalman covariance recursion (0: one steady-state gain)',
-        'N m/sqrt(s)', minimum=0.0, maximum=1e4)
-    reversal_speed_rad_s: float = setting(
-        0.02, 'Desired joint speed below which the Kalman observer takes '
-        'controller.kalman.reversal_noise_nm', 'rad/s', minimum=1e-9, maximum=100.0)
-
-    @property
-    def time_varying(self) -> bool:
-        """Tell whether the gain follows the covariance recursion (reversal_noise_nm > 0)."""
-        return self.reversal_noise_nm > 0.0
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,6 @@ import numpy as np
 from sr4c_contour.core.control.estimation import VelocityEstimator
 from sr4c_contour.core.control.friction_adaptation import FrictionAdaptation
 from sr4c_contour.core.control.kalman import KalmanObserver
-from sr4c_contour.core.control.kalman_schedule import ScheduledKalmanObserver
 from sr4c_contour.core.control.lap_feedforward import LapFeedforward
 from sr4c_contour.core.control.observer import JointObserver, observer_gain
 from sr4c_contour.core.control.pipeline import ControlPipeline
@@ -59,20 +58,13 @@ def make_observer(config: RunConfig, model: RobotModel, q0: np.ndarray) -> Joint
         ``controller.kalman.*``).
     :param model: the controller's own robot model.
     :param q0: the first measured position, rad.
-    :return: a :class:`~sr4c_contour.core.control.observer.JointObserver` (the Kalman ones
-        are its subclasses; the time-varying one when ``controller.kalman.time_varying``).
+    :return: a :class:`~sr4c_contour.core.control.observer.JointObserver` (the Kalman one is
+        its subclass).
     """
     settings = config.controller
     period = config.control_period_s
     if settings.velocity_source is VelocitySource.KALMAN:
         kalman = settings.kalman
-        if kalman.time_varying:
-            return ScheduledKalmanObserver(
-                model, period, q0, noise_std_rad=kalman.noise_std_rad,
-                encoder_step_rad=kalman.encoder_step_rad,
-                disturbance_noise_nm=kalman.disturbance_noise_nm,
-                reversal_noise_nm=kalman.reversal_noise_nm,
-                reversal_speed_rad_s=kalman.reversal_speed_rad_s)
         return KalmanObserver(model, period, q0, noise_std_rad=kalman.noise_std_rad,
                               encoder_step_rad=kalman.encoder_step_rad,
                               disturbance_noise_nm=kalman.disturbance_noise_nm)
