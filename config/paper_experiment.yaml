@@ -201,13 +201,17 @@ runs:
       friction_adaptation: true
       adaptation: {settled_observer_hz: 100.0}
   # The identified model with the observer's gains from a steady-state Kalman filter
-  # (controller.kalman.*: the encoder's noise and step, the disturbance's random walk).
+  # (controller.kalman.*: the encoder's noise and step, the disturbance's random walk, here
+  # slow: 0.001 N m/sqrt(s)). The Coulomb feed-forward's sign is sharp (tanh over 1e-5 rad/s):
+  # with the default 1e-4 it lags each reversal's friction step, which a slow filter cannot
+  # catch (1.65 / 0.352 um against 0.788 / 0.213, bench/RESULTS.md, 2026-12-24).
   - name: nurbs_realistic_kalman
     path: {type: nurbs}
     controller:
       <<: *compensated
-      friction_model: {file: identified_friction.yaml}
+      friction_model: {file: identified_friction.yaml, smoothing_velocity_rad_s: 1.0e-5}
       velocity_source: kalman
+      kalman: {disturbance_noise_nm: 0.001}
   # Adaptation on a plant with Stribeck friction (static friction 1.5 x Coulomb, decaying
   # over 0.01 rad/s), which none of the controller's models has. The DOB stays at 200 Hz:
   # slowed once the estimate settles (as in nurbs_realistic_adaptive) it cannot follow the

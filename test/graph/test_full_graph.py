@@ -105,7 +105,9 @@ runs:
     time_law: {type: constant_feed, settle_s: 0.05}
     plant: {preset: realistic}
     controller: {velocity_source: kalman, disturbance_compensation: true,
-                 friction_feedforward: true, friction_model: {file: identified_friction.yaml}}
+                 friction_feedforward: true, kalman: {disturbance_noise_nm: 0.001},
+                 friction_model: {file: identified_friction.yaml,
+                                  smoothing_velocity_rad_s: 1.0e-5}}
   - name: graph_stribeck
     time_law: {type: constant_feed, settle_s: 0.05}
     plant: {preset: realistic, stribeck_nm: [0.2, 0.2, 0.12, 0.04, 0.04, 0.02],
