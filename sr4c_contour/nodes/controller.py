@@ -2,18 +2,18 @@
 controller: answer each joint state with a torque command, in lockstep with robot_sim.
 
 The node wraps :class:`sr4c_contour.core.experiment.controller_stack.ControllerStack` (velocity
-estimate, local
-frame, control law), the object the offline experiment steps, and feeds it exactly what the
-offline loop does, so for the same inputs the commands are bit-for-bit the offline ones.
+estimate, local frame, control law), the object the offline experiment steps, and feeds it
+exactly what the offline loop does, so for the same inputs the commands are bit-for-bit the
+offline ones.
 
 Inputs. ``path_definition`` (latched YAML) gives the curve, tool orientation and plane normal
 (:func:`~sr4c_contour.core.experiment.run_setup.reference_geometry`); when it arrives the node
 loads the compiled code of a control step
 (:func:`~sr4c_contour.core.experiment.controller_stack.load_compiled_code`), so that the first
-joint state is answered in one step's time, not after numba loaded its kernels; ``setpoint`` brings
-windows of setpoints ahead (many points, each for header.stamp + time_from_start), kept in a
-:class:`~sr4c_contour.core.experiment.setpoint_window.SetpointBuffer`; ``joint_states`` arrive
-once per step. The stack is created on the first valid, fresh joint state after the
+joint state is answered in one step's time, not after numba loaded its kernels; ``setpoint``
+brings windows of setpoints ahead (many points, each for header.stamp + time_from_start), kept
+in a :class:`~sr4c_contour.core.experiment.setpoint_window.SetpointBuffer`; ``joint_states``
+arrive once per step. The stack is created on the first valid, fresh joint state after the
 path definition arrived, with q0 = that measurement (the offline loop starts from its first
 measurement too). A changed path definition after that is refused (the stack's frame and
 integral belong to the first one).
@@ -62,9 +62,11 @@ Run. The command's ``header.frame_id`` states its origin, ``sender=<this node> r
 the start-up configuration>`` (robot_sim obeys one commander, of its own run); an
 ``experiment_config`` of another run than this node's makes it refuse to command and exit 2.
 
-Messages. Every message is parsed and built by :mod:`sr4c_contour.ros.conversions` (validating
-both ways); the three outgoing messages are refilled in place each step (publishing serialises
-at once, so reusing the objects is safe). Nothing is logged per step.
+Messages are parsed and built by :mod:`sr4c_contour.ros.conversions`. The per-step ones go as
+CDR bytes (:mod:`~sr4c_contour.ros.conversions.cdr`; the wire is the typed one): a raw
+``joint_states`` of robot_sim's layout is parsed from its bytes, any other is deserialized and
+typed-checked (same result or refusal); the command is written into this run's template. The
+error vectors too (fixed frames). Nothing is logged per step.
 """
 
 import math
@@ -74,6 +76,7 @@ from typing import Optional
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.errors import Sr4cError
 from sr4c_contour.core.experiment.controller_pairing import (
@@ -87,8 +90,8 @@ from sr4c_contour.core.sim.clock_guard import REFUSED, Tick
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.controller_status import controller_status, state_text
 from sr4c_contour.ros.conversions import (
-    arrays_from_joint_state, joint_state_msg, MessageError, origin_text, parse_path_definition,
-    vector3_stamped, window_from_msg)
+    arrays_from_joint_state, JointStateCdrReader, JointStateCdrWriter, MessageError,
+    ns_from_time, origin_text, parse_path_definition, Vector3StampedCdrWriter, window_from_msg)
 from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status, wait_for_acknowledgements)
@@ -142,10 +145,13 @@ class ControllerNode(Node):
         self._origin = origin_text(self.get_fully_qualified_name(), self.run_digest)
         self.refusal: Optional[str] = None
 
-        # refilled by the builders every step (publishing serialises at once)
-        self._command = JointState()
-        self._tracking = Vector3Stamped()
-        self._contour = Vector3Stamped()
+        # the per-step messages as CDR bytes; the command's template: names, origin, efforts
+        self._state_reader = JointStateCdrReader(config.robot.joint_names)
+        self._command_writer = JointStateCdrWriter(config.robot.joint_names, self._origin,
+                                                   ('effort',))
+        self._command = b''
+        self._tracking = Vector3StampedCdrWriter(topics.BASE_FRAME)
+        self._contour = Vector3StampedCdrWriter(topics.LOCAL_TASK_FRAME)
 
         self._command_pub = self.create_publisher(JointState, topics.JOINT_EFFORT_COMMAND,
                                                   qos.COMMAND_QOS)
@@ -166,7 +172,7 @@ class ControllerNode(Node):
         self._setpoint_sub = self.create_subscription(
             JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
         self._state_sub = self.create_subscription(
-            JointState, topics.JOINT_STATES, self._on_joint_state, qos.LATEST_QOS)
+            JointState, topics.JOINT_STATES, self._on_joint_state_cdr, qos.LATEST_QOS, raw=True)
         # The one /clock subscription (the guard sees every tick; it drives the node clock).
         self._sim_clock = GuardedSimClock(
             self, self._control_hz, config.rates.clock_period_steps, self._on_clock)
@@ -181,8 +187,6 @@ class ControllerNode(Node):
             f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
             f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name} as '
             f'{self._origin!r}')
-
-    # ------------------------------------------------------------------------- inspection
 
     @property
     def pairing(self) -> ControllerPairing:
@@ -273,6 +277,16 @@ class ControllerNode(Node):
         self._answer(self._pairing.setpoint_window(window.stamps_ns, window.rows,
                                                    self._sim_clock.time_ns))
 
+    def _on_joint_state_cdr(self, data: bytes) -> None:
+        """Take a serialized joint state: robot_sim's layout as bytes, anything else typed."""
+        parsed = self._state_reader.parse(data)
+        if parsed is None or parsed[0].q is None:
+            self._on_joint_state(deserialize_message(data, JointState))
+            return
+        arrays = parsed[0]
+        self._answer(self._pairing.joint_state(arrays.stamp_ns, arrays.q, arrays.stamp_ns,
+                                               self._sim_clock.time_ns))
+
     def _on_joint_state(self, msg: JointState) -> None:
         try:
             arrays = arrays_from_joint_state(msg, self._pairing.config.robot.joint_names)
@@ -305,21 +319,19 @@ class ControllerNode(Node):
     def _answer(self, answer: Answer) -> None:
         """Publish what the pairing answered (the command first), then log its notices."""
         if answer.kind is Kind.REPEAT:
-            self._command_pub.publish(self._command)
+            if self._command:  # always: a repeat follows a command
+                self._command_pub.publish(self._command)
         elif answer.kind is Kind.COMMAND:
             output, stamp = answer.output, answer.stamp
-            self._command_pub.publish(joint_state_msg(
-                self._pairing.config.robot.joint_names, effort=output.tau_nm, stamp=stamp,
-                frame_id=self._origin,
-                msg=self._command))
+            stamp_ns = stamp if isinstance(stamp, int) else ns_from_time(stamp)
+            self._command = self._command_writer.write(stamp_ns, effort=output.tau_nm)
+            self._command_pub.publish(self._command)
             if answer.errors:
                 if answer.tracking:
-                    self._tracking_pub.publish(vector3_stamped(
-                        output.tracking_error_m, stamp=stamp, frame_id=topics.BASE_FRAME,
-                        msg=self._tracking))
-                self._contour_pub.publish(vector3_stamped(
-                    output.contour_components_m, stamp=stamp,
-                    frame_id=topics.LOCAL_TASK_FRAME, msg=self._contour))
+                    self._tracking_pub.publish(
+                        self._tracking.write(stamp_ns, output.tracking_error_m))
+                self._contour_pub.publish(
+                    self._contour.write(stamp_ns, output.contour_components_m))
         self._log_notices()
 
     def _log_notices(self) -> None:
@@ -338,8 +350,6 @@ class ControllerNode(Node):
                 logger.warning(notice.text)
             else:
                 logger.info(notice.text)
-
-    # ------------------------------------------------------------------------- diagnostics
 
     def _status(self) -> Status:
         pairing = self._pairing

@@ -4,10 +4,8 @@ robot_sim: the simulated SR4C arm, source of ``/clock`` and of the joint states.
 The node is the shell of :class:`sr4c_contour.core.sim.protocol.StepProtocol` (the stepping
 protocol of ``doc/node_graph.md``, plain code tested on its own) around the plant of
 :func:`sr4c_contour.core.experiment.plant_setup.make_plant`: it feeds the protocol the valid
-commands, watchdog and tick events with the wall time, and publishes what it returns. The
-plant's compiled code is loaded at start-up
-(:func:`~sr4c_contour.core.experiment.plant_setup.load_plant_code`), not at the first command.
-Event driven on one executor:
+commands, watchdog and tick events with the wall time, and publishes what it returns (the
+plant's compiled code loaded at start-up). Event driven on one executor:
 
 - *lockstep* (default): step k is published (``/clock``, ``sim/true_joint_states``,
   ``joint_states``, all stamped t_k; ``/clock`` only at the steps that are multiples of the run
@@ -20,20 +18,18 @@ Event driven on one executor:
 
 A wall-clock watchdog re-publishes step 0 during start-up (bounded by ``startup_timeout_s``)
 and detects the command timeout, after which the node is in the SAFE STATE to the end of the
-run: gravity compensation plus joint damping on the true state
-(:func:`sr4c_contour.core.sim.brake.safe_torque`, as a drive-level brake), stepping at full
-speed in lockstep (in chunks of ``SAFE_CHUNK_S`` wall time, so diagnostics still go out), at
-the control rate in real time.
+run (:mod:`sr4c_contour.ros.sim_safe_state`: a brake on the true state, stepping at full speed
+in lockstep, at the control rate in real time).
 
-Stamps are the simulated times t_k as integer nanoseconds, exact; the node's own clock is
-not used for them and never follows ``/clock``. Other /clock publishers are counted from the
-graph (``clock_publishers`` in the diagnostics, with a warning), not followed: the clock
-consumers guard themselves (:class:`sr4c_contour.core.sim.clock_guard.ClockGuard`). Messages
-are built by :mod:`sr4c_contour.ros.conversions` (one object per stream, refilled each step:
-:class:`~sr4c_contour.ros.sim_streams.SimStreams`, the measured state first);
-parameters, counters beside the protocol's and reports are in :mod:`sr4c_contour.ros.sim_support`.
-The trajectory node checks the whole path; robot_sim needs only q0 and the number of steps
-(:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
+Stamps are the simulated times t_k as integer nanoseconds, exact; the node's own clock never
+follows ``/clock``. Other /clock publishers are counted (``clock_publishers`` in the
+diagnostics, with a warning), not followed: the clock consumers guard themselves
+(:class:`sr4c_contour.core.sim.clock_guard.ClockGuard`). The per-step messages are CDR bytes
+on the typed wire: the streams written into templates
+(:class:`~sr4c_contour.ros.sim_streams.SimStreams`, the measured state first), the commands
+parsed or deserialized (:mod:`sr4c_contour.ros.sim_commands`); parameters, counters and
+reports are in :mod:`sr4c_contour.ros.sim_support`. robot_sim needs only q0 and the number of
+steps (:func:`~sr4c_contour.core.experiment.run_setup.plan_run`).
 
 Held start. With ``hold_first_step`` the node publishes step 0 (and re-publishes it) but takes
 no command until the parameter is set false (``ros2 param set``, or the graph supervisor once
@@ -56,7 +52,6 @@ interrupted: not a result; 1 plant error or start-up timeout; 2 refused configur
 import time
 from typing import Optional
 
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.node import Node
@@ -66,22 +61,20 @@ from sr4c_contour.core.experiment.plant_setup import load_plant_code, make_plant
 from sr4c_contour.core.experiment.run_config import keys_of
 from sr4c_contour.core.experiment.run_digest import run_digest
 from sr4c_contour.core.experiment.run_setup import plan_run
-from sr4c_contour.core.sim.brake import brake_damping, safe_torque
 from sr4c_contour.core.sim.protocol import StepProtocol
 from sr4c_contour.core.sim.protocol_settings import Mode
 from sr4c_contour.core.sim.protocol_states import NoticeKind, Outcome, RunOutcome, SimState
-from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
 from sr4c_contour.ros.commander import Commanders
-from sr4c_contour.ros.conversions import (
-    command_rejection, effort_from_command, MessageError, ns_from_time, robot_description_msg,
-    time_from_ns)
+from sr4c_contour.ros.conversions import robot_description_msg, time_from_ns
 from sr4c_contour.ros.node_main import run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer,
                                            wait_for_acknowledgements)
 from sr4c_contour.ros.reader_watch import ReaderWatch
 from sr4c_contour.ros.run_check import config_mismatch
+from sr4c_contour.ros.sim_commands import CommandIntake
 from sr4c_contour.ros.sim_exit import EXIT_SAFE_STATE, process_exit_code, run_exit_code
+from sr4c_contour.ros.sim_safe_state import SafeBrake, SafeStepping
 from sr4c_contour.ros.sim_streams import SimStreams, without_event_handlers
 from sr4c_contour.ros.sim_support import (
     check_brake, configuration_line, protocol_settings, SimParameters, SimReport,
@@ -93,11 +86,6 @@ RUN_GROUPS = ('path', 'time_law', 'tool', 'robot', 'rates', 'plant')
 """Run-setting groups robot_sim declares: what q0, n_steps and the plant depend on."""
 RUN_KEYS = keys_of(*RUN_GROUPS)
 
-SAFE_CHUNK_S = 0.005
-"""Wall time of safe-state stepping per callback before the executor runs other callbacks."""
-SAFE_TRIGGER_S = 1e-4
-"""Period of the safe-state timer when it is not paced (safe_state_real_time_factor 0) [s,
-wall]: the next chunk starts right after diagnostics and signals got through."""
 ACK_TIMEOUT_S = 1.0
 """How long the end of the run waits for subscribers to acknowledge the last samples, all
 publishers together (:func:`~sr4c_contour.ros.node_support.wait_for_acknowledgements`); best
@@ -126,8 +114,6 @@ class RobotSim(Node):
             self.destroy_node()
             raise
 
-    # ------------------------------------------------------------------------- set-up
-
     def _setup(self) -> None:
         self._force_wall_clock()
         parameters = declare_parameters(self, NODE_NAME, RUN_KEYS)
@@ -141,14 +127,11 @@ class RobotSim(Node):
 
         self.plant = make_plant(self.config, self.setup.q0)
         loaded_s = load_plant_code(self.config, self.setup.q0)  # not at the first command
-        self._brake_model = self.config.robot.model()
-        self._brake_damping: Optional[np.ndarray] = None
         self._dt_s = self.config.control_period_s
         self.n_steps = self.setup.n_steps
         self._realtime = self.parameters.mode == Mode.REALTIME
 
         self._names = self.config.robot.joint_names
-        self._rejection_logged = False
         # One message object per stream, refilled every step; the measured state first.
         self._streams = SimStreams(self, self.config.rates.clock_period_steps, self._names)
         # The URDF the plant's model is built from (the SR4C's: config/sr4c.urdf is the same
@@ -159,25 +142,24 @@ class RobotSim(Node):
             robot_description_msg(self.config.robot.description.urdf_xml))
         self._readers = ReaderWatch(self._streams.publishers, self.get_logger())
         self._command_sub = self.create_subscription(
-            JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS)
+            JointState, topics.JOINT_EFFORT_COMMAND, self._on_command, qos.COMMAND_QOS, raw=True)
         # the trajectory node's run: it must be this one (a latched message, once)
         self._config_sub = self.create_subscription(
             String, topics.EXPERIMENT_CONFIG, self._on_experiment_config, qos.LATCHED_QOS)
         self._wall = RclpyClock(clock_type=ClockType.STEADY_TIME)
-        # The lockstep safe state steps on a timer made when it begins (a timer, not a guard
-        # condition: rclpy's EventsExecutor refuses guard conditions, and this node then could
-        # not run on it), paced from its first step and wall time.
-        self._safe_timer = None
-        self._safe_start = (0, 0)
+        self._safe_stepping: Optional[SafeStepping] = None  # made when the safe state begins
         self._tick_timer = None
         p = self.parameters
         self.get_logger().info(configuration_line(p, self.config, self.setup)
                                + f'; run digest {self.run_digest}')
         self.get_logger().info(f'compiled code of the plant step loaded in {loaded_s:.3f} s')
         watchdog_s = watchdog_period_s(p)
-        self._protocol = StepProtocol(protocol_settings(p, self.config, self.n_steps),
-                                      self.plant, self._brake_torque, time.monotonic_ns())
+        self._protocol = StepProtocol(
+            protocol_settings(p, self.config, self.n_steps), self.plant,
+            SafeBrake(self.config.robot.model(), p.brake_time_constant_s), time.monotonic_ns())
         self._report = SimReport(self._protocol, p.mode, self._commanders)
+        self._intake = CommandIntake(self._names, self._report.reject, self.get_logger(),
+                                     lambda: self._protocol.k)
         self._held = p.hold_first_step
         self.add_on_set_parameters_callback(self._on_set_hold)
         if self._held:
@@ -196,8 +178,6 @@ class RobotSim(Node):
             self.get_logger().warning('use_sim_time is true, but robot_sim publishes /clock '
                                       'and runs on wall time: setting it to false')
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
-
-    # ------------------------------------------------------------------------- properties
 
     @property
     def state(self) -> SimState:
@@ -239,8 +219,6 @@ class RobotSim(Node):
         """
         return self._report.counters(time.monotonic_ns())
 
-    # ------------------------------------------------------------------------- publishing
-
     def _publish_new_step(self) -> None:
         """Publish the step the protocol prepared (the measured state first, SimStreams)."""
         self._streams.publish_new(self._protocol.sample, self._mark_published)
@@ -276,28 +254,11 @@ class RobotSim(Node):
                 notice.step, self.parameters.brake_time_constant_s, EXIT_SAFE_STATE,
                 self.parameters.safe_state_real_time_factor))
             if not self._realtime:
-                self._start_safe_stepping()
+                self._safe_stepping = SafeStepping(
+                    self, self._protocol, self._dt_s,
+                    self.parameters.safe_state_real_time_factor, self._handle, self._wall)
         elif notice.kind is NoticeKind.FAILED:
             logger.error(notice.text)
-
-    # ------------------------------------------------------------------------- commands
-
-    def _command_torque(self, msg: JointState) -> Optional[np.ndarray]:
-        """Return the validated torques of a command, or None after counting a rejection."""
-        try:
-            tau = effort_from_command(msg, self._names)
-        except MessageError as error:
-            reason = command_rejection(msg, self._names)
-            self._report.reject(reason)
-            if not self._rejection_logged:
-                self._rejection_logged = True
-                self.get_logger().warning(
-                    f'rejected joint_effort_command at step {self._protocol.k} ({reason}): '
-                    f'{error}; further rejections until the next valid command are only '
-                    'counted')
-            return None
-        self._rejection_logged = False
-        return tau
 
     def _on_set_hold(self, parameters: list[Parameter]) -> SetParametersResult:
         """Release the held step 0 when hold_first_step is set false; refuse setting it."""
@@ -315,9 +276,10 @@ class RobotSim(Node):
                 self._publish_step()
         return SetParametersResult(successful=True)
 
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
         now = time.monotonic_ns()
-        if not self._commanders.admit(msg.header.frame_id):  # one commander, of this run
+        command = self._intake.take(data)  # parsed from its bytes, or deserialized
+        if not self._commanders.admit(command.frame_id):  # one commander, of this run
             if self._commanders.refusal is not None:
                 self._refuse(self._commanders.refusal, now)
             return
@@ -327,10 +289,10 @@ class RobotSim(Node):
         if not protocol.accepts_commands:
             protocol.ignore_command()
             return
-        tau = self._command_torque(msg)
+        tau = command.torque()
         if tau is None:
             return
-        self._handle(protocol.command(tau, ns_from_time(msg.header.stamp), now))
+        self._handle(protocol.command(tau, command.stamp_ns(), now))
 
     def _on_experiment_config(self, msg: String) -> None:
         reason = config_mismatch(msg.data, self.config, self.run_digest, 'this simulator')
@@ -344,42 +306,6 @@ class RobotSim(Node):
             self._refused = reason
         self._handle(self._protocol.abort(f'mixed configuration: {reason}', now_ns))
 
-    # ------------------------------------------------------------------------- stepping
-
-    def _brake_torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        # The damping is fixed at the configuration where braking starts (brake_damping).
-        if self._brake_damping is None:
-            self._brake_damping = brake_damping(self._brake_model, q,
-                                                self.parameters.brake_time_constant_s)
-        return safe_torque(self._brake_model, q, v, self._brake_damping)
-
-    def _start_safe_stepping(self) -> None:
-        # Paced: one wake-up per step at the paced rate, a late one catches up. Unpaced: the
-        # next chunk right after diagnostics and signals got through.
-        factor = self.parameters.safe_state_real_time_factor
-        period_s = self._dt_s / factor if factor > 0.0 else SAFE_TRIGGER_S
-        self._safe_start = (self._protocol.k, time.monotonic_ns())
-        self._safe_timer = self.create_timer(period_s, self._on_safe_timer, clock=self._wall)
-
-    def _on_safe_timer(self) -> None:
-        """Step the lockstep safe state up to its pace, for at most SAFE_CHUNK_S per call."""
-        factor = self.parameters.safe_state_real_time_factor
-        step0, wall0_ns = self._safe_start
-        step_ns = self._dt_s * NS_PER_S
-        deadline = time.monotonic_ns() + int(SAFE_CHUNK_S * NS_PER_S)
-        protocol = self._protocol
-        while True:
-            now = time.monotonic_ns()
-            if factor > 0.0 and (protocol.k - step0) * step_ns >= (now - wall0_ns) * factor:
-                return  # on schedule
-            outcome = protocol.safe_step(now)
-            self._handle(outcome)
-            if outcome is not Outcome.NEW_STEP:
-                self._safe_timer.cancel()
-                return
-            if now >= deadline:
-                return
-
     def _on_watchdog(self) -> None:
         now = time.monotonic_ns()
         if self._held:
@@ -389,10 +315,9 @@ class RobotSim(Node):
     def _on_tick(self) -> None:
         self._handle(self._protocol.tick(time.monotonic_ns()))
 
-    # ------------------------------------------------------------------------- the end
-
     def _end_run(self) -> None:
-        for timer in (self._tick_timer, self._watchdog, self._safe_timer):
+        safe_timer = self._safe_stepping.timer if self._safe_stepping is not None else None
+        for timer in (self._tick_timer, self._watchdog, safe_timer):
             if timer is not None:
                 timer.cancel()
         self.publish_diagnostics()

@@ -1,11 +1,13 @@
 """
-robot_sim's per-step streams: the measured state, ``/clock`` and the truth, refilled in place.
+robot_sim's per-step streams: the measured state, ``/clock`` and the truth, as CDR bytes.
 
-:class:`SimStreams` owns the three publishers and one message object per stream; each step it
-refills and publishes them in the order the lockstep needs: the measured state first (the one
-message on the critical path: the controller answers it while robot_sim publishes the others,
-and latency counts from its publication), then ``/clock`` (only at the steps that are
-multiples of ``rates.clock_period_steps``) and ``sim/true_joint_states``.
+:class:`SimStreams` owns the three publishers and one serialized template per stream
+(:mod:`sr4c_contour.ros.conversions.cdr`: the bytes rclpy would serialize, so readers see the
+typed messages); each step it refills and publishes them in the order the lockstep needs: the
+measured state first (the one message on the critical path: the controller answers it while
+robot_sim publishes the others, and latency counts from its publication), then ``/clock``
+(only at the steps that are multiples of ``rates.clock_period_steps``) and
+``sim/true_joint_states``.
 """
 
 from typing import Callable
@@ -16,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from sr4c_contour.core.sim.protocol_states import StepSample
 from sr4c_contour.ros import qos, topics
-from sr4c_contour.ros.conversions import clock_msg, joint_state_msg, time_from_ns
+from sr4c_contour.ros.conversions import clock_cdr, JointStateCdrWriter
 
 
 def without_event_handlers() -> PublisherEventCallbacks:
@@ -48,9 +50,10 @@ class SimStreams:
         self._names = tuple(joint_names)
         self._clock_period_steps = clock_period_steps
         self._clock_due = True
-        self._clock_msg = Clock()
-        self._state_msg = JointState()
-        self._true_msg = JointState()
+        self._state_writer = JointStateCdrWriter(self._names, '', ('position',))
+        self._true_writer = JointStateCdrWriter(self._names, '',
+                                                ('position', 'velocity', 'effort'))
+        self._clock_msg = self._state_msg = self._true_msg = b''  # the current step's bytes
         options = {'event_callbacks': without_event_handlers()}
         self.clock_pub = node.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS, **options)
         self.true_pub = node.create_publisher(JointState, topics.TRUE_JOINT_STATES,
@@ -70,15 +73,15 @@ class SimStreams:
         :param sample: the step the protocol prepared.
         :param published: called right after the measured state went out (the latency mark).
         """
-        stamp = time_from_ns(sample.stamp_ns)
-        joint_state_msg(self._names, sample.q_measured, stamp=stamp, msg=self._state_msg)
+        stamp = sample.stamp_ns
+        self._state_msg = self._state_writer.write(stamp, sample.q_measured)
         self.state_pub.publish(self._state_msg)
         published()
         self._clock_due = sample.k % self._clock_period_steps == 0
         if self._clock_due:
-            clock_msg(stamp, msg=self._clock_msg)
-        joint_state_msg(self._names, sample.q, sample.v, sample.applied_torque_nm, stamp=stamp,
-                        msg=self._true_msg)
+            self._clock_msg = clock_cdr(stamp)
+        self._true_msg = self._true_writer.write(stamp, sample.q, sample.v,
+                                                 sample.applied_torque_nm)
         self._publish_companions()
 
     def republish(self, published: Callable[[], None]) -> None:

@@ -11,6 +11,8 @@ integers of nanoseconds (float seconds from a parameter are rounded to the neare
 
 - :mod:`.base`: times, ``rosgraph_msgs/Clock``, the shared checks and :class:`MessageError`;
 - :mod:`.joint_state`: ``sensor_msgs/JointState`` (states and torque commands);
+- :mod:`.cdr`: the per-step JointStates, ``/clock`` and error vectors read or written as
+  serialized CDR bytes (the same wire as the typed messages, without the Python objects);
 - :mod:`.origin`: who sent a torque command and for which run (its ``header.frame_id``);
 - :mod:`.setpoint`: ``trajectory_msgs/JointTrajectory`` (setpoint and setpoint windows);
 - :mod:`.geometry`: ``geometry_msgs/Vector3Stamped`` and ``nav_msgs/Path``;
@@ -24,6 +26,8 @@ Import the names from here (``from sr4c_contour.ros.conversions import joint_sta
 
 from sr4c_contour.ros.conversions.base import (  # noqa: F401
     clock_msg, MessageError, ns_from_sec, ns_from_time, NS_PER_S, Stamp, time_from_ns)
+from sr4c_contour.ros.conversions.cdr import (  # noqa: F401
+    clock_cdr, JointStateCdrReader, JointStateCdrWriter, Vector3StampedCdrWriter)
 from sr4c_contour.ros.conversions.diagnostics import (  # noqa: F401
     diagnostics_msg, diagnostics_values, HARDWARE_ID)
 from sr4c_contour.ros.conversions.geometry import (  # noqa: F401
