@@ -57,7 +57,10 @@ Sections (``--sections``; numbers are medians over ``--repeat`` runs, variants a
 
 Variants (``--variants``, default ``events``): ``single`` and ``events`` set ``SR4C_EXECUTOR``
 for every node (robot_sim has no guard condition any more, so ``events`` runs every node on the
-EventsExecutor; the former ``events-timer`` variant is what robot_sim now does).
+EventsExecutor; the former ``events-timer`` variant is what robot_sim now does). Trees
+(``--tree LABEL=DIR``, repeatable): the nodes of another checkout's built install space, so
+that one invocation alternates two versions (``--tree base=/tmp/base --tree new=.``: variants
+``events@base``, ``events@new``; the references are measured in this process, as before).
 
 Usage: ``bench/benchmark_graph.py [--sections lockstep realtime sweep memory] [--variants ...]
 [--repeat N] [--json FILE] [--keep DIR]``. The package must be built (``colcon build``
@@ -140,20 +143,22 @@ def _exe_dir(env: dict) -> Optional[pathlib.Path]:
     return None
 
 
-def graph_env(domain_id: int, log_dir: pathlib.Path) -> tuple[dict, pathlib.Path]:
+def graph_env(domain_id: int, log_dir: pathlib.Path,
+              tree: Optional[pathlib.Path] = None) -> tuple[dict, pathlib.Path]:
     """
     Return the environment of the node processes and the directory of the executables.
 
     :param domain_id: ROS_DOMAIN_ID for every process.
     :param log_dir: ROS_LOG_DIR.
-    :return: (environment, lib/sr4c_contour directory). A sourced workspace is used as is;
-        otherwise ``.colcon/install/setup.bash`` is sourced in a bash and its environment
-        taken.
+    :param tree: a checkout whose ``.colcon/install`` to use (``--tree``); None: this one.
+    :return: (environment, lib/sr4c_contour directory). Without ``tree`` a sourced workspace
+        is used as is; otherwise ``.colcon/install/setup.bash`` is sourced in a bash (on top
+        of this environment: its prefix comes first) and its environment taken.
     :raises BenchError: when no built sr4c_contour can be found.
     """
     env = dict(os.environ)
-    if _exe_dir(env) is None:
-        setup = REPO / '.colcon' / 'install' / 'setup.bash'
+    if tree is not None or _exe_dir(env) is None:
+        setup = (tree or REPO) / '.colcon' / 'install' / 'setup.bash'
         if not setup.is_file():
             raise BenchError(f'no sourced sr4c_contour workspace and no {setup}: build the '
                              'package first (scripts/bootstrap.sh or colcon build)')
@@ -431,6 +436,9 @@ class Bench:
         os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
         os.environ['ROS_LOG_DIR'] = str(log_dir)
         self.env, self.exe_dir = graph_env(args.domain_id, log_dir)
+        # --tree LABEL=DIR: variant 'events@LABEL' runs the nodes of DIR's install space
+        self.trees = {label: graph_env(args.domain_id, log_dir, root)
+                      for label, root in args.tree or ()}
         self.probe = Probe()
         self.started: list[NodeProcess] = []
         self.counter = 0
@@ -460,7 +468,8 @@ class Bench:
         :param log: output file.
         :return: the process.
         """
-        env = dict(self.env, **(extra_env or {}))
+        env = dict(self._tree(extra_env.get('SR4C_TREE', '') if extra_env else '')[0],
+                   **(extra_env or {}))
         cmd = list(cmd) + [arg for node, setting in self.args.node_param or ()
                            if node == name for arg in ('-p', setting)]
         proc = NodeProcess(name, cmd, env, log)
@@ -475,9 +484,14 @@ class Bench:
         :param variant: one of VARIANTS.
         :return: the command (ROS arguments still to be appended).
         """
+        exe = self._tree(variant.partition('@')[2])[1] / name
         if name == 'error_logger' and self.args.logger_nice:
-            return ['nice', '-n', str(self.args.logger_nice), str(self.exe_dir / name)]
-        return [str(self.exe_dir / name)]
+            return ['nice', '-n', str(self.args.logger_nice), str(exe)]
+        return [str(exe)]
+
+    def _tree(self, label: str) -> tuple[dict, pathlib.Path]:
+        """Return the environment and executables of a ``--tree`` label ('' : this tree)."""
+        return self.trees[label] if label else (self.env, self.exe_dir)
 
     def graph_run(self, variant: str, params_file: pathlib.Path, n_steps: int, sim_s: float,
                   mode: str = 'lockstep', sample_rss_s: float = 0.0) -> GraphRun:
@@ -511,7 +525,9 @@ class Bench:
         run_dir.mkdir()
         bag = run_dir / 'bag'
         result = GraphRun(variant, mode)
-        extra = {'SR4C_EXECUTOR': 'single' if variant == 'single' else 'events'}
+        executor, _, tree = variant.partition('@')
+        extra = {'SR4C_EXECUTOR': 'single' if executor == 'single' else 'events',
+                 'SR4C_TREE': tree}
         common = ['--ros-args', '--params-file', str(params_file)]
         probe = self.probe
         probe.forget()
@@ -893,7 +909,8 @@ def section_lockstep(bench: Bench, params_file: pathlib.Path, n_steps: int, sim_
     runs: dict[str, list] = {v: [] for v in args.variants}
     for repeat in range(args.repeat):
         for variant in args.variants:
-            rtt = _pingpong(PINGPONG_EXECUTOR[variant], bench) if mode == 'lockstep' else None
+            rtt = (_pingpong(PINGPONG_EXECUTOR[variant.partition('@')[0]], bench)
+                   if mode == 'lockstep' else None)
             floor = offline = None
             if rtt and config is not None:
                 floor = graph_floor.step_floor(config, args.floor_steps)
@@ -1170,6 +1187,10 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--sections', nargs='+', choices=SECTIONS, default=list(SECTIONS))
     parser.add_argument('--variants', nargs='+', choices=VARIANTS, default=['events'])
+    parser.add_argument('--tree', type=_tree_arg, action='append',
+                        help='LABEL=DIR: also run the nodes of the checkout DIR (its '
+                        '.colcon/install, built); each variant V becomes V@LABEL for every '
+                        'tree, alternating in each round')
     parser.add_argument('--repeat', type=int, default=3, help='runs per variant and section')
     parser.add_argument('--run', default=DEFAULT_RUN, help='run of the scenario')
     parser.add_argument('--scenario', help='scenario file (default: the paper experiment)')
@@ -1200,7 +1221,17 @@ def _parse(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     parser.add_argument('--tmp', default=None, help='scratch directory parent')
     parser.add_argument('--keep', type=pathlib.Path, help='move logs and bags here at the end')
     parser.add_argument('--json', type=pathlib.Path, help='write the results here')
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.tree:  # alternate the trees within each round: events@base, events@new, ...
+        args.variants = [f'{v}@{label}' for v in args.variants for label, _ in args.tree]
+    return args
+
+
+def _tree_arg(text: str) -> tuple[str, pathlib.Path]:
+    label, sep, root = text.partition('=')
+    if not sep or not label or '@' in label or not root:
+        raise argparse.ArgumentTypeError(f'--tree {text!r}: expected LABEL=DIR')
+    return label, pathlib.Path(root).resolve()
 
 
 NODE_NAMES = ('error_logger', 'trajectory', 'robot_sim', 'controller')

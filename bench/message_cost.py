@@ -18,7 +18,16 @@ every process sleeps between two steps). The difference woken - batched is what 
 node saves per message. (Back to back, faster than a receiver takes them, a keep-last depth
 of 1000 would drop messages: the graph never bursts, so neither does this script.)
 
-Usage: ``bench/message_cost.py [--n N] [--period-s P] [--repeat R] [--json FILE]``.
+``--conversions``: instead, in this process, the cost of turning the per-step messages into
+bytes and back: the typed path (``joint_state_msg`` / ``vector3_stamped`` + rclpy's
+``serialize_message``; ``deserialize_message`` + ``arrays_from_joint_state`` /
+``effort_from_command``) against :mod:`sr4c_contour.ros.conversions.cdr`'s templates and
+readers, on robot_sim's joint state, the controller's command and an error vector (medians of
+``--repeat`` batches of ``--n`` calls; what the publisher and receiver save per message
+before rclpy's publish and take).
+
+Usage: ``bench/message_cost.py [--n N] [--period-s P] [--repeat R] [--conversions]
+[--json FILE]``.
 Environment: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST is forced; ROS_DOMAIN_ID is kept if set,
 else 87.
 """
@@ -190,6 +199,64 @@ def measure(n: int, period_s: float, batch_s: float, take: bool = False) -> dict
     return result
 
 
+def conversion_costs(n: int, repeat: int) -> dict:
+    """
+    Time the typed and the CDR conversions of the per-step messages (us per call, medians).
+
+    :param n: calls per batch.
+    :param repeat: batches (alternating typed and CDR).
+    :return: per message and direction: {'typed': us, 'cdr': us}.
+    """
+    import timeit
+    import numpy as np
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from sr4c_contour.ros import topics
+    from sr4c_contour.ros.conversions import (
+        arrays_from_joint_state, effort_from_command, joint_state_msg, JointStateCdrReader,
+        JointStateCdrWriter, origin_text, vector3_stamped, Vector3StampedCdrWriter)
+    names = topics.JOINT_NAMES
+    origin = origin_text('/controller', '0123456789ab')
+    values = np.linspace(-1.0, 1.0, 6)
+    state, command, error = JointState(), JointState(), Vector3Stamped()
+    state_writer = JointStateCdrWriter(names)
+    command_writer = JointStateCdrWriter(names, origin, ('effort',))
+    error_writer = Vector3StampedCdrWriter(topics.LOCAL_TASK_FRAME)
+    state_bytes = state_writer.write(5, values)
+    command_bytes = command_writer.write(5, effort=values)
+    reader = JointStateCdrReader(names)
+    name_list = list(names)
+    cases = {
+        'joint_states write': (
+            lambda: serialize_message(joint_state_msg(names, values, stamp=5, msg=state)),
+            lambda: state_writer.write(5, values)),
+        'joint_states read': (
+            lambda: arrays_from_joint_state(deserialize_message(state_bytes, JointState), names),
+            lambda: reader.parse(state_bytes)),
+        'command write': (
+            lambda: serialize_message(joint_state_msg(names, effort=values, stamp=5,
+                                                      frame_id=origin, msg=command)),
+            lambda: command_writer.write(5, effort=values)),
+        'command read': (
+            lambda: effort_from_command(deserialize_message(command_bytes, JointState),
+                                        name_list),
+            lambda: reader.parse(command_bytes)),
+        'error vector write': (
+            lambda: serialize_message(vector3_stamped(values[:3], stamp=5,
+                                                      frame_id=topics.LOCAL_TASK_FRAME,
+                                                      msg=error)),
+            lambda: error_writer.write(5, values[:3])),
+    }
+    out = {}
+    for case, (typed, cdr) in cases.items():
+        times = {'typed': [], 'cdr': []}
+        for _ in range(repeat):
+            for kind, call in (('typed', typed), ('cdr', cdr)):
+                times[kind].append(timeit.timeit(call, number=n) / n * 1e6)
+        out[case] = {kind: statistics.median(t) for kind, t in times.items()}
+    return out
+
+
 def main(argv=None) -> int:
     """Measure every case --repeat times and print the medians."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -199,10 +266,23 @@ def main(argv=None) -> int:
     parser.add_argument('--batch-s', type=float, default=0.0, help=argparse.SUPPRESS)
     parser.add_argument('--take', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--repeat', type=int, default=3)
+    parser.add_argument('--conversions', action='store_true',
+                        help='time the typed and the CDR conversions instead (in process)')
     parser.add_argument('--json', type=pathlib.Path)
     args = parser.parse_args(argv)
     if args.role == 'receiver':
         return _receiver_main(args.n, args.batch_s, args.take)
+    if args.conversions:
+        print(f'nproc {os.cpu_count()}, load average {" ".join(map(str, os.getloadavg()))}, '
+              f'{args.n} calls per batch, {args.repeat} batches per case (alternating)')
+        costs = conversion_costs(args.n, args.repeat)
+        print(f'{"message":<20} {"typed us":>9} {"CDR us":>7} {"ratio":>6}')
+        for case, cost in costs.items():
+            print(f'{case:<20} {cost["typed"]:>9.1f} {cost["cdr"]:>7.1f} '
+                  f'{cost["typed"] / cost["cdr"]:>6.1f}')
+        if args.json:
+            args.json.write_text(json.dumps(costs, indent=1))
+        return 0
     cases = {'receiver woken per message': (args.period_s, 0.0, False),
              'receiver in 10 ms batches': (args.period_s, 0.01, False),
              'no executor, raw takes every 10 ms': (args.period_s, 0.01, True)}
