@@ -146,7 +146,10 @@ def test_readme_commands_from_a_fresh_clone(fresh_copy, ros_subprocess_env, tmp_
     and its tables equal the offline ones.
     """
     env = readme_env(ros_subprocess_env)
-    env['RUN_GRAPH_PROGRESS_S'] = '1'  # the run is short: a progress line every second
+    # The lockstep of this run takes under a second on a fast machine, and a progress line
+    # needs robot_sim's diagnostics (every 0.25 s when supervised) to report sim time:
+    # ask for one every 0.1 s, so that at least one comes while the run steps.
+    env['RUN_GRAPH_PROGRESS_S'] = '0.1'
     offline_output = run_readme_command(
         fresh_copy, ['./scripts/run_experiment.sh', '--offline', 'short.yaml'], env,
         tmp_path / 'offline.log')
