@@ -97,6 +97,15 @@
     controller.learning.gain: 0.0
     controller.learning.cutoff_hz: 20.0
     controller.learning.filter_order: 2
+    controller.null_space.rest_posture_rad:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.6
+    - 0.0
+    controller.null_space.bandwidth_hz: 1.0
+    controller.null_space.damping_ratio: 1.0
     controller.local_frame_ccc.contour_bandwidth_hz: 20.0
     controller.local_frame_ccc.tangent_bandwidth_hz: 10.0
     controller.local_frame_ccc.damping_ratio: 1.0

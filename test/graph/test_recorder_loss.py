@@ -8,7 +8,7 @@ listener thread), the one way a SIGKILLed reader could block its writers
 hit the window while its listener held a port's mutex stopped the loop (2 of 27 kills: the
 controller blocked in ``try_push`` for up to the 20 s lease, robot_sim's command timeout, the
 safe state, exit 3). Then the recorder is killed with SIGKILL at step 200 of 1101 or later,
-once it has flushed some steps to disk: robot_sim must complete the run under control (exit 0,
+once it has flushed some steps to disk (chunks every 0.1 s): robot_sim must complete the run under control (exit 0,
 no command timeout), and the bag must be reindexable and incomplete.
 """
 
@@ -23,6 +23,7 @@ EXIT_TIMEOUT_S = 15.0
 N_STEPS = 1101  # (1.0 + 0.1) s at 1 kHz, plus step 0
 KILL_AT_STEP = 200
 FLUSHED = 600  # messages on disk before the kill: about 100 steps of the six per-step topics
+FLUSH_PERIOD_S = 0.1
 
 
 def shared_memory_listeners(pid: int) -> list[str]:
@@ -35,7 +36,9 @@ def test_a_recorder_killed_mid_run_leaves_the_run_complete(
         recorded_graph, graph_watch, spin_until):
     """No shared-memory port in the recorder; SIGKILL at step 200: exit 0, bag incomplete."""
     watch, executor = graph_watch
-    graph = recorded_graph(duration_s=1.0)
+    # chunks every 0.1 s: the first one is on disk long before mid-run on a fast machine too
+    # (with the default 1 s the lockstep can be past half the run at the first flush)
+    graph = recorded_graph(duration_s=1.0, logger={'flush_period_s': FLUSH_PERIOD_S})
     logger, sim, logs, bag = graph.logger, graph.sim, graph.logs, graph.bag
     assert logger.alive() and 'reached by UDP on 127.0.0.1 only' in logger.output(), logs()
     assert shared_memory_listeners(logger.process.pid) == [], logs()

@@ -184,7 +184,8 @@ def test_a_recorder_that_cannot_write_its_bag_is_a_lost_recorder(command):
         limit = mcap.stat().st_size + 4096
         resource.prlimit(pid, resource.RLIMIT_FSIZE, (limit, limit))
 
-    code, output, out = command(fill_disk)
+    # once a chunk is on disk: a recorder that fails before its first flush leaves no bag
+    code, output, out = command(fill_disk, flushed=True)
     logger_log = (out / 'logs' / RUN / 'error_logger.log').read_text()
     assert code == 1, output + node_logs(out, RUN)
     assert 'File too large' in logger_log, logger_log

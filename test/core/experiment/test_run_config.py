@@ -118,7 +118,8 @@ def test_the_per_joint_keys_are_the_vectors_of_the_arm():
                               'plant.coulomb_friction_nm', 'plant.viscous_friction_nm_s_per_rad',
                               'plant.stribeck_nm', 'plant.stribeck_velocity_rad_s',
                               'controller.friction_model.coulomb_nm',
-                              'controller.friction_model.viscous_nm_s_per_rad'}
+                              'controller.friction_model.viscous_nm_s_per_rad',
+                              'controller.null_space.rest_posture_rad'}
     config = RunConfig('defaults')
     assert config.robot.joint_count == len(JOINT_NAMES) == 6
     for key in PER_JOINT:
