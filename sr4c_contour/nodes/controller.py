@@ -64,6 +64,14 @@ Run. The command's ``header.frame_id`` states its origin, ``sender=<this node> r
 the start-up configuration>`` (robot_sim obeys one commander, of its own run); an
 ``experiment_config`` of another run than this node's makes it refuse to command and exit 2.
 
+Inputs of a step without the executor (``critical_inputs``, default ``thread``): the
+joint states, ``/clock`` and the setpoint windows are taken by a thread of the node through a
+wait set (:class:`~sr4c_contour.ros.critical_inputs.CriticalInputs`), setpoints first, then
+the state, then the tick; every other callback (latched topics, parameters, diagnostics) runs on
+the executor and holds the node's lock (:attr:`ControllerNode.lock`), as the thread does for
+each take, so the pairing sees one message at a time: the same commands as with
+``critical_inputs: executor``, where the executor takes everything.
+
 Messages are parsed and built by :mod:`sr4c_contour.ros.conversions`. The per-step ones go as
 CDR bytes (:mod:`~sr4c_contour.ros.conversions.cdr`; the wire is the typed one): a raw
 ``joint_states`` of robot_sim's layout is parsed from its bytes, any other is deserialized and
@@ -71,7 +79,9 @@ typed-checked (same result or refusal); the command is written into this run's t
 error vectors too (fixed frames). Nothing is logged per step.
 """
 
+import functools
 import math
+import threading
 import time
 from typing import Optional
 
@@ -95,6 +105,7 @@ from sr4c_contour.ros.controller_status import controller_status, state_text
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, JointStateCdrReader, JointStateCdrWriter, MessageError,
     ns_from_time, origin_text, parse_path_definition, Vector3StampedCdrWriter, window_from_msg)
+from sr4c_contour.ros.critical_inputs import CriticalInputs
 from sr4c_contour.ros.node_main import EXIT_BAD_CONFIGURATION, EXIT_OK, run_node
 from sr4c_contour.ros.node_support import (declare_parameters, DiagnosticsTimer, sim_time_kwargs,
                                            Status, wait_for_acknowledgements)
@@ -114,6 +125,15 @@ WARN_THROTTLE_S = 1.0
 ACK_TIMEOUT_S = 1.0  # at shutdown, for the last commands' readers to acknowledge (best effort)
 
 
+def _locked(method):
+    """Run a callback of the node under its lock (the critical-inputs thread holds it too)."""
+    @functools.wraps(method)
+    def locked(self, *args):
+        with self._lock:
+            return method(self, *args)
+    return locked
+
+
 class ControllerNode(Node):
     """Lockstep torque controller: the shell of ControllerPairing (see the module docstring)."""
 
@@ -126,6 +146,8 @@ class ControllerNode(Node):
             parameter; ScenarioError: invalid run setting).
         """
         super().__init__(NODE_NAME, **sim_time_kwargs(kwargs))
+        self._lock = threading.Lock()
+        self._inputs: Optional[CriticalInputs] = None
         try:
             self._setup()
         except Exception:
@@ -164,7 +186,9 @@ class ControllerNode(Node):
         self._readers = ReaderWatch((self._command_pub, self._tracking_pub, self._contour_pub),
                                     self.get_logger())
         self.add_on_set_parameters_callback(
-            gain_update_callback(self, lambda: self._pairing.config, self._pairing.apply_config))
+            gain_update_callback(self, lambda: self._pairing.config, self._apply_config))
+        if parameters['critical_inputs'] == 'thread':
+            self._inputs = CriticalInputs(self, self._lock)
 
         self._description_sub = self.create_subscription(
             String, topics.ROBOT_DESCRIPTION, self._on_robot_description, qos.LATCHED_QOS)
@@ -172,13 +196,25 @@ class ControllerNode(Node):
             String, topics.PATH_DEFINITION, self._on_path_definition, qos.LATCHED_QOS)
         self._config_sub = self.create_subscription(
             String, topics.EXPERIMENT_CONFIG, self._on_experiment_config, qos.LATCHED_QOS)
-        self._setpoint_sub = self.create_subscription(
-            JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
-        self._state_sub = self.create_subscription(
-            JointState, topics.JOINT_STATES, self._on_joint_state_cdr, qos.LATEST_QOS, raw=True)
+        if self._inputs is None:
+            self._setpoint_sub = self.create_subscription(
+                JointTrajectory, topics.SETPOINT, self._on_setpoint, qos.WINDOW_QOS)
+            self._state_sub = self.create_subscription(
+                JointState, topics.JOINT_STATES, self._on_joint_state_cdr, qos.LATEST_QOS,
+                raw=True)
+        else:
+            # What the pairing steps on, taken in this order at each wake-up: the setpoints
+            # (a window sent right before its state is in before the state), the state, then
+            # /clock (robot_sim publishes the state before the tick of the same step).
+            self._setpoint_sub = self._inputs.subscribe(
+                JointTrajectory, topics.SETPOINT, qos.WINDOW_QOS,
+                lambda data: self._on_setpoint(deserialize_message(data, JointTrajectory)))
+            self._state_sub = self._inputs.subscribe(JointState, topics.JOINT_STATES,
+                                                     qos.LATEST_QOS, self._on_joint_state_cdr)
         # The one /clock subscription (the guard sees every tick; it drives the node clock).
         self._sim_clock = GuardedSimClock(
-            self, self._control_hz, config.rates.clock_period_steps, self._on_clock)
+            self, self._control_hz, config.rates.clock_period_steps, self._on_clock,
+            self._inputs)
         self._diagnostics = DiagnosticsTimer(self, 'controller',
                                              parameters['diagnostics_period_s'], self._status)
         settings = ', '.join(f'{key}={value}' for key, value in config.values.items()
@@ -188,8 +224,16 @@ class ControllerNode(Node):
             f'stale_state_s={stale_s} (sim time), use_sim_time='
             f'{self.get_parameter("use_sim_time").value}; settings: {settings}; waiting for '
             f'{self._definition_sub.topic_name}, {self._setpoint_sub.topic_name} and '
-            f'{self._state_sub.topic_name}; commanding {self._command_pub.topic_name} as '
-            f'{self._origin!r}')
+            f'{self._state_sub.topic_name} (taken by '
+            f'{"a thread of the node" if self._inputs else "the executor"}); commanding '
+            f'{self._command_pub.topic_name} as {self._origin!r}')
+        if self._inputs is not None:
+            self._inputs.start()
+
+    @property
+    def lock(self) -> threading.Lock:
+        """Return the lock of the node's logic (held by every callback and by each take)."""
+        return self._lock
 
     @property
     def pairing(self) -> ControllerPairing:
@@ -238,6 +282,7 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------------- inputs
 
+    @_locked
     def _on_path_definition(self, msg: String) -> None:
         pairing = self._pairing
         accepted = pairing.path_definition(
@@ -257,6 +302,7 @@ class ControllerNode(Node):
         self.get_logger().info(f'compiled code of the control step loaded in {loaded_s:.3f} s '
                                '(before the first joint state, not at it)')
 
+    @_locked
     def _on_experiment_config(self, msg: String) -> None:
         reason = config_mismatch(msg.data, self._config_at_start, self.run_digest,
                                  'this controller')
@@ -280,6 +326,7 @@ class ControllerNode(Node):
         self._answer(self._pairing.setpoint_window(window.stamps_ns, window.rows,
                                                    self._sim_clock.time_ns))
 
+    @_locked
     def _on_robot_description(self, msg: String) -> None:
         if self._pairing.description is None:  # the first one is taken (latched), for good
             try:
@@ -370,6 +417,7 @@ class ControllerNode(Node):
             else:
                 logger.info(notice.text)
 
+    @_locked
     def _status(self) -> Status:
         pairing = self._pairing
         text = state_text(pairing.fault, pairing.geometry is not None,
@@ -382,6 +430,17 @@ class ControllerNode(Node):
         # path_ready: the robot, the path and its compiled step are in (the supervisor's gate)
         ready = pairing.geometry is not None and pairing.description is not None
         return level, message, {**values, **self._readers.values(), 'path_ready': ready}
+
+    @_locked
+    def _apply_config(self, config: RunConfig) -> None:
+        self._pairing.apply_config(config)
+
+    def destroy_node(self) -> None:
+        """Stop the critical-inputs thread, then destroy the node."""
+        if self._inputs is not None:
+            self._inputs.stop()
+            self._inputs = None
+        super().destroy_node()
 
     def on_shutdown(self) -> None:
         """Give the readers of the last commands and errors a bounded time to have them."""

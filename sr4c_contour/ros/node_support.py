@@ -43,6 +43,9 @@ MIN_BRAKE_PERIODS = 10
 MODES = tuple(mode.value for mode in Mode)
 """robot_sim's stepping modes (its ``mode`` parameter): the values of ``Mode``."""
 
+CRITICAL_INPUTS = ('thread', 'executor')
+"""The controller's ``critical_inputs`` choices: who takes the inputs of a step."""
+
 _P = NodeParameter
 DIAGNOSTICS_PERIOD = _P('diagnostics_period_s', 1.0, 'Period of the diagnostics message, on '
                         'wall (steady) time', 's', minimum=0.01, maximum=60.0)
@@ -67,6 +70,11 @@ CONTROLLER_PARAMETERS = (
        'Analysis does not need it (the bag has the truth and the setpoints); what it costs '
        'the controller is measured in bench/README.md', 'steps',
        minimum=0, maximum=1000000),
+    _P('critical_inputs', 'thread', 'Who takes joint_states, /clock and setpoint, the inputs '
+       'of a control step: thread = a thread of the node waiting on them and taking their bytes '
+       'itself (sr4c_contour.ros.critical_inputs; less CPU per message than an executor '
+       'dispatch, bench/README.md); executor = the executor, like every other topic. The '
+       'commands are the same either way', choices=CRITICAL_INPUTS),
     DIAGNOSTICS_PERIOD,
 )
 TRAJECTORY_PARAMETERS = (

@@ -14,20 +14,31 @@ neither the node's logic nor its stamps. ``use_sim_time`` is fixed at start-up (
 refused with the reason), since switching it on again would bring the TimeSource's
 subscription back. Before the guard has accepted a tick (it waits for two consecutive ones,
 whatever came first) the node clock is not moved.
+
+Given a :class:`~sr4c_contour.ros.critical_inputs.CriticalInputs`, the ticks are taken by its
+thread as CDR bytes (the controller's step needs the sim clock; the executor's dispatch of a
+message costs more than the rest of the tick, bench/README.md), the publisher count still from
+the executor's ``matched`` events.
 """
 
-from typing import Callable
+import struct
+from typing import Callable, Optional
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.sim.clock_guard import ACCEPTED, ClockGuard, Tick
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.critical_inputs import CriticalInputs
+
+_LITTLE_ENDIAN_CDR = b'\x00\x01'
+_SEC_NANOSEC = struct.Struct('<iI')  # builtin_interfaces/Time after the 4-byte CDR header
 
 USE_SIM_TIME = 'use_sim_time'
 
@@ -57,10 +68,12 @@ class GuardedSimClock:
     :param period_steps: control steps between two ticks (``rates.clock_period_steps``).
     :param on_tick: called with (stamp ns, the guard's classification) for every tick, after
         the node clock has followed an accepted one.
+    :param inputs: take the ticks on this thread (as bytes) instead of the executor.
     """
 
     def __init__(self, node: Node, control_hz: int, period_steps: int,
-                 on_tick: Callable[[int, Tick], None]) -> None:
+                 on_tick: Callable[[int, Tick], None],
+                 inputs: Optional[CriticalInputs] = None) -> None:
         """Replace the TimeSource's subscription by the guarded one."""
         self.guard = ClockGuard(control_hz, period_steps)
         self.publishers_max = 0
@@ -69,18 +82,31 @@ class GuardedSimClock:
         self._clock = node.get_clock()
         self._follow = _drop_time_source_subscription(node)
         node.add_on_set_parameters_callback(self._refuse_use_sim_time_change)
-        self.subscription = node.create_subscription(
-            Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS,
-            event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched))
+        events = SubscriptionEventCallbacks(matched=self._on_matched)
+        if inputs is None:
+            self.subscription = node.create_subscription(
+                Clock, topics.CLOCK, self._on_clock, qos.STATE_QOS, event_callbacks=events)
+        else:
+            self.subscription = inputs.subscribe(Clock, topics.CLOCK, qos.STATE_QOS,
+                                                 self._on_clock_cdr, event_callbacks=events)
 
     @property
     def time_ns(self):
         """Return the last accepted tick, ns (None before one)."""
         return self.guard.time_ns
 
+    def _on_clock_cdr(self, data: bytes) -> None:
+        if data[:2] == _LITTLE_ENDIAN_CDR and len(data) >= 4 + _SEC_NANOSEC.size:
+            sec, nanosec = _SEC_NANOSEC.unpack_from(data, 4)
+            self._tick(sec * NS_PER_S + nanosec)
+        else:  # big-endian CDR: rare enough for the typed path
+            self._on_clock(deserialize_message(data, Clock))
+
     def _on_clock(self, msg: Clock) -> None:
         stamp = msg.clock
-        ns = stamp.sec * NS_PER_S + stamp.nanosec
+        self._tick(stamp.sec * NS_PER_S + stamp.nanosec)
+
+    def _tick(self, ns: int) -> None:
         tick = self.guard.classify(ns)
         if self._follow and tick in ACCEPTED:
             self._clock.set_ros_time_override(Time(nanoseconds=ns,

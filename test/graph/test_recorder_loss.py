@@ -8,8 +8,8 @@ listener thread), the one way a SIGKILLed reader could block its writers
 hit the window while its listener held a port's mutex stopped the loop (2 of 27 kills: the
 controller blocked in ``try_push`` for up to the 20 s lease, robot_sim's command timeout, the
 safe state, exit 3). Then the recorder is killed with SIGKILL at step 200 of 1101 or later,
-once it has flushed some steps to disk (chunks every 0.1 s): robot_sim must complete the run under control (exit 0,
-no command timeout), and the bag must be reindexable and incomplete.
+once it has flushed some steps to disk (chunks every 0.1 s): robot_sim must complete the run
+under control (exit 0, no command timeout), and the bag must be reindexable and incomplete.
 """
 
 import pathlib

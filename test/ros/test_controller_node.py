@@ -144,11 +144,18 @@ class Probe:
         return self.commands[index]
 
     def step(self, k: int, q, sample=None) -> JointState:
-        """Publish clock, the setpoint (a one-point window, unless None) and state of step k."""
+        """
+        Publish clock, the setpoint (a one-point window, unless None) and state of step k.
+
+        Topics are not ordered with each other: the state goes out once the controller's reader
+        has the setpoint (acknowledged), as the trajectory node's windows are in long before
+        their states.
+        """
         index = len(self.commands)
         self.clock(k * PERIOD_NS)
         if sample is not None:
             self.setpoint(k * PERIOD_NS, sample)
+            assert self.setpoint_pub.wait_for_all_acked(Duration(seconds=DELIVERY_TIMEOUT_S))
         self.state(k * PERIOD_NS, q)
         return self.command(index)
 
@@ -192,16 +199,19 @@ def bad_state(ns: int, names=JOINT_NAMES, q=None) -> JointState:
 # --------------------------------------------------------------------------- lockstep
 
 
-@pytest.mark.parametrize('window_points', [1, 7])
-def test_lockstep_commands_equal_offline_stack(make_node, probe, offline, window_points):
+@pytest.mark.parametrize('window_points, critical_inputs',
+                         [(1, 'thread'), (7, 'thread'), (1, 'executor'), (7, 'executor')])
+def test_lockstep_commands_equal_offline_stack(make_node, probe, offline, window_points,
+                                               critical_inputs):
     """
     N lockstep steps on a noisy plant: command and errors equal the offline stack's.
 
     The setpoints come as windows of ``window_points`` points published ahead (1: one per
-    step, right before its state).
+    step, right before its state). The inputs of a step are taken by the node's own thread
+    or by the executor (``critical_inputs``): the same commands.
     """
     config, setup, generator = offline
-    controller = make_node(ControllerNode)
+    controller = make_node(ControllerNode, critical_inputs=critical_inputs)
     probe.wait_matched()
     probe.give_path(controller, path_definition(config))
     plant = make_plant(config, setup.q0)
@@ -588,19 +598,23 @@ def test_first_command_waits_for_the_recorder(make_node, probe, offline, ros_con
 # --------------------------------------------------------------------------- newest state
 
 
-def test_a_backlog_of_states_is_answered_with_the_newest_only(make_node, probe, offline):
+@pytest.mark.parametrize('critical_inputs', ['thread', 'executor'])
+def test_a_backlog_of_states_is_answered_with_the_newest_only(make_node, probe, offline,
+                                                              critical_inputs):
     """
     Issue 9, bug 5: 50 steps queued while the controller did not run: one command, the newest.
 
     The setpoints of the 50 steps are buffered first (one window, as the trajectory node sends
     them ahead); then the probe publishes clock and state of the 50 steps and waits until the
     controller's readers acknowledged all of them (reliable: they are in its history, or were
-    replaced there), before the executor runs the controller again. With a queue of every state the
-    controller would step through all 50 in order (50 commands, the last one 50 steps late);
-    it must answer the newest pair and nothing older.
+    replaced there), before the controller runs again: the executor is not spun meanwhile,
+    and the node's own input thread is stalled as by a long callback of the node (the probe
+    holds the node's lock). With a queue of every state the controller would step through all
+    50 in order (50 commands, the last one 50 steps late); it must answer the newest pair and
+    nothing older.
     """
     config, setup, generator = offline
-    controller = make_node(ControllerNode)
+    controller = make_node(ControllerNode, critical_inputs=critical_inputs)
     probe.wait_matched()
     probe.give_path(controller, path_definition(config))
     plant = make_plant(config, setup.q0)
@@ -609,11 +623,12 @@ def test_a_backlog_of_states_is_answered_with_the_newest_only(make_node, probe, 
     probe.window([k * PERIOD_NS for k in range(steps)],
                  [generator.sample(k * config.control_period_s) for k in range(steps)])
     probe.spin(lambda: controller.counters['setpoint_windows'] == 1, 'window not buffered')
-    for k in range(steps):
-        probe.clock(k * PERIOD_NS)
-        probe.state(k * PERIOD_NS, plant.measure())
-    for publisher in (probe.clock_pub, probe.state_pub):
-        assert publisher.wait_for_all_acked(Duration(seconds=DELIVERY_TIMEOUT_S))
+    with controller.lock:  # never spin the executor here: its callbacks take this lock too
+        for k in range(steps):
+            probe.clock(k * PERIOD_NS)
+            probe.state(k * PERIOD_NS, plant.measure())
+        for publisher in (probe.clock_pub, probe.state_pub):
+            assert publisher.wait_for_all_acked(Duration(seconds=DELIVERY_TIMEOUT_S))
     newest = (steps - 1) * PERIOD_NS
     probe.spin(lambda: controller.answered_stamp_ns == newest, 'the newest state not answered')
     assert controller.counters['commands_sent'] == 1
@@ -642,9 +657,11 @@ def test_a_stray_clock_tick_does_not_make_the_states_stale(make_node, probe, off
     stray = rclpy.create_node('stray_clock', context=probe.node.context)
     try:
         stray_clock = stray.create_publisher(Clock, topics.CLOCK, qos.STATE_QOS)
-        # The controller's one /clock subscription (issue 10: no second one of its TimeSource).
+        # The controller's one /clock subscription (issue 10: no second one of its TimeSource),
+        # as the graph sees it (the node's input thread takes it, not the executor).
         probe.spin(lambda: stray_clock.get_subscription_count() >= 1, 'stray not matched')
-        assert [s.topic_name for s in controller.subscriptions].count('/clock') == 1
+        readers = [info.node_name for info in stray.get_subscriptions_info_by_topic('/clock')]
+        assert readers.count(controller.get_name()) == 1, readers
         q = plant.measure()
         for k in range(steps):
             if k == 5:
