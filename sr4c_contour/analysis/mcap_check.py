@@ -15,6 +15,7 @@ Plain file reading: no ROS.
 
 from dataclasses import dataclass
 import pathlib
+import struct
 from typing import Iterator, Optional
 import zlib
 
@@ -109,7 +110,10 @@ def stream_records(path: pathlib.Path) -> Iterator[object]:
         reader = StreamReader(stream, emit_chunks=True, validate_crcs=False)
         try:
             yield from reader.records
-        except (McapError, ValueError, EOFError, UnicodeDecodeError, MemoryError) as error:
+        # struct.error: a record cut inside a fixed-size field (the mcap reader unpacks it
+        # from the bytes that are there), as a file size limit cuts a message index
+        except (McapError, ValueError, EOFError, UnicodeDecodeError, MemoryError,
+                struct.error) as error:
             yield f'{type(error).__name__}: {error}' if str(error) else type(error).__name__
 
 

@@ -138,6 +138,25 @@ def test_cut_inside_a_chunk_keeps_every_earlier_chunk(reference, tmp_path, chunk
         assert [t for t, _ in data['/joint_states']] == [m[1] for m in kept[1:]]
 
 
+@pytest.mark.parametrize('chunk', [0, 2])
+@pytest.mark.parametrize('where', [1, 13, -1])
+def test_cut_inside_the_message_index_after_a_chunk_keeps_that_chunk(reference, tmp_path,
+                                                                      chunk, where):
+    """A cut in the message index records after chunk k keeps chunks 0..k (the file limit)."""
+    reference_bag, written, chunks, _ = reference
+    index = chunks[chunk]
+    assert index.message_index_length > 16  # records follow the chunk: the cut lands in one
+    start = index.chunk_start_offset + index.chunk_length
+    # 1: just after the first record's opcode; 13: inside an 8-byte field; -1: its last byte
+    cut = start + where if where > 0 else start + index.message_index_length + where
+    bag = crashed_copy(reference_bag, tmp_path, cut)
+    result = reindex(bag)
+    kept = [m for m in written if m[1] <= index.message_end_time]
+    assert len(kept) == (chunk + 1) * CHUNK_MESSAGES
+    assert result.message_count == len(kept)
+    assert raw_messages(bag) == kept
+
+
 def test_nothing_before_the_first_chunk_is_refused(reference, tmp_path):
     """A recorder killed before its first flush leaves nothing to recover: a clear refusal."""
     reference_bag, _, chunks, _ = reference
