@@ -311,9 +311,10 @@ def recorded_graph(start_node, graph_watch, spin_until, run_params, tmp_path):
     robot_sim as processes, every node's
     diagnostics at 10 Hz, the controller waiting for the :class:`GraphWatch` gate
     (``min_error_subscribers: 2``); returns once robot_sim waits at its start-up and the
-    recorder reports (or robot_sim exited: the test's next assertions say why). The test opens
-    the gate.
+    recorder has recorded the start-up topics (or robot_sim exited: the test's next assertions
+    say why). The test opens the gate.
     """
+    from sr4c_contour.supervisor.watch import missing_startup_topics
     watch, executor = graph_watch
 
     def start(duration_s: float, logger_prefix: tuple[str, ...] = (),
@@ -330,8 +331,11 @@ def recorded_graph(start_node, graph_watch, spin_until, run_params, tmp_path):
         nodes = [logger] + [start_node(name, args) for name in ('trajectory', 'controller')]
         sim = start_node('robot_sim', ['--ros-args', '--params-file', str(params)])
         graph = RecordedGraph(logger, sim, [*nodes, sim], bag)
+        # as the supervisor's gate: the recorder has recorded the start-up topics (the latched
+        # run record among them), so they are in its first chunk, before any step
         assert spin_until(executor, lambda: not sim.alive() or (
-            watch.value('/robot_sim', 'state') == 'startup' and '/error_logger' in watch.status),
+            watch.value('/robot_sim', 'state') == 'startup' and '/error_logger' in watch.status
+            and not missing_startup_topics(watch.status['/error_logger'])),
             RECORDED_GRAPH_START_TIMEOUT_S), graph.logs()
         return graph
 

@@ -15,6 +15,7 @@ GRAPH_RUN_TIMEOUT_S = 240.0   # 2101 lockstep steps on a loaded machine
 EXIT_TIMEOUT_S = 15.0
 N_STEPS = 2101
 FILE_LIMIT_KIB = 1024  # the bag of this run is about 2.5 MB
+FLUSH_PERIOD_S = 0.1  # chunks of steps close before the limit, however fast the machine runs
 LIMITED = ('bash', '-c', f'ulimit -f {FILE_LIMIT_KIB} && exec "$0" "$@"')
 
 
@@ -22,7 +23,8 @@ def test_a_recorder_out_of_room_exits_3_and_its_bag_is_no_result(
         recorded_graph, graph_watch, spin_until, tmp_path, capsys):
     """The logger stops at 1 MiB with exit 3; robot_sim completes; analyze --reindex: 3."""
     watch, executor = graph_watch
-    graph = recorded_graph(duration_s=2.0, logger_prefix=LIMITED)
+    graph = recorded_graph(duration_s=2.0, logger_prefix=LIMITED,
+                           logger={'flush_period_s': FLUSH_PERIOD_S})
     logger, sim, logs, bag = graph.logger, graph.sim, graph.logs, graph.bag
     watch.open_gate()
     assert logger.wait(GRAPH_RUN_TIMEOUT_S) == 3, logs()
