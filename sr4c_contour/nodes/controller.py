@@ -32,12 +32,13 @@ base_link; every step, or every ``tracking_error_every_steps``-th, or never) and
 ``contour_error_local`` (eps_b, eps_n, eps_t in local_task_frame). A joint state repeating
 the answered stamp (robot_sim re-publishes step 0 at start-up, or a command was lost) is
 answered with the cached command, without stepping the stack again. Older stamps are
-ignored. Before the first window arrives a joint state is held until one does (start-up). A
-joint state beyond the last buffered point is the fault "setpoint window ran out": counted,
-logged as an error, reported with level ERROR in diagnostics, and the node sends no command
-from then on (the simulator times out into its safe state); it never holds the last setpoint.
-A stamp before the first buffered point (time went back past the buffer) is counted and not
-answered.
+ignored. A joint state beyond the last buffered point is held until a window covering it
+arrives (before the first window, at start-up, or when the trajectory node is behind), and
+answered then; after the first window such a wait is counted (``waited_for_setpoint``),
+logged as a warning and makes the diagnostics WARN. The simulator bounds it (lockstep:
+``command_timeout_s`` of wall time; real time: ``max_command_age_s``) and goes to its safe
+state after it; the node never holds the last setpoint. A stamp before the first buffered
+point (time went back past the buffer) is counted and not answered.
 
 Safety. No torque before a path definition, a setpoint and a joint state. A joint state whose
 stamp is more than ``stale_state_s`` behind the sim clock is not answered (counted, throttled
@@ -272,7 +273,7 @@ class ControllerNode(Node):
 
     @property
     def fault(self) -> Optional[str]:
-        """Return why the node stopped commanding (the setpoint window ran out), or None."""
+        """Return why the node stopped commanding (a refused run configuration), or None."""
         return self._pairing.fault
 
     @property
@@ -421,7 +422,7 @@ class ControllerNode(Node):
     def _status(self) -> Status:
         pairing = self._pairing
         text = state_text(pairing.fault, pairing.geometry is not None,
-                          pairing.stack is not None, pairing.answered_ns)
+                          pairing.stack is not None, pairing.answered_ns, pairing.waiting_ns)
         self._readers.check()
         level, message, values = controller_status(
             pairing.counts, text, pairing.fault, pairing.buffer, pairing.answered_ns,

@@ -5,8 +5,8 @@ The pairing counts what it did with every input
 (:data:`~sr4c_contour.core.experiment.controller_pairing.COUNTERS`); :func:`controller_status`
 turns the counts, the setpoint buffer's and the clock's state into the DiagnosticStatus level,
 summary and values the node publishes about once a second. Any of :data:`BAD_COUNTERS`
-(refused inputs, stale states, clock jumps) or a second /clock publisher makes it WARN; the
-fault (the setpoint window ran out) makes it ERROR.
+(refused inputs, stale states, clock jumps, states that waited for their setpoint) or a
+second /clock publisher makes it WARN; a fault (a refused run configuration) makes it ERROR.
 """
 
 from typing import Optional
@@ -17,11 +17,11 @@ from sr4c_contour.ros.node_support import Status
 
 BAD_COUNTERS = ('stale_states', 'rejected_joint_states', 'rejected_setpoints',
                 'rejected_path_definitions', 'controller_errors', 'before_window',
-                'clock_jumps')
-FAULT_COUNTERS = ('window_ran_out',)
+                'clock_jumps', 'waited_for_setpoint')
 
 
-def state_text(fault: Optional[str], has_path: bool, has_stack: bool, answered_ns: int) -> str:
+def state_text(fault: Optional[str], has_path: bool, has_stack: bool, answered_ns: int,
+               waiting_ns: Optional[int] = None) -> str:
     """
     Say what the controller is doing, for the summary line.
 
@@ -29,10 +29,14 @@ def state_text(fault: Optional[str], has_path: bool, has_stack: bool, answered_n
     :param has_path: a path definition arrived.
     :param has_stack: the controller stack exists (a joint state came after the path).
     :param answered_ns: stamp of the last answered joint state (-1: none).
+    :param waiting_ns: stamp of a joint state waiting beyond the setpoint buffer, or None.
     :return: the text.
     """
     if fault is not None:
         return f'FAULT: {fault}'
+    if waiting_ns is not None and answered_ns >= 0:
+        return (f'waiting for the setpoint of t = {waiting_ns * 1e-9:.6f} s (the trajectory '
+                'node is behind)')
     if not has_path:
         return 'waiting for path_definition'
     if not has_stack:
@@ -62,7 +66,7 @@ def controller_status(counts: dict[str, int], text: str, fault: Optional[str],
     """
     bad = any(counts[key] for key in BAD_COUNTERS) or clock_publishers_max > 1
     level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-    if fault is not None or any(counts[key] for key in FAULT_COUNTERS):
+    if fault is not None:
         level = DiagnosticStatus.ERROR
     window = buffer.counters
     ahead = -1 if answered_ns < 0 else buffer.ahead_ns(answered_ns)

@@ -140,8 +140,8 @@ def test_cut_inside_a_chunk_keeps_every_earlier_chunk(reference, tmp_path, chunk
 
 @pytest.mark.parametrize('chunk', [0, 2])
 @pytest.mark.parametrize('where', [1, 13, -1])
-def test_cut_inside_the_message_index_after_a_chunk_keeps_that_chunk(reference, tmp_path,
-                                                                      chunk, where):
+def test_cut_inside_the_message_index_after_a_chunk_keeps_that_chunk(
+        reference, tmp_path, chunk, where):
     """A cut in the message index records after chunk k keeps chunks 0..k (the file limit)."""
     reference_bag, written, chunks, _ = reference
     index = chunks[chunk]

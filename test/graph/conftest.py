@@ -304,11 +304,11 @@ class RecordedGraph:
 @pytest.fixture
 def recorded_graph(start_node, graph_watch, spin_until, run_params, tmp_path):
     """
-    Provide ``start(duration_s, logger_prefix=(), logger=None) -> RecordedGraph``: the graph, up.
+    Provide ``start(duration_s, logger_prefix=(), logger=None, sim=None) -> RecordedGraph``.
 
     error_logger (recording into ``tmp_path / 'bag'``, its command line after
     ``logger_prefix``, its own parameters ``logger`` on top), trajectory, controller and
-    robot_sim as processes, every node's
+    robot_sim (its own parameters ``sim`` on top) as processes, up, every node's
     diagnostics at 10 Hz, the controller waiting for the :class:`GraphWatch` gate
     (``min_error_subscribers: 2``); returns once robot_sim waits at its start-up and the
     recorder has recorded the start-up topics (or robot_sim exited: the test's next assertions
@@ -318,10 +318,10 @@ def recorded_graph(start_node, graph_watch, spin_until, run_params, tmp_path):
     watch, executor = graph_watch
 
     def start(duration_s: float, logger_prefix: tuple[str, ...] = (),
-              logger: Optional[dict] = None) -> RecordedGraph:
+              logger: Optional[dict] = None, sim: Optional[dict] = None) -> RecordedGraph:
         diagnostics = {'diagnostics_period_s': 0.1}
         params = run_params(duration_s=duration_s, nodes={
-            'robot_sim': diagnostics, 'trajectory': diagnostics,
+            'robot_sim': {**diagnostics, **(sim or {})}, 'trajectory': diagnostics,
             'error_logger': {**diagnostics, **(logger or {})},
             'controller': {**diagnostics, 'min_error_subscribers': 2}})
         args = ['--ros-args', '--params-file', str(params), '-p', 'use_sim_time:=true']

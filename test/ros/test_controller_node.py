@@ -9,7 +9,7 @@ equal bit for bit, not merely close.
 import math
 import re
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
@@ -293,7 +293,7 @@ def test_graph_in_process_reproduces_offline_run(make_node, probe, offline):
     probe.spin(lambda: len(probe.contour) == setup.n_steps, 'contour errors missing')
     assert np.array_equal([vector(m) for m in probe.contour], record.eps_local_m)
     assert controller.counters['commands_sent'] == setup.n_steps
-    assert controller.counters['window_ran_out'] == 0
+    assert controller.counters['waited_for_setpoint'] == 0
     assert controller.buffer.counters.points == setup.n_steps  # every step once, none beyond
 
 
@@ -408,8 +408,13 @@ def latest_status(probe):
     return statuses[-1] if statuses else None
 
 
-def test_window_that_runs_out_is_a_fault_never_a_hold(make_node, probe, offline):
-    """A state beyond the last point: no command, counted, ERROR, and none from then on."""
+def test_a_state_beyond_the_window_waits_for_it_warn_and_is_answered(make_node, probe, offline):
+    """
+    A state beyond the last point: no command yet, counted, WARN; answered when its window comes.
+
+    The trajectory node behind (descheduled on a loaded machine) pauses the lockstep run, it
+    does not end it; the command after the wait is the one for that state's stamp.
+    """
     config, setup, generator = offline
     controller = make_node(ControllerNode, diagnostics_period_s=0.05)
     probe.wait_matched()
@@ -419,25 +424,20 @@ def test_window_that_runs_out_is_a_fault_never_a_hold(make_node, probe, offline)
     for k in range(5):
         probe.step(k, setup.q0)
     probe.state(5 * PERIOD_NS, setup.q0)  # the window ended at step 4
-    probe.spin(lambda: controller.counters['window_ran_out'] == 1, 'run-out not counted')
-    assert 'ran out at t = 0.005000 s' in controller.fault
+    probe.spin(lambda: controller.counters['waited_for_setpoint'] == 1, 'wait not counted')
     probe.spin(lambda: (latest_status(probe) is not None
-                        and latest_status(probe).message.startswith('FAULT')),
-               'no FAULT in diagnostics')
+                        and latest_status(probe).message.startswith('waiting for the setpoint')),
+               'no wait in diagnostics')
     status = latest_status(probe)
-    assert status.level == b''  # ERROR
-    assert {kv.key: kv.value for kv in status.values}['window_ran_out'] == '1'
-    # A window that comes later does not revive it: the simulator must time out (safe state).
+    assert status.level == DiagnosticStatus.WARN
+    assert 't = 0.005000 s' in status.message and controller.fault is None
+    assert {kv.key: kv.value for kv in status.values}['waited_for_setpoint'] == '1'
+    assert len(probe.commands) == 5
     probe.window([k * PERIOD_NS for k in range(5, 10)],
                  [generator.sample(t[k]) for k in range(5, 10)])
-    probe.spin(lambda: controller.counters['setpoint_windows'] == 2, 'second window')
-    probe.state(6 * PERIOD_NS, setup.q0)
-    probe.state(5 * PERIOD_NS, setup.q0)
-    executor = probe.executor
-    for _ in range(20):
-        executor.spin_once(timeout_sec=0.01)
-    assert len(probe.commands) == 5
-    assert controller.counters['commands_sent'] == 5
+    msg = probe.command(5)
+    assert ns_from_time(msg.header.stamp) == 5 * PERIOD_NS
+    assert controller.counters['commands_sent'] == 6 and controller.fault is None
 
 
 def test_state_between_points_gets_the_interpolated_setpoint(make_node, probe, offline):

@@ -19,10 +19,15 @@ The rules:
   stamp (robot_sim re-publishes step 0 at start-up, or a command was lost) gets the cached
   command again (:attr:`Answer.REPEAT`), without stepping the stack; older stamps are ignored.
 - a joint state more than ``stale_state_ns`` behind the sim clock is not answered.
-- before the first setpoint window a joint state is held until one arrives (start-up); a stamp
-  beyond the last buffered setpoint is the fault "setpoint window ran out" (no command from
-  then on: the simulator times out into its safe state; it never holds the last setpoint); a
-  stamp before the first buffered point is counted and not answered.
+- a joint state whose stamp is beyond the last buffered setpoint (before the first window, at
+  start-up, or when the trajectory node is behind) is held until a window covering it arrives,
+  and answered then; a later joint state replaces it. A wait after the first window is counted
+  (``waited_for_setpoint``, once per state) and makes the diagnostics WARN. The simulator
+  bounds the wait: in lockstep a descheduled trajectory node only pauses the run (the step
+  waits, as every lockstep step waits for its command), up to robot_sim's
+  ``command_timeout_s`` of wall time; in real time the command held gets older than
+  ``max_command_age_s`` first. Either ends in robot_sim's safe state; the last setpoint is
+  never held. A stamp before the first buffered point is counted and not answered.
 - with a subscriber gate (``subscribers_ready``), the first command waits until the recorder
   has matched (the simulator re-publishes step 0 meanwhile), so the bag has every step.
 - a controller error, a non-finite torque: no command (the simulator times out into its safe
@@ -56,7 +61,7 @@ COUNTERS = (
     'rejected_joint_states',    # a joint state that breaks the contract
     'rejected_setpoints',       # a setpoint window that breaks the contract
     'setpoint_windows',         # setpoint windows buffered
-    'window_ran_out',           # FAULT: a joint state beyond the last buffered setpoint
+    'waited_for_setpoint',      # a joint state beyond the last buffered setpoint, held
     'before_window',            # a joint state before the first buffered setpoint
     'rejected_path_definitions',  # invalid YAML/path, or a changed path while controlling
     'controller_errors',        # the stack raised, or returned a non-finite torque
@@ -167,6 +172,8 @@ class ControllerPairing:
         self.fault: Optional[str] = None
         self.answered_ns = -1
         self.held: Optional[HeldState] = None
+        #: The stamp of the held joint state that waits beyond the buffer (ns), or None.
+        self.waiting_ns: Optional[int] = None
         self._definition_text: Optional[str] = None
         self._notices: list[Notice] = []
 
@@ -313,6 +320,7 @@ class ControllerPairing:
         self.counts['stale_states'] += 1
         if self.held is not None and self.held.ns == ns:
             self.held = None
+            self.waiting_ns = None
         self._notice(Level.WARNING,
                      f'joint state stamped {ns * 1e-9:.6f} s is {(now_ns - ns) * 1e-9:.6f} s '
                      f'behind the clock (> stale_state_s = {self._stale_s} s): not '
@@ -346,9 +354,13 @@ class ControllerPairing:
         try:
             sample = self.buffer.sample(held.ns)
         except WindowRanOutError as error:
-            if self.counts['setpoint_windows'] == 0:
-                return NOTHING  # start-up: the state waits for the first window
-            self._window_fault(held.ns, str(error))
+            # the state waits for the window that covers it (at start-up for the first one)
+            if self.counts['setpoint_windows'] > 0 and self.waiting_ns != held.ns:
+                self.waiting_ns = held.ns
+                self.counts['waited_for_setpoint'] += 1
+                self._notice(Level.WARNING, f'joint state t = {held.ns * 1e-9:.6f} s waits for '
+                             f'its setpoint ({error}): the trajectory node is behind',
+                             'waited_for_setpoint')
             return NOTHING
         except BeforeWindowError as error:
             self.counts['before_window'] += 1
@@ -366,6 +378,7 @@ class ControllerPairing:
                               f'{labelled_non_finite(output.tau_nm, names)}')
         self.answered_ns = held.ns
         self.held = None
+        self.waiting_ns = None
         self.counts['commands_sent'] += 1
         errors = all_finite(output.tracking_error_m) and all_finite(output.contour_components_m)
         if not errors:
@@ -381,13 +394,6 @@ class ControllerPairing:
             return every == 1
         k = step_index(ns, self._control_hz)
         return k is not None and k % every == 0
-
-    def _window_fault(self, ns: int, reason: str) -> None:
-        self.counts['window_ran_out'] += 1
-        self.held = None
-        self.fault = f'setpoint window ran out at t = {ns * 1e-9:.6f} s'
-        self._notice(Level.ERROR, f'{self.fault} ({reason}); no command from now on: the '
-                     'simulator goes to its safe state')
 
     def _fail(self, ns: int, reason: str) -> Answer:
         self.counts['controller_errors'] += 1

@@ -124,20 +124,53 @@ def test_a_stale_state_is_not_answered(run):
     assert notice.level is Level.WARNING and 'stale_state_s = 0.05 s' in notice.text
 
 
-def test_the_window_running_out_is_a_fault_and_before_the_window_is_counted(run):
-    """Beyond the last point: fault, no command from then on. Before the first: counted."""
-    _, setup, _, windows = run
+def test_a_state_beyond_the_window_waits_for_it_and_before_the_window_is_counted(run):
+    """
+    Beyond the last point: held, counted once, answered when its window comes. Before: counted.
+
+    The answer after the wait is the offline stack's for the same q and setpoint (the wait
+    does not step the stack), and the stamp it answers is the held state's.
+    """
+    config, setup, generator, windows = run
     pairing = _pairing(run)
     pairing.setpoint_window(*windows[1], None)  # steps 20..39
     assert pairing.joint_state(5 * MS, setup.q0, 5, None).kind is Kind.NOTHING
     assert pairing.counts['before_window'] == 1
     assert pairing.joint_state(20 * MS, setup.q0, 20, None).kind is Kind.COMMAND
-    assert pairing.joint_state(40 * MS, setup.q0, 40, None).kind is Kind.NOTHING
-    assert pairing.counts['window_ran_out'] == 1
-    assert pairing.fault == 'setpoint window ran out at t = 0.040000 s'
-    pairing.setpoint_window(*windows[2], None)
-    assert pairing.joint_state(41 * MS, setup.q0, 41, None).kind is Kind.NOTHING
-    assert pairing.counts['commands_sent'] == 1
+    q = setup.q0 + 1e-6
+    assert pairing.joint_state(40 * MS, q, 40, None).kind is Kind.NOTHING
+    assert pairing.counts['waited_for_setpoint'] == 1 and pairing.fault is None
+    assert pairing.held.ns == 40 * MS and pairing.waiting_ns == 40 * MS
+    notice = pairing.take_notices()[-1]
+    assert notice.level is Level.WARNING and notice.kind == 'waited_for_setpoint'
+    assert 't = 0.040000 s waits for its setpoint' in notice.text
+    # the same state again (robot_sim's re-publication) waits on, counted once
+    assert pairing.joint_state(40 * MS, q, 40, None).kind is Kind.NOTHING
+    assert pairing.counts['waited_for_setpoint'] == 1
+    answer = pairing.setpoint_window(*windows[2], None)  # steps 40..59: the state's window
+    assert answer.kind is Kind.COMMAND and answer.stamp == 40
+    offline = ControllerStack(config, setup.commanded_path, setup.tool_rotation,
+                              setup.plane_normal, setup.q0)
+    offline.step(setup.q0, generator.sample(step_time_s(20, 1e-3)))
+    expected = offline.step(q, generator.sample(step_time_s(40, 1e-3)))
+    np.testing.assert_array_equal(answer.output.tau_nm, expected.tau_nm)
+    assert pairing.answered_ns == 40 * MS and pairing.waiting_ns is None
+    assert pairing.joint_state(41 * MS, q, 41, None).kind is Kind.COMMAND
+    assert pairing.counts['commands_sent'] == 3 and pairing.counts['waited_for_setpoint'] == 1
+
+
+def test_a_later_state_replaces_one_that_waits_beyond_the_window(run):
+    """Two states beyond the window: the newer is held (the older is superseded), each counted."""
+    _, setup, _, windows = run
+    pairing = _pairing(run)
+    pairing.setpoint_window(*windows[0], None)  # steps 0..19
+    assert pairing.joint_state(0, setup.q0, 0, None).kind is Kind.COMMAND
+    assert pairing.joint_state(20 * MS, setup.q0, 20, None).kind is Kind.NOTHING
+    assert pairing.joint_state(21 * MS, setup.q0, 21, None).kind is Kind.NOTHING
+    assert pairing.counts['waited_for_setpoint'] == 2
+    assert pairing.counts['skipped_no_setpoint'] == 1 and pairing.held.ns == 21 * MS
+    assert pairing.setpoint_window(*windows[1], None).stamp == 21
+    assert pairing.counts['commands_sent'] == 2
 
 
 def test_the_subscriber_gate_holds_the_first_command_only(run):
