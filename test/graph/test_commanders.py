@@ -112,7 +112,15 @@ def test_robot_sim_of_another_run_refuses_to_step(start_node, run_params):
 
 
 def test_a_controller_of_another_run_refuses_to_command(start_node, run_params):
-    """The controller realistic, trajectory and robot_sim ideal: the controller exits 2."""
+    """
+    The controller realistic, trajectory and robot_sim ideal: the controller exits 2, no step runs.
+
+    Two checks race, each enough on its own: the controller refuses once the latched
+    experiment_config reaches it, and robot_sim refuses a command whose run digest is not its
+    own. If the controller's first joint state comes before the latched message (its input
+    thread takes states, the executor latched topics), its one command is refused by robot_sim
+    (exit 2); otherwise no command comes and robot_sim's start-up times out (exit 1).
+    """
     ideal = run_params('ideal.yaml', nodes={'robot_sim': {'startup_timeout_s': 20.0}})
     realistic = run_params('realistic.yaml', run='nurbs_realistic')
     args = ['--ros-args', '--params-file', str(ideal)]
@@ -126,5 +134,11 @@ def test_a_controller_of_another_run_refuses_to_command(start_node, run_params):
     assert 'refusing to command: experiment_config describes run' in output, output
     assert "plant.preset: 'ideal' there, 'realistic' here" in output, output
     sim = nodes['robot_sim']
-    assert sim.wait(GRAPH_RUN_TIMEOUT_S) == 1, logs(nodes)  # no command came: start-up time-out
-    assert 'no valid command for step 0' in sim.output(), logs(nodes)
+    code = sim.wait(GRAPH_RUN_TIMEOUT_S)
+    if code == 1:  # no command came: start-up time-out
+        assert 'no valid command for step 0' in sim.output(), logs(nodes)
+    else:  # the controller's command came first: robot_sim refused it, as another run's
+        assert code == 2, logs(nodes)
+        assert "mixed configuration: refusing the commands of 'sender=/controller" in \
+            sim.output(), logs(nodes)
+    assert 'run FAILED: 0/' in sim.output(), logs(nodes)  # not one step either way
