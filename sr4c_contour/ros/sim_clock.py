@@ -21,7 +21,6 @@ message costs more than the rest of the tick, bench/README.md), the publisher co
 the executor's ``matched`` events.
 """
 
-import struct
 from typing import Callable, Optional
 
 from rcl_interfaces.msg import SetParametersResult
@@ -35,10 +34,8 @@ from rosgraph_msgs.msg import Clock
 from sr4c_contour.core.sim.clock_guard import ACCEPTED, ClockGuard, Tick
 from sr4c_contour.core.sim.step_time import NS_PER_S
 from sr4c_contour.ros import qos, topics
+from sr4c_contour.ros.conversions import clock_ns_from_cdr
 from sr4c_contour.ros.critical_inputs import CriticalInputs
-
-_LITTLE_ENDIAN_CDR = b'\x00\x01'
-_SEC_NANOSEC = struct.Struct('<iI')  # builtin_interfaces/Time after the 4-byte CDR header
 
 USE_SIM_TIME = 'use_sim_time'
 
@@ -96,11 +93,11 @@ class GuardedSimClock:
         return self.guard.time_ns
 
     def _on_clock_cdr(self, data: bytes) -> None:
-        if data[:2] == _LITTLE_ENDIAN_CDR and len(data) >= 4 + _SEC_NANOSEC.size:
-            sec, nanosec = _SEC_NANOSEC.unpack_from(data, 4)
-            self._tick(sec * NS_PER_S + nanosec)
-        else:  # big-endian CDR: rare enough for the typed path
+        ns = clock_ns_from_cdr(data)
+        if ns is None:  # big-endian CDR, say: rare enough for the typed path
             self._on_clock(deserialize_message(data, Clock))
+        else:
+            self._tick(ns)
 
     def _on_clock(self, msg: Clock) -> None:
         stamp = msg.clock

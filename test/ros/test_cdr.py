@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 from sr4c_contour.ros.conversions import (
     arrays_from_joint_state, clock_msg, joint_state_msg, MessageError, vector3_stamped)
 from sr4c_contour.ros.conversions.cdr import (
-    CDR_LE_HEADER, clock_cdr, JointStateCdrReader, JointStateCdrWriter,
+    CDR_LE_HEADER, clock_cdr, clock_ns_from_cdr, JointStateCdrReader, JointStateCdrWriter,
     Vector3StampedCdrWriter)
 from sr4c_contour.ros.topics import JOINT_NAMES
 
@@ -204,6 +204,17 @@ def test_clock_is_what_rclpy_serializes():
     for stamp in (-1, 2**31 * 10**9, 0.5):
         with pytest.raises(MessageError, match='builtin_interfaces/Time'):
             clock_cdr(stamp)
+
+
+def test_clock_stamp_is_read_back_from_what_rclpy_serializes():
+    """The stamp of rclpy's bytes; None (the typed path) for what the reader does not read."""
+    for stamp in STAMPS:
+        assert clock_ns_from_cdr(serialize_message(clock_msg(stamp))) == stamp
+    data = serialize_message(clock_msg(STAMPS[-1]))
+    assert clock_ns_from_cdr(data[:-1]) is None  # truncated
+    assert clock_ns_from_cdr(b'\x00\x00' + data[2:]) is None  # big-endian header
+    odd = serialize_message(Clock(clock=Time(sec=1, nanosec=10**9)))  # nanosec of a second
+    assert clock_ns_from_cdr(odd) is None
 
 
 @pytest.mark.parametrize('frame_id', FRAME_IDS + ('base_link', 'local_task_frame'))

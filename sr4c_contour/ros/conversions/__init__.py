@@ -27,7 +27,8 @@ Import the names from here (``from sr4c_contour.ros.conversions import joint_sta
 from sr4c_contour.ros.conversions.base import (  # noqa: F401
     clock_msg, MessageError, ns_from_sec, ns_from_time, NS_PER_S, Stamp, time_from_ns)
 from sr4c_contour.ros.conversions.cdr import (  # noqa: F401
-    clock_cdr, JointStateCdrReader, JointStateCdrWriter, Vector3StampedCdrWriter)
+    clock_cdr, clock_ns_from_cdr, JointStateCdrReader, JointStateCdrWriter,
+    Vector3StampedCdrWriter)
 from sr4c_contour.ros.conversions.diagnostics import (  # noqa: F401
     diagnostics_msg, diagnostics_values, HARDWARE_ID)
 from sr4c_contour.ros.conversions.geometry import (  # noqa: F401

@@ -13,7 +13,9 @@ uint32 count, doubles aligned to 8, an empty sequence without padding).
   numpy views; :meth:`~JointStateCdrWriter.write` checks the values as
   :func:`~sr4c_contour.ros.conversions.joint_state_msg` does (same :class:`MessageError`)
   and returns the bytes that ``Publisher.publish`` sends as they are.
-- :func:`clock_cdr`: a ``/clock`` tick (12 bytes); :class:`Vector3StampedCdrWriter`: the
+- :func:`clock_cdr`: a ``/clock`` tick (12 bytes), :func:`clock_ns_from_cdr` its stamp
+  back (None for a buffer it does not read: the typed path);
+  :class:`Vector3StampedCdrWriter`: the
   controller's error vectors (``geometry_msgs/Vector3Stamped``, a fixed frame_id).
 - :class:`JointStateCdrReader`: parses a received message whose names are the expected ones in
   their order, each field empty or one value per joint, all finite; anything else (another
@@ -246,6 +248,21 @@ def clock_cdr(stamp_ns: int) -> bytes:
     """
     _check_stamp(stamp_ns)
     return CDR_LE_HEADER + _STAMP.pack(*divmod(int(stamp_ns), NS_PER_S))
+
+
+def clock_ns_from_cdr(data: bytes) -> Optional[int]:
+    """
+    Return the stamp of a serialized rosgraph_msgs/Clock in ns, or None.
+
+    :param data: the CDR bytes, encapsulation header included.
+    :return: sec * 1e9 + nanosec; None for a big-endian or truncated buffer or a nanosec of a
+        second or more: the caller deserializes the message (the typed path).
+    """
+    head = len(CDR_LE_HEADER)
+    if data[:2] != CDR_LE_HEADER[:2] or len(data) < head + _STAMP.size:
+        return None
+    sec, nanosec = _STAMP.unpack_from(data, head)
+    return sec * NS_PER_S + nanosec if nanosec < NS_PER_S else None
 
 
 def _check_stamp(stamp_ns) -> None:
