@@ -172,10 +172,15 @@ class ControllerPairing:
         self.fault: Optional[str] = None
         self.answered_ns = -1
         self.held: Optional[HeldState] = None
-        #: The stamp of the held joint state that waits beyond the buffer (ns), or None.
-        self.waiting_ns: Optional[int] = None
+        self._waited_ns: Optional[int] = None  # the last stamp counted as waited_for_setpoint
         self._definition_text: Optional[str] = None
         self._notices: list[Notice] = []
+
+    @property
+    def waiting_ns(self) -> Optional[int]:
+        """Return the stamp of the held joint state that waits beyond the buffer, or None."""
+        held = self.held
+        return held.ns if held is not None and held.ns == self._waited_ns else None
 
     def take_notices(self) -> list[Notice]:
         """
@@ -320,7 +325,6 @@ class ControllerPairing:
         self.counts['stale_states'] += 1
         if self.held is not None and self.held.ns == ns:
             self.held = None
-            self.waiting_ns = None
         self._notice(Level.WARNING,
                      f'joint state stamped {ns * 1e-9:.6f} s is {(now_ns - ns) * 1e-9:.6f} s '
                      f'behind the clock (> stale_state_s = {self._stale_s} s): not '
@@ -355,8 +359,8 @@ class ControllerPairing:
             sample = self.buffer.sample(held.ns)
         except WindowRanOutError as error:
             # the state waits for the window that covers it (at start-up for the first one)
-            if self.counts['setpoint_windows'] > 0 and self.waiting_ns != held.ns:
-                self.waiting_ns = held.ns
+            if self.counts['setpoint_windows'] > 0 and self._waited_ns != held.ns:
+                self._waited_ns = held.ns
                 self.counts['waited_for_setpoint'] += 1
                 self._notice(Level.WARNING, f'joint state t = {held.ns * 1e-9:.6f} s waits for '
                              f'its setpoint ({error}): the trajectory node is behind',
@@ -378,7 +382,6 @@ class ControllerPairing:
                               f'{labelled_non_finite(output.tau_nm, names)}')
         self.answered_ns = held.ns
         self.held = None
-        self.waiting_ns = None
         self.counts['commands_sent'] += 1
         errors = all_finite(output.tracking_error_m) and all_finite(output.contour_components_m)
         if not errors:
